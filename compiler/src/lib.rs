@@ -1,1 +1,174 @@
-//! placeholder
+//! Evaluates Flock programs into shape graphs, optimises them, and runs them (interpreter and Cranelift JIT).
+//!
+//! The path of a program: [`flock_grammar::parse`] gives a syntax tree; the evaluator runs it at
+//! compile time with the standard library loaded (a [`Prelude`]), folding everything that does
+//! not depend on the point; the result shape, called at the symbolic point, becomes an
+//! expression [`ir::Graph`]; [`ir::Graph::tape`] removes dead nodes and orders the rest into a
+//! [`ir::Tape`], which the reference interpreter ([`ir::Tape::eval`]) and the JIT execute.
+//!
+//! ```
+//! use flock_compiler::{Prelude, compile};
+//!
+//! // A prelude with one primitive, written in Flock as the standard library writes them.
+//! let prelude = Prelude::new(vec![(
+//!     "d3".into(),
+//!     None,
+//!     "@sdf3\ndef sphere(radius=1):\n    def f(p):\n        return length(p) - radius\n    return f\n".into(),
+//! )])
+//! .unwrap();
+//! let shape = compile("f = sphere(2)", "demo.flock", &prelude).unwrap();
+//! assert_eq!(shape.tape.eval([3.0, 0.0, 0.0]), 1.0);
+//! ```
+#![deny(missing_docs)]
+
+pub mod diag;
+mod error;
+pub mod eval;
+pub mod ir;
+pub mod jit;
+pub mod value;
+
+use std::sync::Arc;
+
+pub use diag::{Diagnostic, Severity, SourceFile};
+pub use error::{EvalError, codes};
+use flock_grammar::Program;
+pub use value::{Args, Num, Value};
+
+/// Resource limits: every program stays within them, or gets an error saying which was hit.
+#[derive(Clone, Debug)]
+pub struct Limits {
+    /// Largest accepted source, in bytes (`E0001`).
+    pub max_source_bytes: usize,
+    /// Deepest nesting of brackets within one line.
+    pub max_nesting: usize,
+    /// Most items one loop, comprehension or `range` may produce.
+    pub max_loop_iterations: usize,
+    /// Most evaluation steps (expressions and statements) in one program.
+    pub max_steps: u64,
+    /// Deepest nesting of calls (each shape operator adds a level when the shape is evaluated).
+    pub max_call_depth: usize,
+    /// Most nodes in the shape graph.
+    pub max_graph_nodes: usize,
+}
+
+impl Default for Limits {
+    fn default() -> Self {
+        Limits {
+            max_source_bytes: 1 << 20,
+            max_nesting: 64,
+            max_loop_iterations: 100_000,
+            max_steps: 5_000_000,
+            max_call_depth: 2_000,
+            max_graph_nodes: 1_000_000,
+        }
+    }
+}
+
+/// One standard-library module: its name, the namespace it is loaded into (`None`: its names
+/// become built-ins), and its Flock source.
+pub type PreludeModule = (String, Option<String>, String);
+
+/// The standard library, parsed once and loaded into every compilation.
+#[derive(Clone)]
+pub struct Prelude {
+    modules: Arc<Vec<(String, Option<String>, Program)>>,
+    natives: Arc<Vec<(&'static str, value::NativeFn)>>,
+}
+
+impl Prelude {
+    /// Parses the given modules. An error here is a bug in the standard library.
+    pub fn new(modules: Vec<PreludeModule>) -> Result<Prelude, String> {
+        Prelude::with_natives(modules, Vec::new())
+    }
+
+    /// Parses the given modules and adds native (Rust) functions to the built-ins.
+    pub fn with_natives(modules: Vec<PreludeModule>, natives: Vec<(&'static str, value::NativeFn)>) -> Result<Prelude, String> {
+        let mut parsed = Vec::new();
+        for (name, ns, source) in modules {
+            let program = flock_grammar::parse(&source).map_err(|errs| {
+                let file = SourceFile::new(format!("<stdlib {name}>"), source.clone());
+                let diags: Vec<Diagnostic> = errs.into_iter().map(Diagnostic::from).collect();
+                diag::render_short(&diags, &file)
+            })?;
+            parsed.push((name, ns, program));
+        }
+        Ok(Prelude { modules: Arc::new(parsed), natives: Arc::new(natives) })
+    }
+
+    /// A fresh evaluator with this prelude loaded.
+    pub fn interp(&self, limits: Limits) -> Result<eval::Interp, String> {
+        let mut interp = eval::Interp::new(limits, &self.natives);
+        for (name, ns, program) in self.modules.iter() {
+            interp.load_stdlib(program, ns.as_deref()).map_err(|e| format!("standard library module `{name}` failed to load: {} ({:?})", e.message, e.span))?;
+        }
+        Ok(interp)
+    }
+}
+
+/// A compiled shape: its optimised tape, dimension, and what the compiler noted on the way.
+#[derive(Clone, Debug)]
+pub struct CompiledShape {
+    /// The distance function as straight-line SSA.
+    pub tape: ir::Tape,
+    /// Nodes in the graph before dead-code elimination.
+    pub graph_nodes: usize,
+    /// Where the result came from.
+    pub source: eval::ResultSource,
+    /// Warnings and notes (no errors).
+    pub diagnostics: Vec<Diagnostic>,
+}
+
+/// Compiles a program with the default limits. `file` is the name used in messages.
+pub fn compile(source: &str, file: &str, prelude: &Prelude) -> Result<CompiledShape, Vec<Diagnostic>> {
+    compile_with_limits(source, file, prelude, &Limits::default())
+}
+
+/// Compiles a program under explicit limits.
+pub fn compile_with_limits(source: &str, _file: &str, prelude: &Prelude, limits: &Limits) -> Result<CompiledShape, Vec<Diagnostic>> {
+    let grammar_limits = flock_grammar::Limits { max_source_bytes: limits.max_source_bytes, max_nesting: limits.max_nesting };
+    let program = flock_grammar::parse_with_limits(source, &grammar_limits)
+        .map_err(|errs| errs.into_iter().map(Diagnostic::from).collect::<Vec<_>>())?;
+    let mut interp = prelude
+        .interp(limits.clone())
+        .map_err(|msg| vec![Diagnostic::error(codes::INTERNAL, msg, flock_grammar::Span::detached())])?;
+    let unknown = eval::check_names(&program, &interp);
+    if !unknown.is_empty() {
+        return Err(unknown);
+    }
+    let fail = |interp: &mut eval::Interp, e: EvalError| {
+        let mut diags: Vec<Diagnostic> = std::mem::take(&mut interp.diagnostics);
+        diags.retain(|d| d.severity == Severity::Warning);
+        diags.insert(0, Diagnostic::from(e));
+        diags
+    };
+    if let Err(e) = interp.run(&program) {
+        return Err(fail(&mut interp, e));
+    }
+    let Some((shape, result_source, span)) = interp.result() else {
+        let e = EvalError::new(codes::NO_RESULT, "the program makes no shape", flock_grammar::Span::new(0, 0))
+            .help("assign the shape to `f`, e.g. `f = sphere(1)`, or end with `f.save('out.stl')`");
+        return Err(fail(&mut interp, e));
+    };
+    if shape.dim == 2 {
+        let e = EvalError::new(codes::NO_RESULT, "the result is a 2D shape; drones fly in 3D", span)
+            .label("this 2D shape is the result")
+            .help("extrude it (`.extrude(0.2)`) or revolve it (`.revolve()`)");
+        return Err(fail(&mut interp, e));
+    }
+    if let eval::ResultSource::LastAssigned(name) = &result_source {
+        let others = interp.global_shape_names();
+        if others.len() > 1 {
+            interp.diagnostics.push(
+                Diagnostic::note(codes::N_RESULT, format!("the result is `{name}`, the last shape assigned"), span)
+                    .with_help("name the result `f` or call `.save(...)` on it to choose another"),
+            );
+        }
+    }
+    let root = match interp.eval_shape_at_point(&shape) {
+        Ok(root) => root,
+        Err(e) => return Err(fail(&mut interp, e)),
+    };
+    let tape = interp.graph.tape(root);
+    Ok(CompiledShape { tape, graph_nodes: interp.graph.len(), source: result_source, diagnostics: std::mem::take(&mut interp.diagnostics) })
+}

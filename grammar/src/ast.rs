@@ -192,6 +192,8 @@ pub struct Param {
     pub name: Ident,
     /// The default value, if any.
     pub default: Option<Expr>,
+    /// The annotation after `:`, if any (the standard library uses them to check argument types).
+    pub annotation: Option<Expr>,
     /// Plain, `*args` or `**kwargs`.
     pub kind: ParamKind,
 }

@@ -548,17 +548,26 @@ impl Builder<'_> {
             match rule {
                 Rule::plain_param => {
                     let name = self.ident(it.next().ok_or_else(|| internal(pspan))?);
-                    let default = it.find(|p| p.as_rule() == Rule::expr).map(|p| self.expr(p)).transpose()?;
-                    params.push(Param { name, default, kind: ParamKind::Plain });
+                    let mut default = None;
+                    let mut annotation = None;
+                    for part in it {
+                        match part.as_rule() {
+                            Rule::annotation => annotation = Some(self.expr(part)?),
+                            Rule::expr => default = Some(self.expr(part)?),
+                            _ => {}
+                        }
+                    }
+                    params.push(Param { name, default, annotation, kind: ParamKind::Plain });
                 }
                 Rule::var_param | Rule::kw_param => {
                     let name = self.ident(it.next().ok_or_else(|| internal(pspan))?);
                     let kind = if rule == Rule::var_param { ParamKind::VarArgs } else { ParamKind::KwArgs };
-                    params.push(Param { name, default: None, kind });
+                    params.push(Param { name, default: None, annotation: None, kind });
                 }
                 Rule::bare_star => params.push(Param {
                     name: Ident { name: "*".into(), span: pspan },
                     default: None,
+                    annotation: None,
                     kind: ParamKind::KeywordOnlyMarker,
                 }),
                 _ => return Err(internal(pspan)),

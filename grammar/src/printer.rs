@@ -197,10 +197,18 @@ fn import_name(n: &ImportName) -> String {
 fn params(ps: &[Param]) -> String {
     ps.iter()
         .map(|p| match p.kind {
-            ParamKind::Plain => match &p.default {
-                Some(d) => format!("{}={}", p.name.name, expr(d)),
-                None => p.name.name.clone(),
-            },
+            ParamKind::Plain => {
+                let mut s = p.name.name.clone();
+                if let Some(a) = &p.annotation {
+                    s.push_str(": ");
+                    s.push_str(&expr(a));
+                }
+                if let Some(d) = &p.default {
+                    s.push_str(if p.annotation.is_some() { " = " } else { "=" });
+                    s.push_str(&expr(d));
+                }
+                s
+            }
             ParamKind::VarArgs => format!("*{}", p.name.name),
             ParamKind::KwArgs => format!("**{}", p.name.name),
             ParamKind::KeywordOnlyMarker => "*".into(),
