@@ -104,6 +104,11 @@ fn check_nesting(text: &str, max: usize) -> Option<usize> {
         }
         match b {
             b'"' | b'\'' => in_string = Some(b),
+            b'#' => {
+                // A comment runs to the end of its physical line.
+                unary_run = 0;
+                in_string = Some(b'\n');
+            }
             b'(' | b'[' | b'{' => {
                 depth += 1;
                 if depth > max {
@@ -604,8 +609,9 @@ impl Builder<'_> {
 
     fn expr(&self, pair: Pair<'_, Rule>) -> R<Expr> {
         let span = self.span(&pair);
-        let b = self.deeper(span)?;
         let rule = pair.as_rule();
+        // Depth counts nested expressions (each passes through `expr` once), not precedence levels.
+        let b = if rule == Rule::expr { self.deeper(span)? } else { Builder { base: self.base, limits: self.limits, depth: self.depth } };
         match rule {
             Rule::expr | Rule::slice_part | Rule::annotation => b.expr(first(pair)?),
             Rule::lambda => {
@@ -745,7 +751,7 @@ impl Builder<'_> {
         for trailer in it {
             let tspan = self.span(&trailer);
             let span = expr.span.join(tspan);
-            let b = self.deeper(span)?;
+            let b = Builder { base: self.base, limits: self.limits, depth: self.depth };
             expr = match trailer.as_rule() {
                 Rule::call => {
                     let args = trailer.into_inner().map(|a| b.arg(a)).collect::<R<Vec<_>>>()?;

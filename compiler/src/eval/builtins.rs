@@ -524,16 +524,65 @@ fn f_print(interp: &mut Interp, args: &mut Args) -> Result<Value, EvalError> {
     Ok(Value::None)
 }
 
-fn f_isinstance(interp: &mut Interp, args: &mut Args) -> Result<Value, EvalError> {
-    n_args(interp, args, "isinstance", 2)?;
-    let v = &args.positional[0].0;
-    let Value::Str(kind) = &args.positional[1].0 else {
-        return Ok(Value::Bool(false));
+fn logical(interp: &mut Interp, args: &mut Args, op: BinaryOp, name: &str) -> Result<Value, EvalError> {
+    let span = args.span;
+    let values: Vec<Value> = args.positional.iter().map(|(v, _)| v.clone()).collect();
+    let Some((first, rest)) = values.split_first() else {
+        bail!(codes::ARITY, span, "`{}` takes two or more conditions", name);
     };
-    Ok(Value::Bool(match kind.as_ref() {
-        "number" => matches!(v, Value::Num(_)),
-        _ => false,
-    }))
+    let truth = |interp: &mut Interp, v: &Value| -> Result<Num, EvalError> {
+        match v {
+            Value::Bool(b) => Ok(Num::Int(i64::from(*b))),
+            Value::Num(n) => Ok(*n),
+            other => Err(interp.error(codes::ARG_TYPE, format!("`{name}` expects conditions, found a {}", other.type_name()), span)),
+        }
+    };
+    let mut acc = truth(interp, first)?;
+    for v in rest {
+        let n = truth(interp, v)?;
+        acc = interp.num_binary(op, acc, n, span)?;
+    }
+    Ok(match acc {
+        Num::Sym(_) => Value::Num(acc),
+        known => Value::Bool(known.known().is_some_and(|x| x != 0.0)),
+    })
+}
+
+fn f_logical_and(interp: &mut Interp, args: &mut Args) -> Result<Value, EvalError> {
+    logical(interp, args, BinaryOp::And, "logical_and")
+}
+
+fn f_logical_or(interp: &mut Interp, args: &mut Args) -> Result<Value, EvalError> {
+    logical(interp, args, BinaryOp::Or, "logical_or")
+}
+
+fn f_logical_not(interp: &mut Interp, args: &mut Args) -> Result<Value, EvalError> {
+    let (v, span) = one_arg(interp, args, "logical_not")?;
+    match v {
+        Value::Bool(b) => Ok(Value::Bool(!b)),
+        Value::Num(n) => match interp.num_unary_op(UnaryOp::Not, n, span)? {
+            Num::Sym(id) => Ok(Value::Num(Num::Sym(id))),
+            known => Ok(Value::Bool(known.known().is_some_and(|x| x != 0.0))),
+        },
+        other => Err(interp.error(codes::ARG_TYPE, format!("`logical_not` expects a condition, found a {}", other.type_name()), span)),
+    }
+}
+
+/// `fail(message)`: the standard library's way to reject arguments with a clear message.
+fn f_fail(interp: &mut Interp, args: &mut Args) -> Result<Value, EvalError> {
+    let msg = match args.positional.first() {
+        Some((Value::Str(s), _)) => s.to_string(),
+        _ => "invalid arguments".to_string(),
+    };
+    let mut e = interp.error(codes::ARG_TYPE, msg, args.span);
+    e.foreign = true;
+    Err(e)
+}
+
+/// `_is_number(v)`: whether `v` is a number (for the standard library's argument handling).
+fn f_is_number(interp: &mut Interp, args: &mut Args) -> Result<Value, EvalError> {
+    n_args(interp, args, "_is_number", 1)?;
+    Ok(Value::Bool(matches!(args.positional[0].0, Value::Num(_) | Value::Bool(_))))
 }
 
 /// `save(path, shape)` and `shape.save(path, ...)`: marks the program's result; writes nothing.
@@ -812,7 +861,11 @@ pub(crate) fn install(interp: &mut Interp) {
         ("any", nf("any", f_any)),
         ("all", nf("all", f_all)),
         ("print", nf("print", f_print)),
-        ("isinstance", nf("isinstance", f_isinstance)),
+        ("_is_number", nf("_is_number", f_is_number)),
+        ("logical_and", nf("logical_and", f_logical_and)),
+        ("logical_or", nf("logical_or", f_logical_or)),
+        ("logical_not", nf("logical_not", f_logical_not)),
+        ("fail", nf("fail", f_fail)),
         ("save", nf("save", f_save)),
         ("tau", Value::float(std::f64::consts::TAU)),
         ("sdf3", Value::Decorator(Decorator::Sdf3)),
@@ -857,6 +910,9 @@ pub(crate) fn install(interp: &mut Interp) {
         ("amax", nf("amax", f_max)),
         ("clip", nf("clip", f_clamp)),
         ("where", nf("where", f_where)),
+        ("logical_and", nf("logical_and", f_logical_and)),
+        ("logical_or", nf("logical_or", f_logical_or)),
+        ("logical_not", nf("logical_not", f_logical_not)),
         ("dot", nf("dot", f_dot)),
         ("cross", nf("cross", f_cross)),
         ("array", nf("array", f_array)),

@@ -208,6 +208,24 @@ pub fn binary_values(interp: &mut Interp, op: BinOp, l: &Value, r: &Value, span:
         }
         _ => {}
     }
+    // Lists keep Python's meaning of `+` (concatenation) and `* int` (repetition); tuples of
+    // numbers are vectors, as numpy arrays are in fogleman/sdf programs.
+    match (op, l, r) {
+        (BinOp::Add, Value::List(_), Value::List(_)) => return concat(interp, l, r, span),
+        (BinOp::Mul, Value::List(items), Value::Num(Num::Int(n))) | (BinOp::Mul, Value::Num(Num::Int(n)), Value::List(items)) => {
+            let items = items.borrow().clone();
+            let n = (*n).clamp(0, 100_000) as usize;
+            if items.len().saturating_mul(n) > interp.limits.max_loop_iterations {
+                bail!(codes::LIMIT, span, "the list would be too long");
+            }
+            let mut out = Vec::with_capacity(items.len() * n);
+            for _ in 0..n {
+                out.extend(items.iter().cloned());
+            }
+            return Ok(Value::List(Rc::new(RefCell::new(out))));
+        }
+        _ => {}
+    }
     if op == BinOp::FloorDiv {
         let q = binary_values(interp, BinOp::Div, l, r, span, augmented)?;
         return map_values(interp, &q, |interp, n| num_unary(interp, UnaryOp::Floor, n, span));

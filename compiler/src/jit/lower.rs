@@ -1,0 +1,872 @@
+//! Lowering a [`Tape`] to Cranelift IR.
+//!
+//! One generic emitter, [`Emit`], produces the same arithmetic for three lane types: `f32`
+//! (scalar kernels and loop tails), `f32x4` (batch kernels) and `f64` (the optimiser's gradient
+//! kernel). The tape is emitted op by op; in unrolled loops each op is emitted for every vector
+//! in flight before the next op, because Cranelift does not schedule instructions and the
+//! interleaving is what keeps several independent dependency chains in the pipeline.
+
+use cranelift_codegen::ir::condcodes::{FloatCC, IntCC};
+use cranelift_codegen::ir::types::{F32, F32X4, F64, I8, I32, I32X4, I64};
+use cranelift_codegen::ir::{
+    AbiParam, BlockArg, ConstantData, Function, InstBuilder, MemFlagsData, SigRef,
+    Signature, Type, UserFuncName, Value,
+};
+use cranelift_codegen::isa::TargetFrontendConfig;
+use cranelift_frontend::{FunctionBuilder, FunctionBuilderContext};
+
+use crate::ir::{Axis, BinaryOp, Tape, TapeOp, UnaryOp};
+
+/// Code-generation choices that depend on the target.
+#[derive(Clone, Copy)]
+pub(crate) struct Target {
+    /// Calling convention and pointer width.
+    pub frontend: TargetFrontendConfig,
+    /// Whether fused multiply-add is a native instruction (otherwise Cranelift would make a
+    /// libcall per lane, so polynomials use `fmul` + `fadd`).
+    pub fma: bool,
+    /// Vectors of four lanes in flight per iteration of the batch loop.
+    pub unroll: usize,
+}
+
+impl Target {
+    fn ptr(&self) -> Type {
+        self.frontend.pointer_type()
+    }
+}
+
+/// Addresses of the `f64` math functions the `f64` kernel calls (JIT only).
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Libm {
+    pub sin: usize,
+    pub cos: usize,
+    pub tan: usize,
+    pub asin: usize,
+    pub acos: usize,
+    pub atan: usize,
+    pub exp: usize,
+    pub ln: usize,
+    pub atan2: usize,
+    pub pow: usize,
+}
+
+/// Loads and stores of the kernels: user buffers, so they may trap; unaligned.
+fn mem() -> MemFlagsData {
+    MemFlagsData::new()
+}
+
+/// A comparison result: an `i8` for scalars, an all-ones/all-zeros `i32x4` for vectors.
+#[derive(Clone, Copy)]
+pub(crate) struct Mask(pub Value);
+
+/// A value with its derivatives with respect to x, y and z.
+#[derive(Clone, Copy)]
+pub(crate) struct Dual {
+    pub v: Value,
+    pub d: [Value; 3],
+}
+
+/// Emits arithmetic on one lane type into a function under construction.
+pub(crate) struct Emit<'a, 'b> {
+    pub b: &'a mut FunctionBuilder<'b>,
+    /// `F32`, `F32X4` or `F64`.
+    pub ty: Type,
+    pub fma: bool,
+    /// Present only for `F64`: transcendental functions are calls into `libm`, so the `f64`
+    /// kernel agrees with the interpreter to the last bit on them.
+    pub libm: Option<(Libm, SigRef, SigRef)>,
+    pub ptr: Type,
+}
+
+impl Emit<'_, '_> {
+    pub fn is_vector(&self) -> bool {
+        self.ty.is_vector()
+    }
+
+    /// The integer type of the same shape (`I32` or `I32X4`; `I64` for `F64`).
+    pub fn int_ty(&self) -> Type {
+        match self.ty {
+            F32X4 => I32X4,
+            F64 => I64,
+            _ => I32,
+        }
+    }
+
+    /// A constant of the lane type.
+    pub fn c(&mut self, v: f64) -> Value {
+        match self.ty {
+            F32 => self.b.ins().f32const(v as f32),
+            F64 => self.b.ins().f64const(v),
+            _ => {
+                let bits = (v as f32).to_bits().to_le_bytes();
+                let bytes: Vec<u8> = bits.iter().copied().cycle().take(16).collect();
+                let handle = self.b.func.dfg.constants.insert(ConstantData::from(bytes));
+                self.b.ins().vconst(F32X4, handle)
+            }
+        }
+    }
+
+    /// An integer constant of the integer type of the same shape.
+    pub fn ic(&mut self, v: i64) -> Value {
+        match self.ty {
+            F32X4 => {
+                let bytes: Vec<u8> = (v as i32).to_le_bytes().iter().copied().cycle().take(16).collect();
+                let handle = self.b.func.dfg.constants.insert(ConstantData::from(bytes));
+                self.b.ins().vconst(I32X4, handle)
+            }
+            F64 => self.b.ins().iconst(I64, v),
+            _ => self.b.ins().iconst(I32, v),
+        }
+    }
+
+    pub fn add(&mut self, a: Value, b: Value) -> Value {
+        self.b.ins().fadd(a, b)
+    }
+    pub fn sub(&mut self, a: Value, b: Value) -> Value {
+        self.b.ins().fsub(a, b)
+    }
+    pub fn mul(&mut self, a: Value, b: Value) -> Value {
+        self.b.ins().fmul(a, b)
+    }
+    pub fn div(&mut self, a: Value, b: Value) -> Value {
+        self.b.ins().fdiv(a, b)
+    }
+    pub fn neg(&mut self, a: Value) -> Value {
+        self.b.ins().fneg(a)
+    }
+    pub fn abs(&mut self, a: Value) -> Value {
+        self.b.ins().fabs(a)
+    }
+    pub fn sqrt(&mut self, a: Value) -> Value {
+        self.b.ins().sqrt(a)
+    }
+    pub fn floor(&mut self, a: Value) -> Value {
+        self.b.ins().floor(a)
+    }
+    pub fn min(&mut self, a: Value, b: Value) -> Value {
+        self.b.ins().fmin(a, b)
+    }
+    pub fn max(&mut self, a: Value, b: Value) -> Value {
+        self.b.ins().fmax(a, b)
+    }
+
+    /// `a * b + c`, fused where the target has the instruction (used in polynomials only; the
+    /// tape's own `mul` and `add` are never fused, to stay close to the interpreter).
+    pub fn mul_add(&mut self, a: Value, b: Value, c: Value) -> Value {
+        if self.fma {
+            self.b.ins().fma(a, b, c)
+        } else {
+            let p = self.b.ins().fmul(a, b);
+            self.b.ins().fadd(p, c)
+        }
+    }
+
+    /// Horner evaluation of `coeffs[0] * x^(n-1) + ... + coeffs[n-1]`.
+    pub fn poly(&mut self, x: Value, coeffs: &[f64]) -> Value {
+        let mut acc = self.c(coeffs[0]);
+        for &k in &coeffs[1..] {
+            let k = self.c(k);
+            acc = self.mul_add(acc, x, k);
+        }
+        acc
+    }
+
+    pub fn cmp(&mut self, cc: FloatCC, a: Value, b: Value) -> Mask {
+        Mask(self.b.ins().fcmp(cc, a, b))
+    }
+
+    /// Compares integers of the shape's integer type.
+    pub fn icmp(&mut self, cc: IntCC, a: Value, b: Value) -> Mask {
+        Mask(self.b.ins().icmp(cc, a, b))
+    }
+
+    pub fn and_m(&mut self, a: Mask, b: Mask) -> Mask {
+        Mask(self.b.ins().band(a.0, b.0))
+    }
+    pub fn or_m(&mut self, a: Mask, b: Mask) -> Mask {
+        Mask(self.b.ins().bor(a.0, b.0))
+    }
+    pub fn not_m(&mut self, a: Mask) -> Mask {
+        if self.is_vector() {
+            Mask(self.b.ins().bnot(a.0))
+        } else {
+            debug_assert_eq!(self.b.func.dfg.value_type(a.0), I8);
+            Mask(self.b.ins().bxor_imm_u(a.0, 1))
+        }
+    }
+
+    /// `m ? a : b`, lane by lane.
+    pub fn sel(&mut self, m: Mask, a: Value, b: Value) -> Value {
+        if self.is_vector() {
+            let ty = self.b.func.dfg.value_type(a);
+            let m = if ty == I32X4 { m.0 } else { self.b.ins().bitcast(ty, mem(), m.0) };
+            self.b.ins().bitselect(m, a, b)
+        } else {
+            self.b.ins().select(m.0, a, b)
+        }
+    }
+
+    /// 1.0 where the mask is set, else 0.0.
+    pub fn from_mask(&mut self, m: Mask) -> Value {
+        let (one, zero) = (self.c(1.0), self.c(0.0));
+        self.sel(m, one, zero)
+    }
+
+    pub fn to_bits(&mut self, a: Value) -> Value {
+        let ty = self.int_ty();
+        self.b.ins().bitcast(ty, mem(), a)
+    }
+    pub fn from_bits(&mut self, a: Value) -> Value {
+        self.b.ins().bitcast(self.ty, mem(), a)
+    }
+
+    /// The sign bit of `a` as an integer (`0x8000_0000` or 0), for `f32` lanes.
+    pub fn sign_bits(&mut self, a: Value) -> Value {
+        let bits = self.to_bits(a);
+        let m = self.ic(i64::from(i32::MIN));
+        self.b.ins().band(bits, m)
+    }
+
+    /// `a` with its sign bit flipped where `sign` (an integer from [`Emit::sign_bits`]) is set.
+    pub fn xor_sign(&mut self, a: Value, sign: Value) -> Value {
+        let bits = self.to_bits(a);
+        let x = self.b.ins().bxor(bits, sign);
+        self.from_bits(x)
+    }
+
+    /// Calls `f64` `libm` function at `addr` (one or two arguments).
+    fn call_libm(&mut self, addr: usize, args: &[Value]) -> Value {
+        let Some((_, sig1, sig2)) = self.libm else {
+            unreachable!("libm calls are only emitted for the f64 kernel")
+        };
+        let sig = if args.len() == 1 { sig1 } else { sig2 };
+        let callee = self.b.ins().iconst(self.ptr, addr as i64);
+        let call = self.b.ins().call_indirect(sig, callee, args);
+        self.b.inst_results(call)[0]
+    }
+
+    fn libm(&self) -> Option<Libm> {
+        self.libm.map(|(l, _, _)| l)
+    }
+
+    /// The value of a unary operation.
+    pub fn unary(&mut self, op: UnaryOp, a: Value) -> Value {
+        if let Some(l) = self.libm() {
+            let addr = match op {
+                UnaryOp::Sin => Some(l.sin),
+                UnaryOp::Cos => Some(l.cos),
+                UnaryOp::Tan => Some(l.tan),
+                UnaryOp::Asin => Some(l.asin),
+                UnaryOp::Acos => Some(l.acos),
+                UnaryOp::Atan => Some(l.atan),
+                UnaryOp::Exp => Some(l.exp),
+                UnaryOp::Ln => Some(l.ln),
+                _ => None,
+            };
+            if let Some(addr) = addr {
+                return self.call_libm(addr, &[a]);
+            }
+        }
+        match op {
+            UnaryOp::Neg => self.neg(a),
+            UnaryOp::Abs => self.abs(a),
+            UnaryOp::Sqrt => self.sqrt(a),
+            UnaryOp::Square => self.mul(a, a),
+            UnaryOp::Sin => self.sin_cos(a).0,
+            UnaryOp::Cos => self.sin_cos(a).1,
+            UnaryOp::Tan => self.tan(a),
+            UnaryOp::Asin => self.asin(a),
+            UnaryOp::Acos => self.acos(a),
+            UnaryOp::Atan => self.atan(a),
+            UnaryOp::Exp => self.exp(a),
+            UnaryOp::Ln => self.ln(a),
+            UnaryOp::Floor => self.floor(a),
+            UnaryOp::Ceil => self.b.ins().ceil(a),
+            UnaryOp::Round => self.b.ins().nearest(a),
+            UnaryOp::Sign => {
+                // 1 above zero, -1 below, and `a - a` otherwise: +0 for either zero, NaN for NaN.
+                let zero = self.c(0.0);
+                let (one, minus_one) = (self.c(1.0), self.c(-1.0));
+                let rest = self.sub(a, a);
+                let lt = self.cmp(FloatCC::LessThan, a, zero);
+                let r = self.sel(lt, minus_one, rest);
+                let gt = self.cmp(FloatCC::GreaterThan, a, zero);
+                self.sel(gt, one, r)
+            }
+            UnaryOp::Not => {
+                let zero = self.c(0.0);
+                let m = self.cmp(FloatCC::Equal, a, zero);
+                self.from_mask(m)
+            }
+        }
+    }
+
+    /// The value of a binary operation.
+    pub fn binary(&mut self, op: BinaryOp, a: Value, b: Value) -> Value {
+        match op {
+            BinaryOp::Add => self.add(a, b),
+            BinaryOp::Sub => self.sub(a, b),
+            BinaryOp::Mul => self.mul(a, b),
+            BinaryOp::Div => self.div(a, b),
+            // Cranelift's fmin/fmax return NaN if either operand is NaN, like the IR.
+            BinaryOp::Min => self.min(a, b),
+            BinaryOp::Max => self.max(a, b),
+            BinaryOp::Atan2 => match self.libm() {
+                Some(l) => self.call_libm(l.atan2, &[a, b]),
+                None => self.atan2(a, b),
+            },
+            BinaryOp::Pow => match self.libm() {
+                Some(l) => self.call_libm(l.pow, &[a, b]),
+                None => self.pow(a, b).0,
+            },
+            BinaryOp::Mod => {
+                // a - b * floor(a / b), NaN when b == 0
+                let q = self.div(a, b);
+                let q = self.floor(q);
+                let bq = self.mul(b, q);
+                let r = self.sub(a, bq);
+                let zero = self.c(0.0);
+                let nan = self.c(f64::NAN);
+                let z = self.cmp(FloatCC::Equal, b, zero);
+                self.sel(z, nan, r)
+            }
+            BinaryOp::Lt => self.cmp_value(FloatCC::LessThan, a, b),
+            BinaryOp::Le => self.cmp_value(FloatCC::LessThanOrEqual, a, b),
+            BinaryOp::Eq => self.cmp_value(FloatCC::Equal, a, b),
+            // `NotEqual` is "unordered or not equal": true for NaN, like Rust's `!=`.
+            BinaryOp::Ne => self.cmp_value(FloatCC::NotEqual, a, b),
+            BinaryOp::And | BinaryOp::Or => {
+                let zero = self.c(0.0);
+                let ma = self.cmp(FloatCC::NotEqual, a, zero);
+                let mb = self.cmp(FloatCC::NotEqual, b, zero);
+                let m = if op == BinaryOp::And { self.and_m(ma, mb) } else { self.or_m(ma, mb) };
+                self.from_mask(m)
+            }
+        }
+    }
+
+    fn cmp_value(&mut self, cc: FloatCC, a: Value, b: Value) -> Value {
+        let m = self.cmp(cc, a, b);
+        self.from_mask(m)
+    }
+
+    /// `c != 0 ? a : b`.
+    pub fn select(&mut self, c: Value, a: Value, b: Value) -> Value {
+        let zero = self.c(0.0);
+        let m = self.cmp(FloatCC::NotEqual, c, zero);
+        self.sel(m, a, b)
+    }
+
+    fn scale(&mut self, d: [Value; 3], k: Value) -> [Value; 3] {
+        d.map(|d| self.mul(d, k))
+    }
+
+    fn combine(&mut self, a: [Value; 3], ka: Value, b: [Value; 3], kb: Value) -> [Value; 3] {
+        let mut out = a;
+        for i in 0..3 {
+            let x = self.mul(a[i], ka);
+            let y = self.mul(b[i], kb);
+            out[i] = self.add(x, y);
+        }
+        out
+    }
+
+    fn sel_d(&mut self, m: Mask, a: [Value; 3], b: [Value; 3]) -> [Value; 3] {
+        let mut out = a;
+        for i in 0..3 {
+            out[i] = self.sel(m, a[i], b[i]);
+        }
+        out
+    }
+
+    /// Forward-mode derivative of a unary operation; the rules are those of `Tape::eval_grad`.
+    pub fn dual_unary(&mut self, op: UnaryOp, a: Dual) -> Dual {
+        let zero = self.c(0.0);
+        let one = self.c(1.0);
+        let (v, k) = match op {
+            UnaryOp::Neg => {
+                let v = self.neg(a.v);
+                return Dual { v, d: a.d.map(|d| self.neg(d)) };
+            }
+            UnaryOp::Abs => {
+                let v = self.abs(a.v);
+                let m = self.cmp(FloatCC::LessThan, a.v, zero);
+                let minus_one = self.c(-1.0);
+                (v, self.sel(m, minus_one, one))
+            }
+            UnaryOp::Sqrt => {
+                let v = self.sqrt(a.v);
+                let half = self.c(0.5);
+                let k = self.div(half, v);
+                let m = self.cmp(FloatCC::GreaterThan, v, zero);
+                (v, self.sel(m, k, zero))
+            }
+            UnaryOp::Square => {
+                let v = self.mul(a.v, a.v);
+                (v, self.add(a.v, a.v))
+            }
+            UnaryOp::Sin | UnaryOp::Cos => {
+                let (s, c) = match self.libm() {
+                    Some(l) => (self.call_libm(l.sin, &[a.v]), self.call_libm(l.cos, &[a.v])),
+                    None => self.sin_cos(a.v),
+                };
+                if op == UnaryOp::Sin { (s, c) } else { (c, self.neg(s)) }
+            }
+            UnaryOp::Tan => {
+                let v = self.unary(op, a.v);
+                let v2 = self.mul(v, v);
+                (v, self.add(one, v2))
+            }
+            UnaryOp::Asin | UnaryOp::Acos => {
+                let v = self.unary(op, a.v);
+                let a2 = self.mul(a.v, a.v);
+                let r = self.sub(one, a2);
+                let r = self.sqrt(r);
+                let k = self.div(one, r);
+                (v, if op == UnaryOp::Asin { k } else { self.neg(k) })
+            }
+            UnaryOp::Atan => {
+                let v = self.unary(op, a.v);
+                let a2 = self.mul(a.v, a.v);
+                let r = self.add(one, a2);
+                (v, self.div(one, r))
+            }
+            UnaryOp::Exp => {
+                let v = self.unary(op, a.v);
+                (v, v)
+            }
+            UnaryOp::Ln => {
+                let v = self.unary(op, a.v);
+                (v, self.div(one, a.v))
+            }
+            UnaryOp::Floor | UnaryOp::Ceil | UnaryOp::Round | UnaryOp::Sign | UnaryOp::Not => {
+                (self.unary(op, a.v), zero)
+            }
+        };
+        Dual { v, d: self.scale(a.d, k) }
+    }
+
+    /// Forward-mode derivative of a binary operation; the rules are those of `Tape::eval_grad`.
+    pub fn dual_binary(&mut self, op: BinaryOp, a: Dual, b: Dual) -> Dual {
+        let one = self.c(1.0);
+        let zero = self.c(0.0);
+        match op {
+            BinaryOp::Add | BinaryOp::Sub => {
+                let v = self.binary(op, a.v, b.v);
+                let mut d = a.d;
+                for i in 0..3 {
+                    d[i] = self.binary(op, a.d[i], b.d[i]);
+                }
+                Dual { v, d }
+            }
+            BinaryOp::Mul => {
+                let v = self.mul(a.v, b.v);
+                Dual { v, d: self.combine(a.d, b.v, b.d, a.v) }
+            }
+            BinaryOp::Div => {
+                let v = self.div(a.v, b.v);
+                let ka = self.div(one, b.v);
+                let b2 = self.mul(b.v, b.v);
+                let na = self.neg(a.v);
+                let kb = self.div(na, b2);
+                Dual { v, d: self.combine(a.d, ka, b.d, kb) }
+            }
+            BinaryOp::Min | BinaryOp::Max => {
+                let v = self.binary(op, a.v, b.v);
+                let cc = if op == BinaryOp::Min {
+                    FloatCC::LessThanOrEqual
+                } else {
+                    FloatCC::GreaterThanOrEqual
+                };
+                let m = self.cmp(cc, a.v, b.v);
+                Dual { v, d: self.sel_d(m, a.d, b.d) }
+            }
+            BinaryOp::Atan2 => {
+                let v = self.binary(op, a.v, b.v);
+                let a2 = self.mul(a.v, a.v);
+                let b2 = self.mul(b.v, b.v);
+                let r2 = self.add(a2, b2);
+                let ka = self.div(b.v, r2);
+                let na = self.neg(a.v);
+                let kb = self.div(na, r2);
+                let d = self.combine(a.d, ka, b.d, kb);
+                let m = self.cmp(FloatCC::GreaterThan, r2, zero);
+                let d = self.sel_d(m, d, [zero; 3]);
+                Dual { v, d }
+            }
+            BinaryOp::Pow => {
+                let (v, ln_a) = match self.libm() {
+                    Some(l) => {
+                        let v = self.call_libm(l.pow, &[a.v, b.v]);
+                        (v, self.call_libm(l.ln, &[a.v]))
+                    }
+                    None => self.pow(a.v, b.v),
+                };
+                // d/da = b a^(b-1), taken as 0 at a == 0; d/db = a^b ln a, taken as 0 for a <= 0
+                let da = match self.libm() {
+                    Some(l) => {
+                        let bm1 = self.sub(b.v, one);
+                        let p = self.call_libm(l.pow, &[a.v, bm1]);
+                        self.mul(b.v, p)
+                    }
+                    None => {
+                        let bv = self.mul(b.v, v);
+                        self.div(bv, a.v)
+                    }
+                };
+                let m = self.cmp(FloatCC::NotEqual, a.v, zero);
+                let da = self.sel(m, da, zero);
+                let db = self.mul(v, ln_a);
+                let m = self.cmp(FloatCC::GreaterThan, a.v, zero);
+                let db = self.sel(m, db, zero);
+                Dual { v, d: self.combine(a.d, da, b.d, db) }
+            }
+            BinaryOp::Mod => {
+                let v = self.binary(op, a.v, b.v);
+                let q = self.div(a.v, b.v);
+                let q = self.floor(q);
+                let nq = self.neg(q);
+                Dual { v, d: self.combine(a.d, one, b.d, nq) }
+            }
+            BinaryOp::Lt
+            | BinaryOp::Le
+            | BinaryOp::Eq
+            | BinaryOp::Ne
+            | BinaryOp::And
+            | BinaryOp::Or => Dual { v: self.binary(op, a.v, b.v), d: [zero; 3] },
+        }
+    }
+
+    /// Emits the whole tape on values; `inputs` are x, y, z.
+    pub fn tape(&mut self, tape: &Tape, inputs: [Value; 3]) -> Value {
+        let mut slots: Vec<Value> = Vec::with_capacity(tape.ops.len());
+        for op in &tape.ops {
+            let v = match *op {
+                TapeOp::Input(axis) => inputs[axis_index(axis)],
+                TapeOp::Const(c) => self.c(c),
+                TapeOp::Unary(op, a) => self.unary(op, slots[a as usize]),
+                TapeOp::Binary(op, a, b) => self.binary(op, slots[a as usize], slots[b as usize]),
+                TapeOp::Select(c, a, b) => {
+                    self.select(slots[c as usize], slots[a as usize], slots[b as usize])
+                }
+            };
+            slots.push(v);
+        }
+        match slots.last() {
+            Some(&v) => v,
+            None => self.c(f64::NAN),
+        }
+    }
+
+    /// Emits the tape several times, interleaved op by op (see the module docs).
+    pub fn tape_interleaved(&mut self, tape: &Tape, inputs: &[[Value; 3]]) -> Vec<Value> {
+        let n = inputs.len();
+        let mut slots: Vec<Vec<Value>> = Vec::with_capacity(tape.ops.len());
+        for op in &tape.ops {
+            let vals: Vec<Value> = match *op {
+                TapeOp::Input(axis) => inputs.iter().map(|p| p[axis_index(axis)]).collect(),
+                TapeOp::Const(c) => {
+                    let v = self.c(c);
+                    vec![v; n]
+                }
+                TapeOp::Unary(op, a) => {
+                    (0..n).map(|u| self.unary(op, slots[a as usize][u])).collect()
+                }
+                TapeOp::Binary(op, a, b) => (0..n)
+                    .map(|u| self.binary(op, slots[a as usize][u], slots[b as usize][u]))
+                    .collect(),
+                TapeOp::Select(c, a, b) => (0..n)
+                    .map(|u| {
+                        self.select(
+                            slots[c as usize][u],
+                            slots[a as usize][u],
+                            slots[b as usize][u],
+                        )
+                    })
+                    .collect(),
+            };
+            slots.push(vals);
+        }
+        match slots.pop() {
+            Some(v) => v,
+            None => {
+                let v = self.c(f64::NAN);
+                vec![v; n]
+            }
+        }
+    }
+
+    /// Emits the tape on dual numbers.
+    pub fn tape_dual(&mut self, tape: &Tape, inputs: [Value; 3]) -> Dual {
+        let zero = self.c(0.0);
+        let one = self.c(1.0);
+        let mut slots: Vec<Dual> = Vec::with_capacity(tape.ops.len());
+        for op in &tape.ops {
+            let v = match *op {
+                TapeOp::Input(axis) => {
+                    let i = axis_index(axis);
+                    let mut d = [zero; 3];
+                    d[i] = one;
+                    Dual { v: inputs[i], d }
+                }
+                TapeOp::Const(c) => Dual { v: self.c(c), d: [zero; 3] },
+                TapeOp::Unary(op, a) => self.dual_unary(op, slots[a as usize]),
+                TapeOp::Binary(op, a, b) => {
+                    self.dual_binary(op, slots[a as usize], slots[b as usize])
+                }
+                TapeOp::Select(c, a, b) => {
+                    let (c, a, b) = (slots[c as usize], slots[a as usize], slots[b as usize]);
+                    let z = self.c(0.0);
+                    let m = self.cmp(FloatCC::NotEqual, c.v, z);
+                    let v = self.sel(m, a.v, b.v);
+                    Dual { v, d: self.sel_d(m, a.d, b.d) }
+                }
+            };
+            slots.push(v);
+        }
+        match slots.last() {
+            Some(&d) => d,
+            None => {
+                let nan = self.c(f64::NAN);
+                Dual { v: nan, d: [nan; 3] }
+            }
+        }
+    }
+}
+
+fn axis_index(axis: Axis) -> usize {
+    match axis {
+        Axis::X => 0,
+        Axis::Y => 1,
+        Axis::Z => 2,
+    }
+}
+
+/// The kernels that can be generated from a tape.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) enum Kernel {
+    /// `fn(x: f32, y: f32, z: f32) -> f32`
+    Scalar,
+    /// `fn(xs: *const f32, ys: *const f32, zs: *const f32, out: *mut f32, n: usize)`
+    BatchSoa,
+    /// `fn(xyz: *const f32, out: *mut f32, n: usize)`, points interleaved
+    BatchInterleaved,
+    /// `fn(x: f32, y: f32, z: f32, grad: *mut f32) -> f32`
+    Grad,
+    /// `fn(xs, ys, zs: *const f32, out, dx, dy, dz: *mut f32, n: usize)`
+    GradBatchSoa,
+    /// `fn(x: f64, y: f64, z: f64, grad: *mut f64) -> f64`
+    GradF64,
+}
+
+impl Kernel {
+    /// The signature of the kernel's function.
+    pub fn signature(self, t: &Target) -> Signature {
+        let mut sig = Signature::new(t.frontend.default_call_conv);
+        let p = AbiParam::new(t.ptr());
+        let f = AbiParam::new(F32);
+        let d = AbiParam::new(F64);
+        let (params, ret): (Vec<AbiParam>, Vec<AbiParam>) = match self {
+            Kernel::Scalar => (vec![f; 3], vec![f]),
+            Kernel::BatchSoa => (vec![p; 5], vec![]),
+            Kernel::BatchInterleaved => (vec![p; 3], vec![]),
+            Kernel::Grad => (vec![f, f, f, p], vec![f]),
+            Kernel::GradBatchSoa => (vec![p; 8], vec![]),
+            Kernel::GradF64 => (vec![d, d, d, p], vec![d]),
+        };
+        sig.params = params;
+        sig.returns = ret;
+        sig
+    }
+}
+
+/// Builds the Cranelift function of one kernel. `libm` is needed (only) for [`Kernel::GradF64`].
+pub(crate) fn build(
+    tape: &Tape,
+    kernel: Kernel,
+    t: &Target,
+    libm: Option<Libm>,
+    name: UserFuncName,
+    fctx: &mut FunctionBuilderContext,
+) -> Function {
+    let mut func = Function::with_name_signature(name, kernel.signature(t));
+    let mut b = FunctionBuilder::new(&mut func, fctx);
+    let entry = b.create_block();
+    b.append_block_params_for_function_params(entry);
+    b.switch_to_block(entry);
+    let params = b.block_params(entry).to_vec();
+    let ptr = t.ptr();
+    match kernel {
+        Kernel::Scalar => {
+            let mut e = Emit { b: &mut b, ty: F32, fma: t.fma, libm: None, ptr };
+            let v = e.tape(tape, [params[0], params[1], params[2]]);
+            b.ins().return_(&[v]);
+        }
+        Kernel::Grad | Kernel::GradF64 => {
+            let (ty, lm) = if kernel == Kernel::GradF64 {
+                let lm = libm.map(|l| {
+                    let mut s1 = Signature::new(t.frontend.default_call_conv);
+                    s1.params.push(AbiParam::new(F64));
+                    s1.returns.push(AbiParam::new(F64));
+                    let mut s2 = s1.clone();
+                    s2.params.push(AbiParam::new(F64));
+                    (l, b.import_signature(s1), b.import_signature(s2))
+                });
+                (F64, lm)
+            } else {
+                (F32, None)
+            };
+            let mut e = Emit { b: &mut b, ty, fma: t.fma, libm: lm, ptr };
+            let d = e.tape_dual(tape, [params[0], params[1], params[2]]);
+            let size = ty.bytes() as i32;
+            for (i, &g) in d.d.iter().enumerate() {
+                b.ins().store(mem(), g, params[3], size * i as i32);
+            }
+            b.ins().return_(&[d.v]);
+        }
+        Kernel::BatchSoa | Kernel::BatchInterleaved | Kernel::GradBatchSoa => {
+            build_loop(&mut b, tape, kernel, t, &params);
+        }
+    }
+    b.seal_all_blocks();
+    b.finalize(t.frontend);
+    func
+}
+
+/// A counted loop over points: a main loop taking `step` points per iteration with `f32x4`
+/// vectors, then a scalar loop for the remaining `n % step` points.
+fn build_loop(b: &mut FunctionBuilder, tape: &Tape, kernel: Kernel, t: &Target, params: &[Value]) {
+    let ptr = t.ptr();
+    let n = *params.last().expect("loop kernels take n");
+    let unroll = if kernel == Kernel::GradBatchSoa { 1 } else { t.unroll.max(1) };
+    let step = 4 * unroll as i64;
+
+    let vec_head = b.create_block();
+    let vec_body = b.create_block();
+    let tail_head = b.create_block();
+    let tail_body = b.create_block();
+    let exit = b.create_block();
+    b.append_block_param(vec_head, ptr);
+    b.append_block_param(tail_head, ptr);
+
+    let zero = b.ins().iconst(ptr, 0);
+    b.ins().jump(vec_head, &[BlockArg::Value(zero)]);
+
+    // vec_head(i): if i + step <= n { vec_body } else { tail_head(i) }
+    b.switch_to_block(vec_head);
+    let i = b.block_params(vec_head)[0];
+    let end = b.ins().iadd_imm_s(i, step);
+    let fits = b.ins().icmp(IntCC::UnsignedLessThanOrEqual, end, n);
+    b.ins().brif(fits, vec_body, &[], tail_head, &[BlockArg::Value(i)]);
+
+    b.switch_to_block(vec_body);
+    {
+        let mut e = Emit { b, ty: F32X4, fma: t.fma, libm: None, ptr };
+        emit_points(&mut e, tape, kernel, params, i, unroll);
+    }
+    let next = b.ins().iadd_imm_s(i, step);
+    b.ins().jump(vec_head, &[BlockArg::Value(next)]);
+
+    // tail_head(i): if i < n { tail_body } else { exit }
+    b.switch_to_block(tail_head);
+    let i = b.block_params(tail_head)[0];
+    let more = b.ins().icmp(IntCC::UnsignedLessThan, i, n);
+    b.ins().brif(more, tail_body, &[], exit, &[]);
+
+    b.switch_to_block(tail_body);
+    {
+        let mut e = Emit { b, ty: F32, fma: t.fma, libm: None, ptr };
+        emit_points(&mut e, tape, kernel, params, i, 1);
+    }
+    let next = b.ins().iadd_imm_s(i, 1);
+    b.ins().jump(tail_head, &[BlockArg::Value(next)]);
+
+    b.switch_to_block(exit);
+    b.ins().return_(&[]);
+}
+
+/// Loads `unroll` groups of points starting at point `i`, evaluates them, stores the results.
+fn emit_points(
+    e: &mut Emit,
+    tape: &Tape,
+    kernel: Kernel,
+    params: &[Value],
+    i: Value,
+    unroll: usize,
+) {
+    let ty = e.ty;
+    let lane_bytes = ty.bytes() as i32; // 4 for f32, 16 for f32x4
+    let lanes = ty.lane_count() as i32;
+    // Byte offset of point i in an f32 array.
+    let off = e.b.ins().ishl_imm_s(i, 2);
+    let addr = |e: &mut Emit, base: Value| e.b.ins().iadd(base, off);
+    match kernel {
+        Kernel::BatchSoa | Kernel::GradBatchSoa => {
+            let bases = [addr(e, params[0]), addr(e, params[1]), addr(e, params[2])];
+            let inputs: Vec<[Value; 3]> = (0..unroll)
+                .map(|u| bases.map(|p| e.b.ins().load(ty, mem(), p, lane_bytes * u as i32)))
+                .collect();
+            if kernel == Kernel::BatchSoa {
+                let out = addr(e, params[3]);
+                let vals = e.tape_interleaved(tape, &inputs);
+                for (u, v) in vals.into_iter().enumerate() {
+                    e.b.ins().store(mem(), v, out, lane_bytes * u as i32);
+                }
+            } else {
+                let outs = [params[3], params[4], params[5], params[6]].map(|p| addr(e, p));
+                let d = e.tape_dual(tape, inputs[0]);
+                e.b.ins().store(mem(), d.v, outs[0], 0);
+                for k in 0..3 {
+                    e.b.ins().store(mem(), d.d[k], outs[k + 1], 0);
+                }
+            }
+        }
+        Kernel::BatchInterleaved => {
+            // Point i starts at byte 12 i.
+            let off3 = e.b.ins().imul_imm_s(off, 3);
+            let base = e.b.ins().iadd(params[0], off3);
+            let inputs: Vec<[Value; 3]> = (0..unroll)
+                .map(|u| {
+                    let mut xyz = [Value::from_u32(0); 3];
+                    for (k, slot) in xyz.iter_mut().enumerate() {
+                        let at = |lane: i32| 12 * (lanes * u as i32 + lane) + 4 * k as i32;
+                        *slot = if lanes == 1 {
+                            e.b.ins().load(F32, mem(), base, at(0))
+                        } else {
+                            let first = e.b.ins().load(F32, mem(), base, at(0));
+                            let mut v = e.b.ins().scalar_to_vector(F32X4, first);
+                            for lane in 1..lanes {
+                                let s = e.b.ins().load(F32, mem(), base, at(lane));
+                                v = e.b.ins().insertlane(v, s, lane as u8);
+                            }
+                            v
+                        };
+                    }
+                    xyz
+                })
+                .collect();
+            let out = e.b.ins().iadd(params[1], off);
+            let vals = e.tape_interleaved(tape, &inputs);
+            for (u, v) in vals.into_iter().enumerate() {
+                e.b.ins().store(mem(), v, out, lane_bytes * u as i32);
+            }
+        }
+        Kernel::Scalar | Kernel::Grad | Kernel::GradF64 => unreachable!("not a loop kernel"),
+    }
+}
+
+/// Checks that every operand refers to an earlier instruction.
+pub(crate) fn validate(tape: &Tape) -> Result<(), (usize, u32)> {
+    for (i, op) in tape.ops.iter().enumerate() {
+        let (count, operands) = match *op {
+            TapeOp::Input(_) | TapeOp::Const(_) => (0, [0; 3]),
+            TapeOp::Unary(_, a) => (1, [a, 0, 0]),
+            TapeOp::Binary(_, a, b) => (2, [a, b, 0]),
+            TapeOp::Select(c, a, b) => (3, [c, a, b]),
+        };
+        if let Some(&bad) = operands[..count].iter().find(|&&s| s as usize >= i) {
+            return Err((i, bad));
+        }
+    }
+    Ok(())
+}

@@ -1,0 +1,366 @@
+//! Native code for a [`Tape`](crate::ir::Tape), generated with Cranelift.
+//!
+//! [`JitFunction::new`] compiles a tape into five kernels at once: a scalar `f32` evaluator, a
+//! batch `f32` evaluator over structure-of-arrays inputs (SIMD `f32x4`, several vectors in
+//! flight per loop iteration, scalar tail), a scalar and a batch forward-mode gradient
+//! (dual numbers in the generated code), and an `f64` value-and-gradient kernel for
+//! optimisers. [`compile_object`] writes the same code ahead of time as a relocatable object
+//! file with C entry points (see [`c_header`]); [`clif_text`] shows the Cranelift IR.
+//!
+//! ```
+//! use flock_compiler::ir::{Axis, BinaryOp, Graph, UnaryOp};
+//! use flock_compiler::jit::JitFunction;
+//!
+//! // The unit sphere: sqrt(x^2 + y^2 + z^2) - 1
+//! let mut g = Graph::new();
+//! let (x, y, z) = (g.input(Axis::X), g.input(Axis::Y), g.input(Axis::Z));
+//! let (x2, y2, z2) = (g.unary(UnaryOp::Square, x), g.unary(UnaryOp::Square, y), g.unary(UnaryOp::Square, z));
+//! let s = g.binary(BinaryOp::Add, x2, y2);
+//! let s = g.binary(BinaryOp::Add, s, z2);
+//! let r = g.unary(UnaryOp::Sqrt, s);
+//! let one = g.constant(1.0);
+//! let d = g.binary(BinaryOp::Sub, r, one);
+//! let f = JitFunction::new(&g.tape(d))?;
+//!
+//! assert_eq!(f.eval(3.0, 4.0, 0.0), 4.0);
+//!
+//! let xs = [0.0, 2.0, 0.0];
+//! let ys = [0.0, 0.0, 0.5];
+//! let zs = [0.0, 0.0, 0.0];
+//! let mut out = [0.0; 3];
+//! f.eval_batch(&xs, &ys, &zs, &mut out);
+//! assert_eq!(out, [-1.0, 1.0, -0.5]);
+//!
+//! let (v, grad) = f.eval_grad(3.0, 4.0, 0.0);
+//! assert_eq!(v, 4.0);
+//! assert!((grad[0] - 0.6).abs() < 1e-6 && (grad[1] - 0.8).abs() < 1e-6);
+//!
+//! let (v, grad) = f.eval_grad_f64([0.0, 0.0, 2.0]);
+//! assert_eq!((v, grad), (1.0, [0.0, 0.0, 1.0]));
+//! # Ok::<(), flock_compiler::jit::JitError>(())
+//! ```
+//!
+//! # Accuracy
+//! The `f32` kernels compute every tape operation in `f32`. Arithmetic, `sqrt`, `abs`,
+//! `min`/`max` (NaN-propagating, like the IR), `floor`/`ceil`/`round` (half to even) and the
+//! comparisons are single Cranelift instructions, correctly rounded, so they differ from the
+//! `f64` interpreter only by the rounding of `f32`. The transcendental functions are inline
+//! polynomial approximations whose error bounds are documented in `math.rs`: 2-3 ulp (pow:
+//! more for results with large exponents). The `f64` kernel calls `libm` for the
+//! transcendentals and agrees with [`Tape::eval_grad`](crate::ir::Tape::eval_grad) to rounding.
+//!
+//! # Memory protection
+//! Code is written into pages mapped read-write by cranelift-jit's default memory provider
+//! (`SystemMemoryProvider`) and switched to read-execute by `finalize_definitions` before any
+//! pointer to it is taken; no page is ever writable and executable at once (W^X). This module
+//! selects no other provider.
+
+mod lower;
+mod math;
+mod object;
+
+use std::mem::ManuallyDrop;
+use std::sync::OnceLock;
+
+use cranelift_codegen::ir::UserFuncName;
+use cranelift_codegen::isa::OwnedTargetIsa;
+use cranelift_codegen::settings::{self, Configurable};
+use cranelift_frontend::FunctionBuilderContext;
+use cranelift_jit::{JITBuilder, JITModule};
+use cranelift_module::{Linkage, Module};
+
+use crate::ir::Tape;
+use lower::{Kernel, Libm, Target};
+
+pub use object::{c_header, clif_text, compile_object};
+
+/// Vectors of four lanes evaluated per iteration of the batch loop.
+const UNROLL: usize = 4;
+
+/// Why a tape could not be compiled.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[non_exhaustive]
+pub enum JitError {
+    /// Cranelift has no back end for the machine this runs on.
+    #[error("cranelift does not support this host: {0}")]
+    UnsupportedHost(String),
+    /// The target triple is unknown, or its back end is not compiled in.
+    #[error("unsupported target `{triple}`: {reason}")]
+    UnsupportedTarget {
+        /// The triple that was asked for.
+        triple: String,
+        /// What Cranelift said.
+        reason: String,
+    },
+    /// A tape instruction uses a slot that is not computed before it.
+    #[error("tape instruction {index} uses slot {operand}, which is not computed before it")]
+    InvalidTape {
+        /// The instruction.
+        index: usize,
+        /// The operand slot it refers to.
+        operand: u32,
+    },
+    /// Cranelift's verifier rejected a generated function, or code generation failed.
+    #[error("cranelift failed to compile `{function}`: {message}")]
+    Codegen {
+        /// The kernel being compiled.
+        function: &'static str,
+        /// Cranelift's message.
+        message: String,
+    },
+    /// Writing the object file failed.
+    #[error("failed to write the object file: {0}")]
+    Object(String),
+}
+
+type ScalarFn = unsafe extern "C" fn(f32, f32, f32) -> f32;
+type BatchFn = unsafe extern "C" fn(*const f32, *const f32, *const f32, *mut f32, usize);
+type GradFn = unsafe extern "C" fn(f32, f32, f32, *mut f32) -> f32;
+type GradBatchFn = unsafe extern "C" fn(
+    *const f32,
+    *const f32,
+    *const f32,
+    *mut f32,
+    *mut f32,
+    *mut f32,
+    *mut f32,
+    usize,
+);
+type GradF64Fn = unsafe extern "C" fn(f64, f64, f64, *mut f64) -> f64;
+
+/// A tape compiled to native code for this machine.
+///
+/// All kernels are pure functions of their arguments, so one `JitFunction` can be shared by
+/// any number of threads. The code is freed when it is dropped.
+pub struct JitFunction {
+    module: ManuallyDrop<JITModule>,
+    scalar: ScalarFn,
+    batch: BatchFn,
+    grad: GradFn,
+    grad_batch: GradBatchFn,
+    grad_f64: GradF64Fn,
+}
+
+// SAFETY: after `finalize_definitions` the module is never used again except to free its memory
+// in `Drop`, which has exclusive access; the generated functions read only their arguments
+// and write only through the output pointers each call passes, so concurrent calls are fine.
+unsafe impl Send for JitFunction {}
+// SAFETY: see `Send`: `&JitFunction` only gives access to the (pure) function pointers.
+unsafe impl Sync for JitFunction {}
+
+impl std::fmt::Debug for JitFunction {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("JitFunction").finish_non_exhaustive()
+    }
+}
+
+impl Drop for JitFunction {
+    fn drop(&mut self) {
+        // SAFETY: the module is taken exactly once, here; no pointer into its code escapes
+        // `self` (the function pointers are private), and `&mut self` means no call is running.
+        unsafe { ManuallyDrop::take(&mut self.module).free_memory() }
+    }
+}
+
+/// The host ISA with Flock's settings, built once per process.
+fn host_isa() -> Result<OwnedTargetIsa, JitError> {
+    static ISA: OnceLock<Result<OwnedTargetIsa, JitError>> = OnceLock::new();
+    ISA.get_or_init(|| {
+        let host = |e: &dyn std::fmt::Display| JitError::UnsupportedHost(e.to_string());
+        let mut flags = settings::builder();
+        for (name, value) in [("opt_level", "speed"), ("is_pic", "false")] {
+            flags.set(name, value).map_err(|e| host(&e))?;
+        }
+        let isa = cranelift_native::builder().map_err(|e| host(&e))?;
+        isa.finish(settings::Flags::new(flags)).map_err(|e| host(&e))
+    })
+    .clone()
+}
+
+/// Code-generation choices for an ISA.
+pub(crate) fn target_for(isa: &OwnedTargetIsa) -> Target {
+    let fma = isa.name() == "aarch64"
+        || isa.isa_flags().iter().any(|f| f.name == "has_fma" && f.as_bool() == Some(true));
+    Target { frontend: isa.frontend_config(), fma, unroll: UNROLL }
+}
+
+extern "C" fn libm_sin(x: f64) -> f64 {
+    libm::sin(x)
+}
+extern "C" fn libm_cos(x: f64) -> f64 {
+    libm::cos(x)
+}
+extern "C" fn libm_tan(x: f64) -> f64 {
+    libm::tan(x)
+}
+extern "C" fn libm_asin(x: f64) -> f64 {
+    libm::asin(x)
+}
+extern "C" fn libm_acos(x: f64) -> f64 {
+    libm::acos(x)
+}
+extern "C" fn libm_atan(x: f64) -> f64 {
+    libm::atan(x)
+}
+extern "C" fn libm_exp(x: f64) -> f64 {
+    libm::exp(x)
+}
+extern "C" fn libm_ln(x: f64) -> f64 {
+    libm::log(x)
+}
+extern "C" fn libm_atan2(y: f64, x: f64) -> f64 {
+    libm::atan2(y, x)
+}
+extern "C" fn libm_pow(a: f64, b: f64) -> f64 {
+    libm::pow(a, b)
+}
+
+fn libm_addresses() -> Libm {
+    Libm {
+        sin: libm_sin as *const () as usize,
+        cos: libm_cos as *const () as usize,
+        tan: libm_tan as *const () as usize,
+        asin: libm_asin as *const () as usize,
+        acos: libm_acos as *const () as usize,
+        atan: libm_atan as *const () as usize,
+        exp: libm_exp as *const () as usize,
+        ln: libm_ln as *const () as usize,
+        atan2: libm_atan2 as *const () as usize,
+        pow: libm_pow as *const () as usize,
+    }
+}
+
+pub(crate) fn validate(tape: &Tape) -> Result<(), JitError> {
+    lower::validate(tape).map_err(|(index, operand)| JitError::InvalidTape { index, operand })
+}
+
+pub(crate) fn codegen_error(function: &'static str) -> impl Fn(cranelift_module::ModuleError) -> JitError {
+    move |e| JitError::Codegen { function, message: format!("{e:?}") }
+}
+
+impl JitFunction {
+    /// Compiles `tape` for this machine.
+    ///
+    /// An empty tape compiles to functions returning NaN, like [`Tape::eval`].
+    pub fn new(tape: &Tape) -> Result<Self, JitError> {
+        validate(tape)?;
+        let isa = host_isa()?;
+        let target = target_for(&isa);
+        let mut module =
+            JITModule::new(JITBuilder::with_isa(isa, cranelift_module::default_libcall_names()));
+        let mut ctx = module.make_context();
+        let mut fctx = FunctionBuilderContext::new();
+        let kernels = [
+            ("flock_sdf", Kernel::Scalar),
+            ("flock_sdf_batch", Kernel::BatchSoa),
+            ("flock_sdf_grad", Kernel::Grad),
+            ("flock_sdf_grad_batch", Kernel::GradBatchSoa),
+            ("flock_sdf_grad_f64", Kernel::GradF64),
+        ];
+        let mut ids = Vec::with_capacity(kernels.len());
+        for (name, kernel) in kernels {
+            let err = codegen_error(name);
+            let id = module
+                .declare_function(name, Linkage::Local, &kernel.signature(&target))
+                .map_err(&err)?;
+            let fname = UserFuncName::user(0, id.as_u32());
+            ctx.func = lower::build(tape, kernel, &target, Some(libm_addresses()), fname, &mut fctx);
+            module.define_function(id, &mut ctx).map_err(&err)?;
+            module.clear_context(&mut ctx);
+            ids.push(id);
+        }
+        module.finalize_definitions().map_err(codegen_error("finalize"))?;
+        let ptr = |i: usize| module.get_finalized_function(ids[i]);
+        // SAFETY: each pointer is the entry of a finalized (read-execute) function that was
+        // built with exactly the signature of the type it is cast to, in the ISA's default
+        // calling convention, which is `extern "C"` on every supported target.
+        let (scalar, batch, grad, grad_batch, grad_f64) = unsafe {
+            (
+                std::mem::transmute::<*const u8, ScalarFn>(ptr(0)),
+                std::mem::transmute::<*const u8, BatchFn>(ptr(1)),
+                std::mem::transmute::<*const u8, GradFn>(ptr(2)),
+                std::mem::transmute::<*const u8, GradBatchFn>(ptr(3)),
+                std::mem::transmute::<*const u8, GradF64Fn>(ptr(4)),
+            )
+        };
+        Ok(JitFunction { module: ManuallyDrop::new(module), scalar, batch, grad, grad_batch, grad_f64 })
+    }
+
+    /// The value at one point.
+    pub fn eval(&self, x: f32, y: f32, z: f32) -> f32 {
+        // SAFETY: the function takes three floats by value and touches no memory.
+        unsafe { (self.scalar)(x, y, z) }
+    }
+
+    /// `out[i] = f(xs[i], ys[i], zs[i])` for every `i`, four lanes at a time.
+    ///
+    /// # Panics
+    /// If the four slices do not have the same length.
+    pub fn eval_batch(&self, xs: &[f32], ys: &[f32], zs: &[f32], out: &mut [f32]) {
+        let n = out.len();
+        assert!(
+            xs.len() == n && ys.len() == n && zs.len() == n,
+            "eval_batch: input lengths {}, {}, {} differ from the output length {n}",
+            xs.len(),
+            ys.len(),
+            zs.len()
+        );
+        // SAFETY: the kernel reads `n` floats from each input and writes `n` floats to `out`,
+        // all of which the slices own; `out` does not alias the inputs (`&mut`).
+        unsafe { (self.batch)(xs.as_ptr(), ys.as_ptr(), zs.as_ptr(), out.as_mut_ptr(), n) }
+    }
+
+    /// The value and gradient `[d/dx, d/dy, d/dz]` at one point, by forward-mode
+    /// differentiation with the rules of [`Tape::eval_grad`].
+    pub fn eval_grad(&self, x: f32, y: f32, z: f32) -> (f32, [f32; 3]) {
+        let mut g = [0.0f32; 3];
+        // SAFETY: the kernel writes three floats to the pointer, which `g` provides.
+        let v = unsafe { (self.grad)(x, y, z, g.as_mut_ptr()) };
+        (v, g)
+    }
+
+    /// Values and gradients of many points: `out[i]` and `(grad[0][i], grad[1][i],
+    /// grad[2][i])` at `(xs[i], ys[i], zs[i])`.
+    ///
+    /// # Panics
+    /// If the slices do not all have the same length.
+    pub fn eval_grad_batch(
+        &self,
+        xs: &[f32],
+        ys: &[f32],
+        zs: &[f32],
+        out: &mut [f32],
+        grad: [&mut [f32]; 3],
+    ) {
+        let n = out.len();
+        let [dx, dy, dz] = grad;
+        assert!(
+            [xs.len(), ys.len(), zs.len(), dx.len(), dy.len(), dz.len()].iter().all(|&l| l == n),
+            "eval_grad_batch: all slices must have the length of `out` ({n})"
+        );
+        // SAFETY: the kernel reads `n` floats from each input and writes `n` floats to each
+        // output; the outputs are distinct `&mut` slices, so nothing aliases.
+        unsafe {
+            (self.grad_batch)(
+                xs.as_ptr(),
+                ys.as_ptr(),
+                zs.as_ptr(),
+                out.as_mut_ptr(),
+                dx.as_mut_ptr(),
+                dy.as_mut_ptr(),
+                dz.as_mut_ptr(),
+                n,
+            )
+        }
+    }
+
+    /// The value and gradient at one point in `f64`, for optimisers (transcendentals call
+    /// `libm`, like the interpreter).
+    pub fn eval_grad_f64(&self, p: [f64; 3]) -> (f64, [f64; 3]) {
+        let mut g = [0.0f64; 3];
+        // SAFETY: the kernel writes three doubles to the pointer, which `g` provides, and
+        // calls only the pure `libm` wrappers of this module.
+        let v = unsafe { (self.grad_f64)(p[0], p[1], p[2], g.as_mut_ptr()) };
+        (v, g)
+    }
+}
