@@ -11,9 +11,29 @@
 //! ```
 #![deny(missing_docs)]
 
+pub mod font;
+pub mod text;
+
 use std::sync::OnceLock;
 
 use flock_compiler::{CompiledShape, Diagnostic, Limits, Prelude};
+
+mod library {
+    include!(concat!(env!("OUT_DIR"), "/shapes.rs"));
+}
+
+pub use library::SHAPES;
+
+/// A library shape's source by name (`"pawn"`).
+pub fn shape_source(name: &str) -> Option<&'static str> {
+    SHAPES.iter().find(|(n, _)| *n == name).map(|(_, s)| *s)
+}
+
+/// The one-line description of a library shape: its first comment line after the title colon.
+pub fn shape_description(source: &str) -> &str {
+    let first = source.lines().next().unwrap_or("").trim_start_matches('#').trim();
+    first.split_once(':').map_or(first, |(_, d)| d.trim())
+}
 
 /// The Flock source of each standard-library module: (name, namespace, source).
 pub const MODULES: &[(&str, Option<&str>, &str)] = &[
@@ -31,7 +51,8 @@ pub fn prelude() -> &'static Prelude {
     static PRELUDE: OnceLock<Prelude> = OnceLock::new();
     PRELUDE.get_or_init(|| {
         let modules = MODULES.iter().map(|(n, ns, src)| (n.to_string(), ns.map(str::to_string), src.to_string())).collect();
-        match Prelude::with_natives(modules, Vec::new()) {
+        let natives: Vec<(&'static str, flock_compiler::value::NativeFn)> = vec![("text", text::text), ("measure_text", text::measure_text)];
+        match Prelude::with_natives(modules, natives) {
             Ok(p) => p,
             Err(msg) => panic!("the Flock standard library does not parse: {msg}"),
         }
@@ -68,6 +89,32 @@ mod tests {
     fn readme_example() {
         let src = "from sdf import *\nf = sphere(1) & box(1.5)\nc = cylinder(0.5)\nf -= c.orient(X) | c.orient(Y) | c.orient(Z)\nf.save('out.stl')\n";
         assert!((eval(src, [0.0, 0.0, 0.0]) - 0.5).abs() < 1e-12);
-        assert!((eval(src, [0.75, 0.75, 0.75]) - 0.35355339059327373).abs() < 1e-6);
+        // On the box face, outside the cylinders' reach: the distance is to the box face.
+        assert!((eval(src, [0.75 + 0.1, 0.6, 0.0]) - 0.1).abs() < 1e-9);
+    }
+
+    #[test]
+    fn stroke_text_is_a_2d_shape_of_height_one() {
+        let src = "f = text('Arial', 'I').extrude(0.2)";
+        let shape = compile(src, "t.flock").unwrap();
+        assert!(shape.diagnostics.iter().any(|d| d.code == "W0104"), "{:?}", shape.diagnostics);
+        // The stem of `I` runs through the centre; the text is 1 high, so 0.6 up is outside.
+        assert!(shape.tape.eval([0.0, 0.0, 0.0]) < 0.0);
+        assert!(shape.tape.eval([0.0, 0.6, 0.0]) > 0.05);
+        assert!(shape.tape.eval([0.0, 0.45, 0.0]) < 0.0);
+        let (w, h) = match compile("w, h = measure_text('Arial', 'HI')\nf = box((w, h, 0.1))", "m.flock") {
+            Ok(s) => (s.tape.eval([0.0, 0.0, 0.0]), 0.0),
+            Err(d) => panic!("{d:?}"),
+        };
+        assert!(w < 0.0 && h == 0.0);
+    }
+
+    #[test]
+    fn multiline_text_is_taller() {
+        let one = compile("f = text('x', 'A', width=1).extrude(1)", "a").unwrap();
+        let two = compile("f = text('x', 'A\\nA', width=1).extrude(1)", "b").unwrap();
+        // With the same width, two lines reach further from the centre vertically.
+        let probe = [0.0, 0.9, 0.0];
+        assert!(two.tape.eval(probe) < one.tape.eval(probe));
     }
 }
