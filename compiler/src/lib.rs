@@ -83,7 +83,10 @@ impl Prelude {
     }
 
     /// Parses the given modules and adds native (Rust) functions to the built-ins.
-    pub fn with_natives(modules: Vec<PreludeModule>, natives: Vec<(&'static str, value::NativeFn)>) -> Result<Prelude, String> {
+    pub fn with_natives(
+        modules: Vec<PreludeModule>,
+        natives: Vec<(&'static str, value::NativeFn)>,
+    ) -> Result<Prelude, String> {
         let mut parsed = Vec::new();
         for (name, ns, source) in modules {
             let program = flock_grammar::parse(&source).map_err(|errs| {
@@ -93,14 +96,22 @@ impl Prelude {
             })?;
             parsed.push((name, ns, program));
         }
-        Ok(Prelude { modules: Arc::new(parsed), natives: Arc::new(natives) })
+        Ok(Prelude {
+            modules: Arc::new(parsed),
+            natives: Arc::new(natives),
+        })
     }
 
     /// A fresh evaluator with this prelude loaded.
     pub fn interp(&self, limits: Limits) -> Result<eval::Interp, String> {
         let mut interp = eval::Interp::new(limits, &self.natives);
         for (name, ns, program) in self.modules.iter() {
-            interp.load_stdlib(program, ns.as_deref()).map_err(|e| format!("standard library module `{name}` failed to load: {} ({:?})", e.message, e.span))?;
+            interp.load_stdlib(program, ns.as_deref()).map_err(|e| {
+                format!(
+                    "standard library module `{name}` failed to load: {} ({:?})",
+                    e.message, e.span
+                )
+            })?;
         }
         Ok(interp)
     }
@@ -120,18 +131,34 @@ pub struct CompiledShape {
 }
 
 /// Compiles a program with the default limits. `file` is the name used in messages.
-pub fn compile(source: &str, file: &str, prelude: &Prelude) -> Result<CompiledShape, Vec<Diagnostic>> {
+pub fn compile(
+    source: &str,
+    file: &str,
+    prelude: &Prelude,
+) -> Result<CompiledShape, Vec<Diagnostic>> {
     compile_with_limits(source, file, prelude, &Limits::default())
 }
 
 /// Compiles a program under explicit limits.
-pub fn compile_with_limits(source: &str, _file: &str, prelude: &Prelude, limits: &Limits) -> Result<CompiledShape, Vec<Diagnostic>> {
-    let grammar_limits = flock_grammar::Limits { max_source_bytes: limits.max_source_bytes, max_nesting: limits.max_nesting };
+pub fn compile_with_limits(
+    source: &str,
+    _file: &str,
+    prelude: &Prelude,
+    limits: &Limits,
+) -> Result<CompiledShape, Vec<Diagnostic>> {
+    let grammar_limits = flock_grammar::Limits {
+        max_source_bytes: limits.max_source_bytes,
+        max_nesting: limits.max_nesting,
+    };
     let program = flock_grammar::parse_with_limits(source, &grammar_limits)
         .map_err(|errs| errs.into_iter().map(Diagnostic::from).collect::<Vec<_>>())?;
-    let mut interp = prelude
-        .interp(limits.clone())
-        .map_err(|msg| vec![Diagnostic::error(codes::INTERNAL, msg, flock_grammar::Span::detached())])?;
+    let mut interp = prelude.interp(limits.clone()).map_err(|msg| {
+        vec![Diagnostic::error(
+            codes::INTERNAL,
+            msg,
+            flock_grammar::Span::detached(),
+        )]
+    })?;
     let unknown = eval::check_names(&program, &interp);
     if !unknown.is_empty() {
         return Err(unknown);
@@ -140,28 +167,41 @@ pub fn compile_with_limits(source: &str, _file: &str, prelude: &Prelude, limits:
         let mut diags: Vec<Diagnostic> = std::mem::take(&mut interp.diagnostics);
         diags.retain(|d| d.severity == Severity::Warning);
         diags.insert(0, Diagnostic::from(e));
+        dedup(&mut diags);
         diags
     };
     if let Err(e) = interp.run(&program) {
         return Err(fail(&mut interp, e));
     }
     let Some((shape, result_source, span)) = interp.result() else {
-        let e = EvalError::new(codes::NO_RESULT, "the program makes no shape", flock_grammar::Span::new(0, 0))
-            .help("assign the shape to `f`, e.g. `f = sphere(1)`, or end with `f.save('out.stl')`");
+        let e = EvalError::new(
+            codes::NO_RESULT,
+            "the program makes no shape",
+            flock_grammar::Span::new(0, 0),
+        )
+        .help("assign the shape to `f`, e.g. `f = sphere(1)`, or end with `f.save('out.stl')`");
         return Err(fail(&mut interp, e));
     };
     if shape.dim == 2 {
-        let e = EvalError::new(codes::NO_RESULT, "the result is a 2D shape; drones fly in 3D", span)
-            .label("this 2D shape is the result")
-            .help("extrude it (`.extrude(0.2)`) or revolve it (`.revolve()`)");
+        let e = EvalError::new(
+            codes::NO_RESULT,
+            "the result is a 2D shape; drones fly in 3D",
+            span,
+        )
+        .label("this 2D shape is the result")
+        .help("extrude it (`.extrude(0.2)`) or revolve it (`.revolve()`)");
         return Err(fail(&mut interp, e));
     }
     if let eval::ResultSource::LastAssigned(name) = &result_source {
         let others = interp.global_shape_names();
         if others.len() > 1 {
             interp.diagnostics.push(
-                Diagnostic::note(codes::N_RESULT, format!("the result is `{name}`, the last shape assigned"), span)
-                    .with_help("name the result `f` or call `.save(...)` on it to choose another"),
+                Diagnostic::note(
+                    codes::N_RESULT,
+                    format!("the result is `{name}`, the last shape assigned"),
+                    span,
+                )
+                .with_help("name the result `f` or call `.save(...)` on it to choose another"),
             );
         }
     }
@@ -170,5 +210,10 @@ pub fn compile_with_limits(source: &str, _file: &str, prelude: &Prelude, limits:
         Err(e) => return Err(fail(&mut interp, e)),
     };
     let tape = interp.graph.tape(root);
-    Ok(CompiledShape { tape, graph_nodes: interp.graph.len(), source: result_source, diagnostics: std::mem::take(&mut interp.diagnostics) })
+    Ok(CompiledShape {
+        tape,
+        graph_nodes: interp.graph.len(),
+        source: result_source,
+        diagnostics: std::mem::take(&mut interp.diagnostics),
+    })
 }

@@ -8,7 +8,10 @@ const REL_TOL: f64 = 1e-5;
 const ABS_TOL: f64 = 1e-7;
 
 fn program_for(case: &Value) -> String {
-    let source = case["source_fixed"].as_str().or_else(|| case["source"].as_str()).unwrap_or_default();
+    let source = case["source_fixed"]
+        .as_str()
+        .or_else(|| case["source"].as_str())
+        .unwrap_or_default();
     match case["dim"].as_u64() {
         // A 2D shape is checked through an extrusion so tall that it changes nothing at z = 0.
         Some(2) => format!("{source}\nf = f.extrude(2e9)\n"),
@@ -23,7 +26,8 @@ fn program_for(case: &Value) -> String {
 
 #[test]
 fn golden_values_match_fogleman_sdf() {
-    let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/golden/golden.json")).expect("golden.json is committed");
+    let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/golden/golden.json"))
+        .expect("golden.json is committed");
     let golden: Value = serde_json::from_str(&text).expect("golden.json parses");
     let prelude = golden["prelude"].as_str().unwrap_or_default();
     let cases = golden["cases"].as_array().expect("cases");
@@ -35,17 +39,36 @@ fn golden_values_match_fogleman_sdf() {
         let shape = match flock_stdlib::compile(&src, name) {
             Ok(s) => s,
             Err(d) => {
-                failures.push(format!("{name}: does not compile: {}", d.iter().map(|d| d.message.clone()).collect::<Vec<_>>().join("; ")));
+                failures.push(format!(
+                    "{name}: does not compile: {}",
+                    d.iter()
+                        .map(|d| d.message.clone())
+                        .collect::<Vec<_>>()
+                        .join("; ")
+                ));
                 continue;
             }
         };
-        let expected = if case.get("distances_fixed").is_some() { &case["distances_fixed"] } else { &case["distances"] };
+        let expected = if case.get("distances_fixed").is_some() {
+            &case["distances_fixed"]
+        } else {
+            &case["distances"]
+        };
         let points = case["points"].as_array().expect("points");
         let expected = expected.as_array().expect("distances");
         let mut worst: Option<(f64, Vec<f64>, f64, f64)> = None;
         for (p, e) in points.iter().zip(expected) {
-            let coords: Vec<f64> = p.as_array().expect("point").iter().filter_map(Value::as_f64).collect();
-            let point = [coords.first().copied().unwrap_or(0.0), coords.get(1).copied().unwrap_or(0.0), coords.get(2).copied().unwrap_or(0.0)];
+            let coords: Vec<f64> = p
+                .as_array()
+                .expect("point")
+                .iter()
+                .filter_map(Value::as_f64)
+                .collect();
+            let point = [
+                coords.first().copied().unwrap_or(0.0),
+                coords.get(1).copied().unwrap_or(0.0),
+                coords.get(2).copied().unwrap_or(0.0),
+            ];
             let Some(e) = e.as_f64() else { continue };
             let got = shape.tape.eval(point);
             checked_points += 1;
@@ -56,9 +79,21 @@ fn golden_values_match_fogleman_sdf() {
             }
         }
         if let Some((err, p, got, e)) = worst {
-            failures.push(format!("{name}: at {p:?} got {got}, expected {e} (error {err:.3e})"));
+            failures.push(format!(
+                "{name}: at {p:?} got {got}, expected {e} (error {err:.3e})"
+            ));
         }
     }
-    eprintln!("golden: {} cases, {checked_points} points, {} failing", cases.len(), failures.len());
-    assert!(failures.is_empty(), "{} of {} golden cases differ from fogleman/sdf:\n{}", failures.len(), cases.len(), failures.join("\n"));
+    eprintln!(
+        "golden: {} cases, {checked_points} points, {} failing",
+        cases.len(),
+        failures.len()
+    );
+    assert!(
+        failures.is_empty(),
+        "{} of {} golden cases differ from fogleman/sdf:\n{}",
+        failures.len(),
+        cases.len(),
+        failures.join("\n")
+    );
 }

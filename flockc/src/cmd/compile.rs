@@ -1,0 +1,96 @@
+//! `flockc compile FILE -o OUT.o [--emit object|header|clif|ir] [--target TRIPLE]`
+
+use std::io::Write as _;
+
+use anyhow::{Context as _, bail};
+use clap::ValueEnum;
+
+use super::load_and_compile;
+use crate::Status;
+
+/// What to emit.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum Emit {
+    /// A relocatable object file exporting `flock_sdf`, `flock_sdf_batch` and `flock_sdf_grad`.
+    Object,
+    /// The matching C header.
+    Header,
+    /// The Cranelift IR of the kernels.
+    Clif,
+    /// Flock's SSA tape, with its size before and after optimisation.
+    Ir,
+}
+
+/// Arguments of `flockc compile`.
+#[derive(clap::Args)]
+pub struct Args {
+    /// The program (a path, `-`, or a library shape name).
+    #[arg(value_name = "FILE")]
+    file: String,
+    /// Output path for `--emit object`.
+    #[arg(short, long, value_name = "OUT.o")]
+    output: Option<String>,
+    /// What to produce.
+    #[arg(long, value_enum, default_value_t = Emit::Object)]
+    emit: Emit,
+    /// Target triple, e.g. `x86_64-unknown-linux-gnu` or `aarch64-unknown-linux-gnu` (default: this machine).
+    #[arg(long, value_name = "TRIPLE")]
+    target: Option<String>,
+}
+
+/// Compiles and emits.
+pub fn run(args: Args) -> anyhow::Result<Status> {
+    let loaded = match load_and_compile(&args.file)? {
+        Ok(l) => l,
+        Err(status) => return Ok(status),
+    };
+    let tape = &loaded.shape.tape;
+    match args.emit {
+        Emit::Header => print!("{}", flock_compiler::jit::c_header()),
+        Emit::Clif => print!("{}", flock_compiler::jit::clif_text(tape)),
+        Emit::Ir => {
+            println!(
+                "# {}: {} graph nodes before dead-code elimination, {} instructions after",
+                loaded.file.name,
+                loaded.shape.graph_nodes,
+                tape.len()
+            );
+            for (op, n) in tape.op_counts() {
+                println!("#   {op}: {n}");
+            }
+            print!("{tape}");
+        }
+        Emit::Object => {
+            let Some(out) = args.output else {
+                bail!(
+                    "`--emit object` needs an output path\nhint: `flockc compile {} -o shape.o`",
+                    args.file
+                );
+            };
+            let triple = args
+                .target
+                .unwrap_or_else(|| target_lexicon_host().to_string());
+            let bytes = flock_compiler::jit::compile_object(tape, &triple)
+                .with_context(|| format!("compiling for {triple}"))?;
+            let tmp = format!("{out}.flock-tmp");
+            let mut f = std::fs::File::create(&tmp).with_context(|| format!("creating {tmp}"))?;
+            f.write_all(&bytes)?;
+            drop(f);
+            std::fs::rename(&tmp, &out).with_context(|| format!("writing {out}"))?;
+            eprintln!(
+                "wrote {out} ({} bytes, {triple}); C header: `flockc compile {} --emit header`",
+                bytes.len(),
+                args.file
+            );
+        }
+    }
+    Ok(Status::Ok)
+}
+
+fn target_lexicon_host() -> &'static str {
+    if cfg!(target_arch = "aarch64") {
+        "aarch64-unknown-linux-gnu"
+    } else {
+        "x86_64-unknown-linux-gnu"
+    }
+}

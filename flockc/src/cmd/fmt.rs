@@ -1,0 +1,63 @@
+//! `flockc fmt FILE... [--check]`
+
+use anyhow::Context as _;
+use flock_compiler::{Diagnostic, SourceFile};
+
+use crate::Status;
+use crate::input;
+use crate::report;
+
+/// Arguments of `flockc fmt`.
+#[derive(clap::Args)]
+pub struct Args {
+    /// Files to format in place (`-`: standard input to standard output).
+    #[arg(required = true, value_name = "FILE")]
+    files: Vec<String>,
+    /// Do not write; exit 1 if any file is not formatted.
+    #[arg(long)]
+    check: bool,
+}
+
+/// Formats each file.
+pub fn run(args: Args) -> anyhow::Result<Status> {
+    let mut status = Status::Ok;
+    for arg in &args.files {
+        let loaded = input::load(arg)?;
+        let program = match flock_grammar::parse(&loaded.source) {
+            Ok(p) => p,
+            Err(errs) => {
+                let file = SourceFile::new(loaded.name.clone(), loaded.source.clone());
+                let diags: Vec<Diagnostic> = errs.into_iter().map(Diagnostic::from).collect();
+                report::print_human(&diags, &file);
+                status = Status::Errors;
+                continue;
+            }
+        };
+        let formatted = flock_grammar::format_program(&program);
+        if arg == "-" {
+            print!("{formatted}");
+            continue;
+        }
+        if formatted == loaded.source {
+            continue;
+        }
+        if args.check {
+            eprintln!("would reformat: {}", loaded.name);
+            status = Status::Errors;
+        } else if std::path::Path::new(arg).exists() {
+            write_atomically(arg, &formatted)?;
+            eprintln!("formatted: {arg}");
+        } else {
+            eprintln!("note: `{arg}` is a library shape; printing it formatted instead of writing");
+            print!("{formatted}");
+        }
+    }
+    Ok(status)
+}
+
+/// Writes to a temporary file beside `path`, then renames it over `path`.
+pub fn write_atomically(path: &str, text: &str) -> anyhow::Result<()> {
+    let tmp = format!("{path}.flock-tmp");
+    std::fs::write(&tmp, text).with_context(|| format!("writing {tmp}"))?;
+    std::fs::rename(&tmp, path).with_context(|| format!("replacing {path}"))
+}

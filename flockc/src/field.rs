@@ -1,0 +1,90 @@
+//! A compiled program as the runtime's [`Field`]: native code from the JIT when it compiles,
+//! the reference interpreter otherwise.
+
+use flock_compiler::ir::Tape;
+use flock_compiler::jit::JitFunction;
+use flock_runtime::{Field, Point};
+
+/// A shape the runtime can query.
+pub struct CompiledField {
+    tape: Tape,
+    jit: Option<JitFunction>,
+}
+
+impl CompiledField {
+    /// Compiles the tape to native code; falls back to the interpreter if that fails.
+    pub fn new(tape: Tape, use_jit: bool) -> (Self, Option<String>) {
+        if !use_jit {
+            return (CompiledField { tape, jit: None }, None);
+        }
+        match JitFunction::new(&tape) {
+            Ok(jit) => (
+                CompiledField {
+                    tape,
+                    jit: Some(jit),
+                },
+                None,
+            ),
+            Err(e) => (
+                CompiledField { tape, jit: None },
+                Some(format!("the JIT failed ({e}); using the interpreter")),
+            ),
+        }
+    }
+
+    /// The tape behind the field.
+    pub fn tape(&self) -> &Tape {
+        &self.tape
+    }
+
+    /// Whether native code is used.
+    pub fn is_jit(&self) -> bool {
+        self.jit.is_some()
+    }
+}
+
+impl Field for CompiledField {
+    fn distance(&self, p: Point) -> f64 {
+        match &self.jit {
+            Some(j) => j.eval_grad_f64(p).0,
+            None => self.tape.eval(p),
+        }
+    }
+
+    fn distance_and_gradient(&self, p: Point) -> (f64, Point) {
+        match &self.jit {
+            Some(j) => j.eval_grad_f64(p),
+            None => self.tape.eval_grad(p),
+        }
+    }
+
+    fn distance_batch(&self, points: &[Point], out: &mut [f64]) {
+        match &self.jit {
+            Some(j) => {
+                const CHUNK: usize = 1024;
+                let mut xs = [0f32; CHUNK];
+                let mut ys = [0f32; CHUNK];
+                let mut zs = [0f32; CHUNK];
+                let mut ds = [0f32; CHUNK];
+                for (pts, outs) in points.chunks(CHUNK).zip(out.chunks_mut(CHUNK)) {
+                    let n = pts.len().min(outs.len());
+                    for (i, p) in pts.iter().take(n).enumerate() {
+                        xs[i] = p[0] as f32;
+                        ys[i] = p[1] as f32;
+                        zs[i] = p[2] as f32;
+                    }
+                    j.eval_batch(&xs[..n], &ys[..n], &zs[..n], &mut ds[..n]);
+                    for (o, d) in outs.iter_mut().zip(&ds[..n]) {
+                        *o = f64::from(*d);
+                    }
+                }
+            }
+            None => {
+                let mut slots = Vec::new();
+                for (p, o) in points.iter().zip(out.iter_mut()) {
+                    *o = self.tape.eval_into(*p, &mut slots);
+                }
+            }
+        }
+    }
+}
