@@ -51,12 +51,18 @@ impl Diagnostic {
 
     /// A warning.
     pub fn warning(code: &'static str, message: impl Into<String>, span: Span) -> Self {
-        Diagnostic { severity: Severity::Warning, ..Diagnostic::error(code, message, span) }
+        Diagnostic {
+            severity: Severity::Warning,
+            ..Diagnostic::error(code, message, span)
+        }
     }
 
     /// A note.
     pub fn note(code: &'static str, message: impl Into<String>, span: Span) -> Self {
-        Diagnostic { severity: Severity::Note, ..Diagnostic::error(code, message, span) }
+        Diagnostic {
+            severity: Severity::Note,
+            ..Diagnostic::error(code, message, span)
+        }
     }
 
     /// Sets the label.
@@ -80,7 +86,9 @@ impl Diagnostic {
 
 impl From<SyntaxError> for Diagnostic {
     fn from(e: SyntaxError) -> Self {
-        Diagnostic::error("E0001", e.message, e.span).with_label(e.label).with_help(e.help)
+        Diagnostic::error("E0001", e.message, e.span)
+            .with_label(e.label)
+            .with_help(e.help)
     }
 }
 
@@ -99,7 +107,11 @@ impl SourceFile {
     pub fn new(name: impl Into<String>, text: impl Into<String>) -> Self {
         let text = text.into();
         let index = LineIndex::new(&text);
-        SourceFile { name: name.into(), text, index }
+        SourceFile {
+            name: name.into(),
+            text,
+            index,
+        }
     }
 
     /// 1-based line and column of a byte offset.
@@ -176,15 +188,24 @@ pub fn render(diagnostics: &[Diagnostic], file: &SourceFile, color: bool) -> Str
             0..0
         } else {
             // ariadne counts characters, not bytes.
-            let to_chars = |b: usize| file.text.get(..b.min(file.text.len())).map_or(0, |s| s.chars().count());
-            to_chars(d.span.start as usize)..to_chars(d.span.end as usize).max(to_chars(d.span.start as usize) + 1)
+            let to_chars = |b: usize| {
+                file.text
+                    .get(..b.min(file.text.len()))
+                    .map_or(0, |s| s.chars().count())
+            };
+            to_chars(d.span.start as usize)
+                ..to_chars(d.span.end as usize).max(to_chars(d.span.start as usize) + 1)
         };
         let mut report = Report::build(kind, (file.name.as_str(), range.clone()))
             .with_config(Config::default().with_color(color).with_compact(false))
             .with_code(d.code)
             .with_message(&d.message);
         if !d.span.is_detached() {
-            let label = if d.label.is_empty() { d.message.clone() } else { d.label.clone() };
+            let label = if d.label.is_empty() {
+                d.message.clone()
+            } else {
+                d.label.clone()
+            };
             report = report.with_label(Label::new((file.name.as_str(), range)).with_message(label));
         }
         if !d.help.is_empty() {
@@ -193,7 +214,9 @@ pub fn render(diagnostics: &[Diagnostic], file: &SourceFile, color: bool) -> Str
         for n in &d.notes {
             report = report.with_note(n);
         }
-        let _ = report.finish().write((file.name.as_str(), source.clone()), &mut out);
+        let _ = report
+            .finish()
+            .write((file.name.as_str(), source.clone()), &mut out);
     }
     String::from_utf8_lossy(&out).into_owned()
 }
@@ -209,7 +232,10 @@ pub fn render_short(diagnostics: &[Diagnostic], file: &SourceFile) -> String {
             Severity::Warning => "warning",
             Severity::Note => "note",
         };
-        out.push_str(&format!("{}:{}:{}: {sev}[{}]: {}", j.file, j.line, j.column, j.code, j.message));
+        out.push_str(&format!(
+            "{}:{}:{}: {sev}[{}]: {}",
+            j.file, j.line, j.column, j.code, j.message
+        ));
         if !j.help.is_empty() {
             out.push_str(&format!(" (help: {})", j.help));
         }

@@ -60,7 +60,9 @@ impl EvalError {
 
 impl From<EvalError> for Diagnostic {
     fn from(e: EvalError) -> Self {
-        let mut d = Diagnostic::error(e.code, e.message, e.span).with_label(e.label).with_help(e.help);
+        let mut d = Diagnostic::error(e.code, e.message, e.span)
+            .with_label(e.label)
+            .with_help(e.help);
         d.notes = e.notes;
         d
     }

@@ -116,7 +116,17 @@ pub enum BinaryOp {
 
 impl BinaryOp {
     fn commutative(self) -> bool {
-        matches!(self, BinaryOp::Add | BinaryOp::Mul | BinaryOp::Min | BinaryOp::Max | BinaryOp::Eq | BinaryOp::Ne | BinaryOp::And | BinaryOp::Or)
+        matches!(
+            self,
+            BinaryOp::Add
+                | BinaryOp::Mul
+                | BinaryOp::Min
+                | BinaryOp::Max
+                | BinaryOp::Eq
+                | BinaryOp::Ne
+                | BinaryOp::And
+                | BinaryOp::Or
+        )
     }
 }
 
@@ -181,7 +191,10 @@ impl Graph {
 
     /// An empty graph that stops growing after `limit` nodes; see [`Graph::overflowed`].
     pub fn with_limit(limit: usize) -> Self {
-        Graph { limit: Some(limit), ..Graph::default() }
+        Graph {
+            limit: Some(limit),
+            ..Graph::default()
+        }
     }
 
     /// Whether an insertion was refused because the graph hit its limit. Once it has, every new
@@ -259,10 +272,19 @@ impl Graph {
         }
         match (op, self.node(a)) {
             (UnaryOp::Neg, Node::Unary(UnaryOp::Neg, inner)) => return inner,
-            (UnaryOp::Abs, Node::Unary(UnaryOp::Abs | UnaryOp::Square | UnaryOp::Sqrt, _)) => return a,
-            (UnaryOp::Abs, Node::Unary(UnaryOp::Neg, inner)) => return self.unary(UnaryOp::Abs, inner),
-            (UnaryOp::Square, Node::Unary(UnaryOp::Neg | UnaryOp::Abs, inner)) => return self.unary(UnaryOp::Square, inner),
-            (UnaryOp::Floor | UnaryOp::Ceil | UnaryOp::Round, Node::Unary(UnaryOp::Floor | UnaryOp::Ceil | UnaryOp::Round, _)) => return a,
+            (UnaryOp::Abs, Node::Unary(UnaryOp::Abs | UnaryOp::Square | UnaryOp::Sqrt, _)) => {
+                return a;
+            }
+            (UnaryOp::Abs, Node::Unary(UnaryOp::Neg, inner)) => {
+                return self.unary(UnaryOp::Abs, inner);
+            }
+            (UnaryOp::Square, Node::Unary(UnaryOp::Neg | UnaryOp::Abs, inner)) => {
+                return self.unary(UnaryOp::Square, inner);
+            }
+            (
+                UnaryOp::Floor | UnaryOp::Ceil | UnaryOp::Round,
+                Node::Unary(UnaryOp::Floor | UnaryOp::Ceil | UnaryOp::Round, _),
+            ) => return a,
             _ => {}
         }
         self.insert(Node::Unary(op, a))
@@ -274,7 +296,9 @@ impl Graph {
         if let (Some(x), Some(y)) = (ca, cb) {
             return self.constant(eval_binary(op, x, y));
         }
-        let is = |c: Option<f64>, v: f64| c.is_some_and(|c| c == v && c.is_sign_negative() == v.is_sign_negative());
+        let is = |c: Option<f64>, v: f64| {
+            c.is_some_and(|c| c == v && c.is_sign_negative() == v.is_sign_negative())
+        };
         match op {
             BinaryOp::Add if is(cb, 0.0) || is(cb, -0.0) => return a,
             BinaryOp::Add if is(ca, 0.0) || is(ca, -0.0) => return b,
@@ -308,7 +332,11 @@ impl Graph {
         {
             return self.binary(BinaryOp::Add, a, inner);
         }
-        let (a, b) = if op.commutative() && b < a { (b, a) } else { (a, b) };
+        let (a, b) = if op.commutative() && b < a {
+            (b, a)
+        } else {
+            (a, b)
+        };
         self.insert(Node::Binary(op, a, b))
     }
 
@@ -420,7 +448,11 @@ impl Tape {
                 TapeOp::Unary(op, a) => eval_unary(op, slots[a as usize]),
                 TapeOp::Binary(op, a, b) => eval_binary(op, slots[a as usize], slots[b as usize]),
                 TapeOp::Select(c, a, b) => {
-                    if slots[c as usize] != 0.0 { slots[a as usize] } else { slots[b as usize] }
+                    if slots[c as usize] != 0.0 {
+                        slots[a as usize]
+                    } else {
+                        slots[b as usize]
+                    }
                 }
             };
             slots.push(v);
@@ -435,19 +467,34 @@ impl Tape {
         let mut slots: Vec<Dual> = Vec::with_capacity(self.ops.len());
         for op in &self.ops {
             let v = match *op {
-                TapeOp::Input(Axis::X) => Dual { v: p[0], d: [1.0, 0.0, 0.0] },
-                TapeOp::Input(Axis::Y) => Dual { v: p[1], d: [0.0, 1.0, 0.0] },
-                TapeOp::Input(Axis::Z) => Dual { v: p[2], d: [0.0, 0.0, 1.0] },
+                TapeOp::Input(Axis::X) => Dual {
+                    v: p[0],
+                    d: [1.0, 0.0, 0.0],
+                },
+                TapeOp::Input(Axis::Y) => Dual {
+                    v: p[1],
+                    d: [0.0, 1.0, 0.0],
+                },
+                TapeOp::Input(Axis::Z) => Dual {
+                    v: p[2],
+                    d: [0.0, 0.0, 1.0],
+                },
                 TapeOp::Const(c) => Dual { v: c, d: [0.0; 3] },
                 TapeOp::Unary(op, a) => dual_unary(op, slots[a as usize]),
                 TapeOp::Binary(op, a, b) => dual_binary(op, slots[a as usize], slots[b as usize]),
                 TapeOp::Select(c, a, b) => {
-                    if slots[c as usize].v != 0.0 { slots[a as usize] } else { slots[b as usize] }
+                    if slots[c as usize].v != 0.0 {
+                        slots[a as usize]
+                    } else {
+                        slots[b as usize]
+                    }
                 }
             };
             slots.push(v);
         }
-        slots.last().map_or((f64::NAN, [f64::NAN; 3]), |d| (d.v, d.d))
+        slots
+            .last()
+            .map_or((f64::NAN, [f64::NAN; 3]), |d| (d.v, d.d))
     }
 
     /// Counts instructions by kind, for `--emit ir` summaries.
@@ -472,10 +519,16 @@ impl fmt::Display for Tape {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         for (i, op) in self.ops.iter().enumerate() {
             match op {
-                TapeOp::Input(a) => writeln!(f, "${i} = input {}", format!("{a:?}").to_lowercase())?,
+                TapeOp::Input(a) => {
+                    writeln!(f, "${i} = input {}", format!("{a:?}").to_lowercase())?
+                }
                 TapeOp::Const(c) => writeln!(f, "${i} = const {c:?}")?,
-                TapeOp::Unary(op, a) => writeln!(f, "${i} = {} ${a}", format!("{op:?}").to_lowercase())?,
-                TapeOp::Binary(op, a, b) => writeln!(f, "${i} = {} ${a} ${b}", format!("{op:?}").to_lowercase())?,
+                TapeOp::Unary(op, a) => {
+                    writeln!(f, "${i} = {} ${a}", format!("{op:?}").to_lowercase())?
+                }
+                TapeOp::Binary(op, a, b) => {
+                    writeln!(f, "${i} = {} ${a} ${b}", format!("{op:?}").to_lowercase())?
+                }
                 TapeOp::Select(c, a, b) => writeln!(f, "${i} = select ${c} ${a} ${b}")?,
             }
         }
@@ -494,7 +547,11 @@ fn scale(d: [f64; 3], k: f64) -> [f64; 3] {
 }
 
 fn combine(a: [f64; 3], ka: f64, b: [f64; 3], kb: f64) -> [f64; 3] {
-    [a[0] * ka + b[0] * kb, a[1] * ka + b[1] * kb, a[2] * ka + b[2] * kb]
+    [
+        a[0] * ka + b[0] * kb,
+        a[1] * ka + b[1] * kb,
+        a[2] * ka + b[2] * kb,
+    ]
 }
 
 fn dual_unary(op: UnaryOp, a: Dual) -> Dual {
@@ -526,7 +583,10 @@ fn dual_unary(op: UnaryOp, a: Dual) -> Dual {
         UnaryOp::Ln => 1.0 / a.v,
         UnaryOp::Floor | UnaryOp::Ceil | UnaryOp::Round | UnaryOp::Sign | UnaryOp::Not => 0.0,
     };
-    Dual { v, d: scale(a.d, k) }
+    Dual {
+        v,
+        d: scale(a.d, k),
+    }
 }
 
 fn dual_binary(op: BinaryOp, a: Dual, b: Dual) -> Dual {
@@ -553,10 +613,18 @@ fn dual_binary(op: BinaryOp, a: Dual, b: Dual) -> Dual {
         BinaryOp::Atan2 => {
             // d atan2(y, x) = (x dy - y dx) / (x^2 + y^2)
             let r2 = a.v * a.v + b.v * b.v;
-            if r2 > 0.0 { combine(a.d, b.v / r2, b.d, -a.v / r2) } else { [0.0; 3] }
+            if r2 > 0.0 {
+                combine(a.d, b.v / r2, b.d, -a.v / r2)
+            } else {
+                [0.0; 3]
+            }
         }
         BinaryOp::Pow => {
-            let da = if a.v != 0.0 { b.v * eval_binary(BinaryOp::Pow, a.v, b.v - 1.0) } else { 0.0 };
+            let da = if a.v != 0.0 {
+                b.v * eval_binary(BinaryOp::Pow, a.v, b.v - 1.0)
+            } else {
+                0.0
+            };
             let db = if a.v > 0.0 { v * libm::log(a.v) } else { 0.0 };
             combine(a.d, da, b.d, db)
         }
@@ -564,7 +632,12 @@ fn dual_binary(op: BinaryOp, a: Dual, b: Dual) -> Dual {
             let q = libm::floor(a.v / b.v);
             combine(a.d, 1.0, b.d, -q)
         }
-        BinaryOp::Lt | BinaryOp::Le | BinaryOp::Eq | BinaryOp::Ne | BinaryOp::And | BinaryOp::Or => [0.0; 3],
+        BinaryOp::Lt
+        | BinaryOp::Le
+        | BinaryOp::Eq
+        | BinaryOp::Ne
+        | BinaryOp::And
+        | BinaryOp::Or => [0.0; 3],
     };
     Dual { v, d }
 }
@@ -681,7 +754,11 @@ mod tests {
     fn gradient_of_sphere() {
         let mut g = Graph::new();
         let (x, y, z) = (g.input(Axis::X), g.input(Axis::Y), g.input(Axis::Z));
-        let (x2, y2, z2) = (g.unary(UnaryOp::Square, x), g.unary(UnaryOp::Square, y), g.unary(UnaryOp::Square, z));
+        let (x2, y2, z2) = (
+            g.unary(UnaryOp::Square, x),
+            g.unary(UnaryOp::Square, y),
+            g.unary(UnaryOp::Square, z),
+        );
         let s = g.binary(BinaryOp::Add, x2, y2);
         let s = g.binary(BinaryOp::Add, s, z2);
         let r = g.unary(UnaryOp::Sqrt, s);

@@ -210,10 +210,13 @@ pub fn compile_with_limits(
         Err(e) => return Err(fail(&mut interp, e)),
     };
     let tape = interp.graph.tape(root);
-    Ok(CompiledShape {
-        tape,
-        graph_nodes: interp.graph.len(),
-        source: result_source,
-        diagnostics: std::mem::take(&mut interp.diagnostics),
-    })
+    let mut diagnostics = std::mem::take(&mut interp.diagnostics);
+    dedup(&mut diagnostics);
+    Ok(CompiledShape { tape, graph_nodes: interp.graph.len(), source: result_source, diagnostics })
+}
+
+/// Drops repeats of one diagnostic (a warning inside a loop is reported once).
+fn dedup(diagnostics: &mut Vec<Diagnostic>) {
+    let mut seen = std::collections::HashSet::new();
+    diagnostics.retain(|d| seen.insert((d.code, d.span, d.message.clone())));
 }

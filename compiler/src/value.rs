@@ -12,9 +12,9 @@ use std::rc::Rc;
 use flock_grammar::Span;
 use flock_grammar::ast::{Param, Stmt};
 
+use crate::EvalError;
 use crate::eval::{Interp, Scope};
 use crate::ir::NodeId;
-use crate::EvalError;
 
 /// A number: known now, or a node of the graph (depends on the point).
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -193,16 +193,18 @@ impl Value {
     /// A short name of the value's type, for messages ("number", "3D shape", ...).
     pub fn type_name(&self) -> String {
         match self {
-            Value::None => "None".into(),
+            Value::None => "None value".into(),
             Value::Bool(_) => "bool".into(),
-            Value::Num(Num::Int(_)) => "int".into(),
-            Value::Num(Num::Float(_)) => "float".into(),
+            Value::Num(Num::Int(_)) => "number".into(),
+            Value::Num(Num::Float(_)) => "number".into(),
             Value::Num(Num::Sym(_)) => "number that depends on the point".into(),
             Value::Str(_) => "string".into(),
             Value::Tuple(t) => format!("tuple of {}", t.len()),
             Value::List(l) => format!("list of {}", l.borrow().len()),
             Value::Shape(s) => format!("{}D shape", s.dim),
-            Value::Func(_) | Value::Native(_) | Value::NativeClosure(..) | Value::Bound(..) => "function".into(),
+            Value::Func(_) | Value::Native(_) | Value::NativeClosure(..) | Value::Bound(..) => {
+                "function".into()
+            }
             Value::Decorated(d) if d.kind == DecoratedKind::Primitive => "shape constructor".into(),
             Value::Decorated(_) | Value::Overload(_) => "shape operator".into(),
             Value::Module(_) => "module".into(),

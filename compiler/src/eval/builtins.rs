@@ -74,9 +74,13 @@ pub(crate) fn extra_argument_hint(name: &str, _given: usize) -> Option<String> {
 pub(crate) fn argument_hint(name: &str, param: &str, value: &Value) -> Option<String> {
     let len = vector_of(value).map(|v| v.len());
     Some(match (name, param, len) {
-        ("sphere", "radius", Some(3)) => "to place a sphere use `sphere(r, center=(x, y, z))` or `.translate((x, y, z))`".into(),
+        ("sphere", "radius", Some(3)) => {
+            "to place a sphere use `sphere(r, center=(x, y, z))` or `.translate((x, y, z))`".into()
+        }
         (_, _, Some(4)) => "a 3-vector has three numbers, `(x, y, z)`".into(),
-        (_, _, Some(2)) if param.contains("offset") || param == "center" => "a 3D position needs three numbers, `(x, y, z)`".into(),
+        (_, _, Some(2)) if param.contains("offset") || param == "center" => {
+            "a 3D position needs three numbers, `(x, y, z)`".into()
+        }
         _ => return None,
     })
 }
@@ -88,7 +92,12 @@ fn nf(name: &'static str, func: NativeFn) -> Value {
 fn module(name: &str, members: Vec<(&str, Value)>) -> Value {
     Value::Module(Rc::new(Module {
         name: name.to_string(),
-        members: RefCell::new(members.into_iter().map(|(k, v)| (k.to_string(), v)).collect::<HashMap<_, _>>()),
+        members: RefCell::new(
+            members
+                .into_iter()
+                .map(|(k, v)| (k.to_string(), v))
+                .collect::<HashMap<_, _>>(),
+        ),
     }))
 }
 
@@ -123,16 +132,31 @@ unary_fn!(f_sign, UnaryOp::Sign, "sign");
 unary_fn!(f_abs, UnaryOp::Abs, "abs");
 
 fn one_arg(interp: &Interp, args: &mut Args, name: &str) -> Result<(Value, Span), EvalError> {
-    args.keyword.retain(|(k, _, _)| k != "out" && k != "axis" && k != "keepdims");
+    args.keyword
+        .retain(|(k, _, _)| k != "out" && k != "axis" && k != "keepdims");
     if args.positional.len() != 1 || !args.keyword.is_empty() {
-        return Err(interp.error(codes::ARITY, format!("`{name}` takes one argument, {} given", args.positional.len() + args.keyword.len()), args.span));
+        return Err(interp.error(
+            codes::ARITY,
+            format!(
+                "`{name}` takes one argument, {} given",
+                args.positional.len() + args.keyword.len()
+            ),
+            args.span,
+        ));
     }
     Ok(args.positional[0].clone())
 }
 
 fn n_args(interp: &Interp, args: &Args, name: &str, n: usize) -> Result<(), EvalError> {
     if args.positional.len() != n {
-        return Err(interp.error(codes::ARITY, format!("`{name}` takes {n} arguments, {} given", args.positional.len()), args.span));
+        return Err(interp.error(
+            codes::ARITY,
+            format!(
+                "`{name}` takes {n} arguments, {} given",
+                args.positional.len()
+            ),
+            args.span,
+        ));
     }
     Ok(())
 }
@@ -141,7 +165,11 @@ fn num_arg(interp: &Interp, v: &Value, span: Span, name: &str) -> Result<Num, Ev
     match v {
         Value::Num(n) => Ok(*n),
         Value::Bool(b) => Ok(Num::Int(i64::from(*b))),
-        other => Err(interp.error(codes::ARG_TYPE, format!("`{name}` expects a number, found a {}", other.type_name()), span)),
+        other => Err(interp.error(
+            codes::ARG_TYPE,
+            format!("`{name}` expects a number, found a {}", other.type_name()),
+            span,
+        )),
     }
 }
 
@@ -150,13 +178,27 @@ fn int_arg(interp: &Interp, v: &Value, span: Span, name: &str) -> Result<i64, Ev
         Value::Num(Num::Int(i)) => Ok(*i),
         Value::Bool(b) => Ok(i64::from(*b)),
         Value::Num(Num::Float(f)) if f.fract() == 0.0 && f.abs() < 9e15 => Ok(*f as i64),
-        Value::Num(Num::Sym(_)) => Err(interp.error(codes::ARG_TYPE, format!("`{name}` needs a number known while compiling, but this depends on the point"), span)),
-        other => Err(interp.error(codes::ARG_TYPE, format!("`{name}` expects an integer, found a {}", other.type_name()), span)),
+        Value::Num(Num::Sym(_)) => Err(interp.error(
+            codes::ARG_TYPE,
+            format!("`{name}` needs a number known while compiling, but this depends on the point"),
+            span,
+        )),
+        other => Err(interp.error(
+            codes::ARG_TYPE,
+            format!("`{name}` expects an integer, found a {}", other.type_name()),
+            span,
+        )),
     }
 }
 
 /// Applies a binary number operation elementwise, broadcasting a number against a vector.
-fn broadcast2(interp: &mut Interp, op: BinaryOp, a: &Value, b: &Value, span: Span) -> Result<Value, EvalError> {
+fn broadcast2(
+    interp: &mut Interp,
+    op: BinaryOp,
+    a: &Value,
+    b: &Value,
+    span: Span,
+) -> Result<Value, EvalError> {
     super::ops::binary_values_op(interp, op, a, b, span)
 }
 
@@ -185,17 +227,30 @@ fn f_hypot(interp: &mut Interp, args: &mut Args) -> Result<Value, EvalError> {
         let sq = broadcast2(interp, BinaryOp::Mul, &v, &v, args.span)?;
         acc = broadcast2(interp, BinaryOp::Add, &acc, &sq, args.span)?;
     }
-    map_values(interp, &acc, |i, n| i.num_unary_op(UnaryOp::Sqrt, n, args.span))
+    map_values(interp, &acc, |i, n| {
+        i.num_unary_op(UnaryOp::Sqrt, n, args.span)
+    })
 }
 
 /// `min`/`max`: of several numbers or vectors (elementwise), or of one sequence.
-fn min_max(interp: &mut Interp, args: &mut Args, op: BinaryOp, name: &str) -> Result<Value, EvalError> {
+fn min_max(
+    interp: &mut Interp,
+    args: &mut Args,
+    op: BinaryOp,
+    name: &str,
+) -> Result<Value, EvalError> {
     args.keyword.retain(|(k, _, _)| k != "axis");
     let values: Vec<Value> = if args.positional.len() == 1 {
         let (v, span) = args.positional[0].clone();
         match v.items() {
             Some(items) => items,
-            None => return Err(interp.error(codes::ARITY, format!("`{name}` of one number: give two or more values, or a list"), span)),
+            None => {
+                return Err(interp.error(
+                    codes::ARITY,
+                    format!("`{name}` of one number: give two or more values, or a list"),
+                    span,
+                ));
+            }
         }
     } else {
         args.positional.iter().map(|(v, _)| v.clone()).collect()
@@ -220,7 +275,11 @@ fn f_max(interp: &mut Interp, args: &mut Args) -> Result<Value, EvalError> {
 
 fn f_clamp(interp: &mut Interp, args: &mut Args) -> Result<Value, EvalError> {
     n_args(interp, args, "clamp", 3)?;
-    let (x, lo, hi) = (args.positional[0].0.clone(), args.positional[1].0.clone(), args.positional[2].0.clone());
+    let (x, lo, hi) = (
+        args.positional[0].0.clone(),
+        args.positional[1].0.clone(),
+        args.positional[2].0.clone(),
+    );
     let m = broadcast2(interp, BinaryOp::Min, &x, &hi, args.span)?;
     broadcast2(interp, BinaryOp::Max, &m, &lo, args.span)
 }
@@ -228,7 +287,11 @@ fn f_clamp(interp: &mut Interp, args: &mut Args) -> Result<Value, EvalError> {
 fn f_where(interp: &mut Interp, args: &mut Args) -> Result<Value, EvalError> {
     n_args(interp, args, "where", 3)?;
     let span = args.span;
-    let (c, a, b) = (args.positional[0].0.clone(), args.positional[1].0.clone(), args.positional[2].0.clone());
+    let (c, a, b) = (
+        args.positional[0].0.clone(),
+        args.positional[1].0.clone(),
+        args.positional[2].0.clone(),
+    );
     let pick = |interp: &mut Interp, c: &Value, a: &Value, b: &Value| -> Result<Value, EvalError> {
         match c {
             Value::Bool(true) => return Ok(a.clone()),
@@ -236,7 +299,10 @@ fn f_where(interp: &mut Interp, args: &mut Args) -> Result<Value, EvalError> {
             _ => {}
         }
         let cn = num_arg(interp, c, span, "where")?;
-        let (an, bn) = (num_arg(interp, a, span, "where")?, num_arg(interp, b, span, "where")?);
+        let (an, bn) = (
+            num_arg(interp, a, span, "where")?,
+            num_arg(interp, b, span, "where")?,
+        );
         if let Some(k) = cn.known() {
             return Ok(Value::Num(if k != 0.0 { an } else { bn }));
         }
@@ -260,7 +326,13 @@ fn f_where(interp: &mut Interp, args: &mut Args) -> Result<Value, EvalError> {
 }
 
 fn vec_arg(interp: &Interp, v: &Value, span: Span, name: &str) -> Result<Vec<Num>, EvalError> {
-    vector_of(v).ok_or_else(|| interp.error(codes::ARG_TYPE, format!("`{name}` expects a vector, found a {}", v.type_name()), span))
+    vector_of(v).ok_or_else(|| {
+        interp.error(
+            codes::ARG_TYPE,
+            format!("`{name}` expects a vector, found a {}", v.type_name()),
+            span,
+        )
+    })
 }
 
 fn f_length(interp: &mut Interp, args: &mut Args) -> Result<Value, EvalError> {
@@ -305,13 +377,24 @@ fn f_normalize(interp: &mut Interp, args: &mut Args) -> Result<Value, EvalError>
         bail!(codes::ARITH, span, "cannot normalize the zero vector"; help = "give a direction with a non-zero length");
     }
     let len = interp.num_unary_op(UnaryOp::Sqrt, d, span)?;
-    let out = vec.into_iter().map(|x| interp.num_binary(BinaryOp::Div, x, len, span).map(Value::Num)).collect::<Result<Vec<_>, _>>()?;
+    let out = vec
+        .into_iter()
+        .map(|x| {
+            interp
+                .num_binary(BinaryOp::Div, x, len, span)
+                .map(Value::Num)
+        })
+        .collect::<Result<Vec<_>, _>>()?;
     Ok(Value::tuple(out))
 }
 
 fn f_mix(interp: &mut Interp, args: &mut Args) -> Result<Value, EvalError> {
     n_args(interp, args, "mix", 3)?;
-    let (a, b, t) = (args.positional[0].0.clone(), args.positional[1].0.clone(), args.positional[2].0.clone());
+    let (a, b, t) = (
+        args.positional[0].0.clone(),
+        args.positional[1].0.clone(),
+        args.positional[2].0.clone(),
+    );
     let span = args.span;
     let d = broadcast2(interp, BinaryOp::Sub, &b, &a, span)?;
     let m = broadcast2(interp, BinaryOp::Mul, &d, &t, span)?;
@@ -320,12 +403,24 @@ fn f_mix(interp: &mut Interp, args: &mut Args) -> Result<Value, EvalError> {
 
 fn f_radians(interp: &mut Interp, args: &mut Args) -> Result<Value, EvalError> {
     let (v, span) = one_arg(interp, args, "radians")?;
-    broadcast2(interp, BinaryOp::Mul, &v, &Value::float(std::f64::consts::PI / 180.0), span)
+    broadcast2(
+        interp,
+        BinaryOp::Mul,
+        &v,
+        &Value::float(std::f64::consts::PI / 180.0),
+        span,
+    )
 }
 
 fn f_degrees(interp: &mut Interp, args: &mut Args) -> Result<Value, EvalError> {
     let (v, span) = one_arg(interp, args, "degrees")?;
-    broadcast2(interp, BinaryOp::Mul, &v, &Value::float(180.0 / std::f64::consts::PI), span)
+    broadcast2(
+        interp,
+        BinaryOp::Mul,
+        &v,
+        &Value::float(180.0 / std::f64::consts::PI),
+        span,
+    )
 }
 
 fn f_round(interp: &mut Interp, args: &mut Args) -> Result<Value, EvalError> {
@@ -336,7 +431,8 @@ fn f_round(interp: &mut Interp, args: &mut Args) -> Result<Value, EvalError> {
             map_values(interp, &v, |i, n| i.num_unary_op(UnaryOp::Round, n, span))
         }
         2 => {
-            let digits = int_arg(interp, &args.positional[1].0, args.positional[1].1, "round")?.clamp(-300, 300);
+            let digits = int_arg(interp, &args.positional[1].0, args.positional[1].1, "round")?
+                .clamp(-300, 300);
             let x = num_arg(interp, &args.positional[0].0, args.positional[0].1, "round")?;
             let scale = Num::Float(10f64.powi(digits as i32));
             let m = interp.num_binary(BinaryOp::Mul, x, scale, span)?;
@@ -345,7 +441,12 @@ fn f_round(interp: &mut Interp, args: &mut Args) -> Result<Value, EvalError> {
                 Num::Int(i) => Num::Float(i as f64),
                 other => other,
             };
-            Ok(Value::Num(interp.num_binary(BinaryOp::Div, r, scale, span)?))
+            Ok(Value::Num(interp.num_binary(
+                BinaryOp::Div,
+                r,
+                scale,
+                span,
+            )?))
         }
         _ => bail!(codes::ARITY, span, "`round` takes one or two arguments"),
     }
@@ -357,14 +458,22 @@ fn f_len(interp: &mut Interp, args: &mut Args) -> Result<Value, EvalError> {
         Value::Str(s) => Ok(Value::Num(Num::Int(s.chars().count() as i64))),
         other => match other.items() {
             Some(items) => Ok(Value::Num(Num::Int(items.len() as i64))),
-            None => Err(interp.error(codes::ARG_TYPE, format!("a {} has no length", v.type_name()), span)),
+            None => Err(interp.error(
+                codes::ARG_TYPE,
+                format!("a {} has no length", v.type_name()),
+                span,
+            )),
         },
     }
 }
 
 fn f_range(interp: &mut Interp, args: &mut Args) -> Result<Value, EvalError> {
     let span = args.span;
-    let ints: Vec<i64> = args.positional.iter().map(|(v, s)| int_arg(interp, v, *s, "range")).collect::<Result<_, _>>()?;
+    let ints: Vec<i64> = args
+        .positional
+        .iter()
+        .map(|(v, s)| int_arg(interp, v, *s, "range"))
+        .collect::<Result<_, _>>()?;
     let (start, stop, step) = match ints.as_slice() {
         [stop] => (0, *stop, 1),
         [start, stop] => (*start, *stop, 1),
@@ -374,13 +483,19 @@ fn f_range(interp: &mut Interp, args: &mut Args) -> Result<Value, EvalError> {
     if step == 0 {
         bail!(codes::ARITH, span, "`range` step cannot be zero");
     }
-    let (span_len, stride) = if step > 0 { ((stop - start).max(0), step) } else { ((start - stop).max(0), -step) };
+    let (span_len, stride) = if step > 0 {
+        ((stop - start).max(0), step)
+    } else {
+        ((start - stop).max(0), -step)
+    };
     let count = span_len / stride + i64::from(span_len % stride != 0);
     if count as u64 > interp.limits.max_loop_iterations as u64 {
         bail!(codes::LIMIT, span, "`range` of {} numbers is over the loop limit of {}", count, interp.limits.max_loop_iterations;
             help = "Flock programs must finish quickly; a drone show rarely needs more than a few hundred parts");
     }
-    let out = (0..count).map(|i| Value::Num(Num::Int(start + i * step))).collect();
+    let out = (0..count)
+        .map(|i| Value::Num(Num::Int(start + i * step)))
+        .collect();
     Ok(Value::List(Rc::new(RefCell::new(out))))
 }
 
@@ -393,13 +508,30 @@ fn f_sum(interp: &mut Interp, args: &mut Args) -> Result<Value, EvalError> {
     if items.iter().all(|v| matches!(v, Value::Shape(_))) && !items.is_empty() {
         let mut acc = items[0].clone();
         for v in &items[1..] {
-            acc = super::ops::binary_values(interp, flock_grammar::ast::BinOp::BitOr, &acc, v, span, false)?;
+            acc = super::ops::binary_values(
+                interp,
+                flock_grammar::ast::BinOp::BitOr,
+                &acc,
+                v,
+                span,
+                false,
+            )?;
         }
         return Ok(acc);
     }
-    let mut acc = args.positional.get(1).map_or(Value::Num(Num::Int(0)), |(v, _)| v.clone());
+    let mut acc = args
+        .positional
+        .get(1)
+        .map_or(Value::Num(Num::Int(0)), |(v, _)| v.clone());
     for v in &items {
-        acc = super::ops::binary_values(interp, flock_grammar::ast::BinOp::Add, &acc, v, span, false)?;
+        acc = super::ops::binary_values(
+            interp,
+            flock_grammar::ast::BinOp::Add,
+            &acc,
+            v,
+            span,
+            false,
+        )?;
     }
     Ok(acc)
 }
@@ -413,14 +545,25 @@ fn f_enumerate(interp: &mut Interp, args: &mut Args) -> Result<Value, EvalError>
         None => 0,
     };
     let items = interp.iter_value(&seq, sspan)?;
-    let out = items.into_iter().enumerate().map(|(i, v)| Value::tuple(vec![Value::Num(Num::Int(start + i as i64)), v])).collect();
+    let out = items
+        .into_iter()
+        .enumerate()
+        .map(|(i, v)| Value::tuple(vec![Value::Num(Num::Int(start + i as i64)), v]))
+        .collect();
     Ok(Value::List(Rc::new(RefCell::new(out))))
 }
 
 fn f_zip(interp: &mut Interp, args: &mut Args) -> Result<Value, EvalError> {
-    let lists: Vec<Vec<Value>> = args.positional.clone().iter().map(|(v, s)| interp.iter_value(v, *s)).collect::<Result<_, _>>()?;
+    let lists: Vec<Vec<Value>> = args
+        .positional
+        .clone()
+        .iter()
+        .map(|(v, s)| interp.iter_value(v, *s))
+        .collect::<Result<_, _>>()?;
     let n = lists.iter().map(Vec::len).min().unwrap_or(0);
-    let out = (0..n).map(|i| Value::tuple(lists.iter().map(|l| l[i].clone()).collect())).collect();
+    let out = (0..n)
+        .map(|i| Value::tuple(lists.iter().map(|l| l[i].clone()).collect()))
+        .collect();
     Ok(Value::List(Rc::new(RefCell::new(out))))
 }
 
@@ -436,7 +579,9 @@ fn f_list(interp: &mut Interp, args: &mut Args) -> Result<Value, EvalError> {
         return Ok(Value::List(Rc::new(RefCell::new(Vec::new()))));
     }
     let (v, span) = one_arg(interp, args, "list")?;
-    Ok(Value::List(Rc::new(RefCell::new(interp.iter_value(&v, span)?))))
+    Ok(Value::List(Rc::new(RefCell::new(
+        interp.iter_value(&v, span)?,
+    ))))
 }
 
 fn f_tuple(interp: &mut Interp, args: &mut Args) -> Result<Value, EvalError> {
@@ -464,10 +609,20 @@ fn f_float(interp: &mut Interp, args: &mut Args) -> Result<Value, EvalError> {
         Value::Bool(b) => Ok(Value::float(f64::from(u8::from(b)))),
         Value::Str(s) => match s.trim().parse::<f64>() {
             Ok(x) if x.is_finite() => Ok(Value::float(x)),
-            Ok(_) => Err(interp.error(codes::ARITH, "infinite or NaN numbers are not allowed", span).help("shape programs use finite sizes in metres")),
+            Ok(_) => Err(interp
+                .error(
+                    codes::ARITH,
+                    "infinite or NaN numbers are not allowed",
+                    span,
+                )
+                .help("shape programs use finite sizes in metres")),
             Err(_) => Err(interp.error(codes::ARG_TYPE, format!("`{s}` is not a number"), span)),
         },
-        other => Err(interp.error(codes::ARG_TYPE, format!("cannot convert a {} to a number", other.type_name()), span)),
+        other => Err(interp.error(
+            codes::ARG_TYPE,
+            format!("cannot convert a {} to a number", other.type_name()),
+            span,
+        )),
     }
 }
 
@@ -477,8 +632,16 @@ fn f_int(interp: &mut Interp, args: &mut Args) -> Result<Value, EvalError> {
         Value::Num(Num::Float(f)) if f.abs() < 9e15 => Ok(Value::Num(Num::Int(f.trunc() as i64))),
         Value::Num(Num::Int(_)) => Ok(v),
         Value::Bool(b) => Ok(Value::Num(Num::Int(i64::from(b)))),
-        Value::Str(s) => s.trim().parse::<i64>().map(|i| Value::Num(Num::Int(i))).map_err(|_| interp.error(codes::ARG_TYPE, format!("`{s}` is not an integer"), span)),
-        other => Err(interp.error(codes::ARG_TYPE, format!("cannot convert a {} to an integer", other.type_name()), span)),
+        Value::Str(s) => s
+            .trim()
+            .parse::<i64>()
+            .map(|i| Value::Num(Num::Int(i)))
+            .map_err(|_| interp.error(codes::ARG_TYPE, format!("`{s}` is not an integer"), span)),
+        other => Err(interp.error(
+            codes::ARG_TYPE,
+            format!("cannot convert a {} to an integer", other.type_name()),
+            span,
+        )),
     }
 }
 
@@ -519,22 +682,41 @@ fn f_all(interp: &mut Interp, args: &mut Args) -> Result<Value, EvalError> {
 
 fn f_print(interp: &mut Interp, args: &mut Args) -> Result<Value, EvalError> {
     interp.diagnostics.push(
-        crate::Diagnostic::warning(codes::W_NO_EFFECT, "`print` has no effect in Flock", args.span).with_help("Flock programs have no output besides their shape; remove the call"),
+        crate::Diagnostic::warning(
+            codes::W_NO_EFFECT,
+            "`print` has no effect in Flock",
+            args.span,
+        )
+        .with_help("Flock programs have no output besides their shape; remove the call"),
     );
     Ok(Value::None)
 }
 
-fn logical(interp: &mut Interp, args: &mut Args, op: BinaryOp, name: &str) -> Result<Value, EvalError> {
+fn logical(
+    interp: &mut Interp,
+    args: &mut Args,
+    op: BinaryOp,
+    name: &str,
+) -> Result<Value, EvalError> {
     let span = args.span;
     let values: Vec<Value> = args.positional.iter().map(|(v, _)| v.clone()).collect();
     let Some((first, rest)) = values.split_first() else {
-        bail!(codes::ARITY, span, "`{}` takes two or more conditions", name);
+        bail!(
+            codes::ARITY,
+            span,
+            "`{}` takes two or more conditions",
+            name
+        );
     };
     let truth = |interp: &mut Interp, v: &Value| -> Result<Num, EvalError> {
         match v {
             Value::Bool(b) => Ok(Num::Int(i64::from(*b))),
             Value::Num(n) => Ok(*n),
-            other => Err(interp.error(codes::ARG_TYPE, format!("`{name}` expects conditions, found a {}", other.type_name()), span)),
+            other => Err(interp.error(
+                codes::ARG_TYPE,
+                format!("`{name}` expects conditions, found a {}", other.type_name()),
+                span,
+            )),
         }
     };
     let mut acc = truth(interp, first)?;
@@ -564,7 +746,14 @@ fn f_logical_not(interp: &mut Interp, args: &mut Args) -> Result<Value, EvalErro
             Num::Sym(id) => Ok(Value::Num(Num::Sym(id))),
             known => Ok(Value::Bool(known.known().is_some_and(|x| x != 0.0))),
         },
-        other => Err(interp.error(codes::ARG_TYPE, format!("`logical_not` expects a condition, found a {}", other.type_name()), span)),
+        other => Err(interp.error(
+            codes::ARG_TYPE,
+            format!(
+                "`logical_not` expects a condition, found a {}",
+                other.type_name()
+            ),
+            span,
+        )),
     }
 }
 
@@ -582,25 +771,38 @@ fn f_fail(interp: &mut Interp, args: &mut Args) -> Result<Value, EvalError> {
 /// `_is_number(v)`: whether `v` is a number (for the standard library's argument handling).
 fn f_is_number(interp: &mut Interp, args: &mut Args) -> Result<Value, EvalError> {
     n_args(interp, args, "_is_number", 1)?;
-    Ok(Value::Bool(matches!(args.positional[0].0, Value::Num(_) | Value::Bool(_))))
+    Ok(Value::Bool(matches!(
+        args.positional[0].0,
+        Value::Num(_) | Value::Bool(_)
+    )))
 }
 
 /// `save(path, shape)` and `shape.save(path, ...)`: marks the program's result; writes nothing.
 fn f_save(interp: &mut Interp, args: &mut Args) -> Result<Value, EvalError> {
-    let shape = args.positional.iter().find(|(v, _)| matches!(v, Value::Shape(_))).cloned();
+    let shape = args
+        .positional
+        .iter()
+        .find(|(v, _)| matches!(v, Value::Shape(_)))
+        .cloned();
     match shape {
         Some((v, _)) => {
             interp.mark_saved(v, args.span);
             Ok(Value::None)
         }
-        None => Err(interp.error(codes::ARG_TYPE, "`save` needs a shape", args.span).help("call it on the shape: `f.save('out.stl')`")),
+        None => Err(interp
+            .error(codes::ARG_TYPE, "`save` needs a shape", args.span)
+            .help("call it on the shape: `f.save('out.stl')`")),
     }
 }
 
 fn f_noop_method(interp: &mut Interp, args: &mut Args) -> Result<Value, EvalError> {
     interp.diagnostics.push(
-        crate::Diagnostic::warning(codes::W_NO_EFFECT, format!("`{}` has no effect in Flock", args.callee), args.span)
-            .with_help("use `flockc mesh` or `flockc render` to see the shape"),
+        crate::Diagnostic::warning(
+            codes::W_NO_EFFECT,
+            format!("`{}` has no effect in Flock", args.callee),
+            args.span,
+        )
+        .with_help("use `flockc mesh` or `flockc render` to see the shape"),
     );
     Ok(Value::None)
 }
@@ -610,17 +812,43 @@ fn f_noop_method(interp: &mut Interp, args: &mut Args) -> Result<Value, EvalErro
 fn f_k(interp: &mut Interp, args: &mut Args) -> Result<Value, EvalError> {
     let span = args.span;
     let Some((Value::Shape(s), _)) = args.positional.first().cloned() else {
-        bail!(codes::ARG_TYPE, span, "`k` is a method of shapes: `s.k(0.1)`");
+        bail!(
+            codes::ARG_TYPE,
+            span,
+            "`k` is a method of shapes: `s.k(0.1)`"
+        );
     };
-    let k = match args.positional.get(1).map(|(v, s)| (v.clone(), *s)).or_else(|| args.keyword.iter().find(|(n, _, _)| n == "k").map(|(_, v, s)| (v.clone(), *s))) {
+    let k = match args
+        .positional
+        .get(1)
+        .map(|(v, s)| (v.clone(), *s))
+        .or_else(|| {
+            args.keyword
+                .iter()
+                .find(|(n, _, _)| n == "k")
+                .map(|(_, v, s)| (v.clone(), *s))
+        }) {
         None | Some((Value::None, _)) => None,
         Some((v, vs)) => match num_arg(interp, &v, vs, "k")?.known() {
             Some(x) if x.is_finite() && x >= 0.0 => Some(x),
-            Some(_) => bail!(codes::ARG_TYPE, vs, "the smoothing radius must be a number of at least 0"),
-            None => bail!(codes::ARG_TYPE, vs, "the smoothing radius must be known while compiling, not depend on the point"),
+            Some(_) => bail!(
+                codes::ARG_TYPE,
+                vs,
+                "the smoothing radius must be a number of at least 0"
+            ),
+            None => bail!(
+                codes::ARG_TYPE,
+                vs,
+                "the smoothing radius must be known while compiling, not depend on the point"
+            ),
         },
     };
-    Ok(Value::Shape(Rc::new(Shape { dim: s.dim, func: s.func.clone(), k, span: s.span })))
+    Ok(Value::Shape(Rc::new(Shape {
+        dim: s.dim,
+        func: s.func.clone(),
+        k,
+        span: s.span,
+    })))
 }
 
 fn f_append(interp: &mut Interp, args: &mut Args) -> Result<Value, EvalError> {
@@ -632,15 +860,27 @@ fn f_append(interp: &mut Interp, args: &mut Args) -> Result<Value, EvalError> {
         list.borrow_mut().push(v.clone());
     }
     if list.borrow().len() > interp.limits.max_loop_iterations {
-        bail!(codes::LIMIT, span, "the list grew past {} items", interp.limits.max_loop_iterations);
+        bail!(
+            codes::LIMIT,
+            span,
+            "the list grew past {} items",
+            interp.limits.max_loop_iterations
+        );
     }
     Ok(Value::None)
 }
 
 fn f_extend(interp: &mut Interp, args: &mut Args) -> Result<Value, EvalError> {
     let span = args.span;
-    let (Some((Value::List(list), _)), Some((other, ospan))) = (args.positional.first().cloned(), args.positional.get(1).cloned()) else {
-        bail!(codes::ARG_TYPE, span, "`extend` is a method of lists and takes a list");
+    let (Some((Value::List(list), _)), Some((other, ospan))) = (
+        args.positional.first().cloned(),
+        args.positional.get(1).cloned(),
+    ) else {
+        bail!(
+            codes::ARG_TYPE,
+            span,
+            "`extend` is a method of lists and takes a list"
+        );
     };
     let items = interp.iter_value(&other, ospan)?;
     list.borrow_mut().extend(items);
@@ -649,7 +889,11 @@ fn f_extend(interp: &mut Interp, args: &mut Args) -> Result<Value, EvalError> {
 
 /// Converts a value to the kind a standard-library annotation names, if it is one.
 pub(crate) fn conform(_interp: &mut Interp, kind: &str, v: &Value) -> Option<Value> {
-    let vec_len = |n: usize| vector_of(v).filter(|x| x.len() == n).map(|x| Value::tuple(x.into_iter().map(Value::Num).collect()));
+    let vec_len = |n: usize| {
+        vector_of(v)
+            .filter(|x| x.len() == n)
+            .map(|x| Value::tuple(x.into_iter().map(Value::Num).collect()))
+    };
     match kind {
         "any" => Some(v.clone()),
         "float" => match v {
@@ -659,7 +903,9 @@ pub(crate) fn conform(_interp: &mut Interp, kind: &str, v: &Value) -> Option<Val
         },
         "int" => match v {
             Value::Num(Num::Int(_)) => Some(v.clone()),
-            Value::Num(Num::Float(f)) if f.fract() == 0.0 && f.abs() < 9e15 => Some(Value::Num(Num::Int(*f as i64))),
+            Value::Num(Num::Float(f)) if f.fract() == 0.0 && f.abs() < 9e15 => {
+                Some(Value::Num(Num::Int(*f as i64)))
+            }
             _ => None,
         },
         "vec2" => vec_len(2),
@@ -674,24 +920,58 @@ pub(crate) fn conform(_interp: &mut Interp, kind: &str, v: &Value) -> Option<Val
         "None" => matches!(v, Value::None).then(|| Value::None),
         "points2" => {
             let items = v.items()?;
-            let pts: Option<Vec<Value>> = items.iter().map(|p| vector_of(p).filter(|x| x.len() == 2).map(|x| Value::tuple(x.into_iter().map(Value::Num).collect()))).collect();
+            let pts: Option<Vec<Value>> = items
+                .iter()
+                .map(|p| {
+                    vector_of(p)
+                        .filter(|x| x.len() == 2)
+                        .map(|x| Value::tuple(x.into_iter().map(Value::Num).collect()))
+                })
+                .collect();
             pts.filter(|p| p.len() >= 3).map(Value::tuple)
         }
         "shapes" => {
             let items = v.items()?;
-            items.iter().all(|s| matches!(s, Value::Shape(_))).then(|| Value::tuple(items))
+            items
+                .iter()
+                .all(|s| matches!(s, Value::Shape(_)))
+                .then(|| Value::tuple(items))
         }
         _ => None,
     }
 }
 
 const FORBIDDEN_MODULES: &[&str] = &[
-    "os", "sys", "subprocess", "socket", "requests", "urllib", "http", "pathlib", "shutil", "io", "builtins", "importlib",
-    "pickle", "ctypes", "threading", "multiprocessing", "asyncio", "tempfile", "glob", "json", "time", "datetime",
+    "os",
+    "sys",
+    "subprocess",
+    "socket",
+    "requests",
+    "urllib",
+    "http",
+    "pathlib",
+    "shutil",
+    "io",
+    "builtins",
+    "importlib",
+    "pickle",
+    "ctypes",
+    "threading",
+    "multiprocessing",
+    "asyncio",
+    "tempfile",
+    "glob",
+    "json",
+    "time",
+    "datetime",
 ];
 
 /// The module value for an import.
-pub(crate) fn import_module(interp: &mut Interp, name: &str, span: Span) -> Result<Value, EvalError> {
+pub(crate) fn import_module(
+    interp: &mut Interp,
+    name: &str,
+    span: Span,
+) -> Result<Value, EvalError> {
     let name = name.trim_start_matches('.');
     match name {
         "sdf" | "sdf.d3" | "sdf.d2" | "sdf.dn" | "sdf.core" | "sdf.text" | "sdf.util" => Ok(module(name, Vec::new())),
@@ -727,11 +1007,20 @@ fn swizzle(v: &Value, name: &str) -> Option<Value> {
         };
         out.push(Value::Num(*vec.get(i)?));
     }
-    if out.len() == 1 { out.pop() } else { Some(Value::tuple(out)) }
+    if out.len() == 1 {
+        out.pop()
+    } else {
+        Some(Value::tuple(out))
+    }
 }
 
 /// `value.name` for every kind of value.
-pub(crate) fn get_attr(interp: &mut Interp, v: &Value, name: &str, span: Span) -> Result<Value, EvalError> {
+pub(crate) fn get_attr(
+    interp: &mut Interp,
+    v: &Value,
+    name: &str,
+    span: Span,
+) -> Result<Value, EvalError> {
     match v {
         Value::Module(m) => {
             if let Some(x) = m.members.borrow().get(name) {
@@ -759,7 +1048,11 @@ pub(crate) fn get_attr(interp: &mut Interp, v: &Value, name: &str, span: Span) -
                 }
             }
             let members: Vec<String> = m.members.borrow().keys().cloned().collect();
-            let mut e = interp.error(codes::UNKNOWN_ATTR, format!("module `{}` has no `{name}`", m.name), span);
+            let mut e = interp.error(
+                codes::UNKNOWN_ATTR,
+                format!("module `{}` has no `{name}`", m.name),
+                span,
+            );
             if let Some(s) = suggest(name, members.iter().map(String::as_str)) {
                 e = e.help(format!("did you mean `{}.{s}`?", m.name));
             } else if m.name == "math" || m.name == "numpy" {
@@ -771,35 +1064,72 @@ pub(crate) fn get_attr(interp: &mut Interp, v: &Value, name: &str, span: Span) -
             match name {
                 "k" => return Ok(Value::Bound(Rc::new(v.clone()), Rc::new(nf("k", f_k)))),
                 "_k" => return Ok(s.k.map_or(Value::None, Value::float)),
-                "save" => return Ok(Value::Bound(Rc::new(v.clone()), Rc::new(nf("save", f_save)))),
-                "generate" | "show_slice" | "sample_slice" => return Ok(Value::Bound(Rc::new(v.clone()), Rc::new(nf("generate", f_noop_method)))),
+                "save" => {
+                    return Ok(Value::Bound(
+                        Rc::new(v.clone()),
+                        Rc::new(nf("save", f_save)),
+                    ));
+                }
+                "generate" | "show_slice" | "sample_slice" => {
+                    return Ok(Value::Bound(
+                        Rc::new(v.clone()),
+                        Rc::new(nf("generate", f_noop_method)),
+                    ));
+                }
                 "dim" => return Ok(Value::Num(Num::Int(i64::from(s.dim)))),
                 _ => {}
             }
             if let Some(op) = interp.operator(s.dim, name) {
-                return Ok(Value::Bound(Rc::new(v.clone()), Rc::new(Value::Decorated(op))));
+                return Ok(Value::Bound(
+                    Rc::new(v.clone()),
+                    Rc::new(Value::Decorated(op)),
+                ));
             }
             let other = if s.dim == 2 { 3 } else { 2 };
-            let mut e = interp.error(codes::UNKNOWN_ATTR, format!("{}D shapes have no method `{name}`", s.dim), span).label("unknown method");
+            let mut e = interp
+                .error(
+                    codes::UNKNOWN_ATTR,
+                    format!("{}D shapes have no method `{name}`", s.dim),
+                    span,
+                )
+                .label("unknown method");
             if interp.operator(other, name).is_some() {
                 e = e.help(if s.dim == 3 {
                     format!("`{name}` works on 2D shapes; this shape is 3D")
                 } else {
                     format!("`{name}` works on 3D shapes: extrude the 2D shape first, e.g. `.extrude(0.2).{name}(...)`")
                 });
-            } else if let Some(sug) = suggest(name, interp.method_names(s.dim).iter().map(String::as_str)) {
+            } else if let Some(sug) =
+                suggest(name, interp.method_names(s.dim).iter().map(String::as_str))
+            {
                 e = e.help(format!("did you mean `{sug}`?"));
             } else {
                 e = e.help("see docs/language.md for the operators of shapes");
             }
             Err(e)
         }
-        Value::List(_) if name == "append" => Ok(Value::Bound(Rc::new(v.clone()), Rc::new(nf("append", f_append)))),
-        Value::List(_) if name == "extend" => Ok(Value::Bound(Rc::new(v.clone()), Rc::new(nf("extend", f_extend)))),
+        Value::List(_) if name == "append" => Ok(Value::Bound(
+            Rc::new(v.clone()),
+            Rc::new(nf("append", f_append)),
+        )),
+        Value::List(_) if name == "extend" => Ok(Value::Bound(
+            Rc::new(v.clone()),
+            Rc::new(nf("extend", f_extend)),
+        )),
         Value::Tuple(_) | Value::List(_) => swizzle(v, name).ok_or_else(|| {
-            interp.error(codes::UNKNOWN_ATTR, format!("a {} has no attribute `{name}`", v.type_name()), span).help("vectors have `.x`, `.y`, `.z` (and `.xy` ...); index with `v[0]`")
+            interp
+                .error(
+                    codes::UNKNOWN_ATTR,
+                    format!("a {} has no attribute `{name}`", v.type_name()),
+                    span,
+                )
+                .help("vectors have `.x`, `.y`, `.z` (and `.xy` ...); index with `v[0]`")
         }),
-        other => Err(interp.error(codes::UNKNOWN_ATTR, format!("a {} has no attribute `{name}`", other.type_name()), span)),
+        other => Err(interp.error(
+            codes::UNKNOWN_ATTR,
+            format!("a {} has no attribute `{name}`", other.type_name()),
+            span,
+        )),
     }
 }
 
@@ -922,7 +1252,10 @@ pub(crate) fn install(interp: &mut Interp) {
         ("deg2rad", nf("deg2rad", f_radians)),
         ("rad2deg", nf("rad2deg", f_degrees)),
         ("e", Value::float(std::f64::consts::E)),
-        ("linalg", module("numpy.linalg", vec![("norm", nf("norm", f_length))])),
+        (
+            "linalg",
+            module("numpy.linalg", vec![("norm", nf("norm", f_length))]),
+        ),
     ]);
     let np = module("numpy", np);
     interp.define_builtin("np", np.clone());

@@ -13,8 +13,8 @@ use crate::value::*;
 use crate::{EvalError, bail};
 
 /// The stack grows by this much when deep shape nesting needs it.
-const STACK_RED_ZONE: usize = 256 * 1024;
-const STACK_GROW: usize = 4 * 1024 * 1024;
+pub(crate) const STACK_RED_ZONE: usize = 512 * 1024;
+pub(crate) const STACK_GROW: usize = 8 * 1024 * 1024;
 
 impl Interp {
     /// Calls any callable value with evaluated arguments.
@@ -41,7 +41,11 @@ impl Interp {
             }
             Value::Shape(s) => {
                 if args.positional.len() != 1 || !args.keyword.is_empty() {
-                    bail!(codes::ARITY, args.span, "a shape is called with one point, e.g. `s(p)`");
+                    bail!(
+                        codes::ARITY,
+                        args.span,
+                        "a shape is called with one point, e.g. `s(p)`"
+                    );
                 }
                 let p = args.positional.remove(0).0;
                 self.call_shape(s, p, args.span)
@@ -50,15 +54,32 @@ impl Interp {
             Value::Overload(list) => {
                 let dim = match args.positional.first() {
                     Some((Value::Shape(s), _)) => s.dim,
-                    Some((other, span)) => bail!(codes::ARG_TYPE, *span, "`{}` expects a shape as its first argument, found a {}", args.callee, other.type_name()),
-                    None => bail!(codes::ARITY, args.span, "`{}` expects a shape as its first argument", args.callee),
+                    Some((other, span)) => bail!(
+                        codes::ARG_TYPE,
+                        *span,
+                        "`{}` expects a shape as its first argument, found a {}",
+                        args.callee,
+                        other.type_name()
+                    ),
+                    None => bail!(
+                        codes::ARITY,
+                        args.span,
+                        "`{}` expects a shape as its first argument",
+                        args.callee
+                    ),
                 };
                 match list.iter().find(|d| d.dims_in.contains(&dim)) {
                     Some(d) => {
                         let d = d.clone();
                         self.call_decorated(&d, args)
                     }
-                    None => bail!(codes::ARG_TYPE, args.span, "`{}` does not accept {}D shapes", args.callee, dim),
+                    None => bail!(
+                        codes::ARG_TYPE,
+                        args.span,
+                        "`{}` does not accept {}D shapes",
+                        args.callee,
+                        dim
+                    ),
                 }
             }
             Value::Decorator(d) => {
@@ -70,10 +91,20 @@ impl Interp {
                 self.apply_decorator(&Value::Decorator(*d), func, &name, span)
             }
             other => Err(self
-                .error(codes::NOT_CALLABLE, format!("a {} cannot be called", other.type_name()), args.span)
+                .error(
+                    codes::NOT_CALLABLE,
+                    format!("a {} cannot be called", other.type_name()),
+                    args.span,
+                )
                 .help(match other {
-                    Value::Tuple(_) | Value::List(_) => "to index use `v[0]`; a missing comma between two values also causes this".to_string(),
-                    Value::Num(_) => "a missing `*` between a number and `(` causes this: write `2 * (x + 1)`".to_string(),
+                    Value::Tuple(_) | Value::List(_) => {
+                        "to index use `v[0]`; a missing comma between two values also causes this"
+                            .to_string()
+                    }
+                    Value::Num(_) => {
+                        "a missing `*` between a number and `(` causes this: write `2 * (x + 1)`"
+                            .to_string()
+                    }
                     _ => "only functions and shapes can be called".to_string(),
                 })),
         }
@@ -85,20 +116,51 @@ impl Interp {
             match args.positional.first() {
                 Some((Value::Shape(s), _)) if d.dims_in.contains(&s.dim) => {}
                 Some((Value::Shape(s), sspan)) => {
-                    let want = d.dims_in.iter().map(|x| format!("{x}D")).collect::<Vec<_>>().join(" or ");
+                    let want = d
+                        .dims_in
+                        .iter()
+                        .map(|x| format!("{x}D"))
+                        .collect::<Vec<_>>()
+                        .join(" or ");
                     let help = if s.dim == 2 {
                         "extrude the 2D shape first, e.g. `circle(1).extrude(0.2)`".to_string()
                     } else {
-                        "this operator works on 2D shapes such as `circle` or `rectangle`".to_string()
+                        "this operator works on 2D shapes such as `circle` or `rectangle`"
+                            .to_string()
                     };
-                    return Err(self.error(codes::ARG_TYPE, format!("`{}` works on {want} shapes, but this is a {}D shape", d.name, s.dim), *sspan).help(help));
+                    return Err(self
+                        .error(
+                            codes::ARG_TYPE,
+                            format!(
+                                "`{}` works on {want} shapes, but this is a {}D shape",
+                                d.name, s.dim
+                            ),
+                            *sspan,
+                        )
+                        .help(help));
                 }
                 Some((other, aspan)) => {
                     return Err(self
-                        .error(codes::ARG_TYPE, format!("`{}` expects a shape as its first argument, found a {}", d.name, other.type_name()), *aspan)
-                        .help(format!("call it on a shape: `s.{}(...)` or `{}(s, ...)`", d.name, d.name)));
+                        .error(
+                            codes::ARG_TYPE,
+                            format!(
+                                "`{}` expects a shape as its first argument, found a {}",
+                                d.name,
+                                other.type_name()
+                            ),
+                            *aspan,
+                        )
+                        .help(format!(
+                            "call it on a shape: `s.{}(...)` or `{}(s, ...)`",
+                            d.name, d.name
+                        )));
                 }
-                None => bail!(codes::ARITY, args.span, "`{}` expects a shape as its first argument", d.name),
+                None => bail!(
+                    codes::ARITY,
+                    args.span,
+                    "`{}` expects a shape as its first argument",
+                    d.name
+                ),
             }
         }
         let in_dim = match args.positional.first() {
@@ -107,11 +169,26 @@ impl Interp {
         };
         let result = self.call_value(&d.func, args)?;
         // An operator defined for both dimensions keeps the dimension of its input.
-        let dim_out = if d.dims_in.len() > 1 { in_dim } else { d.dim_out };
+        let dim_out = if d.dims_in.len() > 1 {
+            in_dim
+        } else {
+            d.dim_out
+        };
         match result {
             Value::Shape(s) if s.dim == dim_out => Ok(Value::Shape(s)),
-            f if f.is_callable() => Ok(Value::Shape(Rc::new(Shape { dim: dim_out, func: f, k: None, span }))),
-            other => bail!(codes::BAD_DISTANCE, span, "`{}` returned a {}, not a distance function", d.name, other.type_name()),
+            f if f.is_callable() => Ok(Value::Shape(Rc::new(Shape {
+                dim: dim_out,
+                func: f,
+                k: None,
+                span,
+            }))),
+            other => bail!(
+                codes::BAD_DISTANCE,
+                span,
+                "`{}` returned a {}, not a distance function",
+                d.name,
+                other.type_name()
+            ),
         }
     }
 
@@ -156,12 +233,26 @@ impl Interp {
     }
 
     /// Binds call arguments to a closure's parameters, Python's way.
-    fn bind(&mut self, c: &Closure, args: Args, scope: &Rc<RefCell<Scope>>) -> Result<(), EvalError> {
-        let Args { positional, keyword, span, .. } = args;
+    fn bind(
+        &mut self,
+        c: &Closure,
+        args: Args,
+        scope: &Rc<RefCell<Scope>>,
+    ) -> Result<(), EvalError> {
+        let Args {
+            positional,
+            keyword,
+            span,
+            ..
+        } = args;
         let sig = || signature(c);
         let mut bound: Vec<Option<(Value, Span)>> = vec![None; c.params.len()];
         let var_index = c.params.iter().position(|p| p.kind == ParamKind::VarArgs);
-        let kw_only_from = c.params.iter().position(|p| matches!(p.kind, ParamKind::VarArgs | ParamKind::KeywordOnlyMarker)).unwrap_or(c.params.len());
+        let kw_only_from = c
+            .params
+            .iter()
+            .position(|p| matches!(p.kind, ParamKind::VarArgs | ParamKind::KeywordOnlyMarker))
+            .unwrap_or(c.params.len());
         let mut extra = Vec::new();
         let mut slot = 0;
         for (v, vspan) in positional {
@@ -174,7 +265,16 @@ impl Interp {
                 let n_pos = kw_only_from;
                 let given = slot + 1 + extra.len();
                 let mut e = self
-                    .error(codes::ARITY, format!("`{}` takes {} positional argument{} but more were given", c.name, n_pos, if n_pos == 1 { "" } else { "s" }), vspan)
+                    .error(
+                        codes::ARITY,
+                        format!(
+                            "`{}` takes {} positional argument{} but more were given",
+                            c.name,
+                            n_pos,
+                            if n_pos == 1 { "" } else { "s" }
+                        ),
+                        vspan,
+                    )
                     .label("unexpected argument")
                     .help(format!("the signature is `{}`", sig()));
                 if let Some(h) = super::builtins::extra_argument_hint(&c.name, given) {
@@ -188,9 +288,23 @@ impl Interp {
             bound[vi] = Some((Value::tuple(extra), span));
         }
         for (name, v, kspan) in keyword {
-            let Some(i) = c.params.iter().position(|p| p.name.name == name && p.kind == ParamKind::Plain) else {
-                let names = c.params.iter().filter(|p| p.kind == ParamKind::Plain).map(|p| p.name.name.as_str());
-                let mut e = self.error(codes::UNKNOWN_KEYWORD, format!("`{}` has no parameter `{}`", c.name, name), kspan).label("unknown keyword argument");
+            let Some(i) = c
+                .params
+                .iter()
+                .position(|p| p.name.name == name && p.kind == ParamKind::Plain)
+            else {
+                let names = c
+                    .params
+                    .iter()
+                    .filter(|p| p.kind == ParamKind::Plain)
+                    .map(|p| p.name.name.as_str());
+                let mut e = self
+                    .error(
+                        codes::UNKNOWN_KEYWORD,
+                        format!("`{}` has no parameter `{}`", c.name, name),
+                        kspan,
+                    )
+                    .label("unknown keyword argument");
                 e = match suggest(&name, names) {
                     Some(s) => e.help(format!("did you mean `{s}`? the signature is `{}`", sig())),
                     None => e.help(format!("the signature is `{}`", sig())),
@@ -199,7 +313,13 @@ impl Interp {
                 return Err(e);
             };
             if bound[i].is_some() {
-                let mut e = self.error(codes::ARITY, format!("`{}` got two values for `{}`", c.name, name), kspan).help(format!("the signature is `{}`", sig()));
+                let mut e = self
+                    .error(
+                        codes::ARITY,
+                        format!("`{}` got two values for `{}`", c.name, name),
+                        kspan,
+                    )
+                    .help(format!("the signature is `{}`", sig()));
                 e.foreign = false;
                 return Err(e);
             }
@@ -215,7 +335,11 @@ impl Interp {
                     Some(d) => (d.clone(), span, true),
                     None => {
                         let mut e = self
-                            .error(codes::ARITY, format!("`{}` is missing its argument `{}`", c.name, p.name.name), span)
+                            .error(
+                                codes::ARITY,
+                                format!("`{}` is missing its argument `{}`", c.name, p.name.name),
+                                span,
+                            )
                             .label(format!("`{}` not given", p.name.name))
                             .help(format!("the signature is `{}`", sig()));
                         e.foreign = false;
@@ -224,7 +348,9 @@ impl Interp {
                 },
             };
             let value = match (&p.annotation, from_default) {
-                (Some(ann), false) if c.is_stdlib => self.check_annotation(c, &p.name.name, ann, value, vspan)?,
+                (Some(ann), false) if c.is_stdlib => {
+                    self.check_annotation(c, &p.name.name, ann, value, vspan)?
+                }
                 _ => value,
             };
             scope.borrow_mut().set(&p.name.name, value);
@@ -234,7 +360,14 @@ impl Interp {
 
     /// Checks (and converts) an argument against a standard-library annotation such as `float`,
     /// `vec3`, `float | vec3`, `shape`, `ease` or `points2`.
-    fn check_annotation(&mut self, c: &Closure, param: &str, ann: &flock_grammar::ast::Expr, value: Value, span: Span) -> Result<Value, EvalError> {
+    fn check_annotation(
+        &mut self,
+        c: &Closure,
+        param: &str,
+        ann: &flock_grammar::ast::Expr,
+        value: Value,
+        span: Span,
+    ) -> Result<Value, EvalError> {
         let mut kinds = Vec::new();
         annotation_names(ann, &mut kinds);
         for kind in &kinds {
@@ -242,9 +375,21 @@ impl Interp {
                 return Ok(v);
             }
         }
-        let wanted = kinds.iter().map(|k| describe_kind(k)).collect::<Vec<_>>().join(" or ");
+        let wanted = kinds
+            .iter()
+            .map(|k| describe_kind(k))
+            .collect::<Vec<_>>()
+            .join(" or ");
         let mut e = self
-            .error(codes::ARG_TYPE, format!("argument `{param}` of `{}` expects {wanted}, found a {}", c.name, value.type_name()), span)
+            .error(
+                codes::ARG_TYPE,
+                format!(
+                    "argument `{param}` of `{}` expects {wanted}, found a {}",
+                    c.name,
+                    value.type_name()
+                ),
+                span,
+            )
             .label(format!("expected {wanted}"))
             .help(format!("the signature is `{}`", signature(c)));
         if let Some(h) = super::builtins::argument_hint(&c.name, param, &value) {
@@ -309,10 +454,23 @@ fn default_text(e: &flock_grammar::ast::Expr) -> String {
         ExprKind::Number { text, .. } => text.clone(),
         ExprKind::Name(n) => n.clone(),
         ExprKind::None => "None".into(),
-        ExprKind::Bool(b) => if *b { "True".into() } else { "False".into() },
+        ExprKind::Bool(b) => {
+            if *b {
+                "True".into()
+            } else {
+                "False".into()
+            }
+        }
         ExprKind::Attr { value, attr } => format!("{}.{}", default_text(value), attr.name),
         ExprKind::Unary { operand, .. } => format!("-{}", default_text(operand)),
-        ExprKind::Tuple(items) => format!("({})", items.iter().map(default_text).collect::<Vec<_>>().join(", ")),
+        ExprKind::Tuple(items) => format!(
+            "({})",
+            items
+                .iter()
+                .map(default_text)
+                .collect::<Vec<_>>()
+                .join(", ")
+        ),
         _ => "...".into(),
     }
 }

@@ -35,7 +35,10 @@ pub struct Scope {
 impl Scope {
     /// A scope inside `parent`.
     pub fn child(parent: Rc<RefCell<Scope>>) -> Rc<RefCell<Scope>> {
-        Rc::new(RefCell::new(Scope { vars: HashMap::new(), parent: Some(parent) }))
+        Rc::new(RefCell::new(Scope {
+            vars: HashMap::new(),
+            parent: Some(parent),
+        }))
     }
 
     /// Looks a name up here and in the enclosing scopes.
@@ -144,7 +147,11 @@ impl Interp {
 
     /// Runs a standard-library module: its top-level names become built-ins (or, with
     /// `namespace`, members of a module of that name).
-    pub fn load_stdlib(&mut self, program: &Program, namespace: Option<&str>) -> Result<(), EvalError> {
+    pub fn load_stdlib(
+        &mut self,
+        program: &Program,
+        namespace: Option<&str>,
+    ) -> Result<(), EvalError> {
         let scope = Scope::child(self.builtins.clone());
         self.loading_stdlib = true;
         self.code_is_stdlib = true;
@@ -152,10 +159,18 @@ impl Interp {
         self.loading_stdlib = false;
         self.code_is_stdlib = false;
         result?;
-        let vars: Vec<(String, Value)> = scope.borrow().vars.iter().map(|(k, v)| (k.clone(), v.clone())).collect();
+        let vars: Vec<(String, Value)> = scope
+            .borrow()
+            .vars
+            .iter()
+            .map(|(k, v)| (k.clone(), v.clone()))
+            .collect();
         match namespace {
             Some(ns) => {
-                let module = Rc::new(Module { name: ns.to_string(), members: RefCell::new(vars.into_iter().collect()) });
+                let module = Rc::new(Module {
+                    name: ns.to_string(),
+                    members: RefCell::new(vars.into_iter().collect()),
+                });
                 self.define_builtin(ns, Value::Module(module));
             }
             None => {
@@ -164,10 +179,16 @@ impl Interp {
                         continue;
                     }
                     let merged = match (self.builtin(&k), &v) {
-                        (Some(Value::Decorated(old)), Value::Decorated(new)) if old.kind == DecoratedKind::Operator && new.kind == DecoratedKind::Operator && old.dims_in != new.dims_in => {
+                        (Some(Value::Decorated(old)), Value::Decorated(new))
+                            if old.kind == DecoratedKind::Operator
+                                && new.kind == DecoratedKind::Operator
+                                && old.dims_in != new.dims_in =>
+                        {
                             Value::Overload(Rc::new(vec![new.clone(), old]))
                         }
-                        (Some(Value::Overload(list)), Value::Decorated(new)) if new.kind == DecoratedKind::Operator => {
+                        (Some(Value::Overload(list)), Value::Decorated(new))
+                            if new.kind == DecoratedKind::Operator =>
+                        {
                             let mut list = list.as_ref().clone();
                             list.insert(0, new.clone());
                             Value::Overload(Rc::new(list))
@@ -226,7 +247,11 @@ impl Interp {
         let p = if shape.dim == 2 {
             Value::tuple(vec![self.axis(Axis::X), self.axis(Axis::Y)])
         } else {
-            Value::tuple(vec![self.axis(Axis::X), self.axis(Axis::Y), self.axis(Axis::Z)])
+            Value::tuple(vec![
+                self.axis(Axis::X),
+                self.axis(Axis::Y),
+                self.axis(Axis::Z),
+            ])
         };
         let span = shape.span;
         let d = self.call_shape(shape, p, span)?;
@@ -235,8 +260,10 @@ impl Interp {
             Value::Num(Num::Sym(id)) => Ok(id),
             Value::Num(n) => Ok(self.graph.constant(n.known().unwrap_or(f64::NAN))),
             Value::Bool(b) => Ok(self.graph.constant(f64::from(u8::from(b)))),
-            other => bail!(codes::BAD_DISTANCE, span, "the shape's distance function returned a {}, not a number", other.type_name();
-                help = "a distance function takes the point `p` and returns one number"),
+            other => {
+                bail!(codes::BAD_DISTANCE, span, "the shape's distance function returned a {}, not a number", other.type_name();
+                help = "a distance function takes the point `p` and returns one number")
+            }
         }
     }
 
@@ -245,8 +272,18 @@ impl Interp {
     }
 
     /// Calls a shape's distance function at point `p`.
-    pub fn call_shape(&mut self, shape: &Rc<Shape>, p: Value, span: Span) -> Result<Value, EvalError> {
-        let args = Args { positional: vec![(p, span)], keyword: Vec::new(), span, callee: "shape".into() };
+    pub fn call_shape(
+        &mut self,
+        shape: &Rc<Shape>,
+        p: Value,
+        span: Span,
+    ) -> Result<Value, EvalError> {
+        let args = Args {
+            positional: vec![(p, span)],
+            keyword: Vec::new(),
+            span,
+            callee: "shape".into(),
+        };
         let result = self.call_value(&shape.func, args);
         result.map_err(|mut e| {
             if e.foreign {
@@ -286,12 +323,20 @@ impl Interp {
 
     /// The span that user-facing objects made now should point at.
     pub(crate) fn user_span(&self, span: Span) -> Span {
-        if self.code_is_stdlib { self.user_call_spans.last().copied().unwrap_or(span) } else { span }
+        if self.code_is_stdlib {
+            self.user_call_spans.last().copied().unwrap_or(span)
+        } else {
+            span
+        }
     }
 
     /// The operator registered under `name` for shapes of dimension `dim`.
     pub fn operator(&self, dim: u8, name: &str) -> Option<Rc<Decorated>> {
-        if dim == 2 { self.ops2.get(name).cloned() } else { self.ops3.get(name).cloned() }
+        if dim == 2 {
+            self.ops2.get(name).cloned()
+        } else {
+            self.ops3.get(name).cloned()
+        }
     }
 
     /// Every method name of shapes of dimension `dim`.
@@ -345,13 +390,19 @@ impl Interp {
             StmtKind::AugAssign { target, op, value } => {
                 let current = match target {
                     Target::Name(id) => self.lookup(&id.name, id.span, scope)?,
-                    Target::Index { value: obj, index, span } => {
+                    Target::Index {
+                        value: obj,
+                        index,
+                        span,
+                    } => {
                         let o = self.eval(obj, scope)?;
                         let i = self.eval(index, scope)?;
                         ops::index(self, &o, &i, *span)?
                     }
-                    other => bail!(codes::UNSUPPORTED, other.span(), "augmented assignment to this target is not supported";
-                        help = "write `name = name {} value`", op.symbol()),
+                    other => {
+                        bail!(codes::UNSUPPORTED, other.span(), "augmented assignment to this target is not supported";
+                        help = "write `name = name {} value`", op.symbol())
+                    }
                 };
                 let rhs = self.eval(value, scope)?;
                 let span = stmt.span;
@@ -359,7 +410,13 @@ impl Interp {
                 self.assign(target, new, scope)?;
             }
             StmtKind::Def(def) => {
-                let closure = self.make_closure(&def.name.name, &def.params, FuncBody::Block(Rc::new(def.body.clone())), scope, stmt.span)?;
+                let closure = self.make_closure(
+                    &def.name.name,
+                    &def.params,
+                    FuncBody::Block(Rc::new(def.body.clone())),
+                    scope,
+                    stmt.span,
+                )?;
                 let mut value = Value::Func(Rc::new(closure));
                 for d in def.decorators.iter().rev() {
                     let decorator = self.eval(d, scope)?;
@@ -417,12 +474,19 @@ impl Interp {
                     }
                 }
             }
-            StmtKind::FromImport { module, names, star } => {
+            StmtKind::FromImport {
+                module,
+                names,
+                star,
+            } => {
                 let m = builtins::import_module(self, module, stmt.span)?;
                 if !*star {
                     for n in names {
                         let v = self.get_attr(&m, &n.name, n.span)?;
-                        let bind = n.alias.as_ref().map_or(n.name.as_str(), |a| a.name.as_str());
+                        let bind = n
+                            .alias
+                            .as_ref()
+                            .map_or(n.name.as_str(), |a| a.name.as_str());
                         scope.borrow_mut().set(bind, v);
                     }
                 }
@@ -435,7 +499,14 @@ impl Interp {
         Ok(Flow::Normal)
     }
 
-    fn make_closure(&mut self, name: &str, params: &[Param], body: FuncBody, scope: &Rc<RefCell<Scope>>, span: Span) -> Result<Closure, EvalError> {
+    fn make_closure(
+        &mut self,
+        name: &str,
+        params: &[Param],
+        body: FuncBody,
+        scope: &Rc<RefCell<Scope>>,
+        span: Span,
+    ) -> Result<Closure, EvalError> {
         let mut defaults = Vec::with_capacity(params.len());
         for p in params {
             if p.kind == ParamKind::KwArgs {
@@ -458,7 +529,13 @@ impl Interp {
         })
     }
 
-    fn apply_decorator(&mut self, decorator: &Value, func: Value, name: &str, span: Span) -> Result<Value, EvalError> {
+    fn apply_decorator(
+        &mut self,
+        decorator: &Value,
+        func: Value,
+        name: &str,
+        span: Span,
+    ) -> Result<Value, EvalError> {
         let Value::Decorator(d) = decorator else {
             bail!(codes::UNSUPPORTED, span, "only the decorators of fogleman/sdf (`@sdf3`, `@op3`, ...) are supported";
                 help = "remove the decorator");
@@ -473,7 +550,9 @@ impl Interp {
         };
         // Stacked operator decorators (`@op3` over `@op2`) make one operator for both dimensions.
         let (func, dims_in) = match &func {
-            Value::Decorated(inner) if inner.kind == DecoratedKind::Operator && kind == DecoratedKind::Operator => {
+            Value::Decorated(inner)
+                if inner.kind == DecoratedKind::Operator && kind == DecoratedKind::Operator =>
+            {
                 let mut dims = inner.dims_in.clone();
                 dims.extend(dims_in);
                 dims.sort_unstable();
@@ -483,14 +562,25 @@ impl Interp {
             _ => (func, dims_in),
         };
         // The output dimension of a stacked operator follows its input.
-        let decorated = Rc::new(Decorated { name: name.to_string(), kind, dims_in, dim_out, func });
+        let decorated = Rc::new(Decorated {
+            name: name.to_string(),
+            kind,
+            dims_in,
+            dim_out,
+            func,
+        });
         if kind == DecoratedKind::Operator {
             self.register_operator(decorated.clone());
         }
         Ok(Value::Decorated(decorated))
     }
 
-    fn assign(&mut self, target: &Target, value: Value, scope: &Rc<RefCell<Scope>>) -> Result<(), EvalError> {
+    fn assign(
+        &mut self,
+        target: &Target,
+        value: Value,
+        scope: &Rc<RefCell<Scope>>,
+    ) -> Result<(), EvalError> {
         match target {
             Target::Name(id) => {
                 if self.is_global(scope)
@@ -506,7 +596,9 @@ impl Interp {
                     bail!(codes::OP_TYPE, *span, "cannot unpack a {} into {} names", value.type_name(), targets.len();
                         help = "the right-hand side must be a tuple or list of {} values", targets.len());
                 };
-                let star = targets.iter().position(|t| matches!(t, Target::Starred(..)));
+                let star = targets
+                    .iter()
+                    .position(|t| matches!(t, Target::Starred(..)));
                 match star {
                     None => {
                         if items.len() != targets.len() {
@@ -529,15 +621,26 @@ impl Interp {
                         if let Target::Starred(inner, _) = &targets[si] {
                             self.assign(inner, Value::List(Rc::new(RefCell::new(rest))), scope)?;
                         }
-                        for (t, v) in targets[si + 1..].iter().zip(items[items.len() - after..].iter()) {
+                        for (t, v) in targets[si + 1..]
+                            .iter()
+                            .zip(items[items.len() - after..].iter())
+                        {
                             self.assign(t, v.clone(), scope)?;
                         }
                     }
                 }
                 Ok(())
             }
-            Target::Starred(_, span) => bail!(codes::OP_TYPE, *span, "a starred name must be inside a tuple target"),
-            Target::Index { value: obj, index, span } => {
+            Target::Starred(_, span) => bail!(
+                codes::OP_TYPE,
+                *span,
+                "a starred name must be inside a tuple target"
+            ),
+            Target::Index {
+                value: obj,
+                index,
+                span,
+            } => {
                 let o = self.eval(obj, scope)?;
                 let i = self.eval(index, scope)?;
                 ops::set_index(self, &o, &i, value, *span)
@@ -549,7 +652,11 @@ impl Interp {
         }
     }
 
-    fn iterate(&mut self, iter: &Expr, scope: &Rc<RefCell<Scope>>) -> Result<Vec<Value>, EvalError> {
+    fn iterate(
+        &mut self,
+        iter: &Expr,
+        scope: &Rc<RefCell<Scope>>,
+    ) -> Result<Vec<Value>, EvalError> {
         let v = self.eval(iter, scope)?;
         self.iter_value(&v, iter.span)
     }
@@ -563,7 +670,13 @@ impl Interp {
                 help = "loop over `range(n)`, a list or a tuple"),
         };
         if items.len() > self.limits.max_loop_iterations {
-            bail!(codes::LIMIT, span, "the loop would run {} times, over the limit of {}", items.len(), self.limits.max_loop_iterations);
+            bail!(
+                codes::LIMIT,
+                span,
+                "the loop would run {} times, over the limit of {}",
+                items.len(),
+                self.limits.max_loop_iterations
+            );
         }
         Ok(items)
     }
@@ -587,13 +700,20 @@ impl Interp {
         })
     }
 
-    fn lookup(&self, name: &str, span: Span, scope: &Rc<RefCell<Scope>>) -> Result<Value, EvalError> {
+    fn lookup(
+        &self,
+        name: &str,
+        span: Span,
+        scope: &Rc<RefCell<Scope>>,
+    ) -> Result<Value, EvalError> {
         if let Some(v) = scope.borrow().lookup(name) {
             return Ok(v);
         }
         let mut names = Vec::new();
         scope.borrow().visible_names(&mut names);
-        let mut e = self.error(codes::UNKNOWN_NAME, format!("unknown name `{name}`"), span).label("not defined");
+        let mut e = self
+            .error(codes::UNKNOWN_NAME, format!("unknown name `{name}`"), span)
+            .label("not defined");
         e = match builtins::unknown_name_hint(name) {
             Some(h) => e.help(h),
             None => match suggest(name, names.iter().map(String::as_str)) {
@@ -609,6 +729,10 @@ impl Interp {
 
     /// Evaluates an expression.
     pub fn eval(&mut self, expr: &Expr, scope: &Rc<RefCell<Scope>>) -> Result<Value, EvalError> {
+        stacker::maybe_grow(call::STACK_RED_ZONE, call::STACK_GROW, || self.eval_inner(expr, scope))
+    }
+
+    fn eval_inner(&mut self, expr: &Expr, scope: &Rc<RefCell<Scope>>) -> Result<Value, EvalError> {
         self.tick(expr.span)?;
         let span = expr.span;
         Ok(match &expr.kind {
@@ -628,13 +752,23 @@ impl Interp {
             }
             ExprKind::Bool(b) => Value::Bool(*b),
             ExprKind::None => Value::None,
-            ExprKind::Ellipsis => bail!(codes::UNSUPPORTED, span, "`...` is not a value in Flock"; help = "remove it"),
+            ExprKind::Ellipsis => {
+                bail!(codes::UNSUPPORTED, span, "`...` is not a value in Flock"; help = "remove it")
+            }
             ExprKind::Name(name) => self.lookup(name, span, scope)?,
             ExprKind::Tuple(items) => Value::tuple(self.eval_items(items, scope)?),
-            ExprKind::List(items) => Value::List(Rc::new(RefCell::new(self.eval_items(items, scope)?))),
-            ExprKind::Dict(_) => bail!(codes::UNSUPPORTED, span, "dictionaries are not supported in Flock";
-                help = "use a list of tuples, or separate variables"),
-            ExprKind::Starred(_) => bail!(codes::OP_TYPE, span, "`*` spreading is only allowed in calls, tuples and lists"),
+            ExprKind::List(items) => {
+                Value::List(Rc::new(RefCell::new(self.eval_items(items, scope)?)))
+            }
+            ExprKind::Dict(_) => {
+                bail!(codes::UNSUPPORTED, span, "dictionaries are not supported in Flock";
+                help = "use a list of tuples, or separate variables")
+            }
+            ExprKind::Starred(_) => bail!(
+                codes::OP_TYPE,
+                span,
+                "`*` spreading is only allowed in calls, tuples and lists"
+            ),
             ExprKind::Attr { value, attr } => {
                 let v = self.eval(value, scope)?;
                 self.get_attr(&v, &attr.name, attr.span)?
@@ -648,7 +782,9 @@ impl Interp {
                 let v = self.eval(value, scope)?;
                 self.eval_index(&v, index, scope, span)?
             }
-            ExprKind::Slice { .. } => bail!(codes::INDEX, span, "a slice is only allowed inside `[...]`"),
+            ExprKind::Slice { .. } => {
+                bail!(codes::INDEX, span, "a slice is only allowed inside `[...]`")
+            }
             ExprKind::Unary { op, operand } => {
                 let v = self.eval(operand, scope)?;
                 match op {
@@ -689,9 +825,17 @@ impl Interp {
                     _ => self.eval(right, scope)?,
                 }
             }
-            ExprKind::IfElse { cond, then, otherwise } => {
+            ExprKind::IfElse {
+                cond,
+                then,
+                otherwise,
+            } => {
                 let c = self.eval(cond, scope)?;
-                if self.truthy(&c, cond.span)? { self.eval(then, scope)? } else { self.eval(otherwise, scope)? }
+                if self.truthy(&c, cond.span)? {
+                    self.eval(then, scope)?
+                } else {
+                    self.eval(otherwise, scope)?
+                }
             }
             ExprKind::ListComp { elt, clauses } => {
                 let inner = Scope::child(scope.clone());
@@ -700,17 +844,34 @@ impl Interp {
                 Value::List(Rc::new(RefCell::new(out)))
             }
             ExprKind::Lambda { params, body } => {
-                let c = self.make_closure("<lambda>", params, FuncBody::Expr(Rc::new((**body).clone())), scope, span)?;
+                let c = self.make_closure(
+                    "<lambda>",
+                    params,
+                    FuncBody::Expr(Rc::new((**body).clone())),
+                    scope,
+                    span,
+                )?;
                 Value::Func(Rc::new(c))
             }
         })
     }
 
-    fn comprehension(&mut self, elt: &Expr, clauses: &[CompFor], scope: &Rc<RefCell<Scope>>, out: &mut Vec<Value>) -> Result<(), EvalError> {
+    fn comprehension(
+        &mut self,
+        elt: &Expr,
+        clauses: &[CompFor],
+        scope: &Rc<RefCell<Scope>>,
+        out: &mut Vec<Value>,
+    ) -> Result<(), EvalError> {
         let Some((first, rest)) = clauses.split_first() else {
             out.push(self.eval(elt, scope)?);
             if out.len() > self.limits.max_loop_iterations {
-                bail!(codes::LIMIT, elt.span, "the comprehension makes more than {} items", self.limits.max_loop_iterations);
+                bail!(
+                    codes::LIMIT,
+                    elt.span,
+                    "the comprehension makes more than {} items",
+                    self.limits.max_loop_iterations
+                );
             }
             return Ok(());
         };
@@ -729,7 +890,11 @@ impl Interp {
         Ok(())
     }
 
-    fn eval_items(&mut self, items: &[Expr], scope: &Rc<RefCell<Scope>>) -> Result<Vec<Value>, EvalError> {
+    fn eval_items(
+        &mut self,
+        items: &[Expr],
+        scope: &Rc<RefCell<Scope>>,
+    ) -> Result<Vec<Value>, EvalError> {
         let mut out = Vec::with_capacity(items.len());
         for item in items {
             if let ExprKind::Starred(inner) = &item.kind {
@@ -742,8 +907,19 @@ impl Interp {
         Ok(out)
     }
 
-    fn eval_args(&mut self, args: &[Arg], scope: &Rc<RefCell<Scope>>, span: Span, callee: String) -> Result<Args, EvalError> {
-        let mut out = Args { positional: Vec::new(), keyword: Vec::new(), span, callee };
+    fn eval_args(
+        &mut self,
+        args: &[Arg],
+        scope: &Rc<RefCell<Scope>>,
+        span: Span,
+        callee: String,
+    ) -> Result<Args, EvalError> {
+        let mut out = Args {
+            positional: Vec::new(),
+            keyword: Vec::new(),
+            span,
+            callee,
+        };
         for a in args {
             match a {
                 Arg::Positional(e) => {
@@ -753,9 +929,15 @@ impl Interp {
                 Arg::Keyword(name, e) => {
                     let v = self.eval(e, scope)?;
                     if out.keyword.iter().any(|(k, _, _)| k == &name.name) {
-                        bail!(codes::ARITY, name.span, "keyword argument `{}` given twice", name.name);
+                        bail!(
+                            codes::ARITY,
+                            name.span,
+                            "keyword argument `{}` given twice",
+                            name.name
+                        );
                     }
-                    out.keyword.push((name.name.clone(), v, name.span.join(e.span)));
+                    out.keyword
+                        .push((name.name.clone(), v, name.span.join(e.span)));
                 }
                 Arg::Star(e) => {
                     let v = self.eval(e, scope)?;
@@ -763,18 +945,33 @@ impl Interp {
                         out.positional.push((item, e.span));
                     }
                 }
-                Arg::DoubleStar(e) => bail!(codes::UNSUPPORTED, e.span, "`**` arguments are not supported";
-                    help = "pass keyword arguments by name, e.g. `k=0.1`"),
+                Arg::DoubleStar(e) => {
+                    bail!(codes::UNSUPPORTED, e.span, "`**` arguments are not supported";
+                    help = "pass keyword arguments by name, e.g. `k=0.1`")
+                }
             }
         }
         Ok(out)
     }
 
-    fn eval_index(&mut self, v: &Value, index: &Expr, scope: &Rc<RefCell<Scope>>, span: Span) -> Result<Value, EvalError> {
+    fn eval_index(
+        &mut self,
+        v: &Value,
+        index: &Expr,
+        scope: &Rc<RefCell<Scope>>,
+        span: Span,
+    ) -> Result<Value, EvalError> {
         // numpy habit: `p[:, 0]` (all points, column 0) means component 0 of the point.
         if let ExprKind::Tuple(items) = &index.kind
             && items.len() == 2
-            && matches!(&items[0].kind, ExprKind::Slice { lower: None, upper: None, step: None })
+            && matches!(
+                &items[0].kind,
+                ExprKind::Slice {
+                    lower: None,
+                    upper: None,
+                    step: None
+                }
+            )
         {
             let i = self.eval(&items[1], scope)?;
             return ops::index(self, v, &i, span);
@@ -788,7 +985,12 @@ impl Interp {
                         match v {
                             Value::Num(Num::Int(i)) => Ok(Some(i)),
                             Value::None => Ok(None),
-                            other => bail!(codes::INDEX, e.span, "slice bounds must be integers, found a {}", other.type_name()),
+                            other => bail!(
+                                codes::INDEX,
+                                e.span,
+                                "slice bounds must be integers, found a {}",
+                                other.type_name()
+                            ),
                         }
                     }
                 }

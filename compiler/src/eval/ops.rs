@@ -55,21 +55,37 @@ impl Interp {
         if v.is_finite() {
             Ok(Num::Float(v))
         } else if v.is_nan() {
-            Err(self.error(codes::ARITH, "this arithmetic gives NaN (not a number)", span).help("check for `0/0`, `sqrt` of a negative number or `inf - inf`"))
+            Err(self
+                .error(
+                    codes::ARITH,
+                    "this arithmetic gives NaN (not a number)",
+                    span,
+                )
+                .help("check for `0/0`, `sqrt` of a negative number or `inf - inf`"))
         } else {
-            Err(self.error(codes::ARITH, "this arithmetic overflows to infinity", span).help("shape sizes are metres: use smaller numbers"))
+            Err(self
+                .error(codes::ARITH, "this arithmetic overflows to infinity", span)
+                .help("shape sizes are metres: use smaller numbers"))
         }
     }
 
     /// A binary operation on two numbers.
-    pub fn num_binary(&mut self, op: BinaryOp, a: Num, b: Num, span: Span) -> Result<Num, EvalError> {
+    pub fn num_binary(
+        &mut self,
+        op: BinaryOp,
+        a: Num,
+        b: Num,
+        span: Span,
+    ) -> Result<Num, EvalError> {
         if let (Some(x), Some(y)) = (a.known(), b.known()) {
             if let (Num::Int(i), Num::Int(j)) = (a, b) {
                 let int = match op {
                     BinaryOp::Add => i.checked_add(j),
                     BinaryOp::Sub => i.checked_sub(j),
                     BinaryOp::Mul => i.checked_mul(j),
-                    BinaryOp::Mod if j != 0 => Some(i.rem_euclid(j) + if j < 0 && i.rem_euclid(j) != 0 { j } else { 0 }),
+                    BinaryOp::Mod if j != 0 => {
+                        Some(i.rem_euclid(j) + if j < 0 && i.rem_euclid(j) != 0 { j } else { 0 })
+                    }
                     BinaryOp::Pow if (0..=62).contains(&j) => i.checked_pow(j as u32),
                     BinaryOp::Min => Some(i.min(j)),
                     BinaryOp::Max => Some(i.max(j)),
@@ -101,8 +117,12 @@ impl Interp {
 /// A unary operation on a number, folding known values.
 pub fn num_unary(interp: &mut Interp, op: UnaryOp, a: Num, span: Span) -> Result<Num, EvalError> {
     match a {
-        Num::Int(i) if op == UnaryOp::Neg => Ok(i.checked_neg().map_or(Num::Float(-(i as f64)), Num::Int)),
-        Num::Int(i) if op == UnaryOp::Abs => Ok(i.checked_abs().map_or(Num::Float((i as f64).abs()), Num::Int)),
+        Num::Int(i) if op == UnaryOp::Neg => {
+            Ok(i.checked_neg().map_or(Num::Float(-(i as f64)), Num::Int))
+        }
+        Num::Int(i) if op == UnaryOp::Abs => Ok(i
+            .checked_abs()
+            .map_or(Num::Float((i as f64).abs()), Num::Int)),
         Num::Sym(id) => Ok(Num::Sym(interp.graph.unary(op, id))),
         known => {
             let x = known.known().unwrap_or(f64::NAN);
@@ -125,17 +145,29 @@ pub fn negate(interp: &mut Interp, v: &Value, span: Span) -> Result<Value, EvalE
         return Ok(Value::Num(num_unary(interp, UnaryOp::Neg, n, span)?));
     }
     if let Some(vec) = vector_of(v) {
-        let out = vec.into_iter().map(|n| num_unary(interp, UnaryOp::Neg, n, span)).collect::<Result<Vec<_>, _>>()?;
+        let out = vec
+            .into_iter()
+            .map(|n| num_unary(interp, UnaryOp::Neg, n, span))
+            .collect::<Result<Vec<_>, _>>()?;
         return Ok(nums_to_value(out));
     }
     if let Value::Shape(s) = v {
         let negate = interp.operator(s.dim, "negate");
         if let Some(op) = negate {
-            let args = Args { positional: vec![(v.clone(), span)], keyword: vec![], span, callee: "negate".into() };
+            let args = Args {
+                positional: vec![(v.clone(), span)],
+                keyword: vec![],
+                span,
+                callee: "negate".into(),
+            };
             return interp.call_value(&Value::Decorated(op), args);
         }
     }
-    Err(interp.error(codes::OP_TYPE, format!("cannot negate a {}", v.type_name()), span))
+    Err(interp.error(
+        codes::OP_TYPE,
+        format!("cannot negate a {}", v.type_name()),
+        span,
+    ))
 }
 
 fn arith_op(op: BinOp) -> Option<BinaryOp> {
@@ -151,7 +183,14 @@ fn arith_op(op: BinOp) -> Option<BinaryOp> {
 }
 
 /// `l op r` for any values. `augmented` is true for `op=` statements (only for messages).
-pub fn binary_values(interp: &mut Interp, op: BinOp, l: &Value, r: &Value, span: Span, augmented: bool) -> Result<Value, EvalError> {
+pub fn binary_values(
+    interp: &mut Interp,
+    op: BinOp,
+    l: &Value,
+    r: &Value,
+    span: Span,
+    augmented: bool,
+) -> Result<Value, EvalError> {
     // Shapes: `|`, `&`, `-` call union, intersection and difference of the left operand's
     // dimension; `+` is read as union, a common slip, with a warning.
     if let (Value::Shape(a), Value::Shape(b)) = (l, r) {
@@ -161,32 +200,68 @@ pub fn binary_values(interp: &mut Interp, op: BinOp, l: &Value, r: &Value, span:
             BinOp::Sub => "difference",
             BinOp::Add => {
                 interp.diagnostics.push(
-                    crate::Diagnostic::warning(codes::W_LENIENT, format!("`{}` on shapes is read as a union", if augmented { "+=" } else { "+" }), span)
-                        .with_help(format!("write `{}` for a union, as fogleman/sdf does", if augmented { "|=" } else { "|" })),
+                    crate::Diagnostic::warning(
+                        codes::W_LENIENT,
+                        format!(
+                            "`{}` on shapes is read as a union",
+                            if augmented { "+=" } else { "+" }
+                        ),
+                        span,
+                    )
+                    .with_help(format!(
+                        "write `{}` for a union, as fogleman/sdf does",
+                        if augmented { "|=" } else { "|" }
+                    )),
                 );
                 "union"
             }
             _ => {
                 let hint = match op {
-                    BinOp::Mul => "to scale a shape use `s.scale(2)`; to combine shapes use `|` (union), `&` (intersection) or `-` (difference)",
+                    BinOp::Mul => {
+                        "to scale a shape use `s.scale(2)`; to combine shapes use `|` (union), `&` (intersection) or `-` (difference)"
+                    }
                     _ => "combine shapes with `|` (union), `&` (intersection) or `-` (difference)",
                 };
-                return Err(interp.error(codes::OP_TYPE, format!("`{}` is not defined between shapes", op.symbol()), span).help(hint));
+                return Err(interp
+                    .error(
+                        codes::OP_TYPE,
+                        format!("`{}` is not defined between shapes", op.symbol()),
+                        span,
+                    )
+                    .help(hint));
             }
         };
         if a.dim != b.dim {
             return Err(interp
-                .error(codes::OP_TYPE, format!("cannot combine a {}D shape with a {}D shape", a.dim, b.dim), span)
+                .error(
+                    codes::OP_TYPE,
+                    format!("cannot combine a {}D shape with a {}D shape", a.dim, b.dim),
+                    span,
+                )
                 .help("extrude or revolve the 2D shape first, e.g. `circle(1).extrude(0.1)`"));
         }
         let Some(op) = interp.operator(a.dim, name) else {
-            bail!(codes::INTERNAL, span, "the standard library has no `{}`", name);
+            bail!(
+                codes::INTERNAL,
+                span,
+                "the standard library has no `{}`",
+                name
+            );
         };
-        let args = Args { positional: vec![(l.clone(), span), (r.clone(), span)], keyword: vec![], span, callee: name.into() };
+        let args = Args {
+            positional: vec![(l.clone(), span), (r.clone(), span)],
+            keyword: vec![],
+            span,
+            callee: name.into(),
+        };
         return interp.call_value(&Value::Decorated(op), args);
     }
     if matches!(l, Value::Shape(_)) || matches!(r, Value::Shape(_)) {
-        let (shape, other) = if let Value::Shape(_) = l { (l, r) } else { (r, l) };
+        let (shape, other) = if let Value::Shape(_) = l {
+            (l, r)
+        } else {
+            (r, l)
+        };
         let hint = match (op, other) {
             (BinOp::Mul | BinOp::Div, Value::Num(_)) => "to resize a shape use `s.scale(factor)`".to_string(),
             (BinOp::Add | BinOp::Sub, Value::Tuple(_) | Value::List(_)) => "to move a shape use `s.translate((x, y, z))`".to_string(),
@@ -195,11 +270,23 @@ pub fn binary_values(interp: &mut Interp, op: BinOp, l: &Value, r: &Value, span:
             _ => "shapes combine with other shapes through `|`, `&` and `-`".to_string(),
         };
         let _ = shape;
-        return Err(interp.error(codes::OP_TYPE, format!("`{}` is not defined between a {} and a {}", op.symbol(), l.type_name(), r.type_name()), span).help(hint));
+        return Err(interp
+            .error(
+                codes::OP_TYPE,
+                format!(
+                    "`{}` is not defined between a {} and a {}",
+                    op.symbol(),
+                    l.type_name(),
+                    r.type_name()
+                ),
+                span,
+            )
+            .help(hint));
     }
     match (op, l, r) {
         (BinOp::Add, Value::Str(a), Value::Str(b)) => return Ok(Value::str(&format!("{a}{b}"))),
-        (BinOp::Mul, Value::Str(a), Value::Num(Num::Int(n))) | (BinOp::Mul, Value::Num(Num::Int(n)), Value::Str(a)) => {
+        (BinOp::Mul, Value::Str(a), Value::Num(Num::Int(n)))
+        | (BinOp::Mul, Value::Num(Num::Int(n)), Value::Str(a)) => {
             let n = (*n).clamp(0, 10_000) as usize;
             if a.len().saturating_mul(n) > 1 << 20 {
                 bail!(codes::LIMIT, span, "the string would be too long");
@@ -212,7 +299,8 @@ pub fn binary_values(interp: &mut Interp, op: BinOp, l: &Value, r: &Value, span:
     // numbers are vectors, as numpy arrays are in fogleman/sdf programs.
     match (op, l, r) {
         (BinOp::Add, Value::List(_), Value::List(_)) => return concat(interp, l, r, span),
-        (BinOp::Mul, Value::List(items), Value::Num(Num::Int(n))) | (BinOp::Mul, Value::Num(Num::Int(n)), Value::List(items)) => {
+        (BinOp::Mul, Value::List(items), Value::Num(Num::Int(n)))
+        | (BinOp::Mul, Value::Num(Num::Int(n)), Value::List(items)) => {
             let items = items.borrow().clone();
             let n = (*n).clamp(0, 100_000) as usize;
             if items.len().saturating_mul(n) > interp.limits.max_loop_iterations {
@@ -228,7 +316,9 @@ pub fn binary_values(interp: &mut Interp, op: BinOp, l: &Value, r: &Value, span:
     }
     if op == BinOp::FloorDiv {
         let q = binary_values(interp, BinOp::Div, l, r, span, augmented)?;
-        return map_values(interp, &q, |interp, n| num_unary(interp, UnaryOp::Floor, n, span));
+        return map_values(interp, &q, |interp, n| {
+            num_unary(interp, UnaryOp::Floor, n, span)
+        });
     }
     if op == BinOp::MatMul
         && let (Some(a), Some(b)) = (vector_of(l), vector_of(r))
@@ -242,7 +332,18 @@ pub fn binary_values(interp: &mut Interp, op: BinOp, l: &Value, r: &Value, span:
             BinOp::BitXor => "`^` is not power in Python: write `x ** 2`",
             _ => "see docs/language.md for the operators",
         };
-        return Err(interp.error(codes::OP_TYPE, format!("`{}` is not defined between a {} and a {}", op.symbol(), l.type_name(), r.type_name()), span).help(hint));
+        return Err(interp
+            .error(
+                codes::OP_TYPE,
+                format!(
+                    "`{}` is not defined between a {} and a {}",
+                    op.symbol(),
+                    l.type_name(),
+                    r.type_name()
+                ),
+                span,
+            )
+            .help(hint));
     };
     match (as_num(l), as_num(r)) {
         (Some(a), Some(b)) => Ok(Value::Num(interp.num_binary(arith, a, b, span)?)),
@@ -259,15 +360,25 @@ pub fn binary_values(interp: &mut Interp, op: BinOp, l: &Value, r: &Value, span:
                         bail!(codes::OP_TYPE, span, "vectors of different lengths ({} and {})", a.len(), b.len();
                             help = "use vectors of the same length, e.g. both `(x, y, z)`");
                     }
-                    let out = a.into_iter().zip(b).map(|(x, y)| interp.num_binary(arith, x, y, span)).collect::<Result<Vec<_>, _>>()?;
+                    let out = a
+                        .into_iter()
+                        .zip(b)
+                        .map(|(x, y)| interp.num_binary(arith, x, y, span))
+                        .collect::<Result<Vec<_>, _>>()?;
                     Ok(nums_to_value(out))
                 }
                 (Some(a), None, _, Some(b)) => {
-                    let out = a.into_iter().map(|x| interp.num_binary(arith, x, b, span)).collect::<Result<Vec<_>, _>>()?;
+                    let out = a
+                        .into_iter()
+                        .map(|x| interp.num_binary(arith, x, b, span))
+                        .collect::<Result<Vec<_>, _>>()?;
                     Ok(nums_to_value(out))
                 }
                 (None, Some(b), Some(a), _) => {
-                    let out = b.into_iter().map(|y| interp.num_binary(arith, a, y, span)).collect::<Result<Vec<_>, _>>()?;
+                    let out = b
+                        .into_iter()
+                        .map(|y| interp.num_binary(arith, a, y, span))
+                        .collect::<Result<Vec<_>, _>>()?;
                     Ok(nums_to_value(out))
                 }
                 _ => {
@@ -290,7 +401,16 @@ pub fn binary_values(interp: &mut Interp, op: BinOp, l: &Value, r: &Value, span:
                             _ => Value::List(Rc::new(RefCell::new(out))),
                         });
                     }
-                    let mut e = interp.error(codes::OP_TYPE, format!("`{}` is not defined between a {} and a {}", op.symbol(), l.type_name(), r.type_name()), span);
+                    let mut e = interp.error(
+                        codes::OP_TYPE,
+                        format!(
+                            "`{}` is not defined between a {} and a {}",
+                            op.symbol(),
+                            l.type_name(),
+                            r.type_name()
+                        ),
+                        span,
+                    );
                     if matches!(l, Value::None) || matches!(r, Value::None) {
                         e = e.help("one side is `None`: was the variable assigned a value first?");
                     }
@@ -302,23 +422,51 @@ pub fn binary_values(interp: &mut Interp, op: BinOp, l: &Value, r: &Value, span:
 }
 
 /// `op` applied to numbers or vectors, broadcasting a number against a vector (numpy's rule).
-pub fn binary_values_op(interp: &mut Interp, op: BinaryOp, l: &Value, r: &Value, span: Span) -> Result<Value, EvalError> {
+pub fn binary_values_op(
+    interp: &mut Interp,
+    op: BinaryOp,
+    l: &Value,
+    r: &Value,
+    span: Span,
+) -> Result<Value, EvalError> {
     match (as_num(l), as_num(r), vector_of(l), vector_of(r)) {
         (Some(a), Some(b), _, _) => Ok(Value::Num(interp.num_binary(op, a, b, span)?)),
         (_, Some(b), Some(a), _) => {
-            let out = a.into_iter().map(|x| interp.num_binary(op, x, b, span)).collect::<Result<Vec<_>, _>>()?;
+            let out = a
+                .into_iter()
+                .map(|x| interp.num_binary(op, x, b, span))
+                .collect::<Result<Vec<_>, _>>()?;
             Ok(nums_to_value(out))
         }
         (Some(a), _, _, Some(b)) => {
-            let out = b.into_iter().map(|y| interp.num_binary(op, a, y, span)).collect::<Result<Vec<_>, _>>()?;
+            let out = b
+                .into_iter()
+                .map(|y| interp.num_binary(op, a, y, span))
+                .collect::<Result<Vec<_>, _>>()?;
             Ok(nums_to_value(out))
         }
         (_, _, Some(a), Some(b)) if a.len() == b.len() => {
-            let out = a.into_iter().zip(b).map(|(x, y)| interp.num_binary(op, x, y, span)).collect::<Result<Vec<_>, _>>()?;
+            let out = a
+                .into_iter()
+                .zip(b)
+                .map(|(x, y)| interp.num_binary(op, x, y, span))
+                .collect::<Result<Vec<_>, _>>()?;
             Ok(nums_to_value(out))
         }
-        (_, _, Some(a), Some(b)) => Err(interp.error(codes::OP_TYPE, format!("vectors of different lengths ({} and {})", a.len(), b.len()), span)),
-        _ => Err(interp.error(codes::ARG_TYPE, format!("expected numbers or vectors, found a {} and a {}", l.type_name(), r.type_name()), span)),
+        (_, _, Some(a), Some(b)) => Err(interp.error(
+            codes::OP_TYPE,
+            format!("vectors of different lengths ({} and {})", a.len(), b.len()),
+            span,
+        )),
+        _ => Err(interp.error(
+            codes::ARG_TYPE,
+            format!(
+                "expected numbers or vectors, found a {} and a {}",
+                l.type_name(),
+                r.type_name()
+            ),
+            span,
+        )),
     }
 }
 
@@ -326,6 +474,9 @@ fn concat(interp: &Interp, l: &Value, r: &Value, span: Span) -> Result<Value, Ev
     let (Some(mut a), Some(b)) = (l.items(), r.items()) else {
         return Err(interp.error(codes::OP_TYPE, "cannot concatenate these values", span));
     };
+    if a.len() + b.len() > interp.limits.max_loop_iterations {
+        bail!(codes::LIMIT, span, "the sequence would have {} items, over the limit of {}", a.len() + b.len(), interp.limits.max_loop_iterations);
+    }
     a.extend(b);
     Ok(match l {
         Value::Tuple(_) => Value::tuple(a),
@@ -336,7 +487,13 @@ fn concat(interp: &Interp, l: &Value, r: &Value, span: Span) -> Result<Value, Ev
 /// The dot product of two vectors.
 pub fn dot(interp: &mut Interp, a: &[Num], b: &[Num], span: Span) -> Result<Num, EvalError> {
     if a.len() != b.len() {
-        bail!(codes::OP_TYPE, span, "dot product of vectors of different lengths ({} and {})", a.len(), b.len());
+        bail!(
+            codes::OP_TYPE,
+            span,
+            "dot product of vectors of different lengths ({} and {})",
+            a.len(),
+            b.len()
+        );
     }
     let mut acc = Num::Int(0);
     for (x, y) in a.iter().zip(b) {
@@ -347,15 +504,26 @@ pub fn dot(interp: &mut Interp, a: &[Num], b: &[Num], span: Span) -> Result<Num,
 }
 
 /// Applies a number function to a number or to each component of a vector.
-pub fn map_values(interp: &mut Interp, v: &Value, mut f: impl FnMut(&mut Interp, Num) -> Result<Num, EvalError>) -> Result<Value, EvalError> {
+pub fn map_values(
+    interp: &mut Interp,
+    v: &Value,
+    mut f: impl FnMut(&mut Interp, Num) -> Result<Num, EvalError>,
+) -> Result<Value, EvalError> {
     if let Some(n) = as_num(v) {
         return Ok(Value::Num(f(interp, n)?));
     }
     if let Some(vec) = vector_of(v) {
-        let out = vec.into_iter().map(|n| f(interp, n)).collect::<Result<Vec<_>, _>>()?;
+        let out = vec
+            .into_iter()
+            .map(|n| f(interp, n))
+            .collect::<Result<Vec<_>, _>>()?;
         return Ok(nums_to_value(out));
     }
-    Err(interp.error(codes::ARG_TYPE, format!("expected a number or a vector, found a {}", v.type_name()), Span::detached()))
+    Err(interp.error(
+        codes::ARG_TYPE,
+        format!("expected a number or a vector, found a {}", v.type_name()),
+        Span::detached(),
+    ))
 }
 
 fn cmp_op(op: CmpOp) -> Option<(BinaryOp, bool)> {
@@ -371,7 +539,13 @@ fn cmp_op(op: CmpOp) -> Option<(BinaryOp, bool)> {
 }
 
 /// `l op r` for a comparison operator. Point-dependent numbers give a point-dependent 1/0.
-pub fn compare(interp: &mut Interp, op: CmpOp, l: &Value, r: &Value, span: Span) -> Result<Value, EvalError> {
+pub fn compare(
+    interp: &mut Interp,
+    op: CmpOp,
+    l: &Value,
+    r: &Value,
+    span: Span,
+) -> Result<Value, EvalError> {
     match op {
         CmpOp::Is | CmpOp::IsNot => {
             let same = match (l, r) {
@@ -391,14 +565,20 @@ pub fn compare(interp: &mut Interp, op: CmpOp, l: &Value, r: &Value, span: Span)
                 },
                 other => match other.items() {
                     Some(items) => items.iter().any(|x| values_equal(l, x).unwrap_or(false)),
-                    None => bail!(codes::OP_TYPE, span, "`in` needs a list, tuple or string on the right"),
+                    None => bail!(
+                        codes::OP_TYPE,
+                        span,
+                        "`in` needs a list, tuple or string on the right"
+                    ),
                 },
             };
             return Ok(Value::Bool(found == (op == CmpOp::In)));
         }
         _ => {}
     }
-    let Some((bop, swap)) = cmp_op(op) else { bail!(codes::INTERNAL, span, "unknown comparison") };
+    let Some((bop, swap)) = cmp_op(op) else {
+        bail!(codes::INTERNAL, span, "unknown comparison")
+    };
     match (as_num(l), as_num(r)) {
         (Some(a), Some(b)) => {
             let (a, b) = if swap { (b, a) } else { (a, b) };
@@ -419,9 +599,19 @@ pub fn compare(interp: &mut Interp, op: CmpOp, l: &Value, r: &Value, span: Span)
                     _ => a <= b,
                 }));
             }
-            let mut e = interp.error(codes::OP_TYPE, format!("cannot compare a {} with a {}", l.type_name(), r.type_name()), span);
+            let mut e = interp.error(
+                codes::OP_TYPE,
+                format!(
+                    "cannot compare a {} with a {}",
+                    l.type_name(),
+                    r.type_name()
+                ),
+                span,
+            );
             if let Value::Shape(_) = l {
-                e = e.help("a shape is not a number: to compare distances, call it at a point, `s(p) < 0`");
+                e = e.help(
+                    "a shape is not a number: to compare distances, call it at a point, `s(p) < 0`",
+                );
             }
             Err(e)
         }
@@ -436,7 +626,12 @@ fn values_equal(a: &Value, b: &Value) -> Option<bool> {
         _ => match (as_num(a), as_num(b)) {
             (Some(x), Some(y)) => x.known()? == y.known()?,
             _ => match (a.items(), b.items()) {
-                (Some(x), Some(y)) => x.len() == y.len() && x.iter().zip(&y).all(|(p, q)| values_equal(p, q).unwrap_or(false)),
+                (Some(x), Some(y)) => {
+                    x.len() == y.len()
+                        && x.iter()
+                            .zip(&y)
+                            .all(|(p, q)| values_equal(p, q).unwrap_or(false))
+                }
                 _ => false,
             },
         },
@@ -444,7 +639,12 @@ fn values_equal(a: &Value, b: &Value) -> Option<bool> {
 }
 
 /// `a and b` for two comparison results (chained comparisons).
-pub fn logical_and(interp: &mut Interp, a: &Value, b: &Value, span: Span) -> Result<Value, EvalError> {
+pub fn logical_and(
+    interp: &mut Interp,
+    a: &Value,
+    b: &Value,
+    span: Span,
+) -> Result<Value, EvalError> {
     match (a, b) {
         (Value::Bool(x), Value::Bool(y)) => Ok(Value::Bool(*x && *y)),
         _ => {
@@ -468,10 +668,16 @@ pub fn index(interp: &mut Interp, v: &Value, i: &Value, span: Span) -> Result<Va
         Value::List(l) => l.borrow().clone(),
         Value::Str(s) => s.chars().map(|c| Value::str(&c.to_string())).collect(),
         other => {
-            return Err(interp.error(codes::INDEX, format!("a {} cannot be indexed", other.type_name()), span).help(match other {
-                Value::Shape(_) => "a shape is a function of the point: call it, `s(p)`",
-                _ => "only tuples, lists and strings can be indexed",
-            }));
+            return Err(interp
+                .error(
+                    codes::INDEX,
+                    format!("a {} cannot be indexed", other.type_name()),
+                    span,
+                )
+                .help(match other {
+                    Value::Shape(_) => "a shape is a function of the point: call it, `s(p)`",
+                    _ => "only tuples, lists and strings can be indexed",
+                }));
         }
     };
     let idx = match i {
@@ -487,17 +693,42 @@ pub fn index(interp: &mut Interp, v: &Value, i: &Value, span: Span) -> Result<Va
     };
     match normalize_index(idx, items.len()) {
         Some(k) => Ok(items[k].clone()),
-        None => Err(interp.error(codes::INDEX, format!("index {idx} is out of range for a sequence of {}", items.len()), span)),
+        None => Err(interp.error(
+            codes::INDEX,
+            format!(
+                "index {idx} is out of range for a sequence of {}",
+                items.len()
+            ),
+            span,
+        )),
     }
 }
 
 /// `v[lo:hi:step]`.
-pub fn slice(interp: &mut Interp, v: &Value, lo: Option<i64>, hi: Option<i64>, step: Option<i64>, span: Span) -> Result<Value, EvalError> {
+pub fn slice(
+    interp: &mut Interp,
+    v: &Value,
+    lo: Option<i64>,
+    hi: Option<i64>,
+    step: Option<i64>,
+    span: Span,
+) -> Result<Value, EvalError> {
     let Some(items) = v.items() else {
         if let Value::Str(s) = v {
             let chars: Vec<Value> = s.chars().map(|c| Value::str(&c.to_string())).collect();
             let sliced = slice(interp, &Value::tuple(chars), lo, hi, step, span)?;
-            let text: String = sliced.items().unwrap_or_default().iter().filter_map(|c| if let Value::Str(s) = c { Some(s.to_string()) } else { None }).collect();
+            let text: String = sliced
+                .items()
+                .unwrap_or_default()
+                .iter()
+                .filter_map(|c| {
+                    if let Value::Str(s) = c {
+                        Some(s.to_string())
+                    } else {
+                        None
+                    }
+                })
+                .collect();
             return Ok(Value::str(&text));
         }
         bail!(codes::INDEX, span, "a {} cannot be sliced", v.type_name());
@@ -507,7 +738,13 @@ pub fn slice(interp: &mut Interp, v: &Value, lo: Option<i64>, hi: Option<i64>, s
     if step == 0 {
         bail!(codes::INDEX, span, "slice step cannot be zero");
     }
-    let clampi = |i: i64, lo_b: i64, hi_b: i64| if i < 0 { (i + len).clamp(lo_b, hi_b) } else { i.clamp(lo_b, hi_b) };
+    let clampi = |i: i64, lo_b: i64, hi_b: i64| {
+        if i < 0 {
+            (i + len).clamp(lo_b, hi_b)
+        } else {
+            i.clamp(lo_b, hi_b)
+        }
+    };
     let mut out = Vec::new();
     if step > 0 {
         let start = lo.map_or(0, |i| clampi(i, 0, len));
@@ -533,9 +770,21 @@ pub fn slice(interp: &mut Interp, v: &Value, lo: Option<i64>, hi: Option<i64>, s
 }
 
 /// `list[i] = value`.
-pub fn set_index(interp: &mut Interp, v: &Value, i: &Value, value: Value, span: Span) -> Result<(), EvalError> {
+pub fn set_index(
+    interp: &mut Interp,
+    v: &Value,
+    i: &Value,
+    value: Value,
+    span: Span,
+) -> Result<(), EvalError> {
     let Value::List(list) = v else {
-        return Err(interp.error(codes::INDEX, format!("a {} cannot be changed in place", v.type_name()), span).help("only lists can be assigned to by index; tuples are immutable"));
+        return Err(interp
+            .error(
+                codes::INDEX,
+                format!("a {} cannot be changed in place", v.type_name()),
+                span,
+            )
+            .help("only lists can be assigned to by index; tuples are immutable"));
     };
     let Value::Num(Num::Int(idx)) = i else {
         bail!(codes::INDEX, span, "an index must be an integer");
@@ -546,6 +795,12 @@ pub fn set_index(interp: &mut Interp, v: &Value, i: &Value, value: Value, span: 
             list.borrow_mut()[k] = value;
             Ok(())
         }
-        None => bail!(codes::INDEX, span, "index {} is out of range for a list of {}", idx, len),
+        None => bail!(
+            codes::INDEX,
+            span,
+            "index {} is out of range for a list of {}",
+            idx,
+            len
+        ),
     }
 }

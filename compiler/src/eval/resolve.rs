@@ -13,7 +13,12 @@ use crate::error::codes;
 pub fn check_names(program: &Program, interp: &Interp) -> Vec<Diagnostic> {
     let mut globals = HashSet::new();
     collect_bound(&program.body, &mut globals);
-    let mut checker = Checker { interp, scopes: vec![globals], errors: Vec::new(), reported: HashSet::new() };
+    let mut checker = Checker {
+        interp,
+        scopes: vec![globals],
+        errors: Vec::new(),
+        reported: HashSet::new(),
+    };
     checker.block(&program.body);
     checker.errors
 }
@@ -60,13 +65,20 @@ fn collect_bound(body: &[Stmt], out: &mut HashSet<String>) {
             }
             StmtKind::Import(names) => {
                 for n in names {
-                    let bound = n.alias.as_ref().map_or_else(|| n.name.split('.').next().unwrap_or("").to_string(), |a| a.name.clone());
+                    let bound = n.alias.as_ref().map_or_else(
+                        || n.name.split('.').next().unwrap_or("").to_string(),
+                        |a| a.name.clone(),
+                    );
                     out.insert(bound);
                 }
             }
             StmtKind::FromImport { names, .. } => {
                 for n in names {
-                    out.insert(n.alias.as_ref().map_or_else(|| n.name.clone(), |a| a.name.clone()));
+                    out.insert(
+                        n.alias
+                            .as_ref()
+                            .map_or_else(|| n.name.clone(), |a| a.name.clone()),
+                    );
                 }
             }
             _ => {}
@@ -83,9 +95,11 @@ impl Checker<'_> {
         if self.known(name) || !self.reported.insert(name.to_string()) {
             return;
         }
-        let mut candidates: Vec<String> = self.scopes.iter().flat_map(|s| s.iter().cloned()).collect();
+        let mut candidates: Vec<String> =
+            self.scopes.iter().flat_map(|s| s.iter().cloned()).collect();
         self.interp.builtins.borrow().visible_names(&mut candidates);
-        let mut d = Diagnostic::error(codes::UNKNOWN_NAME, format!("unknown name `{name}`"), span).with_label("not defined");
+        let mut d = Diagnostic::error(codes::UNKNOWN_NAME, format!("unknown name `{name}`"), span)
+            .with_label("not defined");
         d = match super::builtins::unknown_name_hint(name) {
             Some(h) => d.with_help(h),
             None => match suggest(name, candidates.iter().map(String::as_str)) {
@@ -175,7 +189,9 @@ impl Checker<'_> {
     fn expr(&mut self, e: &Expr) {
         match &e.kind {
             ExprKind::Name(n) => self.use_name(n, e.span),
-            ExprKind::Tuple(items) | ExprKind::List(items) => items.iter().for_each(|x| self.expr(x)),
+            ExprKind::Tuple(items) | ExprKind::List(items) => {
+                items.iter().for_each(|x| self.expr(x))
+            }
             ExprKind::Dict(items) => items.iter().for_each(|(k, v)| {
                 self.expr(k);
                 self.expr(v);
@@ -186,7 +202,10 @@ impl Checker<'_> {
                 self.expr(func);
                 for a in args {
                     match a {
-                        Arg::Positional(x) | Arg::Star(x) | Arg::DoubleStar(x) | Arg::Keyword(_, x) => self.expr(x),
+                        Arg::Positional(x)
+                        | Arg::Star(x)
+                        | Arg::DoubleStar(x)
+                        | Arg::Keyword(_, x) => self.expr(x),
                     }
                 }
             }
@@ -208,7 +227,11 @@ impl Checker<'_> {
                 self.expr(left);
                 rest.iter().for_each(|(_, r)| self.expr(r));
             }
-            ExprKind::IfElse { cond, then, otherwise } => {
+            ExprKind::IfElse {
+                cond,
+                then,
+                otherwise,
+            } => {
                 self.expr(cond);
                 self.expr(then);
                 self.expr(otherwise);
@@ -233,7 +256,11 @@ impl Checker<'_> {
                 self.scopes.pop();
             }
             ExprKind::Lambda { params, body } => self.function(params, None, Some(body)),
-            ExprKind::Number { .. } | ExprKind::Str { .. } | ExprKind::Bool(_) | ExprKind::None | ExprKind::Ellipsis => {}
+            ExprKind::Number { .. }
+            | ExprKind::Str { .. }
+            | ExprKind::Bool(_)
+            | ExprKind::None
+            | ExprKind::Ellipsis => {}
         }
     }
 }

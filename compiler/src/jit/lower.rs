@@ -9,8 +9,8 @@
 use cranelift_codegen::ir::condcodes::{FloatCC, IntCC};
 use cranelift_codegen::ir::types::{F32, F32X4, F64, I8, I32, I32X4, I64};
 use cranelift_codegen::ir::{
-    AbiParam, BlockArg, ConstantData, Function, InstBuilder, MemFlagsData, SigRef,
-    Signature, Type, UserFuncName, Value,
+    AbiParam, BlockArg, ConstantData, Function, InstBuilder, MemFlagsData, SigRef, Signature, Type,
+    UserFuncName, Value,
 };
 use cranelift_codegen::isa::TargetFrontendConfig;
 use cranelift_frontend::{FunctionBuilder, FunctionBuilderContext};
@@ -110,7 +110,13 @@ impl Emit<'_, '_> {
     pub fn ic(&mut self, v: i64) -> Value {
         match self.ty {
             F32X4 => {
-                let bytes: Vec<u8> = (v as i32).to_le_bytes().iter().copied().cycle().take(16).collect();
+                let bytes: Vec<u8> = (v as i32)
+                    .to_le_bytes()
+                    .iter()
+                    .copied()
+                    .cycle()
+                    .take(16)
+                    .collect();
                 let handle = self.b.func.dfg.constants.insert(ConstantData::from(bytes));
                 self.b.ins().vconst(I32X4, handle)
             }
@@ -199,7 +205,11 @@ impl Emit<'_, '_> {
     pub fn sel(&mut self, m: Mask, a: Value, b: Value) -> Value {
         if self.is_vector() {
             let ty = self.b.func.dfg.value_type(a);
-            let m = if ty == I32X4 { m.0 } else { self.b.ins().bitcast(ty, mem(), m.0) };
+            let m = if ty == I32X4 {
+                m.0
+            } else {
+                self.b.ins().bitcast(ty, mem(), m.0)
+            };
             self.b.ins().bitselect(m, a, b)
         } else {
             self.b.ins().select(m.0, a, b)
@@ -207,31 +217,31 @@ impl Emit<'_, '_> {
     }
 
     /// 1.0 where the mask is set, else 0.0.
-    pub fn from_mask(&mut self, m: Mask) -> Value {
+    pub fn mask_to_float(&mut self, m: Mask) -> Value {
         let (one, zero) = (self.c(1.0), self.c(0.0));
         self.sel(m, one, zero)
     }
 
-    pub fn to_bits(&mut self, a: Value) -> Value {
+    pub fn bits_of(&mut self, a: Value) -> Value {
         let ty = self.int_ty();
         self.b.ins().bitcast(ty, mem(), a)
     }
-    pub fn from_bits(&mut self, a: Value) -> Value {
+    pub fn float_of_bits(&mut self, a: Value) -> Value {
         self.b.ins().bitcast(self.ty, mem(), a)
     }
 
     /// The sign bit of `a` as an integer (`0x8000_0000` or 0), for `f32` lanes.
     pub fn sign_bits(&mut self, a: Value) -> Value {
-        let bits = self.to_bits(a);
+        let bits = self.bits_of(a);
         let m = self.ic(i64::from(i32::MIN));
         self.b.ins().band(bits, m)
     }
 
     /// `a` with its sign bit flipped where `sign` (an integer from [`Emit::sign_bits`]) is set.
     pub fn xor_sign(&mut self, a: Value, sign: Value) -> Value {
-        let bits = self.to_bits(a);
+        let bits = self.bits_of(a);
         let x = self.b.ins().bxor(bits, sign);
-        self.from_bits(x)
+        self.float_of_bits(x)
     }
 
     /// Calls `f64` `libm` function at `addr` (one or two arguments).
@@ -296,7 +306,7 @@ impl Emit<'_, '_> {
             UnaryOp::Not => {
                 let zero = self.c(0.0);
                 let m = self.cmp(FloatCC::Equal, a, zero);
-                self.from_mask(m)
+                self.mask_to_float(m)
             }
         }
     }
@@ -339,15 +349,19 @@ impl Emit<'_, '_> {
                 let zero = self.c(0.0);
                 let ma = self.cmp(FloatCC::NotEqual, a, zero);
                 let mb = self.cmp(FloatCC::NotEqual, b, zero);
-                let m = if op == BinaryOp::And { self.and_m(ma, mb) } else { self.or_m(ma, mb) };
-                self.from_mask(m)
+                let m = if op == BinaryOp::And {
+                    self.and_m(ma, mb)
+                } else {
+                    self.or_m(ma, mb)
+                };
+                self.mask_to_float(m)
             }
         }
     }
 
     fn cmp_value(&mut self, cc: FloatCC, a: Value, b: Value) -> Value {
         let m = self.cmp(cc, a, b);
-        self.from_mask(m)
+        self.mask_to_float(m)
     }
 
     /// `c != 0 ? a : b`.
@@ -386,7 +400,10 @@ impl Emit<'_, '_> {
         let (v, k) = match op {
             UnaryOp::Neg => {
                 let v = self.neg(a.v);
-                return Dual { v, d: a.d.map(|d| self.neg(d)) };
+                return Dual {
+                    v,
+                    d: a.d.map(|d| self.neg(d)),
+                };
             }
             UnaryOp::Abs => {
                 let v = self.abs(a.v);
@@ -410,7 +427,11 @@ impl Emit<'_, '_> {
                     Some(l) => (self.call_libm(l.sin, &[a.v]), self.call_libm(l.cos, &[a.v])),
                     None => self.sin_cos(a.v),
                 };
-                if op == UnaryOp::Sin { (s, c) } else { (c, self.neg(s)) }
+                if op == UnaryOp::Sin {
+                    (s, c)
+                } else {
+                    (c, self.neg(s))
+                }
             }
             UnaryOp::Tan => {
                 let v = self.unary(op, a.v);
@@ -443,7 +464,10 @@ impl Emit<'_, '_> {
                 (self.unary(op, a.v), zero)
             }
         };
-        Dual { v, d: self.scale(a.d, k) }
+        Dual {
+            v,
+            d: self.scale(a.d, k),
+        }
     }
 
     /// Forward-mode derivative of a binary operation; the rules are those of `Tape::eval_grad`.
@@ -453,15 +477,15 @@ impl Emit<'_, '_> {
         match op {
             BinaryOp::Add | BinaryOp::Sub => {
                 let v = self.binary(op, a.v, b.v);
-                let mut d = a.d;
-                for i in 0..3 {
-                    d[i] = self.binary(op, a.d[i], b.d[i]);
-                }
+                let d = [0, 1, 2].map(|i| self.binary(op, a.d[i], b.d[i]));
                 Dual { v, d }
             }
             BinaryOp::Mul => {
                 let v = self.mul(a.v, b.v);
-                Dual { v, d: self.combine(a.d, b.v, b.d, a.v) }
+                Dual {
+                    v,
+                    d: self.combine(a.d, b.v, b.d, a.v),
+                }
             }
             BinaryOp::Div => {
                 let v = self.div(a.v, b.v);
@@ -469,7 +493,10 @@ impl Emit<'_, '_> {
                 let b2 = self.mul(b.v, b.v);
                 let na = self.neg(a.v);
                 let kb = self.div(na, b2);
-                Dual { v, d: self.combine(a.d, ka, b.d, kb) }
+                Dual {
+                    v,
+                    d: self.combine(a.d, ka, b.d, kb),
+                }
             }
             BinaryOp::Min | BinaryOp::Max => {
                 let v = self.binary(op, a.v, b.v);
@@ -479,7 +506,10 @@ impl Emit<'_, '_> {
                     FloatCC::GreaterThanOrEqual
                 };
                 let m = self.cmp(cc, a.v, b.v);
-                Dual { v, d: self.sel_d(m, a.d, b.d) }
+                Dual {
+                    v,
+                    d: self.sel_d(m, a.d, b.d),
+                }
             }
             BinaryOp::Atan2 => {
                 let v = self.binary(op, a.v, b.v);
@@ -519,21 +549,30 @@ impl Emit<'_, '_> {
                 let db = self.mul(v, ln_a);
                 let m = self.cmp(FloatCC::GreaterThan, a.v, zero);
                 let db = self.sel(m, db, zero);
-                Dual { v, d: self.combine(a.d, da, b.d, db) }
+                Dual {
+                    v,
+                    d: self.combine(a.d, da, b.d, db),
+                }
             }
             BinaryOp::Mod => {
                 let v = self.binary(op, a.v, b.v);
                 let q = self.div(a.v, b.v);
                 let q = self.floor(q);
                 let nq = self.neg(q);
-                Dual { v, d: self.combine(a.d, one, b.d, nq) }
+                Dual {
+                    v,
+                    d: self.combine(a.d, one, b.d, nq),
+                }
             }
             BinaryOp::Lt
             | BinaryOp::Le
             | BinaryOp::Eq
             | BinaryOp::Ne
             | BinaryOp::And
-            | BinaryOp::Or => Dual { v: self.binary(op, a.v, b.v), d: [zero; 3] },
+            | BinaryOp::Or => Dual {
+                v: self.binary(op, a.v, b.v),
+                d: [zero; 3],
+            },
         }
     }
 
@@ -569,9 +608,9 @@ impl Emit<'_, '_> {
                     let v = self.c(c);
                     vec![v; n]
                 }
-                TapeOp::Unary(op, a) => {
-                    (0..n).map(|u| self.unary(op, slots[a as usize][u])).collect()
-                }
+                TapeOp::Unary(op, a) => (0..n)
+                    .map(|u| self.unary(op, slots[a as usize][u]))
+                    .collect(),
                 TapeOp::Binary(op, a, b) => (0..n)
                     .map(|u| self.binary(op, slots[a as usize][u], slots[b as usize][u]))
                     .collect(),
@@ -609,7 +648,10 @@ impl Emit<'_, '_> {
                     d[i] = one;
                     Dual { v: inputs[i], d }
                 }
-                TapeOp::Const(c) => Dual { v: self.c(c), d: [zero; 3] },
+                TapeOp::Const(c) => Dual {
+                    v: self.c(c),
+                    d: [zero; 3],
+                },
                 TapeOp::Unary(op, a) => self.dual_unary(op, slots[a as usize]),
                 TapeOp::Binary(op, a, b) => {
                     self.dual_binary(op, slots[a as usize], slots[b as usize])
@@ -619,7 +661,10 @@ impl Emit<'_, '_> {
                     let z = self.c(0.0);
                     let m = self.cmp(FloatCC::NotEqual, c.v, z);
                     let v = self.sel(m, a.v, b.v);
-                    Dual { v, d: self.sel_d(m, a.d, b.d) }
+                    Dual {
+                        v,
+                        d: self.sel_d(m, a.d, b.d),
+                    }
                 }
             };
             slots.push(v);
@@ -628,7 +673,10 @@ impl Emit<'_, '_> {
             Some(&d) => d,
             None => {
                 let nan = self.c(f64::NAN);
-                Dual { v: nan, d: [nan; 3] }
+                Dual {
+                    v: nan,
+                    d: [nan; 3],
+                }
             }
         }
     }
@@ -698,7 +746,13 @@ pub(crate) fn build(
     let ptr = t.ptr();
     match kernel {
         Kernel::Scalar => {
-            let mut e = Emit { b: &mut b, ty: F32, fma: t.fma, libm: None, ptr };
+            let mut e = Emit {
+                b: &mut b,
+                ty: F32,
+                fma: t.fma,
+                libm: None,
+                ptr,
+            };
             let v = e.tape(tape, [params[0], params[1], params[2]]);
             b.ins().return_(&[v]);
         }
@@ -716,7 +770,13 @@ pub(crate) fn build(
             } else {
                 (F32, None)
             };
-            let mut e = Emit { b: &mut b, ty, fma: t.fma, libm: lm, ptr };
+            let mut e = Emit {
+                b: &mut b,
+                ty,
+                fma: t.fma,
+                libm: lm,
+                ptr,
+            };
             let d = e.tape_dual(tape, [params[0], params[1], params[2]]);
             let size = ty.bytes() as i32;
             for (i, &g) in d.d.iter().enumerate() {
@@ -738,7 +798,11 @@ pub(crate) fn build(
 fn build_loop(b: &mut FunctionBuilder, tape: &Tape, kernel: Kernel, t: &Target, params: &[Value]) {
     let ptr = t.ptr();
     let n = *params.last().expect("loop kernels take n");
-    let unroll = if kernel == Kernel::GradBatchSoa { 1 } else { t.unroll.max(1) };
+    let unroll = if kernel == Kernel::GradBatchSoa {
+        1
+    } else {
+        t.unroll.max(1)
+    };
     let step = 4 * unroll as i64;
 
     let vec_head = b.create_block();
@@ -757,11 +821,18 @@ fn build_loop(b: &mut FunctionBuilder, tape: &Tape, kernel: Kernel, t: &Target, 
     let i = b.block_params(vec_head)[0];
     let end = b.ins().iadd_imm_s(i, step);
     let fits = b.ins().icmp(IntCC::UnsignedLessThanOrEqual, end, n);
-    b.ins().brif(fits, vec_body, &[], tail_head, &[BlockArg::Value(i)]);
+    b.ins()
+        .brif(fits, vec_body, &[], tail_head, &[BlockArg::Value(i)]);
 
     b.switch_to_block(vec_body);
     {
-        let mut e = Emit { b, ty: F32X4, fma: t.fma, libm: None, ptr };
+        let mut e = Emit {
+            b,
+            ty: F32X4,
+            fma: t.fma,
+            libm: None,
+            ptr,
+        };
         emit_points(&mut e, tape, kernel, params, i, unroll);
     }
     let next = b.ins().iadd_imm_s(i, step);
@@ -775,7 +846,13 @@ fn build_loop(b: &mut FunctionBuilder, tape: &Tape, kernel: Kernel, t: &Target, 
 
     b.switch_to_block(tail_body);
     {
-        let mut e = Emit { b, ty: F32, fma: t.fma, libm: None, ptr };
+        let mut e = Emit {
+            b,
+            ty: F32,
+            fma: t.fma,
+            libm: None,
+            ptr,
+        };
         emit_points(&mut e, tape, kernel, params, i, 1);
     }
     let next = b.ins().iadd_imm_s(i, 1);

@@ -11,8 +11,8 @@
 //! unit in the last place of the `f32` result. Accuracy degrades outside the ranges but the
 //! special values (infinities, NaN, signed zeros, domain errors) follow `libm`.
 
-use cranelift_codegen::ir::{InstBuilder, Value};
 use cranelift_codegen::ir::condcodes::{FloatCC, IntCC};
+use cranelift_codegen::ir::{InstBuilder, Value};
 
 use super::lower::{Emit, Mask};
 
@@ -27,7 +27,11 @@ impl Emit<'_, '_> {
         let j = self.mul(x, k);
         let j = self.b.ins().nearest(j);
         let mut r = x;
-        for part in [-1.5703125, -4.837512969970703125e-4, -7.54978995489188216e-8] {
+        for part in [
+            -1.5703125,
+            -4.837512969970703125e-4,
+            -7.54978995489188216e-8,
+        ] {
             let p = self.c(part);
             r = self.mul_add(j, p, r);
         }
@@ -42,7 +46,14 @@ impl Emit<'_, '_> {
         let sp = self.poly(z, &[-1.9515295891e-4, 8.3321608736e-3, -1.6666654611e-1]);
         let rz = self.mul(r, z);
         let s = self.mul_add(rz, sp, r);
-        let cp = self.poly(z, &[2.443315711809948e-5, -1.388731625493765e-3, 4.166664568298827e-2]);
+        let cp = self.poly(
+            z,
+            &[
+                2.443315711809948e-5,
+                -1.388731625493765e-3,
+                4.166664568298827e-2,
+            ],
+        );
         let zz = self.mul(z, z);
         let half = self.c(-0.5);
         let one = self.c(1.0);
@@ -53,8 +64,8 @@ impl Emit<'_, '_> {
 
     /// `(sin x, cos x)` sharing one range reduction.
     ///
-    /// Max error for `|x| <= 1000`: sin 2 ulp or 6e-8 absolute (near its zeros), cos likewise.
-    /// Infinite or NaN `x` gives NaN.
+    /// Error for `|x| <= 1000`: at most 3 ulp or `1e-7` absolute (near the zeros); measured
+    /// 2.45 ulp (sin) and 1.48 ulp (cos), absolute `9e-8`. Infinite or NaN `x` gives NaN.
     pub fn sin_cos(&mut self, x: Value) -> (Value, Value) {
         let (r, q) = self.reduce_half_pi(x);
         let (s, c) = self.sin_cos_core(r);
@@ -78,8 +89,8 @@ impl Emit<'_, '_> {
 
     /// `tan x` as a quotient of the sin and cos polynomials.
     ///
-    /// Max error for `|x| <= 1000`: 3 ulp (relative to the `f32` result; the condition number
-    /// near the poles makes any `f32` evaluation differ from `f64` far more).
+    /// Error on `[-1.5, 1.5]`: at most 4 ulp (measured 3.04). Near the poles the condition
+    /// number makes any `f32` evaluation differ from `f64` by far more than that.
     pub fn tan(&mut self, x: Value) -> Value {
         let (r, q) = self.reduce_half_pi(x);
         let (s, c) = self.sin_cos_core(r);
@@ -95,18 +106,23 @@ impl Emit<'_, '_> {
         self.xor_sign(t, sign)
     }
 
-    /// atan of `t` in `[0, 1]`... or anywhere, given the reduction masks.
+    /// The atan polynomial, for `|t| <= tan(pi/8)`.
     fn atan_poly(&mut self, t: Value) -> Value {
         let z = self.mul(t, t);
         let p = self.poly(
             z,
-            &[8.05374449538e-2, -1.38776856032e-1, 1.99777106478e-1, -3.33329491539e-1],
+            &[
+                8.05374449538e-2,
+                -1.38776856032e-1,
+                1.99777106478e-1,
+                -3.33329491539e-1,
+            ],
         );
         let tz = self.mul(t, z);
         self.mul_add(tz, p, t)
     }
 
-    /// `atan x`. Max error over all `x`: 2 ulp.
+    /// `atan x`. Error on `[-100, 100]`: at most 3 ulp (measured 1.69); `atan(+-inf) = +-pi/2`.
     pub fn atan(&mut self, x: Value) -> Value {
         let a = self.abs(x);
         let t3p8 = self.c(2.414213562373095);
@@ -133,7 +149,7 @@ impl Emit<'_, '_> {
     }
 
     /// `atan2(y, x)`, the angle of the point `(x, y)`, with `libm`'s signed zeros and
-    /// infinities. Max error over all inputs: 3 ulp.
+    /// infinities. Error on `[-10, 10]^2`: at most 4 ulp (measured 3.10).
     pub fn atan2(&mut self, y: Value, x: Value) -> Value {
         let ax = self.abs(x);
         let ay = self.abs(y);
@@ -188,14 +204,20 @@ impl Emit<'_, '_> {
         let s = self.sel(big_m, sq, a);
         let p = self.poly(
             z,
-            &[4.2163199048e-2, 2.4181311049e-2, 4.5470025998e-2, 7.4953002686e-2, 1.6666752422e-1],
+            &[
+                4.2163199048e-2,
+                2.4181311049e-2,
+                4.5470025998e-2,
+                7.4953002686e-2,
+                1.6666752422e-1,
+            ],
         );
         let sz = self.mul(s, z);
         let r = self.mul_add(sz, p, s);
         (big_m, r)
     }
 
-    /// `asin x`. Max error on `[-1, 1]`: 2 ulp; NaN outside.
+    /// `asin x`. Error on `[-1, 1]`: at most 3 ulp (measured 2.29); NaN outside.
     pub fn asin(&mut self, x: Value) -> Value {
         let (big, r) = self.asin_core(x);
         let p2 = self.c(FRAC_PI_2);
@@ -206,7 +228,7 @@ impl Emit<'_, '_> {
         self.xor_sign(r, sign)
     }
 
-    /// `acos x`. Max error on `[-1, 1]`: 2 ulp; NaN outside.
+    /// `acos x`. Error on `[-1, 1]`: at most 3 ulp (measured 1.22); NaN outside.
     pub fn acos(&mut self, x: Value) -> Value {
         let (big, r) = self.asin_core(x);
         let zero = self.c(0.0);
@@ -223,8 +245,8 @@ impl Emit<'_, '_> {
         self.sel(big, rb, small)
     }
 
-    /// `e^x`. Max error: 2 ulp for results above `2^-126`; subnormal results are rounded once
-    /// more (absolute error below `2^-149`); overflows to infinity above 88.72.
+    /// `e^x`. Error on `[-87, 88]`: at most 3 ulp (measured 1.24); subnormal results are
+    /// rounded twice (absolute error below `2^-149`); infinity above 88.72, 0 below -104.
     pub fn exp(&mut self, x: Value) -> Value {
         let lo = self.c(-104.0);
         let hi = self.c(89.0);
@@ -261,21 +283,21 @@ impl Emit<'_, '_> {
         let s = [k1, k2].map(|k| {
             let e = self.b.ins().iadd(k, bias);
             let e = self.b.ins().ishl_imm_u(e, 23);
-            self.from_bits(e)
+            self.float_of_bits(e)
         });
         let y = self.mul(y, s[0]);
         self.mul(y, s[1])
     }
 
-    /// `ln x`. Max error for positive normal and subnormal `x`: 2 ulp (absolute 1e-7 near
-    /// `x = 1`); `ln 0 = -inf`, NaN below 0.
+    /// `ln x`. Error on `[1e-30, 1000]`: at most 3 ulp or `1e-7` absolute near `x = 1`
+    /// (measured 0.75 ulp); subnormal `x` is handled; `ln 0 = -inf`, NaN below 0.
     pub fn ln(&mut self, x: Value) -> Value {
         let min_normal = self.c(f64::from(f32::MIN_POSITIVE));
         let small = self.cmp(FloatCC::LessThan, x, min_normal);
         let scale = self.c(8388608.0); // 2^23
         let xs = self.mul(x, scale);
         let xs = self.sel(small, xs, x);
-        let bits = self.to_bits(xs);
+        let bits = self.bits_of(xs);
         let e = self.b.ins().ushr_imm_u(bits, 23);
         let bias = self.ic(127);
         let e = self.b.ins().isub(e, bias);
@@ -283,14 +305,14 @@ impl Emit<'_, '_> {
         let one_bits = self.ic(0x3f80_0000);
         let m = self.b.ins().band(bits, mant_mask);
         let m = self.b.ins().bor(m, one_bits);
-        let m = self.from_bits(m); // [1, 2)
+        let m = self.float_of_bits(m); // [1, 2)
         let sqrt2 = self.c(std::f64::consts::SQRT_2);
         let big = self.cmp(FloatCC::GreaterThan, m, sqrt2);
         let half = self.c(0.5);
         let mh = self.mul(m, half);
         let m = self.sel(big, mh, m);
         let ef = self.b.ins().fcvt_from_sint(self.ty, e);
-        let bump = self.from_mask(big);
+        let bump = self.mask_to_float(big);
         let ef = self.add(ef, bump);
         let k23 = self.c(23.0);
         let zero = self.c(0.0);
@@ -335,9 +357,9 @@ impl Emit<'_, '_> {
     }
 
     /// `(a^b, ln |a|)`, as `exp(b ln |a|)` with `libm`'s rules for negative bases (integer
-    /// exponents only), zeros, ones and infinities. Relative error: about
-    /// `(2 + |b ln a|) * 2^-23`, so 2-3 ulp for moderate results and growing with the size
-    /// of the exponent of the result.
+    /// exponents only), zeros, ones and infinities. Error: at most `2 + 2 |b ln a|` ulp
+    /// (checked on `a` in `[0.01, 10]`, `b` in `[-4, 4]`): the absolute error of `ln a`, scaled
+    /// by `b`, becomes relative error of the result, so large results lose accuracy.
     pub fn pow(&mut self, a: Value, b: Value) -> (Value, Value) {
         let aa = self.abs(a);
         let l = self.ln(aa);

@@ -56,6 +56,9 @@
 //! selects no other provider.
 
 mod lower;
+// The coefficients are written as published (Cephes) and the reduction constants to their full
+// f64 precision; the emitter rounds them to f32.
+#[allow(clippy::excessive_precision)]
 mod math;
 mod object;
 
@@ -172,7 +175,8 @@ fn host_isa() -> Result<OwnedTargetIsa, JitError> {
             flags.set(name, value).map_err(|e| host(&e))?;
         }
         let isa = cranelift_native::builder().map_err(|e| host(&e))?;
-        isa.finish(settings::Flags::new(flags)).map_err(|e| host(&e))
+        isa.finish(settings::Flags::new(flags))
+            .map_err(|e| host(&e))
     })
     .clone()
 }
@@ -180,8 +184,15 @@ fn host_isa() -> Result<OwnedTargetIsa, JitError> {
 /// Code-generation choices for an ISA.
 pub(crate) fn target_for(isa: &OwnedTargetIsa) -> Target {
     let fma = isa.name() == "aarch64"
-        || isa.isa_flags().iter().any(|f| f.name == "has_fma" && f.as_bool() == Some(true));
-    Target { frontend: isa.frontend_config(), fma, unroll: UNROLL }
+        || isa
+            .isa_flags()
+            .iter()
+            .any(|f| f.name == "has_fma" && f.as_bool() == Some(true));
+    Target {
+        frontend: isa.frontend_config(),
+        fma,
+        unroll: UNROLL,
+    }
 }
 
 extern "C" fn libm_sin(x: f64) -> f64 {
@@ -234,8 +245,13 @@ pub(crate) fn validate(tape: &Tape) -> Result<(), JitError> {
     lower::validate(tape).map_err(|(index, operand)| JitError::InvalidTape { index, operand })
 }
 
-pub(crate) fn codegen_error(function: &'static str) -> impl Fn(cranelift_module::ModuleError) -> JitError {
-    move |e| JitError::Codegen { function, message: format!("{e:?}") }
+pub(crate) fn codegen_error(
+    function: &'static str,
+) -> impl Fn(cranelift_module::ModuleError) -> JitError {
+    move |e| JitError::Codegen {
+        function,
+        message: format!("{e:?}"),
+    }
 }
 
 impl JitFunction {
@@ -246,8 +262,10 @@ impl JitFunction {
         validate(tape)?;
         let isa = host_isa()?;
         let target = target_for(&isa);
-        let mut module =
-            JITModule::new(JITBuilder::with_isa(isa, cranelift_module::default_libcall_names()));
+        let mut module = JITModule::new(JITBuilder::with_isa(
+            isa,
+            cranelift_module::default_libcall_names(),
+        ));
         let mut ctx = module.make_context();
         let mut fctx = FunctionBuilderContext::new();
         let kernels = [
@@ -264,12 +282,21 @@ impl JitFunction {
                 .declare_function(name, Linkage::Local, &kernel.signature(&target))
                 .map_err(&err)?;
             let fname = UserFuncName::user(0, id.as_u32());
-            ctx.func = lower::build(tape, kernel, &target, Some(libm_addresses()), fname, &mut fctx);
+            ctx.func = lower::build(
+                tape,
+                kernel,
+                &target,
+                Some(libm_addresses()),
+                fname,
+                &mut fctx,
+            );
             module.define_function(id, &mut ctx).map_err(&err)?;
             module.clear_context(&mut ctx);
             ids.push(id);
         }
-        module.finalize_definitions().map_err(codegen_error("finalize"))?;
+        module
+            .finalize_definitions()
+            .map_err(codegen_error("finalize"))?;
         let ptr = |i: usize| module.get_finalized_function(ids[i]);
         // SAFETY: each pointer is the entry of a finalized (read-execute) function that was
         // built with exactly the signature of the type it is cast to, in the ISA's default
@@ -283,7 +310,14 @@ impl JitFunction {
                 std::mem::transmute::<*const u8, GradF64Fn>(ptr(4)),
             )
         };
-        Ok(JitFunction { module: ManuallyDrop::new(module), scalar, batch, grad, grad_batch, grad_f64 })
+        Ok(JitFunction {
+            module: ManuallyDrop::new(module),
+            scalar,
+            batch,
+            grad,
+            grad_batch,
+            grad_f64,
+        })
     }
 
     /// The value at one point.
@@ -335,7 +369,9 @@ impl JitFunction {
         let n = out.len();
         let [dx, dy, dz] = grad;
         assert!(
-            [xs.len(), ys.len(), zs.len(), dx.len(), dy.len(), dz.len()].iter().all(|&l| l == n),
+            [xs.len(), ys.len(), zs.len(), dx.len(), dy.len(), dz.len()]
+                .iter()
+                .all(|&l| l == n),
             "eval_grad_batch: all slices must have the length of `out` ({n})"
         );
         // SAFETY: the kernel reads `n` floats from each input and writes `n` floats to each

@@ -1,11 +1,14 @@
 //! Ahead-of-time compilation: relocatable object files with C entry points, and CLIF text.
 
+use std::str::FromStr;
+
 use cranelift_codegen::ir::UserFuncName;
 use cranelift_codegen::isa::{self, OwnedTargetIsa};
 use cranelift_codegen::settings::{self, Configurable};
 use cranelift_frontend::FunctionBuilderContext;
 use cranelift_module::{Linkage, Module};
 use cranelift_object::{ObjectBuilder, ObjectModule};
+use target_lexicon::{Architecture, Triple};
 
 use super::lower::{self, Kernel};
 use super::{JitError, codegen_error, host_isa, target_for, validate};
@@ -21,19 +24,31 @@ const EXPORTS: [(&str, Kernel); 3] = [
 /// The ISA for an object file. On x86-64 the baseline is x86-64-v2 (SSE4.2), so that
 /// `floor`, `ceil` and `round` on vectors are single instructions; nothing newer is assumed.
 fn object_isa(triple: &str) -> Result<OwnedTargetIsa, JitError> {
-    let unsupported =
-        |e: &dyn std::fmt::Display| JitError::UnsupportedTarget { triple: triple.to_string(), reason: e.to_string() };
+    let unsupported = |e: &dyn std::fmt::Display| JitError::UnsupportedTarget {
+        triple: triple.to_string(),
+        reason: e.to_string(),
+    };
     let mut flags = settings::builder();
     for (name, value) in [("opt_level", "speed"), ("is_pic", "true")] {
         flags.set(name, value).map_err(|e| unsupported(&e))?;
     }
-    let mut builder = isa::lookup_by_name(triple).map_err(|e| unsupported(&e))?;
-    if triple.starts_with("x86_64") {
-        for feature in ["has_sse3", "has_ssse3", "has_sse41", "has_sse42", "has_popcnt"] {
+    let parsed = Triple::from_str(triple).map_err(|e| unsupported(&e))?;
+    let x86 = parsed.architecture == Architecture::X86_64;
+    let mut builder = isa::lookup(parsed).map_err(|e| unsupported(&e))?;
+    if x86 {
+        for feature in [
+            "has_sse3",
+            "has_ssse3",
+            "has_sse41",
+            "has_sse42",
+            "has_popcnt",
+        ] {
             builder.enable(feature).map_err(|e| unsupported(&e))?;
         }
     }
-    builder.finish(settings::Flags::new(flags)).map_err(|e| unsupported(&e))
+    builder
+        .finish(settings::Flags::new(flags))
+        .map_err(|e| unsupported(&e))
 }
 
 /// Compiles `tape` to a relocatable object file for `target_triple` (for example
@@ -45,9 +60,9 @@ pub fn compile_object(tape: &Tape, target_triple: &str) -> Result<Vec<u8>, JitEr
     let target = target_for(&isa);
     let builder = ObjectBuilder::new(isa, "flock_sdf", cranelift_module::default_libcall_names())
         .map_err(|e| JitError::UnsupportedTarget {
-            triple: target_triple.to_string(),
-            reason: e.to_string(),
-        })?;
+        triple: target_triple.to_string(),
+        reason: e.to_string(),
+    })?;
     let mut module = ObjectModule::new(builder);
     let mut ctx = module.make_context();
     let mut fctx = FunctionBuilderContext::new();
@@ -61,7 +76,10 @@ pub fn compile_object(tape: &Tape, target_triple: &str) -> Result<Vec<u8>, JitEr
         module.define_function(id, &mut ctx).map_err(&err)?;
         module.clear_context(&mut ctx);
     }
-    module.finish().emit().map_err(|e| JitError::Object(e.to_string()))
+    module
+        .finish()
+        .emit()
+        .map_err(|e| JitError::Object(e.to_string()))
 }
 
 /// The C header matching the functions of [`compile_object`].
@@ -108,7 +126,14 @@ pub fn clif_text(tape: &Tape) -> String {
     let mut fctx = FunctionBuilderContext::new();
     let mut out = String::new();
     for (name, kernel) in EXPORTS {
-        let func = lower::build(tape, kernel, &target, None, UserFuncName::testcase(name), &mut fctx);
+        let func = lower::build(
+            tape,
+            kernel,
+            &target,
+            None,
+            UserFuncName::testcase(name),
+            &mut fctx,
+        );
         out.push_str(&func.display().to_string());
         out.push('\n');
     }
