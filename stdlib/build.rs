@@ -11,12 +11,19 @@ fn main() {
             rd.filter_map(Result::ok)
                 .map(|e| e.path())
                 .filter(|p| p.extension().is_some_and(|x| x == "flock"))
-                .filter_map(|p| Some((p.file_stem()?.to_str()?.to_string(), p.display().to_string())))
+                .filter_map(|p| {
+                    Some((
+                        p.file_stem()?.to_str()?.to_string(),
+                        p.display().to_string(),
+                    ))
+                })
                 .collect()
         })
         .unwrap_or_default();
     entries.sort();
-    let mut out = String::from("/// The shape library: (name, source), sorted by name.\npub const SHAPES: &[(&str, &str)] = &[\n");
+    let mut out = String::from(
+        "/// The shape library: (name, source), sorted by name.\npub const SHAPES: &[(&str, &str)] = &[\n",
+    );
     for (name, path) in &entries {
         println!("cargo::rerun-if-changed={path}");
         let _ = writeln!(out, "    ({name:?}, include_str!({path:?})),");

@@ -1,1 +1,192 @@
-fn main() {}
+//! Throughput of the JIT kernels against the interpreter and native Rust, on the anchor's
+//! workload: 1,000,000 points on a 100^3 grid in [-1.5, 1.5]^3, one thread.
+//!
+//! `cargo bench -p flock-compiler --bench jit`; divan prints the time per call and the
+//! throughput in points ("item") per second.
+
+#[path = "../tests/jit_shapes.rs"]
+mod shapes;
+
+use std::hint::black_box;
+use std::sync::LazyLock;
+
+use divan::Bencher;
+use divan::counter::ItemsCount;
+use flock_compiler::ir::Tape;
+use flock_compiler::jit::JitFunction;
+
+fn main() {
+    divan::main();
+}
+
+const N: usize = 100 * 100 * 100;
+const CHUNK: usize = 4096;
+const SHAPES: [&str; 2] = ["sphere", "csg"];
+
+static GRID: LazyLock<[Vec<f32>; 3]> = LazyLock::new(|| shapes::grid(100));
+
+fn tape(shape: &str) -> Tape {
+    match shape {
+        "sphere" => shapes::sphere(),
+        _ => shapes::csg(),
+    }
+}
+
+fn jit(shape: &str) -> JitFunction {
+    JitFunction::new(&tape(shape)).expect("the benchmark shapes compile")
+}
+
+/// Tape -> callable (all five kernels).
+#[divan::bench(args = SHAPES)]
+fn compile(bencher: Bencher, shape: &str) {
+    let t = tape(shape);
+    bencher.bench_local(|| JitFunction::new(black_box(&t)).expect("compiles"));
+}
+
+/// The SIMD batch kernel over the whole grid in one call (streams 16 MB through memory).
+#[divan::bench(args = SHAPES)]
+fn batch(bencher: Bencher, shape: &str) {
+    let f = jit(shape);
+    let [xs, ys, zs] = &*GRID;
+    let mut out = vec![0.0f32; N];
+    bencher
+        .counter(ItemsCount::new(N))
+        .bench_local(|| f.eval_batch(xs, ys, zs, &mut out));
+}
+
+/// The batch kernel over the grid in 4096-point chunks.
+#[divan::bench(args = SHAPES)]
+fn batch_chunks(bencher: Bencher, shape: &str) {
+    let f = jit(shape);
+    let [xs, ys, zs] = &*GRID;
+    let mut out = vec![0.0f32; N];
+    bencher.counter(ItemsCount::new(N)).bench_local(|| {
+        let inputs = xs.chunks(CHUNK).zip(ys.chunks(CHUNK)).zip(zs.chunks(CHUNK));
+        for (((x, y), z), o) in inputs.zip(out.chunks_mut(CHUNK)) {
+            f.eval_batch(x, y, z, o);
+        }
+    });
+}
+
+/// One 4096-point chunk evaluated repeatedly (inputs and outputs stay in L1/L2): the compute
+/// limit of the kernel, without memory traffic.
+#[divan::bench(args = SHAPES)]
+fn batch_in_cache(bencher: Bencher, shape: &str) {
+    let f = jit(shape);
+    let [xs, ys, zs] = &*GRID;
+    let (x, y, z) = (
+        &xs[N / 2..N / 2 + CHUNK],
+        &ys[N / 2..N / 2 + CHUNK],
+        &zs[..CHUNK],
+    );
+    let mut out = vec![0.0f32; CHUNK];
+    let reps = N / CHUNK;
+    bencher
+        .counter(ItemsCount::new(reps * CHUNK))
+        .bench_local(|| {
+            for _ in 0..reps {
+                f.eval_batch(x, y, z, &mut out);
+            }
+        });
+}
+
+/// The scalar kernel, one call per point.
+#[divan::bench(args = SHAPES)]
+fn scalar(bencher: Bencher, shape: &str) {
+    let f = jit(shape);
+    let [xs, ys, zs] = &*GRID;
+    let mut out = vec![0.0f32; N];
+    bencher.counter(ItemsCount::new(N)).bench_local(|| {
+        for i in 0..N {
+            out[i] = f.eval(xs[i], ys[i], zs[i]);
+        }
+    });
+}
+
+/// The scalar gradient kernel, one call per point.
+#[divan::bench(args = SHAPES)]
+fn grad(bencher: Bencher, shape: &str) {
+    let f = jit(shape);
+    let [xs, ys, zs] = &*GRID;
+    let mut out = vec![[0.0f32; 4]; N];
+    bencher.counter(ItemsCount::new(N)).bench_local(|| {
+        for i in 0..N {
+            let (v, g) = f.eval_grad(xs[i], ys[i], zs[i]);
+            out[i] = [v, g[0], g[1], g[2]];
+        }
+    });
+}
+
+/// The SIMD gradient kernel over the whole grid.
+#[divan::bench(args = SHAPES)]
+fn grad_batch(bencher: Bencher, shape: &str) {
+    let f = jit(shape);
+    let [xs, ys, zs] = &*GRID;
+    let (mut v, mut dx, mut dy, mut dz) = (vec![0.0; N], vec![0.0; N], vec![0.0; N], vec![0.0; N]);
+    bencher
+        .counter(ItemsCount::new(N))
+        .bench_local(|| f.eval_grad_batch(xs, ys, zs, &mut v, [&mut dx, &mut dy, &mut dz]));
+}
+
+/// The `f64` value-and-gradient kernel, one call per point.
+#[divan::bench(args = SHAPES, sample_count = 20)]
+fn grad_f64(bencher: Bencher, shape: &str) {
+    let f = jit(shape);
+    let [xs, ys, zs] = &*GRID;
+    let mut acc = 0.0;
+    bencher.counter(ItemsCount::new(N)).bench_local(|| {
+        for i in 0..N {
+            acc += f
+                .eval_grad_f64([xs[i].into(), ys[i].into(), zs[i].into()])
+                .0;
+        }
+        black_box(acc)
+    });
+}
+
+/// The reference interpreter (`Tape::eval_into`, slots reused).
+#[divan::bench(args = SHAPES, sample_count = 5)]
+fn interpreter(bencher: Bencher, shape: &str) {
+    let t = tape(shape);
+    let [xs, ys, zs] = &*GRID;
+    let mut out = vec![0.0f64; N];
+    let mut slots = Vec::new();
+    bencher.counter(ItemsCount::new(N)).bench_local(|| {
+        for i in 0..N {
+            out[i] = t.eval_into([xs[i].into(), ys[i].into(), zs[i].into()], &mut slots);
+        }
+    });
+}
+
+fn sphere_native(x: f32, y: f32, z: f32) -> f32 {
+    (x * x + y * y + z * z).sqrt() - 1.0
+}
+
+fn csg_native(x: f32, y: f32, z: f32) -> f32 {
+    let q = [x.abs() - 0.5, y.abs() - 0.5, z.abs() - 0.5];
+    let outside = (q[0].max(0.0).powi(2) + q[1].max(0.0).powi(2) + q[2].max(0.0).powi(2)).sqrt();
+    let cube = outside + q[0].max(q[1]).max(q[2]).min(0.0);
+    let a = cube.max((x * x + y * y + z * z).sqrt() - 1.3);
+    let cx = (y * y + z * z).sqrt() - 0.5;
+    let cy = (x * x + z * z).sqrt() - 0.5;
+    let cz = (x * x + y * y).sqrt() - 0.5;
+    a.max(-cx.min(cy).min(cz))
+}
+
+/// The same math as a native Rust function over the slices (the compiler auto-vectorises it
+/// for the default target): the practical limit.
+#[divan::bench(args = SHAPES)]
+fn native(bencher: Bencher, shape: &str) {
+    let f: fn(f32, f32, f32) -> f32 = if shape == "sphere" {
+        sphere_native
+    } else {
+        csg_native
+    };
+    let [xs, ys, zs] = &*GRID;
+    let mut out = vec![0.0f32; N];
+    bencher.counter(ItemsCount::new(N)).bench_local(|| {
+        for (((o, &x), &y), &z) in out.iter_mut().zip(xs).zip(ys).zip(zs) {
+            *o = f(x, y, z);
+        }
+    });
+}

@@ -212,7 +212,12 @@ pub fn compile_with_limits(
     let tape = interp.graph.tape(root);
     let mut diagnostics = std::mem::take(&mut interp.diagnostics);
     dedup(&mut diagnostics);
-    Ok(CompiledShape { tape, graph_nodes: interp.graph.len(), source: result_source, diagnostics })
+    Ok(CompiledShape {
+        tape,
+        graph_nodes: interp.graph.len(),
+        source: result_source,
+        diagnostics,
+    })
 }
 
 /// Drops repeats of one diagnostic (a warning inside a loop is reported once).

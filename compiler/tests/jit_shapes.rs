@@ -36,7 +36,10 @@ pub fn box_node(g: &mut Graph, h: f64) -> NodeId {
         let a = g.unary(UnaryOp::Abs, c);
         g.binary(BinaryOp::Sub, a, h)
     });
-    let outside: Vec<NodeId> = q.iter().map(|&c| g.binary(BinaryOp::Max, c, zero)).collect();
+    let outside: Vec<NodeId> = q
+        .iter()
+        .map(|&c| g.binary(BinaryOp::Max, c, zero))
+        .collect();
     let outside = length(g, &outside);
     let m = g.binary(BinaryOp::Max, q[0], q[1]);
     let m = g.binary(BinaryOp::Max, m, q[2]);
@@ -139,5 +142,12 @@ fn shapes_have_their_closed_forms() {
     // On an axis: carved out by the cylinders.
     assert!(csg().eval([0.3, 0.0, 0.0]) > 0.0);
     assert!(smooth_union().eval([0.0, 0.0, 0.0]) < 0.0);
-    assert_eq!(grid(3)[0], vec![-1.5; 9].into_iter().chain(vec![0.0; 9]).chain(vec![1.5; 9]).collect::<Vec<_>>());
+    assert_eq!(
+        grid(3)[0],
+        vec![-1.5; 9]
+            .into_iter()
+            .chain(vec![0.0; 9])
+            .chain(vec![1.5; 9])
+            .collect::<Vec<_>>()
+    );
 }

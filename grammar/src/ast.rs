@@ -18,12 +18,18 @@ impl Span {
     /// A span from `start` to `end` (byte offsets).
     pub fn new(start: usize, end: usize) -> Self {
         let clamp = |v: usize| u32::try_from(v).unwrap_or(u32::MAX);
-        Span { start: clamp(start), end: clamp(end.max(start)) }
+        Span {
+            start: clamp(start),
+            end: clamp(end.max(start)),
+        }
     }
 
     /// A span for something the compiler made, with no place in the source.
     pub const fn detached() -> Self {
-        Span { start: u32::MAX, end: u32::MAX }
+        Span {
+            start: u32::MAX,
+            end: u32::MAX,
+        }
     }
 
     /// Whether this span was made by [`Span::detached`].
@@ -39,7 +45,10 @@ impl Span {
         if other.is_detached() {
             return self;
         }
-        Span { start: self.start.min(other.start), end: self.end.max(other.end) }
+        Span {
+            start: self.start.min(other.start),
+            end: self.end.max(other.end),
+        }
     }
 
     /// The span as a `usize` range, for slicing the source.
@@ -50,7 +59,11 @@ impl Span {
 
 impl fmt::Debug for Span {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        if self.is_detached() { write!(f, "detached") } else { write!(f, "{}..{}", self.start, self.end) }
+        if self.is_detached() {
+            write!(f, "detached")
+        } else {
+            write!(f, "{}..{}", self.start, self.end)
+        }
     }
 }
 

@@ -52,7 +52,12 @@ pub fn split_lines(source: &str) -> Lines {
 
     let finish = |out: &mut Lines, start: usize, end: usize, has_code: bool| {
         let (indent, mixed_indent) = indentation(&source[start..end]);
-        out.lines.push(LogicalLine { span: Span::new(start, end), indent, has_code, mixed_indent });
+        out.lines.push(LogicalLine {
+            span: Span::new(start, end),
+            indent,
+            has_code,
+            mixed_indent,
+        });
     };
 
     while i < bytes.len() {
@@ -94,7 +99,11 @@ pub fn split_lines(source: &str) -> Lines {
             b'\\' if matches!(bytes.get(i + 1), Some(b'\n')) => i += 2,
             b'\\' if bytes.get(i + 1) == Some(&b'\r') && bytes.get(i + 2) == Some(&b'\n') => i += 3,
             b'\n' if depth.is_empty() => {
-                let end = if i > line_start && bytes[i - 1] == b'\r' { i - 1 } else { i };
+                let end = if i > line_start && bytes[i - 1] == b'\r' {
+                    i - 1
+                } else {
+                    i
+                };
                 finish(&mut out, line_start, end, has_code);
                 i += 1;
                 line_start = i;
@@ -126,7 +135,10 @@ pub fn split_lines(source: &str) -> Lines {
 }
 
 fn memchr_newline(bytes: &[u8], from: usize) -> usize {
-    bytes[from..].iter().position(|&b| b == b'\n').map_or(bytes.len(), |p| from + p)
+    bytes[from..]
+        .iter()
+        .position(|&b| b == b'\n')
+        .map_or(bytes.len(), |p| from + p)
 }
 
 /// Returns the offset one past the closing quote, or `Err(end)` if the string never closes.

@@ -35,7 +35,10 @@ pub struct Limits {
 
 impl Default for Limits {
     fn default() -> Self {
-        Limits { max_source_bytes: 1 << 20, max_nesting: 64 }
+        Limits {
+            max_source_bytes: 1 << 20,
+            max_nesting: 64,
+        }
     }
 }
 

@@ -54,16 +54,29 @@ pub fn parse_with_limits(source: &str, limits: &Limits) -> Result<Program, Vec<S
         if line.mixed_indent {
             errors.push(SyntaxError {
                 message: "indentation mixes tabs and spaces".into(),
-                span: Span::new(line.span.start as usize, line.span.start as usize + line.indent.min(text.len())),
+                span: Span::new(
+                    line.span.start as usize,
+                    line.span.start as usize + line.indent.min(text.len()),
+                ),
                 label: "this indentation".into(),
                 help: "indent with spaces only (4 per level)".into(),
             });
         }
-        let builder = Builder { base: line.span.start as usize, limits, depth: 0 };
+        let builder = Builder {
+            base: line.span.start as usize,
+            limits,
+            depth: 0,
+        };
         match check_nesting(text, limits.max_nesting) {
             Some(offset) => errors.push(SyntaxError {
-                message: format!("expression nested deeper than the limit of {}", limits.max_nesting),
-                span: Span::new(line.span.start as usize + offset, line.span.start as usize + offset + 1),
+                message: format!(
+                    "expression nested deeper than the limit of {}",
+                    limits.max_nesting
+                ),
+                span: Span::new(
+                    line.span.start as usize + offset,
+                    line.span.start as usize + offset + 1,
+                ),
                 label: "too deep".into(),
                 help: "name parts of the expression with assignments".into(),
             }),
@@ -86,7 +99,10 @@ pub fn parse_with_limits(source: &str, limits: &Limits) -> Result<Program, Vec<S
     if !errors.is_empty() {
         return Err(errors);
     }
-    Ok(Program { body, comments: split.comments })
+    Ok(Program {
+        body,
+        comments: split.comments,
+    })
 }
 
 /// Bracket nesting deeper than `max` would make the recursive-descent parser recurse deeply;
@@ -169,7 +185,13 @@ impl Item {
     }
 }
 
-fn nest(items: &[Item], cursor: &mut usize, indent: usize, errors: &mut Vec<SyntaxError>, source: &str) -> Vec<Stmt> {
+fn nest(
+    items: &[Item],
+    cursor: &mut usize,
+    indent: usize,
+    errors: &mut Vec<SyntaxError>,
+    source: &str,
+) -> Vec<Stmt> {
     let mut body: Vec<Stmt> = Vec::new();
     let mut decorators: Vec<Expr> = Vec::new();
     while *cursor < items.len() {
@@ -183,7 +205,9 @@ fn nest(items: &[Item], cursor: &mut usize, indent: usize, errors: &mut Vec<Synt
                 message: "unexpected indentation".into(),
                 span: line_start_span(item.span(), source),
                 label: "this line is indented more than the one before".into(),
-                help: "remove the extra indentation, or end the line before with `:` to open a block".into(),
+                help:
+                    "remove the extra indentation, or end the line before with `:` to open a block"
+                        .into(),
             });
             *cursor += 1;
             continue;
@@ -281,7 +305,9 @@ fn decorator_without_def(span: Span) -> SyntaxError {
 }
 
 fn line_start_span(span: Span, source: &str) -> Span {
-    let start = source[..span.start as usize].rfind('\n').map_or(0, |p| p + 1);
+    let start = source[..span.start as usize]
+        .rfind('\n')
+        .map_or(0, |p| p + 1);
     Span::new(start, span.start as usize)
 }
 
@@ -374,12 +400,27 @@ impl Builder<'_> {
                 HeaderKind::Def { name, params }
             }
             Rule::for_header => {
-                let target = self.for_targets(inner.get(1).cloned().ok_or_else(|| internal(Span::default()))?)?;
-                let iter = self.expr_list(inner.get(3).cloned().ok_or_else(|| internal(Span::default()))?)?;
+                let target = self.for_targets(
+                    inner
+                        .get(1)
+                        .cloned()
+                        .ok_or_else(|| internal(Span::default()))?,
+                )?;
+                let iter = self.expr_list(
+                    inner
+                        .get(3)
+                        .cloned()
+                        .ok_or_else(|| internal(Span::default()))?,
+                )?;
                 HeaderKind::For { target, iter }
             }
             Rule::if_header | Rule::elif_header | Rule::while_header => {
-                let cond = self.expr(inner.get(1).cloned().ok_or_else(|| internal(Span::default()))?)?;
+                let cond = self.expr(
+                    inner
+                        .get(1)
+                        .cloned()
+                        .ok_or_else(|| internal(Span::default()))?,
+                )?;
                 match rule {
                     Rule::if_header => HeaderKind::If(cond),
                     Rule::elif_header => HeaderKind::Elif(cond),
@@ -388,7 +429,10 @@ impl Builder<'_> {
             }
             Rule::else_header => HeaderKind::Else,
             Rule::unsupported_header => HeaderKind::Unsupported(
-                inner.first().map(|p| p.as_str().to_string()).unwrap_or_default(),
+                inner
+                    .first()
+                    .map(|p| p.as_str().to_string())
+                    .unwrap_or_default(),
             ),
             _ => return Err(internal(Span::default())),
         };
@@ -407,7 +451,11 @@ impl Builder<'_> {
             Rule::break_stmt => StmtKind::Break,
             Rule::continue_stmt => StmtKind::Continue,
             Rule::return_stmt => {
-                let value = pair.into_inner().nth(1).map(|p| self.expr_list(p)).transpose()?;
+                let value = pair
+                    .into_inner()
+                    .nth(1)
+                    .map(|p| self.expr_list(p))
+                    .transpose()?;
                 StmtKind::Return(value)
             }
             Rule::global_stmt => StmtKind::Unsupported("global"),
@@ -418,9 +466,18 @@ impl Builder<'_> {
                 for p in pair.into_inner().filter(|p| p.as_rule() == Rule::dotted_as) {
                     let pspan = self.span(&p);
                     let mut it = p.into_inner();
-                    let name = it.next().map(|n| n.as_str().split_whitespace().collect::<String>()).unwrap_or_default();
-                    let alias = it.find(|p| p.as_rule() == Rule::ident).map(|p| self.ident(p));
-                    names.push(ImportName { name, alias, span: pspan });
+                    let name = it
+                        .next()
+                        .map(|n| n.as_str().split_whitespace().collect::<String>())
+                        .unwrap_or_default();
+                    let alias = it
+                        .find(|p| p.as_rule() == Rule::ident)
+                        .map(|p| self.ident(p));
+                    names.push(ImportName {
+                        name,
+                        alias,
+                        span: pspan,
+                    });
                 }
                 StmtKind::Import(names)
             }
@@ -436,21 +493,37 @@ impl Builder<'_> {
                             for n in p.into_inner() {
                                 let nspan = self.span(&n);
                                 let mut it = n.into_inner();
-                                let name = it.next().map(|x| x.as_str().to_string()).unwrap_or_default();
-                                let alias = it.find(|p| p.as_rule() == Rule::ident).map(|p| self.ident(p));
-                                names.push(ImportName { name, alias, span: nspan });
+                                let name = it
+                                    .next()
+                                    .map(|x| x.as_str().to_string())
+                                    .unwrap_or_default();
+                                let alias = it
+                                    .find(|p| p.as_rule() == Rule::ident)
+                                    .map(|p| self.ident(p));
+                                names.push(ImportName {
+                                    name,
+                                    alias,
+                                    span: nspan,
+                                });
                             }
                         }
                         _ => {}
                     }
                 }
-                StmtKind::FromImport { module, names, star }
+                StmtKind::FromImport {
+                    module,
+                    names,
+                    star,
+                }
             }
             Rule::assign => {
                 let mut parts: Vec<Pair<'_, Rule>> = pair.into_inner().collect();
                 let value = parts.pop().ok_or_else(|| internal(span))?;
                 let value = self.expr_list(value)?;
-                let targets = parts.into_iter().map(|p| self.target_list(p)).collect::<R<Vec<_>>>()?;
+                let targets = parts
+                    .into_iter()
+                    .map(|p| self.target_list(p))
+                    .collect::<R<Vec<_>>>()?;
                 StmtKind::Assign { targets, value }
             }
             Rule::aug_assign => {
@@ -481,7 +554,10 @@ impl Builder<'_> {
     fn target_list(&self, pair: Pair<'_, Rule>) -> R<Target> {
         let span = self.span(&pair);
         let trailing_comma = pair.as_str().trim_end().ends_with(',');
-        let mut targets = pair.into_inner().map(|p| self.target(p)).collect::<R<Vec<_>>>()?;
+        let mut targets = pair
+            .into_inner()
+            .map(|p| self.target(p))
+            .collect::<R<Vec<_>>>()?;
         if targets.len() == 1 && !trailing_comma {
             return targets.pop().ok_or_else(|| internal(span));
         }
@@ -512,7 +588,10 @@ impl Builder<'_> {
             ExprKind::Index { value, index } => Ok(Target::Index { value, index, span }),
             ExprKind::Attr { value, attr } => Ok(Target::Attr { value, attr, span }),
             ExprKind::Tuple(items) | ExprKind::List(items) => Ok(Target::Tuple(
-                items.into_iter().map(|e| self.expr_to_target(e)).collect::<R<Vec<_>>>()?,
+                items
+                    .into_iter()
+                    .map(|e| self.expr_to_target(e))
+                    .collect::<R<Vec<_>>>()?,
                 span,
             )),
             _ => Err(SyntaxError {
@@ -551,7 +630,7 @@ impl Builder<'_> {
             let pspan = self.span(&p);
             let mut it = p.into_inner();
             match rule {
-                Rule::plain_param => {
+                Rule::plain_param | Rule::lambda_plain => {
                     let name = self.ident(it.next().ok_or_else(|| internal(pspan))?);
                     let mut default = None;
                     let mut annotation = None;
@@ -562,15 +641,32 @@ impl Builder<'_> {
                             _ => {}
                         }
                     }
-                    params.push(Param { name, default, annotation, kind: ParamKind::Plain });
+                    params.push(Param {
+                        name,
+                        default,
+                        annotation,
+                        kind: ParamKind::Plain,
+                    });
                 }
                 Rule::var_param | Rule::kw_param => {
                     let name = self.ident(it.next().ok_or_else(|| internal(pspan))?);
-                    let kind = if rule == Rule::var_param { ParamKind::VarArgs } else { ParamKind::KwArgs };
-                    params.push(Param { name, default: None, annotation: None, kind });
+                    let kind = if rule == Rule::var_param {
+                        ParamKind::VarArgs
+                    } else {
+                        ParamKind::KwArgs
+                    };
+                    params.push(Param {
+                        name,
+                        default: None,
+                        annotation: None,
+                        kind,
+                    });
                 }
                 Rule::bare_star => params.push(Param {
-                    name: Ident { name: "*".into(), span: pspan },
+                    name: Ident {
+                        name: "*".into(),
+                        span: pspan,
+                    },
                     default: None,
                     annotation: None,
                     kind: ParamKind::KeywordOnlyMarker,
@@ -582,36 +678,60 @@ impl Builder<'_> {
     }
 
     fn ident(&self, pair: Pair<'_, Rule>) -> Ident {
-        Ident { name: pair.as_str().to_string(), span: self.span(&pair) }
+        Ident {
+            name: pair.as_str().to_string(),
+            span: self.span(&pair),
+        }
     }
 
     fn expr_list(&self, pair: Pair<'_, Rule>) -> R<Expr> {
         let span = self.span(&pair);
         let trailing_comma = pair.as_str().trim_end().ends_with(',');
-        let mut items = pair.into_inner().map(|p| self.expr(p)).collect::<R<Vec<_>>>()?;
+        let mut items = pair
+            .into_inner()
+            .map(|p| self.expr(p))
+            .collect::<R<Vec<_>>>()?;
         if items.len() == 1 && !trailing_comma {
             return items.pop().ok_or_else(|| internal(span));
         }
-        Ok(Expr { kind: ExprKind::Tuple(items), span })
+        Ok(Expr {
+            kind: ExprKind::Tuple(items),
+            span,
+        })
     }
 
     fn deeper(&self, span: Span) -> R<Builder<'_>> {
         if self.depth >= self.limits.max_nesting {
             return Err(SyntaxError {
-                message: format!("expression nested deeper than the limit of {}", self.limits.max_nesting),
+                message: format!(
+                    "expression nested deeper than the limit of {}",
+                    self.limits.max_nesting
+                ),
                 span,
                 label: "too deep".into(),
                 help: "name parts of the expression with assignments".into(),
             });
         }
-        Ok(Builder { base: self.base, limits: self.limits, depth: self.depth + 1 })
+        Ok(Builder {
+            base: self.base,
+            limits: self.limits,
+            depth: self.depth + 1,
+        })
     }
 
     fn expr(&self, pair: Pair<'_, Rule>) -> R<Expr> {
         let span = self.span(&pair);
         let rule = pair.as_rule();
         // Depth counts nested expressions (each passes through `expr` once), not precedence levels.
-        let b = if rule == Rule::expr { self.deeper(span)? } else { Builder { base: self.base, limits: self.limits, depth: self.depth } };
+        let b = if rule == Rule::expr {
+            self.deeper(span)?
+        } else {
+            Builder {
+                base: self.base,
+                limits: self.limits,
+                depth: self.depth,
+            }
+        };
         match rule {
             Rule::expr | Rule::slice_part | Rule::annotation => b.expr(first(pair)?),
             Rule::lambda => {
@@ -619,18 +739,26 @@ impl Builder<'_> {
                 let mut body = None;
                 for p in pair.into_inner() {
                     match p.as_rule() {
-                        Rule::params => params = b.params(p)?,
+                        Rule::params | Rule::lambda_params => params = b.params(p)?,
                         Rule::expr => body = Some(b.expr(p)?),
                         _ => {}
                     }
                 }
                 let body = body.ok_or_else(|| internal(span))?;
-                Ok(Expr { kind: ExprKind::Lambda { params, body: Box::new(body) }, span })
+                Ok(Expr {
+                    kind: ExprKind::Lambda {
+                        params,
+                        body: Box::new(body),
+                    },
+                    span,
+                })
             }
             Rule::cond_expr => {
                 let mut it = pair.into_inner();
                 let then = b.expr(it.next().ok_or_else(|| internal(span))?)?;
-                let rest: Vec<_> = it.filter(|p| !matches!(p.as_rule(), Rule::kw_if | Rule::kw_else)).collect();
+                let rest: Vec<_> = it
+                    .filter(|p| !matches!(p.as_rule(), Rule::kw_if | Rule::kw_else))
+                    .collect();
                 if rest.is_empty() {
                     return Ok(then);
                 }
@@ -638,18 +766,35 @@ impl Builder<'_> {
                 let cond = b.expr(rest.next().ok_or_else(|| internal(span))?)?;
                 let otherwise = b.expr(rest.next().ok_or_else(|| internal(span))?)?;
                 Ok(Expr {
-                    kind: ExprKind::IfElse { cond: Box::new(cond), then: Box::new(then), otherwise: Box::new(otherwise) },
+                    kind: ExprKind::IfElse {
+                        cond: Box::new(cond),
+                        then: Box::new(then),
+                        otherwise: Box::new(otherwise),
+                    },
                     span,
                 })
             }
             Rule::or_expr | Rule::and_expr => {
-                let op = if rule == Rule::or_expr { BoolOp::Or } else { BoolOp::And };
-                let mut it = pair.into_inner().filter(|p| !matches!(p.as_rule(), Rule::kw_or | Rule::kw_and));
+                let op = if rule == Rule::or_expr {
+                    BoolOp::Or
+                } else {
+                    BoolOp::And
+                };
+                let mut it = pair
+                    .into_inner()
+                    .filter(|p| !matches!(p.as_rule(), Rule::kw_or | Rule::kw_and));
                 let mut left = b.expr(it.next().ok_or_else(|| internal(span))?)?;
                 for p in it {
                     let right = b.expr(p)?;
                     let s = left.span.join(right.span);
-                    left = Expr { kind: ExprKind::BoolOp { op, left: Box::new(left), right: Box::new(right) }, span: s };
+                    left = Expr {
+                        kind: ExprKind::BoolOp {
+                            op,
+                            left: Box::new(left),
+                            right: Box::new(right),
+                        },
+                        span: s,
+                    };
                 }
                 Ok(left)
             }
@@ -658,7 +803,13 @@ impl Builder<'_> {
                 let p = it.next().ok_or_else(|| internal(span))?;
                 if p.as_rule() == Rule::not_op {
                     let operand = b.expr(it.next().ok_or_else(|| internal(span))?)?;
-                    Ok(Expr { kind: ExprKind::Unary { op: UnaryOp::Not, operand: Box::new(operand) }, span })
+                    Ok(Expr {
+                        kind: ExprKind::Unary {
+                            op: UnaryOp::Not,
+                            operand: Box::new(operand),
+                        },
+                        span,
+                    })
                 } else {
                     b.expr(p)
                 }
@@ -686,7 +837,13 @@ impl Builder<'_> {
                 if rest.is_empty() {
                     return Ok(left);
                 }
-                Ok(Expr { kind: ExprKind::Compare { left: Box::new(left), rest }, span })
+                Ok(Expr {
+                    kind: ExprKind::Compare {
+                        left: Box::new(left),
+                        rest,
+                    },
+                    span,
+                })
             }
             Rule::bitor | Rule::bitxor | Rule::bitand | Rule::shift | Rule::arith | Rule::term => {
                 let mut it = pair.into_inner();
@@ -708,7 +865,14 @@ impl Builder<'_> {
                     };
                     let right = b.expr(it.next().ok_or_else(|| internal(span))?)?;
                     let s = left.span.join(right.span);
-                    left = Expr { kind: ExprKind::Binary { op, left: Box::new(left), right: Box::new(right) }, span: s };
+                    left = Expr {
+                        kind: ExprKind::Binary {
+                            op,
+                            left: Box::new(left),
+                            right: Box::new(right),
+                        },
+                        span: s,
+                    };
                 }
                 Ok(left)
             }
@@ -723,10 +887,31 @@ impl Builder<'_> {
                 };
                 let operand = b.expr(it.next().ok_or_else(|| internal(span))?)?;
                 // Fold `-5` into a literal so that `fmt` and constant tables see a number.
-                if let (UnaryOp::Neg, ExprKind::Number { value, is_int, text }) = (op, &operand.kind) {
-                    return Ok(Expr { kind: ExprKind::Number { value: -value, is_int: *is_int, text: format!("-{text}") }, span });
+                if let (
+                    UnaryOp::Neg,
+                    ExprKind::Number {
+                        value,
+                        is_int,
+                        text,
+                    },
+                ) = (op, &operand.kind)
+                {
+                    return Ok(Expr {
+                        kind: ExprKind::Number {
+                            value: -value,
+                            is_int: *is_int,
+                            text: format!("-{text}"),
+                        },
+                        span,
+                    });
                 }
-                Ok(Expr { kind: ExprKind::Unary { op, operand: Box::new(operand) }, span })
+                Ok(Expr {
+                    kind: ExprKind::Unary {
+                        op,
+                        operand: Box::new(operand),
+                    },
+                    span,
+                })
             }
             Rule::power => {
                 let mut it = pair.into_inner();
@@ -734,7 +919,14 @@ impl Builder<'_> {
                 match it.nth(1) {
                     Some(exp) => {
                         let exp = b.expr(exp)?;
-                        Ok(Expr { kind: ExprKind::Binary { op: BinOp::Pow, left: Box::new(base), right: Box::new(exp) }, span })
+                        Ok(Expr {
+                            kind: ExprKind::Binary {
+                                op: BinOp::Pow,
+                                left: Box::new(base),
+                                right: Box::new(exp),
+                            },
+                            span,
+                        })
                     }
                     None => Ok(base),
                 }
@@ -751,25 +943,60 @@ impl Builder<'_> {
         for trailer in it {
             let tspan = self.span(&trailer);
             let span = expr.span.join(tspan);
-            let b = Builder { base: self.base, limits: self.limits, depth: self.depth };
+            let b = Builder {
+                base: self.base,
+                limits: self.limits,
+                depth: self.depth,
+            };
             expr = match trailer.as_rule() {
                 Rule::call => {
-                    let args = trailer.into_inner().map(|a| b.arg(a)).collect::<R<Vec<_>>>()?;
-                    Expr { kind: ExprKind::Call { func: Box::new(expr), args }, span }
+                    let args = trailer
+                        .into_inner()
+                        .map(|a| b.arg(a))
+                        .collect::<R<Vec<_>>>()?;
+                    Expr {
+                        kind: ExprKind::Call {
+                            func: Box::new(expr),
+                            args,
+                        },
+                        span,
+                    }
                 }
                 Rule::subscript => {
-                    let trailing = trailer.as_str().trim_end_matches(']').trim_end().ends_with(',');
-                    let mut items = trailer.into_inner().map(|p| b.subscript_item(p)).collect::<R<Vec<_>>>()?;
+                    let trailing = trailer
+                        .as_str()
+                        .trim_end_matches(']')
+                        .trim_end()
+                        .ends_with(',');
+                    let mut items = trailer
+                        .into_inner()
+                        .map(|p| b.subscript_item(p))
+                        .collect::<R<Vec<_>>>()?;
                     let index = if items.len() == 1 && !trailing {
                         items.pop().ok_or_else(|| internal(span))?
                     } else {
-                        Expr { kind: ExprKind::Tuple(items), span: tspan }
+                        Expr {
+                            kind: ExprKind::Tuple(items),
+                            span: tspan,
+                        }
                     };
-                    Expr { kind: ExprKind::Index { value: Box::new(expr), index: Box::new(index) }, span }
+                    Expr {
+                        kind: ExprKind::Index {
+                            value: Box::new(expr),
+                            index: Box::new(index),
+                        },
+                        span,
+                    }
                 }
                 Rule::attribute => {
                     let attr = b.ident(first(trailer)?);
-                    Expr { kind: ExprKind::Attr { value: Box::new(expr), attr }, span }
+                    Expr {
+                        kind: ExprKind::Attr {
+                            value: Box::new(expr),
+                            attr,
+                        },
+                        span,
+                    }
                 }
                 _ => return Err(internal(span)),
             };
@@ -794,7 +1021,10 @@ impl Builder<'_> {
             slots[slot] = Some(Box::new(self.expr(p)?));
         }
         let [lower, upper, step] = slots;
-        Ok(Expr { kind: ExprKind::Slice { lower, upper, step }, span })
+        Ok(Expr {
+            kind: ExprKind::Slice { lower, upper, step },
+            span,
+        })
     }
 
     fn arg(&self, pair: Pair<'_, Rule>) -> R<Arg> {
@@ -818,7 +1048,9 @@ impl Builder<'_> {
         let elt = self.expr(it.next().ok_or_else(|| internal(span))?)?;
         let mut clauses = Vec::new();
         for clause in it {
-            let mut parts = clause.into_inner().filter(|p| !matches!(p.as_rule(), Rule::kw_for | Rule::kw_in));
+            let mut parts = clause
+                .into_inner()
+                .filter(|p| !matches!(p.as_rule(), Rule::kw_for | Rule::kw_in));
             let target = self.for_targets(parts.next().ok_or_else(|| internal(span))?)?;
             let iter = self.expr(parts.next().ok_or_else(|| internal(span))?)?;
             let mut conds = Vec::new();
@@ -827,9 +1059,19 @@ impl Builder<'_> {
                     conds.push(self.expr(cond)?);
                 }
             }
-            clauses.push(CompFor { target, iter, conds });
+            clauses.push(CompFor {
+                target,
+                iter,
+                conds,
+            });
         }
-        Ok(Expr { kind: ExprKind::ListComp { elt: Box::new(elt), clauses }, span })
+        Ok(Expr {
+            kind: ExprKind::ListComp {
+                elt: Box::new(elt),
+                clauses,
+            },
+            span,
+        })
     }
 
     fn atom(&self, pair: Pair<'_, Rule>) -> R<Expr> {
@@ -852,14 +1094,23 @@ impl Builder<'_> {
             Rule::ellipsis => ExprKind::Ellipsis,
             Rule::ident => ExprKind::Name(pair.as_str().to_string()),
             Rule::paren => {
-                let trailing = pair.clone().into_inner().any(|p| p.as_rule() == Rule::trailing_comma);
-                let inner: Vec<Pair<'_, Rule>> = pair.into_inner().filter(|p| p.as_rule() != Rule::trailing_comma).collect();
+                let trailing = pair
+                    .clone()
+                    .into_inner()
+                    .any(|p| p.as_rule() == Rule::trailing_comma);
+                let inner: Vec<Pair<'_, Rule>> = pair
+                    .into_inner()
+                    .filter(|p| p.as_rule() != Rule::trailing_comma)
+                    .collect();
                 if inner.iter().any(|p| p.as_rule() == Rule::comp_for) {
                     let mut pairs = inner.into_iter();
                     let elt = self.expr(pairs.next().ok_or_else(|| internal(span))?)?;
                     return self.comp_from_parts(elt, pairs, span);
                 }
-                let mut items = inner.into_iter().map(|p| self.star_or_expr(p)).collect::<R<Vec<_>>>()?;
+                let mut items = inner
+                    .into_iter()
+                    .map(|p| self.star_or_expr(p))
+                    .collect::<R<Vec<_>>>()?;
                 if items.len() == 1 && !trailing {
                     let mut e = items.pop().ok_or_else(|| internal(span))?;
                     e.span = span;
@@ -867,7 +1118,11 @@ impl Builder<'_> {
                 }
                 ExprKind::Tuple(items)
             }
-            Rule::list => ExprKind::List(pair.into_inner().map(|p| self.star_or_expr(p)).collect::<R<Vec<_>>>()?),
+            Rule::list => ExprKind::List(
+                pair.into_inner()
+                    .map(|p| self.star_or_expr(p))
+                    .collect::<R<Vec<_>>>()?,
+            ),
             Rule::list_comp => {
                 let mut pairs = pair.into_inner();
                 let elt = self.expr(pairs.next().ok_or_else(|| internal(span))?)?;
@@ -888,10 +1143,17 @@ impl Builder<'_> {
         Ok(Expr { kind, span })
     }
 
-    fn comp_from_parts<'i>(&self, elt: Expr, clauses_in: impl Iterator<Item = Pair<'i, Rule>>, span: Span) -> R<Expr> {
+    fn comp_from_parts<'i>(
+        &self,
+        elt: Expr,
+        clauses_in: impl Iterator<Item = Pair<'i, Rule>>,
+        span: Span,
+    ) -> R<Expr> {
         let mut clauses = Vec::new();
         for clause in clauses_in {
-            let mut parts = clause.into_inner().filter(|p| !matches!(p.as_rule(), Rule::kw_for | Rule::kw_in));
+            let mut parts = clause
+                .into_inner()
+                .filter(|p| !matches!(p.as_rule(), Rule::kw_for | Rule::kw_in));
             let target = self.for_targets(parts.next().ok_or_else(|| internal(span))?)?;
             let iter = self.expr(parts.next().ok_or_else(|| internal(span))?)?;
             let mut conds = Vec::new();
@@ -900,16 +1162,29 @@ impl Builder<'_> {
                     conds.push(self.expr(cond)?);
                 }
             }
-            clauses.push(CompFor { target, iter, conds });
+            clauses.push(CompFor {
+                target,
+                iter,
+                conds,
+            });
         }
-        Ok(Expr { kind: ExprKind::ListComp { elt: Box::new(elt), clauses }, span })
+        Ok(Expr {
+            kind: ExprKind::ListComp {
+                elt: Box::new(elt),
+                clauses,
+            },
+            span,
+        })
     }
 
     fn star_or_expr(&self, pair: Pair<'_, Rule>) -> R<Expr> {
         if pair.as_rule() == Rule::star_expr {
             let span = self.span(&pair);
             let inner = self.expr(first(pair)?)?;
-            return Ok(Expr { kind: ExprKind::Starred(Box::new(inner)), span });
+            return Ok(Expr {
+                kind: ExprKind::Starred(Box::new(inner)),
+                span,
+            });
         }
         self.expr(pair)
     }
@@ -918,8 +1193,16 @@ impl Builder<'_> {
         let span = self.span(&pair);
         let text = pair.as_str();
         let clean: String = text.chars().filter(|&c| c != '_').collect();
-        let (value, is_int) = if let Some(hex) = clean.strip_prefix("0x").or_else(|| clean.strip_prefix("0X")) {
-            (u64::from_str_radix(hex, 16).map(|v| v as f64).unwrap_or(f64::INFINITY), true)
+        let (value, is_int) = if let Some(hex) = clean
+            .strip_prefix("0x")
+            .or_else(|| clean.strip_prefix("0X"))
+        {
+            (
+                u64::from_str_radix(hex, 16)
+                    .map(|v| v as f64)
+                    .unwrap_or(f64::INFINITY),
+                true,
+            )
         } else {
             let is_int = !clean.contains(['.', 'e', 'E']);
             (clean.parse::<f64>().unwrap_or(f64::INFINITY), is_int)
@@ -932,7 +1215,14 @@ impl Builder<'_> {
                 help: "shape sizes are metres: use a number below 1e300".into(),
             });
         }
-        Ok(Expr { kind: ExprKind::Number { value, is_int, text: text.to_string() }, span })
+        Ok(Expr {
+            kind: ExprKind::Number {
+                value,
+                is_int,
+                text: text.to_string(),
+            },
+            span,
+        })
     }
 
     fn string(&self, pair: Pair<'_, Rule>) -> R<(String, bool)> {
@@ -945,13 +1235,21 @@ impl Builder<'_> {
                 _ => body = p.as_str(),
             }
         }
-        let quote_len = if body.starts_with("\"\"\"") || body.starts_with("'''") { 3 } else { 1 };
+        let quote_len = if body.starts_with("\"\"\"") || body.starts_with("'''") {
+            3
+        } else {
+            1
+        };
         if body.len() < 2 * quote_len {
             return Err(internal(span));
         }
         let inner = &body[quote_len..body.len() - quote_len];
         let raw = prefix.contains('r');
-        let text = if raw { inner.to_string() } else { unescape(inner) };
+        let text = if raw {
+            inner.to_string()
+        } else {
+            unescape(inner)
+        };
         Ok((text, prefix.contains('f')))
     }
 }
@@ -985,7 +1283,9 @@ fn unescape(s: &str) -> String {
 
 fn first(pair: Pair<'_, Rule>) -> R<Pair<'_, Rule>> {
     let span = pair.as_span();
-    pair.into_inner().next().ok_or_else(|| internal(Span::new(span.start(), span.end())))
+    pair.into_inner()
+        .next()
+        .ok_or_else(|| internal(Span::new(span.start(), span.end())))
 }
 
 fn internal(span: Span) -> SyntaxError {
@@ -1036,7 +1336,10 @@ fn describe_found(rest: &str) -> String {
     match rest.chars().next() {
         None | Some('\n') | Some('\r') => "the end of the line".into(),
         Some(c) if c.is_alphanumeric() || c == '_' => {
-            let word: String = rest.chars().take_while(|c| c.is_alphanumeric() || *c == '_').collect();
+            let word: String = rest
+                .chars()
+                .take_while(|c| c.is_alphanumeric() || *c == '_')
+                .collect();
             format!("`{word}`")
         }
         Some(c) => format!("`{c}`"),
@@ -1046,11 +1349,15 @@ fn describe_found(rest: &str) -> String {
 fn hint_for(text: &str, pos: usize, rest: &str) -> String {
     let before = text[..pos.min(text.len())].trim_end();
     let first_word = text.split_whitespace().next().unwrap_or("");
-    if matches!(first_word, "def" | "for" | "if" | "elif" | "else" | "while") && !text.trim_end().ends_with(':') && !text.contains(':') {
+    if matches!(first_word, "def" | "for" | "if" | "elif" | "else" | "while")
+        && !text.trim_end().ends_with(':')
+        && !text.contains(':')
+    {
         return format!("a `{first_word}` line ends with `:`");
     }
     if rest.trim_start().starts_with('=') && !rest.trim_start().starts_with("==") {
-        return "to compare, use `==`; to assign, put the name on the left of `=` on its own line".into();
+        return "to compare, use `==`; to assign, put the name on the left of `=` on its own line"
+            .into();
     }
     if before.ends_with(',') || before.ends_with('(') {
         return "an argument or value is missing here".into();
@@ -1063,14 +1370,52 @@ fn hint_for(text: &str, pos: usize, rest: &str) -> String {
 
 fn rule_words(rule: Rule) -> Option<&'static str> {
     Some(match rule {
-        Rule::expr | Rule::expr_list | Rule::cond_expr | Rule::or_expr | Rule::and_expr | Rule::not_expr
-        | Rule::comparison | Rule::bitor | Rule::bitxor | Rule::bitand | Rule::shift | Rule::arith | Rule::term
-        | Rule::factor | Rule::power | Rule::postfix | Rule::number | Rule::strings | Rule::string | Rule::ident
-        | Rule::paren | Rule::list | Rule::list_comp | Rule::lambda | Rule::star_expr | Rule::kwarg | Rule::star_arg => "an expression",
-        Rule::simple_stmts | Rule::assign | Rule::aug_assign | Rule::expr_stmt | Rule::compound_header
+        Rule::expr
+        | Rule::expr_list
+        | Rule::cond_expr
+        | Rule::or_expr
+        | Rule::and_expr
+        | Rule::not_expr
+        | Rule::comparison
+        | Rule::bitor
+        | Rule::bitxor
+        | Rule::bitand
+        | Rule::shift
+        | Rule::arith
+        | Rule::term
+        | Rule::factor
+        | Rule::power
+        | Rule::postfix
+        | Rule::number
+        | Rule::strings
+        | Rule::string
+        | Rule::ident
+        | Rule::paren
+        | Rule::list
+        | Rule::list_comp
+        | Rule::lambda
+        | Rule::star_expr
+        | Rule::kwarg
+        | Rule::star_arg => "an expression",
+        Rule::simple_stmts
+        | Rule::assign
+        | Rule::aug_assign
+        | Rule::expr_stmt
+        | Rule::compound_header
         | Rule::decorator => "a statement",
-        Rule::op_bitor | Rule::op_bitxor | Rule::op_bitand | Rule::op_add | Rule::op_sub | Rule::op_mul | Rule::op_div
-        | Rule::op_floordiv | Rule::op_mod | Rule::op_pow | Rule::op_shift | Rule::op_matmul | Rule::comp_op => "an operator",
+        Rule::op_bitor
+        | Rule::op_bitxor
+        | Rule::op_bitand
+        | Rule::op_add
+        | Rule::op_sub
+        | Rule::op_mul
+        | Rule::op_div
+        | Rule::op_floordiv
+        | Rule::op_mod
+        | Rule::op_pow
+        | Rule::op_shift
+        | Rule::op_matmul
+        | Rule::comp_op => "an operator",
         Rule::call => "`(`",
         Rule::subscript => "`[`",
         Rule::attribute => "`.`",

@@ -16,7 +16,11 @@ const MAX_WIDTH: usize = 100;
 /// assert_eq!(flock_grammar::format_program(&p), "f = sphere(1) | box(1.5)\n");
 /// ```
 pub fn format_program(program: &Program) -> String {
-    let mut printer = Printer { out: String::new(), comments: &program.comments, next_comment: 0 };
+    let mut printer = Printer {
+        out: String::new(),
+        comments: &program.comments,
+        next_comment: 0,
+    };
     printer.block(&program.body, 0);
     printer.flush_comments_before(u32::MAX, 0);
     let mut out = printer.out;
@@ -81,7 +85,10 @@ impl Printer<'_> {
                 self.out.push('\n');
             }
             let start = match &stmt.kind {
-                StmtKind::Def(def) => def.decorators.first().map_or(stmt.span.start, |d| d.span.start.saturating_sub(1)),
+                StmtKind::Def(def) => def
+                    .decorators
+                    .first()
+                    .map_or(stmt.span.start, |d| d.span.start.saturating_sub(1)),
                 _ => stmt.span.start,
             };
             self.flush_comments_before(start, depth);
@@ -100,12 +107,18 @@ impl Printer<'_> {
                     self.out.push('\n');
                 }
                 self.push_indent(depth);
-                self.out.push_str(&format!("def {}({}):", def.name.name, params(&def.params)));
+                self.out
+                    .push_str(&format!("def {}({}):", def.name.name, params(&def.params)));
                 self.body(&def.body, depth, stmt.span.end, next_start);
             }
-            StmtKind::For { target: t, iter, body } => {
+            StmtKind::For {
+                target: t,
+                iter,
+                body,
+            } => {
                 self.push_indent(depth);
-                self.out.push_str(&format!("for {} in {}:", target(t, false), expr_top(iter)));
+                self.out
+                    .push_str(&format!("for {} in {}:", target(t, false), expr_top(iter)));
                 self.body(body, depth, stmt.span.end, next_start);
             }
             StmtKind::While { cond, body } => {
@@ -119,7 +132,12 @@ impl Printer<'_> {
                     let kw = if i == 0 { "if" } else { "elif" };
                     self.out.push_str(&format!("{kw} {}:", expr(cond)));
                     let next = branches.get(i + 1).map_or_else(
-                        || orelse.as_ref().and_then(|b| b.first()).map_or(next_start, |s| s.span.start),
+                        || {
+                            orelse
+                                .as_ref()
+                                .and_then(|b| b.first())
+                                .map_or(next_start, |s| s.span.start)
+                        },
                         |(c, _)| c.span.start,
                     );
                     self.body(body, depth, cond.span.end, next);
@@ -127,7 +145,12 @@ impl Printer<'_> {
                 if let Some(body) = orelse {
                     self.push_indent(depth);
                     self.out.push_str("else:");
-                    self.body(body, depth, body.first().map_or(stmt.span.end, |s| s.span.start), next_start);
+                    self.body(
+                        body,
+                        depth,
+                        body.first().map_or(stmt.span.end, |s| s.span.start),
+                        next_start,
+                    );
                 }
             }
             _ => {
@@ -165,7 +188,11 @@ fn simple(stmt: &Stmt) -> String {
             s.push_str(&expr_top(value));
             s
         }
-        StmtKind::AugAssign { target: t, op, value } => format!("{} {}= {}", target(t, false), op.symbol(), expr_top(value)),
+        StmtKind::AugAssign {
+            target: t,
+            op,
+            value,
+        } => format!("{} {}= {}", target(t, false), op.symbol(), expr_top(value)),
         StmtKind::Return(None) => "return".into(),
         StmtKind::Return(Some(e)) => format!("return {}", expr_top(e)),
         StmtKind::Pass => "pass".into(),
@@ -175,15 +202,24 @@ fn simple(stmt: &Stmt) -> String {
             "import {}",
             names.iter().map(import_name).collect::<Vec<_>>().join(", ")
         ),
-        StmtKind::FromImport { module, names, star } => {
+        StmtKind::FromImport {
+            module,
+            names,
+            star,
+        } => {
             if *star {
                 format!("from {module} import *")
             } else {
-                format!("from {module} import {}", names.iter().map(import_name).collect::<Vec<_>>().join(", "))
+                format!(
+                    "from {module} import {}",
+                    names.iter().map(import_name).collect::<Vec<_>>().join(", ")
+                )
             }
         }
         StmtKind::Unsupported(what) => format!("{what} ..."),
-        StmtKind::Def(_) | StmtKind::For { .. } | StmtKind::While { .. } | StmtKind::If { .. } => String::new(),
+        StmtKind::Def(_) | StmtKind::For { .. } | StmtKind::While { .. } | StmtKind::If { .. } => {
+            String::new()
+        }
     }
 }
 
@@ -221,13 +257,25 @@ fn target(t: &Target, nested: bool) -> String {
     match t {
         Target::Name(i) => i.name.clone(),
         Target::Tuple(items, _) => {
-            let inner = items.iter().map(|t| target(t, true)).collect::<Vec<_>>().join(", ");
-            let inner = if items.len() == 1 { format!("{inner},") } else { inner };
+            let inner = items
+                .iter()
+                .map(|t| target(t, true))
+                .collect::<Vec<_>>()
+                .join(", ");
+            let inner = if items.len() == 1 {
+                format!("{inner},")
+            } else {
+                inner
+            };
             if nested { format!("({inner})") } else { inner }
         }
         Target::Starred(t, _) => format!("*{}", target(t, true)),
-        Target::Index { value, index, .. } => format!("{}[{}]", expr_prec(value, PREC_POSTFIX), subscript(index)),
-        Target::Attr { value, attr, .. } => format!("{}.{}", expr_prec(value, PREC_POSTFIX), attr.name),
+        Target::Index { value, index, .. } => {
+            format!("{}[{}]", expr_prec(value, PREC_POSTFIX), subscript(index))
+        }
+        Target::Attr { value, attr, .. } => {
+            format!("{}.{}", expr_prec(value, PREC_POSTFIX), attr.name)
+        }
     }
 }
 
@@ -275,8 +323,12 @@ fn prec(e: &Expr) -> u8 {
         ExprKind::Lambda { .. } => PREC_LAMBDA,
         ExprKind::IfElse { .. } => PREC_IFELSE,
         ExprKind::BoolOp { op: BoolOp::Or, .. } => PREC_OR,
-        ExprKind::BoolOp { op: BoolOp::And, .. } => PREC_AND,
-        ExprKind::Unary { op: UnaryOp::Not, .. } => PREC_NOT,
+        ExprKind::BoolOp {
+            op: BoolOp::And, ..
+        } => PREC_AND,
+        ExprKind::Unary {
+            op: UnaryOp::Not, ..
+        } => PREC_NOT,
         ExprKind::Compare { .. } => PREC_CMP,
         ExprKind::Binary { op, .. } => binop_prec(*op),
         ExprKind::Unary { .. } => PREC_UNARY,
@@ -304,12 +356,19 @@ fn expr(e: &Expr) -> String {
         ExprKind::Name(n) => n.clone(),
         ExprKind::Tuple(items) => match items.len() {
             1 => format!("({},)", expr(&items[0])),
-            _ => format!("({})", items.iter().map(expr).collect::<Vec<_>>().join(", ")),
+            _ => format!(
+                "({})",
+                items.iter().map(expr).collect::<Vec<_>>().join(", ")
+            ),
         },
         ExprKind::List(items) => wrap_list("[", items.iter().map(expr).collect(), "]"),
         ExprKind::Dict(items) => format!(
             "{{{}}}",
-            items.iter().map(|(k, v)| format!("{}: {}", expr(k), expr(v))).collect::<Vec<_>>().join(", ")
+            items
+                .iter()
+                .map(|(k, v)| format!("{}: {}", expr(k), expr(v)))
+                .collect::<Vec<_>>()
+                .join(", ")
         ),
         ExprKind::Starred(inner) => format!("*{}", expr_prec(inner, PREC_BITOR)),
         ExprKind::Attr { value, attr } => format!("{}.{}", attr_base(value), attr.name),
@@ -319,7 +378,9 @@ fn expr(e: &Expr) -> String {
             let open = format!("{head}(");
             wrap_list(&open, items, ")")
         }
-        ExprKind::Index { value, index } => format!("{}[{}]", expr_prec(value, PREC_POSTFIX), subscript(index)),
+        ExprKind::Index { value, index } => {
+            format!("{}[{}]", expr_prec(value, PREC_POSTFIX), subscript(index))
+        }
         ExprKind::Slice { lower, upper, step } => {
             let part = |p: &Option<Box<Expr>>| p.as_ref().map(|e| expr(e)).unwrap_or_default();
             match step {
@@ -349,7 +410,11 @@ fn expr(e: &Expr) -> String {
         ExprKind::Compare { left, rest } => {
             let mut s = expr_prec(left, PREC_CMP + 1);
             for (op, right) in rest {
-                s.push_str(&format!(" {} {}", op.symbol(), expr_prec(right, PREC_CMP + 1)));
+                s.push_str(&format!(
+                    " {} {}",
+                    op.symbol(),
+                    expr_prec(right, PREC_CMP + 1)
+                ));
             }
             s
         }
@@ -360,7 +425,11 @@ fn expr(e: &Expr) -> String {
             };
             format!("{} {word} {}", expr_prec(left, p), expr_prec(right, p + 1))
         }
-        ExprKind::IfElse { cond, then, otherwise } => format!(
+        ExprKind::IfElse {
+            cond,
+            then,
+            otherwise,
+        } => format!(
             "{} if {} else {}",
             expr_prec(then, PREC_OR),
             expr_prec(cond, PREC_OR),
@@ -369,7 +438,11 @@ fn expr(e: &Expr) -> String {
         ExprKind::ListComp { elt, clauses } => {
             let mut s = format!("[{}", expr(elt));
             for c in clauses {
-                s.push_str(&format!(" for {} in {}", target(&c.target, false), expr_prec(&c.iter, PREC_OR)));
+                s.push_str(&format!(
+                    " for {} in {}",
+                    target(&c.target, false),
+                    expr_prec(&c.iter, PREC_OR)
+                ));
                 for cond in &c.conds {
                     s.push_str(&format!(" if {}", expr_prec(cond, PREC_OR)));
                 }
@@ -378,7 +451,11 @@ fn expr(e: &Expr) -> String {
             s
         }
         ExprKind::Lambda { params: ps, body } => {
-            if ps.is_empty() { format!("lambda: {}", expr(body)) } else { format!("lambda {}: {}", params(ps), expr(body)) }
+            if ps.is_empty() {
+                format!("lambda: {}", expr(body))
+            } else {
+                format!("lambda {}: {}", params(ps), expr(body))
+            }
         }
     }
 }
@@ -429,7 +506,11 @@ fn wrap_list(open: &str, items: Vec<String>, close: &str) -> String {
 }
 
 fn quote(s: &str) -> String {
-    let q = if s.contains('\'') && !s.contains('"') { '"' } else { '\'' };
+    let q = if s.contains('\'') && !s.contains('"') {
+        '"'
+    } else {
+        '\''
+    };
     let mut out = String::new();
     out.push(q);
     for c in s.chars() {

@@ -31,7 +31,12 @@ pub fn shape_source(name: &str) -> Option<&'static str> {
 
 /// The one-line description of a library shape: its first comment line after the title colon.
 pub fn shape_description(source: &str) -> &str {
-    let first = source.lines().next().unwrap_or("").trim_start_matches('#').trim();
+    let first = source
+        .lines()
+        .next()
+        .unwrap_or("")
+        .trim_start_matches('#')
+        .trim();
     first.split_once(':').map_or(first, |(_, d)| d.trim())
 }
 
@@ -50,8 +55,12 @@ pub const MODULES: &[(&str, Option<&str>, &str)] = &[
 pub fn prelude() -> &'static Prelude {
     static PRELUDE: OnceLock<Prelude> = OnceLock::new();
     PRELUDE.get_or_init(|| {
-        let modules = MODULES.iter().map(|(n, ns, src)| (n.to_string(), ns.map(str::to_string), src.to_string())).collect();
-        let natives: Vec<(&'static str, flock_compiler::value::NativeFn)> = vec![("text", text::text), ("measure_text", text::measure_text)];
+        let modules = MODULES
+            .iter()
+            .map(|(n, ns, src)| (n.to_string(), ns.map(str::to_string), src.to_string()))
+            .collect();
+        let natives: Vec<(&'static str, flock_compiler::value::NativeFn)> =
+            vec![("text", text::text), ("measure_text", text::measure_text)];
         match Prelude::with_natives(modules, natives) {
             Ok(p) => p,
             Err(msg) => panic!("the Flock standard library does not parse: {msg}"),
@@ -65,7 +74,11 @@ pub fn compile(source: &str, file: &str) -> Result<CompiledShape, Vec<Diagnostic
 }
 
 /// Compiles a program with the standard library under explicit limits.
-pub fn compile_with_limits(source: &str, file: &str, limits: &Limits) -> Result<CompiledShape, Vec<Diagnostic>> {
+pub fn compile_with_limits(
+    source: &str,
+    file: &str,
+    limits: &Limits,
+) -> Result<CompiledShape, Vec<Diagnostic>> {
     flock_compiler::compile_with_limits(source, file, prelude(), limits)
 }
 
@@ -97,12 +110,19 @@ mod tests {
     fn stroke_text_is_a_2d_shape_of_height_one() {
         let src = "f = text('Arial', 'I').extrude(0.2)";
         let shape = compile(src, "t.flock").unwrap();
-        assert!(shape.diagnostics.iter().any(|d| d.code == "W0104"), "{:?}", shape.diagnostics);
+        assert!(
+            shape.diagnostics.iter().any(|d| d.code == "W0104"),
+            "{:?}",
+            shape.diagnostics
+        );
         // The stem of `I` runs through the centre; the text is 1 high, so 0.6 up is outside.
         assert!(shape.tape.eval([0.0, 0.0, 0.0]) < 0.0);
         assert!(shape.tape.eval([0.0, 0.6, 0.0]) > 0.05);
         assert!(shape.tape.eval([0.0, 0.45, 0.0]) < 0.0);
-        let (w, h) = match compile("w, h = measure_text('Arial', 'HI')\nf = box((w, h, 0.1))", "m.flock") {
+        let (w, h) = match compile(
+            "w, h = measure_text('Arial', 'HI')\nf = box((w, h, 0.1))",
+            "m.flock",
+        ) {
             Ok(s) => (s.tape.eval([0.0, 0.0, 0.0]), 0.0),
             Err(d) => panic!("{d:?}"),
         };

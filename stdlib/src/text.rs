@@ -44,9 +44,20 @@ impl Layout {
 }
 
 fn stroke_layout(text: &str, unknown: &mut Vec<char>) -> Layout {
-    let mut layout = Layout { min: (f64::INFINITY, f64::INFINITY), max: (f64::NEG_INFINITY, f64::NEG_INFINITY), ..Layout::default() };
+    let mut layout = Layout {
+        min: (f64::INFINITY, f64::INFINITY),
+        max: (f64::NEG_INFINITY, f64::NEG_INFINITY),
+        ..Layout::default()
+    };
     let lines: Vec<&str> = text.split('\n').collect();
-    let widths: Vec<f64> = lines.iter().map(|l| l.chars().map(|c| glyph_or_fallback(c, &mut Vec::new()).advance as f64).sum()).collect();
+    let widths: Vec<f64> = lines
+        .iter()
+        .map(|l| {
+            l.chars()
+                .map(|c| glyph_or_fallback(c, &mut Vec::new()).advance as f64)
+                .sum()
+        })
+        .collect();
     let widest = widths.iter().copied().fold(0.0, f64::max);
     for (i, line) in lines.iter().enumerate() {
         let mut x = (widest - widths[i]) / 2.0;
@@ -79,12 +90,17 @@ fn glyph_or_fallback(c: char, unknown: &mut Vec<char>) -> &'static font::Glyph {
             if !unknown.contains(&c) {
                 unknown.push(c);
             }
-            font::glyph('?').or_else(|| font::glyph(' ')).unwrap_or(&SPACE)
+            font::glyph('?')
+                .or_else(|| font::glyph(' '))
+                .unwrap_or(&SPACE)
         }
     }
 }
 
-static SPACE: font::Glyph = font::Glyph { advance: 0.5, strokes: &[] };
+static SPACE: font::Glyph = font::Glyph {
+    advance: 0.5,
+    strokes: &[],
+};
 
 struct Flattener {
     contours: Vec<Vec<(f64, f64)>>,
@@ -96,7 +112,10 @@ struct Flattener {
 
 impl Flattener {
     fn point(&self, x: f32, y: f32) -> (f64, f64) {
-        (self.offset.0 + x as f64 * self.scale, self.offset.1 + y as f64 * self.scale)
+        (
+            self.offset.0 + x as f64 * self.scale,
+            self.offset.1 + y as f64 * self.scale,
+        )
     }
 }
 
@@ -120,17 +139,28 @@ impl ttf_parser::OutlineBuilder for Flattener {
         for i in 1..=CURVE_STEPS {
             let t = i as f64 / CURVE_STEPS as f64;
             let u = 1.0 - t;
-            self.current.push((u * u * p0.0 + 2.0 * u * t * c.0 + t * t * p1.0, u * u * p0.1 + 2.0 * u * t * c.1 + t * t * p1.1));
+            self.current.push((
+                u * u * p0.0 + 2.0 * u * t * c.0 + t * t * p1.0,
+                u * u * p0.1 + 2.0 * u * t * c.1 + t * t * p1.1,
+            ));
         }
         self.last = p1;
     }
     fn curve_to(&mut self, x1: f32, y1: f32, x2: f32, y2: f32, x: f32, y: f32) {
-        let (p0, c1, c2, p1) = (self.last, self.point(x1, y1), self.point(x2, y2), self.point(x, y));
+        let (p0, c1, c2, p1) = (
+            self.last,
+            self.point(x1, y1),
+            self.point(x2, y2),
+            self.point(x, y),
+        );
         for i in 1..=CURVE_STEPS {
             let t = i as f64 / CURVE_STEPS as f64;
             let u = 1.0 - t;
             let (a, b, c, d) = (u * u * u, 3.0 * u * u * t, 3.0 * u * t * t, t * t * t);
-            self.current.push((a * p0.0 + b * c1.0 + c * c2.0 + d * p1.0, a * p0.1 + b * c1.1 + c * c2.1 + d * p1.1));
+            self.current.push((
+                a * p0.0 + b * c1.0 + c * c2.0 + d * p1.0,
+                a * p0.1 + b * c1.1 + c * c2.1 + d * p1.1,
+            ));
         }
         self.last = p1;
     }
@@ -144,14 +174,26 @@ impl ttf_parser::OutlineBuilder for Flattener {
 
 fn outline_layout(data: &[u8], text: &str, unknown: &mut Vec<char>) -> Option<Layout> {
     let face = ttf_parser::Face::parse(data, 0).ok()?;
-    let cap = face.capital_height().filter(|&h| h > 0).map_or(face.ascender() as f64 * 0.7, f64::from);
+    let cap = face
+        .capital_height()
+        .filter(|&h| h > 0)
+        .map_or(face.ascender() as f64 * 0.7, f64::from);
     if cap <= 0.0 {
         return None;
     }
     let scale = 1.0 / cap;
-    let mut layout = Layout { min: (f64::INFINITY, f64::INFINITY), max: (f64::NEG_INFINITY, f64::NEG_INFINITY), ..Layout::default() };
+    let mut layout = Layout {
+        min: (f64::INFINITY, f64::INFINITY),
+        max: (f64::NEG_INFINITY, f64::NEG_INFINITY),
+        ..Layout::default()
+    };
     let lines: Vec<&str> = text.split('\n').collect();
-    let advance = |c: char| face.glyph_index(c).and_then(|g| face.glyph_hor_advance(g)).map_or(0.5 / scale, f64::from) * scale;
+    let advance = |c: char| {
+        face.glyph_index(c)
+            .and_then(|g| face.glyph_hor_advance(g))
+            .map_or(0.5 / scale, f64::from)
+            * scale
+    };
     let widths: Vec<f64> = lines.iter().map(|l| l.chars().map(advance).sum()).collect();
     let widest = widths.iter().copied().fold(0.0, f64::max);
     for (i, line) in lines.iter().enumerate() {
@@ -160,7 +202,13 @@ fn outline_layout(data: &[u8], text: &str, unknown: &mut Vec<char>) -> Option<La
         for c in line.chars() {
             match face.glyph_index(c) {
                 Some(id) => {
-                    let mut f = Flattener { contours: Vec::new(), current: Vec::new(), last: (0.0, 0.0), offset: (x, y), scale };
+                    let mut f = Flattener {
+                        contours: Vec::new(),
+                        current: Vec::new(),
+                        last: (0.0, 0.0),
+                        offset: (x, y),
+                        scale,
+                    };
                     if face.outline_glyph(id, &mut f).is_some() {
                         ttf_parser::OutlineBuilder::close(&mut f);
                         layout.contours.extend(f.contours);
@@ -204,48 +252,140 @@ struct TextArgs {
 
 fn parse_args(interp: &Interp, args: &Args, name: &str) -> Result<TextArgs, EvalError> {
     let get = |i: usize, key: &str| -> Option<(Value, Span)> {
-        args.keyword.iter().find(|(k, _, _)| k == key).map(|(_, v, s)| (v.clone(), *s)).or_else(|| args.positional.get(i).cloned())
+        args.keyword
+            .iter()
+            .find(|(k, _, _)| k == key)
+            .map(|(_, v, s)| (v.clone(), *s))
+            .or_else(|| args.positional.get(i).cloned())
     };
     for (k, _, s) in &args.keyword {
-        if !["font_name", "name", "text", "width", "height", "pixels", "points"].contains(&k.as_str()) {
-            return Err(interp.error(codes::UNKNOWN_KEYWORD, format!("`{name}` has no parameter `{k}`"), *s).help(format!("the signature is `{name}(font_name, text, width=None, height=None)`")));
+        if ![
+            "font_name",
+            "name",
+            "text",
+            "width",
+            "height",
+            "pixels",
+            "points",
+        ]
+        .contains(&k.as_str())
+        {
+            return Err(interp
+                .error(
+                    codes::UNKNOWN_KEYWORD,
+                    format!("`{name}` has no parameter `{k}`"),
+                    *s,
+                )
+                .help(format!(
+                    "the signature is `{name}(font_name, text, width=None, height=None)`"
+                )));
         }
     }
     let font = match get(0, "font_name").or_else(|| get(0, "name")) {
         Some((Value::Str(s), _)) => s.to_string(),
-        Some((other, s)) => return Err(interp.error(codes::ARG_TYPE, format!("`{name}` expects a font name first, found a {}", other.type_name()), s).help(format!("write `{name}('Arial', 'HELLO')`: the font name, then the text"))),
-        None => return Err(interp.error(codes::ARITY, format!("`{name}` needs a font name and a text"), args.span).help(format!("`{name}(font_name, text, width=None, height=None)`"))),
+        Some((other, s)) => {
+            return Err(interp
+                .error(
+                    codes::ARG_TYPE,
+                    format!(
+                        "`{name}` expects a font name first, found a {}",
+                        other.type_name()
+                    ),
+                    s,
+                )
+                .help(format!(
+                    "write `{name}('Arial', 'HELLO')`: the font name, then the text"
+                )));
+        }
+        None => {
+            return Err(interp
+                .error(
+                    codes::ARITY,
+                    format!("`{name}` needs a font name and a text"),
+                    args.span,
+                )
+                .help(format!(
+                    "`{name}(font_name, text, width=None, height=None)`"
+                )));
+        }
     };
     let text = match get(1, "text") {
         Some((Value::Str(s), _)) => s.to_string(),
         Some((Value::Num(n), _)) => n.known().map(|x| format!("{x}")).unwrap_or_default(),
-        Some((other, s)) => return Err(interp.error(codes::ARG_TYPE, format!("the text must be a string, found a {}", other.type_name()), s)),
+        Some((other, s)) => {
+            return Err(interp.error(
+                codes::ARG_TYPE,
+                format!("the text must be a string, found a {}", other.type_name()),
+                s,
+            ));
+        }
         None => {
             // `text('HELLO')`: only the text was given.
-            return Ok(TextArgs { font: String::new(), text: font, width: None, height: None, span: args.span });
+            return Ok(TextArgs {
+                font: String::new(),
+                text: font,
+                width: None,
+                height: None,
+                span: args.span,
+            });
         }
     };
     if text.chars().count() > MAX_CHARS {
-        return Err(interp.error(codes::LIMIT, format!("the text has {} characters, over the limit of {MAX_CHARS}", text.chars().count()), args.span).help("a drone show writes a few words at a time"));
+        return Err(interp
+            .error(
+                codes::LIMIT,
+                format!(
+                    "the text has {} characters, over the limit of {MAX_CHARS}",
+                    text.chars().count()
+                ),
+                args.span,
+            )
+            .help("a drone show writes a few words at a time"));
     }
     let size = |i: usize, key: &str| -> Result<Option<f64>, EvalError> {
         match get(i, key) {
             None | Some((Value::None, _)) => Ok(None),
             Some((Value::Num(n), s)) => match n.known() {
                 Some(x) if x > 0.0 && x.is_finite() => Ok(Some(x)),
-                _ => Err(interp.error(codes::ARG_TYPE, format!("`{key}` must be a positive number"), s)),
+                _ => Err(interp.error(
+                    codes::ARG_TYPE,
+                    format!("`{key}` must be a positive number"),
+                    s,
+                )),
             },
-            Some((other, s)) => Err(interp.error(codes::ARG_TYPE, format!("`{key}` must be a number, found a {}", other.type_name()), s)),
+            Some((other, s)) => Err(interp.error(
+                codes::ARG_TYPE,
+                format!("`{key}` must be a number, found a {}", other.type_name()),
+                s,
+            )),
         }
     };
-    Ok(TextArgs { font, text, width: size(2, "width")?, height: size(3, "height")?, span: args.span })
+    Ok(TextArgs {
+        font,
+        text,
+        width: size(2, "width")?,
+        height: size(3, "height")?,
+        span: args.span,
+    })
 }
 
 /// Lays the text out, warning about fallbacks.
 fn layout_for(interp: &mut Interp, a: &TextArgs) -> (Layout, bool) {
     let mut unknown = Vec::new();
-    let from_file = if a.font.is_empty() { None } else { std::fs::read(&a.font).ok() };
-    let (layout, outline) = match from_file.as_deref().and_then(|data| outline_layout(data, &a.text, &mut unknown)) {
+    // Only font files are read: a program cannot probe other paths through this warning.
+    let lower = a.font.to_ascii_lowercase();
+    let is_font_path = [".ttf", ".otf", ".ttc"]
+        .iter()
+        .any(|ext| lower.ends_with(ext));
+    let from_file = if is_font_path {
+        std::fs::read(&a.font).ok()
+    } else {
+        None
+    };
+    let (layout, outline) = match from_file
+        .as_deref()
+        .and_then(|data| outline_layout(data, &a.text, &mut unknown))
+    {
         Some(l) => (l, true),
         None => {
             if !a.font.is_empty() {
@@ -258,7 +398,11 @@ fn layout_for(interp: &mut Interp, a: &TextArgs) -> (Layout, bool) {
         }
     };
     if !unknown.is_empty() {
-        let list: String = unknown.iter().map(|c| format!("`{c}`")).collect::<Vec<_>>().join(", ");
+        let list: String = unknown
+            .iter()
+            .map(|c| format!("`{c}`"))
+            .collect::<Vec<_>>()
+            .join(", ");
         interp.diagnostics.push(
             Diagnostic::warning("W0105", format!("the font has no glyph for {list}; drawn as `?`"), a.span)
                 .with_help("the built-in font covers printable ASCII; use an outline font file for other characters"),
@@ -286,19 +430,44 @@ pub fn text(interp: &mut Interp, args: &mut Args) -> Result<Value, EvalError> {
     // Map layout coordinates to the shape's: centred, scaled.
     let map = move |(x, y): (f64, f64)| ((x - cx) * sx, (y - cy) * sy);
     let radius = PEN_RADIUS * sx.min(sy);
-    let segments: Vec<[(f64, f64); 2]> = layout.segments.iter().map(|s| [map(s[0]), map(s[1])]).collect();
-    let contours: Vec<Vec<(f64, f64)>> = layout.contours.iter().map(|c| c.iter().map(|&p| map(p)).collect()).collect();
+    let segments: Vec<[(f64, f64); 2]> = layout
+        .segments
+        .iter()
+        .map(|s| [map(s[0]), map(s[1])])
+        .collect();
+    let contours: Vec<Vec<(f64, f64)>> = layout
+        .contours
+        .iter()
+        .map(|c| c.iter().map(|&p| map(p)).collect())
+        .collect();
     let func = move |interp: &mut Interp, args: &mut Args| -> Result<Value, EvalError> {
         let span = args.span;
-        let p = args.positional.first().map(|(v, _)| v.clone()).unwrap_or(Value::None);
+        let p = args
+            .positional
+            .first()
+            .map(|(v, _)| v.clone())
+            .unwrap_or(Value::None);
         let Some(pv) = flock_compiler::eval::vector_of(&p).filter(|v| v.len() >= 2) else {
-            return Err(interp.error(codes::BAD_DISTANCE, "text is a 2D shape: call it with a 2D point", span));
+            return Err(interp.error(
+                codes::BAD_DISTANCE,
+                "text is a 2D shape: call it with a 2D point",
+                span,
+            ));
         };
         let (px, py) = (pv[0], pv[1]);
-        if outline { outline_distance(interp, &contours, px, py, span) } else { stroke_distance(interp, &segments, radius, px, py, span) }
+        if outline {
+            outline_distance(interp, &contours, px, py, span)
+        } else {
+            stroke_distance(interp, &segments, radius, px, py, span)
+        }
     };
     let span = a.span;
-    Ok(Value::Shape(Rc::new(Shape { dim: 2, func: Value::NativeClosure(Rc::new(func), "text"), k: None, span })))
+    Ok(Value::Shape(Rc::new(Shape {
+        dim: 2,
+        func: Value::NativeClosure(Rc::new(func), "text"),
+        k: None,
+        span,
+    })))
 }
 
 struct Ops<'a> {
@@ -320,7 +489,13 @@ fn c(x: f64) -> Num {
 }
 
 /// Squared distance from p to segment a-b, and the terms the even-odd test needs.
-fn segment_sq(o: &mut Ops<'_>, px: Num, py: Num, a: (f64, f64), b: (f64, f64)) -> Result<Num, EvalError> {
+fn segment_sq(
+    o: &mut Ops<'_>,
+    px: Num,
+    py: Num,
+    a: (f64, f64),
+    b: (f64, f64),
+) -> Result<Num, EvalError> {
     let (ex, ey) = (b.0 - a.0, b.1 - a.1);
     let ee = ex * ex + ey * ey;
     let wx = o.b(BinaryOp::Sub, px, c(a.0))?;
@@ -344,7 +519,14 @@ fn segment_sq(o: &mut Ops<'_>, px: Num, py: Num, a: (f64, f64), b: (f64, f64)) -
     o.b(BinaryOp::Add, xx, yy)
 }
 
-fn stroke_distance(interp: &mut Interp, segments: &[[(f64, f64); 2]], radius: f64, px: Num, py: Num, span: Span) -> Result<Value, EvalError> {
+fn stroke_distance(
+    interp: &mut Interp,
+    segments: &[[(f64, f64); 2]],
+    radius: f64,
+    px: Num,
+    py: Num,
+    span: Span,
+) -> Result<Value, EvalError> {
     let mut o = Ops { interp, span };
     if segments.is_empty() {
         return Ok(Value::float(1e3));
@@ -362,7 +544,13 @@ fn stroke_distance(interp: &mut Interp, segments: &[[(f64, f64); 2]], radius: f6
     Ok(Value::Num(o.b(BinaryOp::Sub, d, c(radius))?))
 }
 
-fn outline_distance(interp: &mut Interp, contours: &[Vec<(f64, f64)>], px: Num, py: Num, span: Span) -> Result<Value, EvalError> {
+fn outline_distance(
+    interp: &mut Interp,
+    contours: &[Vec<(f64, f64)>],
+    px: Num,
+    py: Num,
+    span: Span,
+) -> Result<Value, EvalError> {
     let mut o = Ops { interp, span };
     let mut best: Option<Num> = None;
     let mut sign = c(1.0);
@@ -403,13 +591,19 @@ fn outline_distance(interp: &mut Interp, contours: &[Vec<(f64, f64)>], px: Num, 
                     }
                 }
                 None => {
-                    let (f, a, b) = (o.interp.node_of(flip), o.interp.node_of(neg), o.interp.node_of(sign));
+                    let (f, a, b) = (
+                        o.interp.node_of(flip),
+                        o.interp.node_of(neg),
+                        o.interp.node_of(sign),
+                    );
                     Num::Sym(o.interp.graph.select(f, a, b))
                 }
             };
         }
     }
-    let Some(d2) = best else { return Ok(Value::float(1e3)) };
+    let Some(d2) = best else {
+        return Ok(Value::float(1e3));
+    };
     let d = o.u(UnaryOp::Sqrt, d2)?;
     Ok(Value::Num(o.b(BinaryOp::Mul, sign, d)?))
 }

@@ -379,7 +379,24 @@ impl Interp {
         self.tick(stmt.span)?;
         match &stmt.kind {
             StmtKind::Expr(e) => {
-                self.eval(e, scope)?;
+                let v = self.eval(e, scope)?;
+                if let (Value::Shape(_), ExprKind::Call { func, .. }) = (&v, &e.kind) {
+                    let is_k =
+                        matches!(&func.kind, ExprKind::Attr { attr, .. } if attr.name == "k");
+                    let help = if is_k {
+                        "in Flock `.k()` returns a new shape instead of changing this one: assign it, e.g. `b = b.k(0.2)`"
+                    } else {
+                        "operators return a new shape: assign the result, e.g. `f = f.translate((0, 0, 1))`"
+                    };
+                    self.diagnostics.push(
+                        crate::Diagnostic::warning(
+                            codes::W_NO_EFFECT,
+                            "this shape is made and then thrown away",
+                            e.span,
+                        )
+                        .with_help(help),
+                    );
+                }
             }
             StmtKind::Assign { targets, value } => {
                 let v = self.eval(value, scope)?;
@@ -729,7 +746,9 @@ impl Interp {
 
     /// Evaluates an expression.
     pub fn eval(&mut self, expr: &Expr, scope: &Rc<RefCell<Scope>>) -> Result<Value, EvalError> {
-        stacker::maybe_grow(call::STACK_RED_ZONE, call::STACK_GROW, || self.eval_inner(expr, scope))
+        stacker::maybe_grow(call::STACK_RED_ZONE, call::STACK_GROW, || {
+            self.eval_inner(expr, scope)
+        })
     }
 
     fn eval_inner(&mut self, expr: &Expr, scope: &Rc<RefCell<Scope>>) -> Result<Value, EvalError> {

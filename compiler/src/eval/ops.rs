@@ -284,7 +284,12 @@ pub fn binary_values(
             .help(hint));
     }
     match (op, l, r) {
-        (BinOp::Add, Value::Str(a), Value::Str(b)) => return Ok(Value::str(&format!("{a}{b}"))),
+        (BinOp::Add, Value::Str(a), Value::Str(b)) => {
+            if a.len() + b.len() > 1 << 20 {
+                bail!(codes::LIMIT, span, "the string would be longer than 1 MiB");
+            }
+            return Ok(Value::str(&format!("{a}{b}")));
+        }
         (BinOp::Mul, Value::Str(a), Value::Num(Num::Int(n)))
         | (BinOp::Mul, Value::Num(Num::Int(n)), Value::Str(a)) => {
             let n = (*n).clamp(0, 10_000) as usize;
@@ -475,7 +480,13 @@ fn concat(interp: &Interp, l: &Value, r: &Value, span: Span) -> Result<Value, Ev
         return Err(interp.error(codes::OP_TYPE, "cannot concatenate these values", span));
     };
     if a.len() + b.len() > interp.limits.max_loop_iterations {
-        bail!(codes::LIMIT, span, "the sequence would have {} items, over the limit of {}", a.len() + b.len(), interp.limits.max_loop_iterations);
+        bail!(
+            codes::LIMIT,
+            span,
+            "the sequence would have {} items, over the limit of {}",
+            a.len() + b.len(),
+            interp.limits.max_loop_iterations
+        );
     }
     a.extend(b);
     Ok(match l {
@@ -589,7 +600,15 @@ pub fn compare(
         }
         _ => {
             if matches!(op, CmpOp::Eq | CmpOp::Ne) {
-                let eq = values_equal(l, r).unwrap_or(false);
+                let Some(eq) = values_equal(l, r) else {
+                    return Err(interp
+                        .error(
+                            codes::POINT_BRANCH,
+                            "this comparison of vectors depends on the point",
+                            span,
+                        )
+                        .help("compare components, e.g. `p[0] == 0`, or use `where(...)`"));
+                };
                 return Ok(Value::Bool(eq == (op == CmpOp::Eq)));
             }
             if let (Value::Str(a), Value::Str(b)) = (l, r) {
