@@ -4,10 +4,14 @@ use flock_grammar::Span;
 
 use crate::diag::Diagnostic;
 
-/// An error found while evaluating a program.
+/// An error found while evaluating a program (boxed: errors are rare, results are common).
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
-#[error("{message}")]
-pub struct EvalError {
+#[error("{}", .0.message)]
+pub struct EvalError(Box<EvalErrorData>);
+
+/// The fields of an [`EvalError`].
+#[derive(Clone, Debug, PartialEq)]
+pub struct EvalErrorData {
     /// A stable code (see docs/language.md).
     pub code: &'static str,
     /// The problem.
@@ -25,10 +29,23 @@ pub struct EvalError {
     pub foreign: bool,
 }
 
+impl std::ops::Deref for EvalError {
+    type Target = EvalErrorData;
+    fn deref(&self) -> &EvalErrorData {
+        &self.0
+    }
+}
+
+impl std::ops::DerefMut for EvalError {
+    fn deref_mut(&mut self) -> &mut EvalErrorData {
+        &mut self.0
+    }
+}
+
 impl EvalError {
     /// An error with a code, message and place.
     pub fn new(code: &'static str, message: impl Into<String>, span: Span) -> Self {
-        EvalError {
+        EvalError(Box::new(EvalErrorData {
             code,
             message: message.into(),
             span,
@@ -36,30 +53,31 @@ impl EvalError {
             help: String::new(),
             notes: Vec::new(),
             foreign: false,
-        }
+        }))
     }
 
     /// Sets the help line.
     pub fn help(mut self, help: impl Into<String>) -> Self {
-        self.help = help.into();
+        self.0.help = help.into();
         self
     }
 
     /// Sets the label.
     pub fn label(mut self, label: impl Into<String>) -> Self {
-        self.label = label.into();
+        self.0.label = label.into();
         self
     }
 
     /// Adds a note.
     pub fn note(mut self, note: impl Into<String>) -> Self {
-        self.notes.push(note.into());
+        self.0.notes.push(note.into());
         self
     }
 }
 
 impl From<EvalError> for Diagnostic {
     fn from(e: EvalError) -> Self {
+        let e = *e.0;
         let mut d = Diagnostic::error(e.code, e.message, e.span)
             .with_label(e.label)
             .with_help(e.help);

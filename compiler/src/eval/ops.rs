@@ -750,12 +750,12 @@ pub fn slice(
                 .collect();
             return Ok(Value::str(&text));
         }
-        bail!(codes::INDEX, span, "a {} cannot be sliced", v.type_name());
+        return Err(interp.error(codes::INDEX, format!("a {} cannot be sliced", v.type_name()), span));
     };
     let len = items.len() as i64;
     let step = step.unwrap_or(1);
     if step == 0 {
-        bail!(codes::INDEX, span, "slice step cannot be zero");
+        return Err(interp.error(codes::INDEX, "slice step cannot be zero", span));
     }
     let clampi = |i: i64, lo_b: i64, hi_b: i64| {
         if i < 0 {

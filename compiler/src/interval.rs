@@ -1,0 +1,400 @@
+//! Interval arithmetic on a [`Tape`], and the bounding box of a shape found with it.
+//!
+//! Evaluating a tape on a box of points gives an interval guaranteed to contain every distance
+//! in the box (it may be wider). Boxes whose interval is above zero hold no solid, so a
+//! subdivision that keeps only the other boxes converges on the solid: [`bounds`] returns an
+//! axis-aligned box that contains the whole solid, within one cell of tight.
+
+use std::f64::consts::{FRAC_PI_2, PI, TAU};
+
+use crate::ir::{Axis, BinaryOp, Tape, TapeOp, UnaryOp};
+
+/// A closed interval `[lo, hi]`; `lo > hi` never occurs. Unknown is `(-inf, inf)`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Interval {
+    /// The lower end.
+    pub lo: f64,
+    /// The upper end.
+    pub hi: f64,
+}
+
+const EVERYTHING: Interval = Interval { lo: f64::NEG_INFINITY, hi: f64::INFINITY };
+
+impl Interval {
+    /// `[lo, hi]`, widened to everything if either end is NaN.
+    pub fn new(lo: f64, hi: f64) -> Self {
+        if lo.is_nan() || hi.is_nan() { EVERYTHING } else { Interval { lo: lo.min(hi), hi: lo.max(hi) } }
+    }
+
+    /// The single value `v`.
+    pub fn point(v: f64) -> Self {
+        Interval::new(v, v)
+    }
+
+    fn contains(self, v: f64) -> bool {
+        self.lo <= v && v <= self.hi
+    }
+
+    fn hull(self, o: Interval) -> Interval {
+        Interval::new(self.lo.min(o.lo), self.hi.max(o.hi))
+    }
+
+    fn monotone(self, f: impl Fn(f64) -> f64) -> Interval {
+        Interval::new(f(self.lo), f(self.hi))
+    }
+}
+
+fn mul(a: Interval, b: Interval) -> Interval {
+    let c = [a.lo * b.lo, a.lo * b.hi, a.hi * b.lo, a.hi * b.hi];
+    if c.iter().any(|v| v.is_nan()) {
+        return EVERYTHING;
+    }
+    Interval::new(c.iter().copied().fold(f64::INFINITY, f64::min), c.iter().copied().fold(f64::NEG_INFINITY, f64::max))
+}
+
+fn sin_interval(a: Interval) -> Interval {
+    if !(a.hi - a.lo < TAU) {
+        return Interval::new(-1.0, 1.0);
+    }
+    let (mut lo, mut hi) = (a.lo.sin().min(a.hi.sin()), a.lo.sin().max(a.hi.sin()));
+    // Peaks at pi/2 + 2k pi, troughs at -pi/2 + 2k pi.
+    let k = ((a.lo - FRAC_PI_2) / TAU).ceil();
+    if FRAC_PI_2 + k * TAU <= a.hi {
+        hi = 1.0;
+    }
+    let k = ((a.lo + FRAC_PI_2) / TAU).ceil();
+    if -FRAC_PI_2 + k * TAU <= a.hi {
+        lo = -1.0;
+    }
+    Interval::new(lo, hi)
+}
+
+fn unary(op: UnaryOp, a: Interval) -> Interval {
+    match op {
+        UnaryOp::Neg => Interval::new(-a.hi, -a.lo),
+        UnaryOp::Abs => {
+            if a.lo >= 0.0 {
+                a
+            } else if a.hi <= 0.0 {
+                Interval::new(-a.hi, -a.lo)
+            } else {
+                Interval::new(0.0, a.hi.max(-a.lo))
+            }
+        }
+        UnaryOp::Sqrt => {
+            if a.hi < 0.0 {
+                EVERYTHING
+            } else {
+                Interval::new(a.lo.max(0.0).sqrt(), a.hi.sqrt())
+            }
+        }
+        UnaryOp::Square => {
+            let m = unary(UnaryOp::Abs, a);
+            Interval::new(m.lo * m.lo, m.hi * m.hi)
+        }
+        UnaryOp::Sin => sin_interval(a),
+        UnaryOp::Cos => sin_interval(Interval::new(a.lo + FRAC_PI_2, a.hi + FRAC_PI_2)),
+        UnaryOp::Tan => {
+            let k = ((a.lo - FRAC_PI_2) / PI).ceil();
+            if FRAC_PI_2 + k * PI <= a.hi || !(a.hi - a.lo < PI) {
+                EVERYTHING
+            } else {
+                a.monotone(f64::tan)
+            }
+        }
+        UnaryOp::Asin => Interval::new(a.lo.max(-1.0), a.hi.min(1.0)).monotone(f64::asin),
+        UnaryOp::Acos => {
+            let c = Interval::new(a.lo.max(-1.0), a.hi.min(1.0));
+            Interval::new(c.hi.acos(), c.lo.acos())
+        }
+        UnaryOp::Atan => a.monotone(f64::atan),
+        UnaryOp::Exp => a.monotone(f64::exp),
+        UnaryOp::Ln => {
+            if a.hi <= 0.0 {
+                EVERYTHING
+            } else {
+                Interval::new(a.lo.max(0.0).ln(), a.hi.ln())
+            }
+        }
+        UnaryOp::Floor => a.monotone(f64::floor),
+        UnaryOp::Ceil => a.monotone(f64::ceil),
+        UnaryOp::Round => a.monotone(f64::round_ties_even),
+        UnaryOp::Sign => a.monotone(|v| if v > 0.0 { 1.0 } else if v < 0.0 { -1.0 } else { 0.0 }),
+        UnaryOp::Not => {
+            if !a.contains(0.0) {
+                Interval::point(0.0)
+            } else if a.lo == 0.0 && a.hi == 0.0 {
+                Interval::point(1.0)
+            } else {
+                Interval::new(0.0, 1.0)
+            }
+        }
+    }
+}
+
+fn truth(v: bool) -> Interval {
+    Interval::point(if v { 1.0 } else { 0.0 })
+}
+
+fn binary(op: BinaryOp, a: Interval, b: Interval) -> Interval {
+    let unknown_bool = Interval::new(0.0, 1.0);
+    match op {
+        BinaryOp::Add => Interval::new(a.lo + b.lo, a.hi + b.hi),
+        BinaryOp::Sub => Interval::new(a.lo - b.hi, a.hi - b.lo),
+        BinaryOp::Mul => mul(a, b),
+        BinaryOp::Div => {
+            if b.contains(0.0) {
+                EVERYTHING
+            } else {
+                mul(a, Interval::new(1.0 / b.hi, 1.0 / b.lo))
+            }
+        }
+        BinaryOp::Min => Interval::new(a.lo.min(b.lo), a.hi.min(b.hi)),
+        BinaryOp::Max => Interval::new(a.lo.max(b.lo), a.hi.max(b.hi)),
+        BinaryOp::Atan2 => Interval::new(-PI, PI),
+        BinaryOp::Pow => {
+            if a.lo > 0.0 {
+                let ln = unary(UnaryOp::Ln, a);
+                unary(UnaryOp::Exp, mul(ln, b))
+            } else if b.lo == b.hi && b.lo.fract() == 0.0 && b.lo >= 0.0 {
+                let n = b.lo as i32;
+                let m = unary(UnaryOp::Abs, a);
+                if n % 2 == 0 {
+                    Interval::new(m.lo.powi(n), m.hi.powi(n))
+                } else {
+                    a.monotone(|v| v.powi(n))
+                }
+            } else {
+                EVERYTHING
+            }
+        }
+        BinaryOp::Mod => {
+            if b.lo > 0.0 {
+                Interval::new(0.0, b.hi)
+            } else if b.hi < 0.0 {
+                Interval::new(b.lo, 0.0)
+            } else {
+                EVERYTHING
+            }
+        }
+        BinaryOp::Lt => {
+            if a.hi < b.lo {
+                truth(true)
+            } else if a.lo >= b.hi {
+                truth(false)
+            } else {
+                unknown_bool
+            }
+        }
+        BinaryOp::Le => {
+            if a.hi <= b.lo {
+                truth(true)
+            } else if a.lo > b.hi {
+                truth(false)
+            } else {
+                unknown_bool
+            }
+        }
+        BinaryOp::Eq | BinaryOp::Ne => {
+            let disjoint = a.hi < b.lo || b.hi < a.lo;
+            if disjoint {
+                truth(op == BinaryOp::Ne)
+            } else if a.lo == a.hi && b.lo == b.hi {
+                truth((op == BinaryOp::Eq) == (a.lo == b.lo))
+            } else {
+                unknown_bool
+            }
+        }
+        BinaryOp::And | BinaryOp::Or => {
+            let sure = |i: Interval| if !i.contains(0.0) { Some(true) } else if i.lo == 0.0 && i.hi == 0.0 { Some(false) } else { None };
+            match (op, sure(a), sure(b)) {
+                (BinaryOp::And, Some(false), _) | (BinaryOp::And, _, Some(false)) => truth(false),
+                (BinaryOp::And, Some(true), Some(true)) => truth(true),
+                (BinaryOp::Or, Some(true), _) | (BinaryOp::Or, _, Some(true)) => truth(true),
+                (BinaryOp::Or, Some(false), Some(false)) => truth(false),
+                _ => unknown_bool,
+            }
+        }
+    }
+}
+
+impl Tape {
+    /// An interval containing every value of the tape over the box `p` (one interval per axis).
+    pub fn eval_interval(&self, p: [Interval; 3], slots: &mut Vec<Interval>) -> Interval {
+        slots.clear();
+        for op in &self.ops {
+            let v = match *op {
+                TapeOp::Input(Axis::X) => p[0],
+                TapeOp::Input(Axis::Y) => p[1],
+                TapeOp::Input(Axis::Z) => p[2],
+                TapeOp::Const(c) => Interval::point(c),
+                TapeOp::Unary(op, a) => unary(op, slots[a as usize]),
+                TapeOp::Binary(op, a, b) => binary(op, slots[a as usize], slots[b as usize]),
+                TapeOp::Select(c, a, b) => {
+                    let c = slots[c as usize];
+                    if !c.contains(0.0) {
+                        slots[a as usize]
+                    } else if c.lo == 0.0 && c.hi == 0.0 {
+                        slots[b as usize]
+                    } else {
+                        slots[a as usize].hull(slots[b as usize])
+                    }
+                }
+            };
+            slots.push(v);
+        }
+        slots.last().copied().unwrap_or(EVERYTHING)
+    }
+}
+
+/// The result of [`bounds`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Bounds {
+    /// The solid lies within this box (`min`, `max`).
+    Finite {
+        /// Smallest corner.
+        min: [f64; 3],
+        /// Largest corner.
+        max: [f64; 3],
+    },
+    /// The solid reaches the edge of the search box: the shape is unbounded (a bare plane,
+    /// cylinder or slab), or larger than the flight volume.
+    Unbounded {
+        /// The part of the search box the solid may occupy.
+        min: [f64; 3],
+        /// Largest corner of that part.
+        max: [f64; 3],
+    },
+    /// No point of the search box is inside the shape.
+    Empty,
+}
+
+/// The smallest axis-aligned box (up to `cell_m`) that contains every point of the search box
+/// where the distance is at most zero, by interval subdivision.
+///
+/// ```
+/// use flock_compiler::interval::{bounds, Bounds};
+/// use flock_compiler::ir::{Axis, BinaryOp, Graph, UnaryOp};
+///
+/// let mut g = Graph::new();
+/// let (x, y, z) = (g.input(Axis::X), g.input(Axis::Y), g.input(Axis::Z));
+/// let (x2, y2, z2) = (g.unary(UnaryOp::Square, x), g.unary(UnaryOp::Square, y), g.unary(UnaryOp::Square, z));
+/// let s = g.binary(BinaryOp::Add, x2, y2);
+/// let s = g.binary(BinaryOp::Add, s, z2);
+/// let r = g.unary(UnaryOp::Sqrt, s);
+/// let one = g.constant(1.0);
+/// let d = g.binary(BinaryOp::Sub, r, one);
+/// let Bounds::Finite { min, max } = bounds(&g.tape(d), [-10.0; 3], [10.0; 3], 0.01) else { panic!() };
+/// assert!((max[0] - 1.0).abs() < 0.02 && (min[2] + 1.0).abs() < 0.02);
+/// ```
+pub fn bounds(tape: &Tape, search_min: [f64; 3], search_max: [f64; 3], cell_m: f64) -> Bounds {
+    let mut slots = Vec::with_capacity(tape.len());
+    let mut boxes = vec![(search_min, search_max)];
+    let size = (0..3).map(|i| search_max[i] - search_min[i]).fold(0.0, f64::max);
+    let cell_m = cell_m.max(size * 1e-6);
+    // Keep boxes that may hold solid; split the largest boxes until they are small. The number
+    // of boxes is capped so that a pathological shape cannot run away.
+    const MAX_BOXES: usize = 200_000;
+    loop {
+        let mut next = Vec::with_capacity(boxes.len() * 8);
+        let mut split_any = false;
+        for (lo, hi) in boxes {
+            let iv = tape.eval_interval([Interval::new(lo[0], hi[0]), Interval::new(lo[1], hi[1]), Interval::new(lo[2], hi[2])], &mut slots);
+            if iv.lo > 0.0 {
+                continue;
+            }
+            let extent = (0..3).map(|i| hi[i] - lo[i]).fold(0.0, f64::max);
+            // A box entirely inside needs no splitting either: it is solid throughout.
+            if extent <= cell_m || iv.hi <= 0.0 || next.len() > MAX_BOXES {
+                next.push((lo, hi));
+                continue;
+            }
+            split_any = true;
+            let mid = [0.5 * (lo[0] + hi[0]), 0.5 * (lo[1] + hi[1]), 0.5 * (lo[2] + hi[2])];
+            for corner in 0..8 {
+                let mut a = lo;
+                let mut b = mid;
+                for axis in 0..3 {
+                    if corner & (1 << axis) != 0 {
+                        a[axis] = mid[axis];
+                        b[axis] = hi[axis];
+                    }
+                }
+                next.push((a, b));
+            }
+        }
+        boxes = next;
+        if !split_any || boxes.is_empty() {
+            break;
+        }
+    }
+    if boxes.is_empty() {
+        return Bounds::Empty;
+    }
+    let mut min = [f64::INFINITY; 3];
+    let mut max = [f64::NEG_INFINITY; 3];
+    for (lo, hi) in &boxes {
+        for i in 0..3 {
+            min[i] = min[i].min(lo[i]);
+            max[i] = max[i].max(hi[i]);
+        }
+    }
+    let touches = (0..3).any(|i| min[i] <= search_min[i] + 1e-12 || max[i] >= search_max[i] - 1e-12);
+    if touches { Bounds::Unbounded { min, max } } else { Bounds::Finite { min, max } }
+}
+
+/// The bounds of a shape within a search volume, in two passes: coarse cells of 1/64 of the
+/// search box, then cells of 1/200 of the coarse extent (about 2 cm for a 4 m shape).
+pub fn shape_bounds(tape: &Tape, search_min: [f64; 3], search_max: [f64; 3]) -> Bounds {
+    let size = (0..3).map(|i| search_max[i] - search_min[i]).fold(0.0, f64::max);
+    match bounds(tape, search_min, search_max, size / 64.0) {
+        Bounds::Finite { min, max } => {
+            let extent = (0..3).map(|i| max[i] - min[i]).fold(0.0, f64::max);
+            let pad = size / 64.0;
+            let lo = [min[0] - pad, min[1] - pad, min[2] - pad];
+            let hi = [max[0] + pad, max[1] + pad, max[2] + pad];
+            let lo = [lo[0].max(search_min[0]), lo[1].max(search_min[1]), lo[2].max(search_min[2])];
+            let hi = [hi[0].min(search_max[0]), hi[1].min(search_max[1]), hi[2].min(search_max[2])];
+            match bounds(tape, lo, hi, extent / 200.0) {
+                Bounds::Finite { min, max } | Bounds::Unbounded { min, max } => Bounds::Finite { min, max },
+                Bounds::Empty => Bounds::Empty,
+            }
+        }
+        other => other,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::ir::Graph;
+
+    #[test]
+    fn intervals_contain_samples() {
+        for op in [UnaryOp::Sin, UnaryOp::Cos, UnaryOp::Tan, UnaryOp::Atan, UnaryOp::Exp, UnaryOp::Square, UnaryOp::Abs, UnaryOp::Round] {
+            for (lo, hi) in [(-1.0, 0.5), (0.2, 3.7), (-7.0, -2.0), (1.4, 1.8)] {
+                let iv = unary(op, Interval::new(lo, hi));
+                for i in 0..=100 {
+                    let x = lo + (hi - lo) * i as f64 / 100.0;
+                    let v = crate::ir::eval_unary(op, x);
+                    assert!(v.is_nan() || (iv.lo - 1e-12 <= v && v <= iv.hi + 1e-12), "{op:?} on [{lo}, {hi}] = {iv:?} misses {v} at {x}");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn unbounded_and_empty_shapes() {
+        let mut g = Graph::new();
+        let (x, y) = (g.input(Axis::X), g.input(Axis::Y));
+        let (x2, y2) = (g.unary(UnaryOp::Square, x), g.unary(UnaryOp::Square, y));
+        let s = g.binary(BinaryOp::Add, x2, y2);
+        let r = g.unary(UnaryOp::Sqrt, s);
+        let half = g.constant(0.5);
+        let cylinder = g.binary(BinaryOp::Sub, r, half);
+        assert!(matches!(bounds(&g.tape(cylinder), [-5.0; 3], [5.0; 3], 0.05), Bounds::Unbounded { .. }));
+        let one = g.constant(1.0);
+        let nothing = g.binary(BinaryOp::Add, r, one);
+        assert_eq!(bounds(&g.tape(nothing), [-5.0; 3], [5.0; 3], 0.05), Bounds::Empty);
+    }
+}
