@@ -5,7 +5,8 @@
 //! ([`crate::font`]) as 2D capsules, or, when `font_name` is a readable TrueType/OpenType file,
 //! from the glyph outlines (flattened to polygons; the sign is even-odd over all contours). A
 //! font name that is not a readable file (`'Arial'`) falls back to the built-in font with a
-//! warning. Text may have several lines (`'\n'`); lines are centred. The result is a 2D shape,
+//! warning (the names `flock`, `stroke`, `builtin` and `default` choose it without one). Text
+//! may have several lines (`'\n'`); lines are centred. The result is a 2D shape,
 //! centred on the origin, of height 1 unless `width` or `height` say otherwise.
 
 use std::rc::Rc;
@@ -388,7 +389,8 @@ fn layout_for(interp: &mut Interp, a: &TextArgs) -> (Layout, bool) {
     {
         Some(l) => (l, true),
         None => {
-            if !a.font.is_empty() {
+            let builtin_name = ["", "flock", "stroke", "builtin", "default"].contains(&a.font.to_ascii_lowercase().as_str());
+            if !builtin_name {
                 interp.diagnostics.push(
                     Diagnostic::warning("W0104", format!("font `{}` is not a readable font file; using Flock's built-in stroke font", a.font), a.span)
                         .with_help("pass the path of a .ttf or .otf file to use an outline font"),
