@@ -83,6 +83,8 @@ pub struct Program {
     pub body: Vec<Stmt>,
     /// Every comment in the source, in order.
     pub comments: Vec<Comment>,
+    /// Start offsets of the empty lines (kept, one at a time, by `flockc fmt`).
+    pub blank_lines: Vec<u32>,
 }
 
 /// A `# ...` comment.

@@ -101,6 +101,12 @@ pub fn parse_with_limits(source: &str, limits: &Limits) -> Result<Program, Vec<S
     }
     Ok(Program {
         body,
+        blank_lines: split
+            .lines
+            .iter()
+            .filter(|l| !l.has_code && source[l.span.range()].trim().is_empty())
+            .map(|l| l.span.start)
+            .collect(),
         comments: split.comments,
     })
 }

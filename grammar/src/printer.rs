@@ -20,6 +20,7 @@ pub fn format_program(program: &Program) -> String {
         out: String::new(),
         comments: &program.comments,
         next_comment: 0,
+        blank_lines: &program.blank_lines,
     };
     printer.block(&program.body, 0);
     printer.flush_comments_before(u32::MAX, 0);
@@ -37,6 +38,7 @@ struct Printer<'a> {
     out: String,
     comments: &'a [Comment],
     next_comment: usize,
+    blank_lines: &'a [u32],
 }
 
 impl Printer<'_> {
@@ -81,9 +83,6 @@ impl Printer<'_> {
     fn block(&mut self, body: &[Stmt], depth: usize) {
         for (i, stmt) in body.iter().enumerate() {
             let is_def = matches!(stmt.kind, StmtKind::Def(_));
-            if depth == 0 && i > 0 && (is_def || matches!(body[i - 1].kind, StmtKind::Def(_))) {
-                self.out.push('\n');
-            }
             let start = match &stmt.kind {
                 StmtKind::Def(def) => def
                     .decorators
@@ -91,6 +90,14 @@ impl Printer<'_> {
                     .map_or(stmt.span.start, |d| d.span.start.saturating_sub(1)),
                 _ => stmt.span.start,
             };
+            let around_def = depth == 0 && (is_def || matches!(body[i - 1.min(i)].kind, StmtKind::Def(_)));
+            let had_blank = i > 0 && {
+                let prev_end = last_end(&body[i - 1]);
+                self.blank_lines.iter().any(|&b| b > prev_end && b < start)
+            };
+            if i > 0 && (around_def || had_blank) {
+                self.out.push('\n');
+            }
             self.flush_comments_before(start, depth);
             let next_start = body.get(i + 1).map_or(u32::MAX, |s| s.span.start);
             self.stmt(stmt, depth, next_start);
@@ -174,6 +181,17 @@ impl Printer<'_> {
             self.block(body, depth + 1);
         }
     }
+}
+
+/// Where a statement ends in the source, its nested blocks included.
+fn last_end(stmt: &Stmt) -> u32 {
+    let nested = match &stmt.kind {
+        StmtKind::Def(d) => d.body.last(),
+        StmtKind::For { body, .. } | StmtKind::While { body, .. } => body.last(),
+        StmtKind::If { branches, orelse } => orelse.as_ref().and_then(|b| b.last()).or_else(|| branches.last().and_then(|(_, b)| b.last())),
+        _ => None,
+    };
+    nested.map_or(stmt.span.end, last_end).max(stmt.span.end)
 }
 
 fn simple(stmt: &Stmt) -> String {

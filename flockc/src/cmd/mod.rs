@@ -1,5 +1,6 @@
 //! The subcommands.
 
+mod bench;
 mod check;
 mod compile;
 mod eval;
@@ -38,6 +39,9 @@ pub enum Command {
         after_help = "Examples:\n  flockc compile pawn -o pawn.o\n  flockc compile pawn --emit header > flock_sdf.h\n  flockc compile pawn --emit ir\n  flockc compile pawn -o pawn.o --target aarch64-unknown-linux-gnu"
     )]
     Compile(compile::Args),
+    /// Measure compile time and evaluation speed of the native kernels and the interpreter.
+    #[command(after_help = "Examples:\n  flockc bench pawn\n  flockc bench shape.flock --points 1000000 --format json")]
+    Bench(bench::Args),
 }
 
 /// Runs a subcommand.
@@ -48,6 +52,7 @@ pub fn run(command: Command) -> anyhow::Result<Status> {
         Command::Fmt(a) => fmt::run(a),
         Command::Shapes(a) => shapes::run(a),
         Command::Compile(a) => compile::run(a),
+        Command::Bench(a) => bench::run(a),
     }
 }
 

@@ -1,0 +1,151 @@
+//! `flockc bench FILE [--points N] [--threads T] [--format human|json]`
+
+use std::time::Instant;
+
+use anyhow::Context as _;
+use flock_compiler::jit::JitFunction;
+use serde::Serialize;
+
+use crate::Status;
+use crate::input;
+use crate::report::Format;
+
+/// Arguments of `flockc bench`.
+#[derive(clap::Args)]
+pub struct Args {
+    /// The program (a path, `-`, or a library shape name).
+    #[arg(value_name = "FILE")]
+    file: String,
+    /// Number of points, laid on a cubic grid over the shape's bounds (the grid is rounded up).
+    #[arg(long, default_value_t = 1_000_000)]
+    points: usize,
+    /// Threads for the batch kernel (1 = one core, as the published comparisons use).
+    #[arg(long, default_value_t = 1)]
+    threads: usize,
+    /// `human` or `json` (keys `compile_ms`, `scalar_mpts`, `batch_mpts`, `grad_mpts`, `interp_mpts`).
+    #[arg(long, value_enum, default_value_t = Format::Human)]
+    format: Format,
+}
+
+#[derive(Serialize)]
+struct Results {
+    file: String,
+    points: usize,
+    threads: usize,
+    tape_len: usize,
+    compile_ms: f64,
+    jit_ms: f64,
+    scalar_mpts: f64,
+    batch_mpts: f64,
+    grad_mpts: f64,
+    interp_mpts: f64,
+    checksum: f64,
+}
+
+fn mpts(n: usize, seconds: f64) -> f64 {
+    n as f64 / seconds.max(1e-12) / 1e6
+}
+
+/// Measures compile time and the throughput of each kernel, in one run.
+pub fn run(args: Args) -> anyhow::Result<Status> {
+    let loaded = input::load(&args.file)?;
+    let start = Instant::now();
+    let shape = match flock_stdlib::compile(&loaded.source, &loaded.name) {
+        Ok(s) => s,
+        Err(d) => {
+            crate::report::print_human(&d, &flock_compiler::SourceFile::new(loaded.name.clone(), loaded.source.clone()));
+            return Ok(Status::Errors);
+        }
+    };
+    let front_ms = start.elapsed().as_secs_f64() * 1e3;
+    let jit_start = Instant::now();
+    let jit = JitFunction::new(&shape.tape).context("compiling to native code")?;
+    let jit_ms = jit_start.elapsed().as_secs_f64() * 1e3;
+
+    // A grid over [-1.5, 1.5]^3 scaled to the shape's bounds when they are known.
+    let (lo, hi) = match flock_compiler::interval::shape_bounds(&shape.tape, [-50.0, -50.0, -50.0], [50.0, 50.0, 50.0]) {
+        flock_compiler::interval::Bounds::Finite { min, max } => (min, max),
+        _ => ([-1.5; 3], [1.5; 3]),
+    };
+    let side = (args.points as f64).cbrt().ceil().max(2.0) as usize;
+    let n = side * side * side;
+    let (mut xs, mut ys, mut zs) = (Vec::with_capacity(n), Vec::with_capacity(n), Vec::with_capacity(n));
+    for i in 0..side {
+        for j in 0..side {
+            for k in 0..side {
+                let t = |v: usize, a: usize| lo[a] + (hi[a] - lo[a]) * v as f64 / (side - 1) as f64;
+                xs.push(t(i, 0) as f32);
+                ys.push(t(j, 1) as f32);
+                zs.push(t(k, 2) as f32);
+            }
+        }
+    }
+    let mut out = vec![0f32; n];
+
+    let t = Instant::now();
+    let mut acc = 0f32;
+    for i in 0..n {
+        acc += jit.eval(xs[i], ys[i], zs[i]);
+    }
+    let scalar_s = t.elapsed().as_secs_f64();
+
+    let threads = args.threads.max(1);
+    let t = Instant::now();
+    if threads == 1 {
+        jit.eval_batch(&xs, &ys, &zs, &mut out);
+    } else {
+        let chunk = n.div_ceil(threads);
+        std::thread::scope(|s| {
+            for (((o, x), y), z) in out.chunks_mut(chunk).zip(xs.chunks(chunk)).zip(ys.chunks(chunk)).zip(zs.chunks(chunk)) {
+                let jit = &jit;
+                s.spawn(move || jit.eval_batch(x, y, z, o));
+            }
+        });
+    }
+    let batch_s = t.elapsed().as_secs_f64();
+    let checksum: f64 = out.iter().map(|&v| f64::from(v)).sum();
+
+    let t = Instant::now();
+    for i in 0..n {
+        acc += jit.eval_grad(xs[i], ys[i], zs[i]).0;
+    }
+    let grad_s = t.elapsed().as_secs_f64();
+
+    // The interpreter is slow: time a sample of the points.
+    let sample = (n / 20).max(1);
+    let mut slots = Vec::new();
+    let t = Instant::now();
+    let mut iacc = 0.0;
+    for i in (0..n).step_by(n / sample) {
+        iacc += shape.tape.eval_into([f64::from(xs[i]), f64::from(ys[i]), f64::from(zs[i])], &mut slots);
+    }
+    let interp_s = t.elapsed().as_secs_f64();
+    let interp_n = n.div_ceil(n / sample);
+    std::hint::black_box((acc, iacc));
+
+    let r = Results {
+        file: loaded.name,
+        points: n,
+        threads,
+        tape_len: shape.tape.len(),
+        compile_ms: front_ms + jit_ms,
+        jit_ms,
+        scalar_mpts: mpts(n, scalar_s),
+        batch_mpts: mpts(n, batch_s),
+        grad_mpts: mpts(n, grad_s),
+        interp_mpts: mpts(interp_n, interp_s),
+        checksum,
+    };
+    match args.format {
+        Format::Json => println!("{}", serde_json::to_string_pretty(&r)?),
+        Format::Human => {
+            println!("{}: {} instructions, {} points, {} thread(s)", r.file, r.tape_len, r.points, r.threads);
+            println!("  compile      {:>10.3} ms  (parse + evaluate + optimise + JIT; JIT alone {:.3} ms)", r.compile_ms, r.jit_ms);
+            println!("  scalar       {:>10.1} Mpts/s", r.scalar_mpts);
+            println!("  batch (SIMD) {:>10.1} Mpts/s", r.batch_mpts);
+            println!("  gradient     {:>10.1} Mpts/s", r.grad_mpts);
+            println!("  interpreter  {:>10.1} Mpts/s", r.interp_mpts);
+        }
+    }
+    Ok(Status::Ok)
+}
