@@ -1,9 +1,11 @@
 //! Interval arithmetic on a [`Tape`], and the bounding box of a shape found with it.
 //!
 //! Evaluating a tape on a box of points gives an interval guaranteed to contain every distance
-//! in the box (it may be wider). Boxes whose interval is above zero hold no solid, so a
-//! subdivision that keeps only the other boxes converges on the solid: [`bounds`] returns an
-//! axis-aligned box that contains the whole solid, within one cell of tight.
+//! in the box (it may be wider). Boxes whose interval is above zero hold no solid, and neither do
+//! boxes whose centre is further from the surface than twice their half-diagonal (a signed
+//! distance changes by at most 1 per metre; the factor 2 leaves room for operators such as
+//! `twist` that stretch it). A subdivision that keeps only the other boxes converges on the
+//! solid: [`bounds`] returns an axis-aligned box that contains it, within one cell of tight.
 
 use std::f64::consts::{FRAC_PI_2, PI, TAU};
 
@@ -18,12 +20,22 @@ pub struct Interval {
     pub hi: f64,
 }
 
-const EVERYTHING: Interval = Interval { lo: f64::NEG_INFINITY, hi: f64::INFINITY };
+const EVERYTHING: Interval = Interval {
+    lo: f64::NEG_INFINITY,
+    hi: f64::INFINITY,
+};
 
 impl Interval {
     /// `[lo, hi]`, widened to everything if either end is NaN.
     pub fn new(lo: f64, hi: f64) -> Self {
-        if lo.is_nan() || hi.is_nan() { EVERYTHING } else { Interval { lo: lo.min(hi), hi: lo.max(hi) } }
+        if lo.is_nan() || hi.is_nan() {
+            EVERYTHING
+        } else {
+            Interval {
+                lo: lo.min(hi),
+                hi: lo.max(hi),
+            }
+        }
     }
 
     /// The single value `v`.
@@ -49,7 +61,10 @@ fn mul(a: Interval, b: Interval) -> Interval {
     if c.iter().any(|v| v.is_nan()) {
         return EVERYTHING;
     }
-    Interval::new(c.iter().copied().fold(f64::INFINITY, f64::min), c.iter().copied().fold(f64::NEG_INFINITY, f64::max))
+    Interval::new(
+        c.iter().copied().fold(f64::INFINITY, f64::min),
+        c.iter().copied().fold(f64::NEG_INFINITY, f64::max),
+    )
 }
 
 fn sin_interval(a: Interval) -> Interval {
@@ -119,7 +134,15 @@ fn unary(op: UnaryOp, a: Interval) -> Interval {
         UnaryOp::Floor => a.monotone(f64::floor),
         UnaryOp::Ceil => a.monotone(f64::ceil),
         UnaryOp::Round => a.monotone(f64::round_ties_even),
-        UnaryOp::Sign => a.monotone(|v| if v > 0.0 { 1.0 } else if v < 0.0 { -1.0 } else { 0.0 }),
+        UnaryOp::Sign => a.monotone(|v| {
+            if v > 0.0 {
+                1.0
+            } else if v < 0.0 {
+                -1.0
+            } else {
+                0.0
+            }
+        }),
         UnaryOp::Not => {
             if !a.contains(0.0) {
                 Interval::point(0.0)
@@ -206,7 +229,15 @@ fn binary(op: BinaryOp, a: Interval, b: Interval) -> Interval {
             }
         }
         BinaryOp::And | BinaryOp::Or => {
-            let sure = |i: Interval| if !i.contains(0.0) { Some(true) } else if i.lo == 0.0 && i.hi == 0.0 { Some(false) } else { None };
+            let sure = |i: Interval| {
+                if !i.contains(0.0) {
+                    Some(true)
+                } else if i.lo == 0.0 && i.hi == 0.0 {
+                    Some(false)
+                } else {
+                    None
+                }
+            };
             match (op, sure(a), sure(b)) {
                 (BinaryOp::And, Some(false), _) | (BinaryOp::And, _, Some(false)) => truth(false),
                 (BinaryOp::And, Some(true), Some(true)) => truth(true),
@@ -288,9 +319,13 @@ pub enum Bounds {
 /// assert!((max[0] - 1.0).abs() < 0.02 && (min[2] + 1.0).abs() < 0.02);
 /// ```
 pub fn bounds(tape: &Tape, search_min: [f64; 3], search_max: [f64; 3], cell_m: f64) -> Bounds {
+    const LIPSCHITZ: f64 = 2.0;
     let mut slots = Vec::with_capacity(tape.len());
+    let mut point_slots = Vec::with_capacity(tape.len());
     let mut boxes = vec![(search_min, search_max)];
-    let size = (0..3).map(|i| search_max[i] - search_min[i]).fold(0.0, f64::max);
+    let size = (0..3)
+        .map(|i| search_max[i] - search_min[i])
+        .fold(0.0, f64::max);
     let cell_m = cell_m.max(size * 1e-6);
     // Keep boxes that may hold solid; split the largest boxes until they are small. The number
     // of boxes is capped so that a pathological shape cannot run away.
@@ -299,8 +334,31 @@ pub fn bounds(tape: &Tape, search_min: [f64; 3], search_max: [f64; 3], cell_m: f
         let mut next = Vec::with_capacity(boxes.len() * 8);
         let mut split_any = false;
         for (lo, hi) in boxes {
-            let iv = tape.eval_interval([Interval::new(lo[0], hi[0]), Interval::new(lo[1], hi[1]), Interval::new(lo[2], hi[2])], &mut slots);
+            let iv = tape.eval_interval(
+                [
+                    Interval::new(lo[0], hi[0]),
+                    Interval::new(lo[1], hi[1]),
+                    Interval::new(lo[2], hi[2]),
+                ],
+                &mut slots,
+            );
             if iv.lo > 0.0 {
+                continue;
+            }
+            // Intervals are loose for formulas that multiply by a sign (exact capped cones and
+            // cylinders); a signed distance also bounds how far the surface can be from a
+            // sample. Distances of operators such as `twist` or non-uniform `scale` may change
+            // faster than 1 per metre, so the test allows a Lipschitz constant of 2.
+            let center = [
+                0.5 * (lo[0] + hi[0]),
+                0.5 * (lo[1] + hi[1]),
+                0.5 * (lo[2] + hi[2]),
+            ];
+            let half_diagonal = 0.5
+                * ((hi[0] - lo[0]).powi(2) + (hi[1] - lo[1]).powi(2) + (hi[2] - lo[2]).powi(2))
+                    .sqrt();
+            let d = tape.eval_into(center, &mut point_slots);
+            if d > LIPSCHITZ * half_diagonal {
                 continue;
             }
             let extent = (0..3).map(|i| hi[i] - lo[i]).fold(0.0, f64::max);
@@ -310,7 +368,11 @@ pub fn bounds(tape: &Tape, search_min: [f64; 3], search_max: [f64; 3], cell_m: f
                 continue;
             }
             split_any = true;
-            let mid = [0.5 * (lo[0] + hi[0]), 0.5 * (lo[1] + hi[1]), 0.5 * (lo[2] + hi[2])];
+            let mid = [
+                0.5 * (lo[0] + hi[0]),
+                0.5 * (lo[1] + hi[1]),
+                0.5 * (lo[2] + hi[2]),
+            ];
             for corner in 0..8 {
                 let mut a = lo;
                 let mut b = mid;
@@ -339,24 +401,41 @@ pub fn bounds(tape: &Tape, search_min: [f64; 3], search_max: [f64; 3], cell_m: f
             max[i] = max[i].max(hi[i]);
         }
     }
-    let touches = (0..3).any(|i| min[i] <= search_min[i] + 1e-12 || max[i] >= search_max[i] - 1e-12);
-    if touches { Bounds::Unbounded { min, max } } else { Bounds::Finite { min, max } }
+    let touches =
+        (0..3).any(|i| min[i] <= search_min[i] + 1e-12 || max[i] >= search_max[i] - 1e-12);
+    if touches {
+        Bounds::Unbounded { min, max }
+    } else {
+        Bounds::Finite { min, max }
+    }
 }
 
 /// The bounds of a shape within a search volume, in two passes: coarse cells of 1/64 of the
-/// search box, then cells of 1/200 of the coarse extent (about 2 cm for a 4 m shape).
+/// search box, then cells of 1/48 of the coarse extent (about 8 cm for a 4 m shape).
 pub fn shape_bounds(tape: &Tape, search_min: [f64; 3], search_max: [f64; 3]) -> Bounds {
-    let size = (0..3).map(|i| search_max[i] - search_min[i]).fold(0.0, f64::max);
+    let size = (0..3)
+        .map(|i| search_max[i] - search_min[i])
+        .fold(0.0, f64::max);
     match bounds(tape, search_min, search_max, size / 64.0) {
         Bounds::Finite { min, max } => {
             let extent = (0..3).map(|i| max[i] - min[i]).fold(0.0, f64::max);
             let pad = size / 64.0;
             let lo = [min[0] - pad, min[1] - pad, min[2] - pad];
             let hi = [max[0] + pad, max[1] + pad, max[2] + pad];
-            let lo = [lo[0].max(search_min[0]), lo[1].max(search_min[1]), lo[2].max(search_min[2])];
-            let hi = [hi[0].min(search_max[0]), hi[1].min(search_max[1]), hi[2].min(search_max[2])];
-            match bounds(tape, lo, hi, extent / 200.0) {
-                Bounds::Finite { min, max } | Bounds::Unbounded { min, max } => Bounds::Finite { min, max },
+            let lo = [
+                lo[0].max(search_min[0]),
+                lo[1].max(search_min[1]),
+                lo[2].max(search_min[2]),
+            ];
+            let hi = [
+                hi[0].min(search_max[0]),
+                hi[1].min(search_max[1]),
+                hi[2].min(search_max[2]),
+            ];
+            match bounds(tape, lo, hi, extent / 48.0) {
+                Bounds::Finite { min, max } | Bounds::Unbounded { min, max } => {
+                    Bounds::Finite { min, max }
+                }
                 Bounds::Empty => Bounds::Empty,
             }
         }
@@ -371,13 +450,25 @@ mod tests {
 
     #[test]
     fn intervals_contain_samples() {
-        for op in [UnaryOp::Sin, UnaryOp::Cos, UnaryOp::Tan, UnaryOp::Atan, UnaryOp::Exp, UnaryOp::Square, UnaryOp::Abs, UnaryOp::Round] {
+        for op in [
+            UnaryOp::Sin,
+            UnaryOp::Cos,
+            UnaryOp::Tan,
+            UnaryOp::Atan,
+            UnaryOp::Exp,
+            UnaryOp::Square,
+            UnaryOp::Abs,
+            UnaryOp::Round,
+        ] {
             for (lo, hi) in [(-1.0, 0.5), (0.2, 3.7), (-7.0, -2.0), (1.4, 1.8)] {
                 let iv = unary(op, Interval::new(lo, hi));
                 for i in 0..=100 {
                     let x = lo + (hi - lo) * i as f64 / 100.0;
                     let v = crate::ir::eval_unary(op, x);
-                    assert!(v.is_nan() || (iv.lo - 1e-12 <= v && v <= iv.hi + 1e-12), "{op:?} on [{lo}, {hi}] = {iv:?} misses {v} at {x}");
+                    assert!(
+                        v.is_nan() || (iv.lo - 1e-12 <= v && v <= iv.hi + 1e-12),
+                        "{op:?} on [{lo}, {hi}] = {iv:?} misses {v} at {x}"
+                    );
                 }
             }
         }
@@ -392,9 +483,15 @@ mod tests {
         let r = g.unary(UnaryOp::Sqrt, s);
         let half = g.constant(0.5);
         let cylinder = g.binary(BinaryOp::Sub, r, half);
-        assert!(matches!(bounds(&g.tape(cylinder), [-5.0; 3], [5.0; 3], 0.05), Bounds::Unbounded { .. }));
+        assert!(matches!(
+            bounds(&g.tape(cylinder), [-5.0; 3], [5.0; 3], 0.05),
+            Bounds::Unbounded { .. }
+        ));
         let one = g.constant(1.0);
         let nothing = g.binary(BinaryOp::Add, r, one);
-        assert_eq!(bounds(&g.tape(nothing), [-5.0; 3], [5.0; 3], 0.05), Bounds::Empty);
+        assert_eq!(
+            bounds(&g.tape(nothing), [-5.0; 3], [5.0; 3], 0.05),
+            Bounds::Empty
+        );
     }
 }

@@ -526,8 +526,7 @@ fn batch_handles_every_tail_length() {
 }
 
 /// The IR's definitions evaluated in `f32` (what the JIT's exact ops must equal bit for bit),
-/// except that `min`/`max` of zeros of both signs follow IEEE 754-2019 (`min(0, -0) = -0`),
-/// as Cranelift's instructions do.
+/// except for the sign of `min`/`max` of two zeros, which the IR leaves to operand order.
 fn eval_f32(tape: &Tape, p: [f32; 3]) -> f32 {
     let mut s: Vec<f32> = Vec::new();
     for op in &tape.ops {
@@ -552,14 +551,21 @@ fn eval_f32(tape: &Tape, p: [f32; 3]) -> f32 {
                     BinaryOp::Sub => a - b,
                     BinaryOp::Mul => a * b,
                     BinaryOp::Div => a / b,
-                    BinaryOp::Min | BinaryOp::Max if a == 0.0 && b == 0.0 => {
-                        let neg = a.is_sign_negative();
-                        let neg = if op == BinaryOp::Min {
-                            neg || b.is_sign_negative()
+                    // Zeros of both signs compare equal, so which one comes out is the
+                    // instruction's choice: `a < b ? a : b` and `b < a ? a : b`.
+                    BinaryOp::Min if !a.is_nan() && !b.is_nan() => {
+                        if a < b {
+                            a
                         } else {
-                            neg && b.is_sign_negative()
-                        };
-                        if neg { -0.0 } else { 0.0 }
+                            b
+                        }
+                    }
+                    BinaryOp::Max if !a.is_nan() && !b.is_nan() => {
+                        if b < a {
+                            a
+                        } else {
+                            b
+                        }
                     }
                     BinaryOp::Mod => {
                         if b == 0.0 {

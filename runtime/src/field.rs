@@ -56,7 +56,11 @@ impl Aabb {
 
     /// The size along each axis.
     pub fn size(&self) -> Point {
-        [self.max[0] - self.min[0], self.max[1] - self.min[1], self.max[2] - self.min[2]]
+        [
+            self.max[0] - self.min[0],
+            self.max[1] - self.min[1],
+            self.max[2] - self.min[2],
+        ]
     }
 
     /// The centre point.
@@ -71,8 +75,16 @@ impl Aabb {
     /// The box grown by `margin` on every side.
     pub fn expanded(&self, margin: f64) -> Self {
         Aabb {
-            min: [self.min[0] - margin, self.min[1] - margin, self.min[2] - margin],
-            max: [self.max[0] + margin, self.max[1] + margin, self.max[2] + margin],
+            min: [
+                self.min[0] - margin,
+                self.min[1] - margin,
+                self.min[2] - margin,
+            ],
+            max: [
+                self.max[0] + margin,
+                self.max[1] + margin,
+                self.max[2] + margin,
+            ],
         }
     }
 }
@@ -97,7 +109,11 @@ pub struct Sphere {
 
 impl Field for Sphere {
     fn distance(&self, p: Point) -> f64 {
-        let d = [p[0] - self.center[0], p[1] - self.center[1], p[2] - self.center[2]];
+        let d = [
+            p[0] - self.center[0],
+            p[1] - self.center[1],
+            p[2] - self.center[2],
+        ];
         (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt() - self.radius_m
     }
 }

@@ -1,6 +1,47 @@
 //! Flock's swarm runtime: point distribution, assignment, flocking control, simulation, pictures and back ends.
+//!
+//! A shape arrives as a [`Field`] (a signed distance function) with its [`Aabb`]. The runtime
+//! spreads N goal points evenly over its surface ([`distribute`]), assigns drones to them
+//! ([`assign`]), flies them there with a collision-avoiding controller ([`control`]) through a
+//! safety supervisor ([`safety`]) on a simulator ([`sim`]), and reports the flight
+//! ([`mission::fly`]) or draws it ([`picture`]).
+//!
+//! Coordinates are metres, z up, with the origin at the floor's centre; shapes stand above the
+//! floor. Every random choice is seeded, so a run is reproducible.
+//!
+//! ```
+//! use flock_runtime::distribute::{distribute, metrics, DistributeOptions};
+//! use flock_runtime::field::{Aabb, Sphere};
+//! use flock_runtime::mission::{fly, FlyOptions, ShapeSpec};
+//!
+//! let ball = Sphere { center: [0.0, 0.0, 2.5], radius_m: 1.0 };
+//! let bounds = Aabb::new([-1.0, -1.0, 1.5], [1.0, 1.0, 3.5]);
+//!
+//! // 32 evenly spread points on the sphere.
+//! let d = distribute(&ball, &bounds, 32, &DistributeOptions::default()).unwrap();
+//! let m = metrics(&ball, &bounds, &d.points).unwrap();
+//! assert!(m.nn_min_over_d_hex > 0.75 && m.max_abs_sdf_m < 1e-4);
+//!
+//! // Fly 32 simulated Crazyflies there and back.
+//! let shape = ShapeSpec { name: "ball", field: &ball, bounds };
+//! let flight = fly(&[shape], 32, &FlyOptions::default(), &mut |_progress| {}).unwrap();
+//! assert_eq!(flight.report.shapes[0].collisions, 0);
+//! assert!(flight.report.shapes[0].time_to_form_s.is_some());
+//! ```
 #![deny(missing_docs)]
 
+pub mod assign;
+pub mod control;
+pub mod distribute;
 pub mod field;
+pub mod grid;
+pub mod mesh;
+pub mod mission;
+pub mod picture;
+pub mod quad;
+pub mod render;
+pub mod rng;
+pub mod safety;
+pub mod sim;
 
 pub use field::{Aabb, Field, Point};

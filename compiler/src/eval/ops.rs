@@ -750,7 +750,11 @@ pub fn slice(
                 .collect();
             return Ok(Value::str(&text));
         }
-        return Err(interp.error(codes::INDEX, format!("a {} cannot be sliced", v.type_name()), span));
+        return Err(interp.error(
+            codes::INDEX,
+            format!("a {} cannot be sliced", v.type_name()),
+            span,
+        ));
     };
     let len = items.len() as i64;
     let step = step.unwrap_or(1);

@@ -149,11 +149,36 @@ impl Emit<'_, '_> {
     pub fn floor(&mut self, a: Value) -> Value {
         self.b.ins().floor(a)
     }
+    /// NaN-propagating minimum. On vectors: `a < b ? a : b`, which Cranelift matches to one
+    /// `minps`, with the lanes where either operand is NaN set to all ones (a NaN). Three
+    /// instructions instead of the nine of `fmin`, whose extra work orders `-0 < +0`; the IR
+    /// does not order zeros either (`min(0, -0)` is its first operand), so either zero may come
+    /// out. Scalars (the `f64` kernel) use `fmin`, which propagates NaN too.
     pub fn min(&mut self, a: Value, b: Value) -> Value {
-        self.b.ins().fmin(a, b)
+        if !self.is_vector() {
+            return self.b.ins().fmin(a, b);
+        }
+        let lt = self.cmp(FloatCC::LessThan, a, b);
+        let r = self.sel(lt, a, b);
+        self.or_nan(r, a, b)
     }
+
+    /// NaN-propagating maximum: `b < a ? a : b` (one `maxps`) with NaN lanes forced; see
+    /// [`Emit::min`].
     pub fn max(&mut self, a: Value, b: Value) -> Value {
-        self.b.ins().fmax(a, b)
+        if !self.is_vector() {
+            return self.b.ins().fmax(a, b);
+        }
+        let lt = self.cmp(FloatCC::LessThan, b, a);
+        let r = self.sel(lt, a, b);
+        self.or_nan(r, a, b)
+    }
+
+    /// `r`, or all ones (a NaN) in the lanes where `a` or `b` is NaN.
+    fn or_nan(&mut self, r: Value, a: Value, b: Value) -> Value {
+        let un = self.cmp(FloatCC::Unordered, a, b);
+        let un = self.b.ins().bitcast(self.ty, mem(), un.0);
+        self.b.ins().bor(r, un)
     }
 
     /// `a * b + c`, fused where the target has the instruction (used in polynomials only; the
@@ -318,7 +343,6 @@ impl Emit<'_, '_> {
             BinaryOp::Sub => self.sub(a, b),
             BinaryOp::Mul => self.mul(a, b),
             BinaryOp::Div => self.div(a, b),
-            // Cranelift's fmin/fmax return NaN if either operand is NaN, like the IR.
             BinaryOp::Min => self.min(a, b),
             BinaryOp::Max => self.max(a, b),
             BinaryOp::Atan2 => match self.libm() {
@@ -695,13 +719,15 @@ fn axis_index(axis: Axis) -> usize {
 pub(crate) enum Kernel {
     /// `fn(x: f32, y: f32, z: f32) -> f32`
     Scalar,
-    /// `fn(xs: *const f32, ys: *const f32, zs: *const f32, out: *mut f32, n: usize)`
+    /// `fn(xs: *const f32, ys: *const f32, zs: *const f32, out: *mut f32, n: usize)`;
+    /// evaluates the first `n - n % step` points (`step` = 4 x unroll)
     BatchSoa,
     /// `fn(xyz: *const f32, out: *mut f32, n: usize)`, points interleaved
     BatchInterleaved,
     /// `fn(x: f32, y: f32, z: f32, grad: *mut f32) -> f32`
     Grad,
-    /// `fn(xs, ys, zs: *const f32, out, dx, dy, dz: *mut f32, n: usize)`
+    /// `fn(xs, ys, zs: *const f32, out, dx, dy, dz: *mut f32, n: usize)`; the first
+    /// `n - n % 4` points
     GradBatchSoa,
     /// `fn(x: f64, y: f64, z: f64, grad: *mut f64) -> f64`
     GradF64,
@@ -745,42 +771,59 @@ pub(crate) fn build(
     let params = b.block_params(entry).to_vec();
     let ptr = t.ptr();
     match kernel {
+        // Single points are computed in lane 0 of a vector (all lanes hold the point): SSE
+        // and NEON vector instructions cost the same as their scalar forms, Cranelift lowers
+        // scalar float selects (and so min/max) with branches but vector ones with masks, and
+        // scalar and batch results are then the same bit for bit.
         Kernel::Scalar => {
+            let inputs = [0, 1, 2].map(|k| b.ins().splat(F32X4, params[k]));
             let mut e = Emit {
                 b: &mut b,
-                ty: F32,
+                ty: F32X4,
                 fma: t.fma,
                 libm: None,
                 ptr,
             };
-            let v = e.tape(tape, [params[0], params[1], params[2]]);
+            let v = e.tape(tape, inputs);
+            let v = b.ins().extractlane(v, 0);
             b.ins().return_(&[v]);
         }
-        Kernel::Grad | Kernel::GradF64 => {
-            let (ty, lm) = if kernel == Kernel::GradF64 {
-                let lm = libm.map(|l| {
-                    let mut s1 = Signature::new(t.frontend.default_call_conv);
-                    s1.params.push(AbiParam::new(F64));
-                    s1.returns.push(AbiParam::new(F64));
-                    let mut s2 = s1.clone();
-                    s2.params.push(AbiParam::new(F64));
-                    (l, b.import_signature(s1), b.import_signature(s2))
-                });
-                (F64, lm)
-            } else {
-                (F32, None)
-            };
+        Kernel::Grad => {
+            let inputs = [0, 1, 2].map(|k| b.ins().splat(F32X4, params[k]));
             let mut e = Emit {
                 b: &mut b,
-                ty,
+                ty: F32X4,
+                fma: t.fma,
+                libm: None,
+                ptr,
+            };
+            let d = e.tape_dual(tape, inputs);
+            for (i, &g) in d.d.iter().enumerate() {
+                let g = b.ins().extractlane(g, 0);
+                b.ins().store(mem(), g, params[3], 4 * i as i32);
+            }
+            let v = b.ins().extractlane(d.v, 0);
+            b.ins().return_(&[v]);
+        }
+        Kernel::GradF64 => {
+            let lm = libm.map(|l| {
+                let mut s1 = Signature::new(t.frontend.default_call_conv);
+                s1.params.push(AbiParam::new(F64));
+                s1.returns.push(AbiParam::new(F64));
+                let mut s2 = s1.clone();
+                s2.params.push(AbiParam::new(F64));
+                (l, b.import_signature(s1), b.import_signature(s2))
+            });
+            let mut e = Emit {
+                b: &mut b,
+                ty: F64,
                 fma: t.fma,
                 libm: lm,
                 ptr,
             };
             let d = e.tape_dual(tape, [params[0], params[1], params[2]]);
-            let size = ty.bytes() as i32;
             for (i, &g) in d.d.iter().enumerate() {
-                b.ins().store(mem(), g, params[3], size * i as i32);
+                b.ins().store(mem(), g, params[3], 8 * i as i32);
             }
             b.ins().return_(&[d.v]);
         }
@@ -794,21 +837,23 @@ pub(crate) fn build(
 }
 
 /// A counted loop over points: a main loop taking `step` points per iteration with `f32x4`
-/// vectors, then a scalar loop for the remaining `n % step` points.
+/// vectors, then (interleaved kernel only) a loop over the remaining `n % step` points, one
+/// per iteration.
 fn build_loop(b: &mut FunctionBuilder, tape: &Tape, kernel: Kernel, t: &Target, params: &[Value]) {
     let ptr = t.ptr();
     let n = *params.last().expect("loop kernels take n");
-    let unroll = if kernel == Kernel::GradBatchSoa {
-        1
-    } else {
-        t.unroll.max(1)
+    // Interleaved inputs are gathered lane by lane; more than two vectors of them in flight
+    // only spill. Duals are four values per slot: one vector is enough pressure.
+    let unroll = match kernel {
+        Kernel::GradBatchSoa => 1,
+        Kernel::BatchInterleaved => t.unroll.clamp(1, 2),
+        _ => t.unroll.max(1),
     };
     let step = 4 * unroll as i64;
 
     let vec_head = b.create_block();
     let vec_body = b.create_block();
     let tail_head = b.create_block();
-    let tail_body = b.create_block();
     let exit = b.create_block();
     b.append_block_param(vec_head, ptr);
     b.append_block_param(tail_head, ptr);
@@ -838,31 +883,38 @@ fn build_loop(b: &mut FunctionBuilder, tape: &Tape, kernel: Kernel, t: &Target, 
     let next = b.ins().iadd_imm_s(i, step);
     b.ins().jump(vec_head, &[BlockArg::Value(next)]);
 
-    // tail_head(i): if i < n { tail_body } else { exit }
+    // tail_head(i): if i < n { tail_body } else { exit }. The SoA kernels have no tail: the
+    // caller pads the last points to a whole step (see `JitFunction::eval_batch`), which saves
+    // compiling the tape once more.
     b.switch_to_block(tail_head);
     let i = b.block_params(tail_head)[0];
-    let more = b.ins().icmp(IntCC::UnsignedLessThan, i, n);
-    b.ins().brif(more, tail_body, &[], exit, &[]);
-
-    b.switch_to_block(tail_body);
-    {
-        let mut e = Emit {
-            b,
-            ty: F32,
-            fma: t.fma,
-            libm: None,
-            ptr,
-        };
-        emit_points(&mut e, tape, kernel, params, i, 1);
+    if kernel == Kernel::BatchInterleaved {
+        let tail_body = b.create_block();
+        let more = b.ins().icmp(IntCC::UnsignedLessThan, i, n);
+        b.ins().brif(more, tail_body, &[], exit, &[]);
+        b.switch_to_block(tail_body);
+        {
+            let mut e = Emit {
+                b,
+                ty: F32X4,
+                fma: t.fma,
+                libm: None,
+                ptr,
+            };
+            emit_points(&mut e, tape, kernel, params, i, 0);
+        }
+        let next = b.ins().iadd_imm_s(i, 1);
+        b.ins().jump(tail_head, &[BlockArg::Value(next)]);
+    } else {
+        b.ins().jump(exit, &[]);
     }
-    let next = b.ins().iadd_imm_s(i, 1);
-    b.ins().jump(tail_head, &[BlockArg::Value(next)]);
 
     b.switch_to_block(exit);
     b.ins().return_(&[]);
 }
 
-/// Loads `unroll` groups of points starting at point `i`, evaluates them, stores the results.
+/// Loads `unroll` vectors of four points starting at point `i` (or, for `unroll == 0`, the
+/// single point `i` into every lane), evaluates them, stores the results.
 fn emit_points(
     e: &mut Emit,
     tape: &Tape,
@@ -871,30 +923,45 @@ fn emit_points(
     i: Value,
     unroll: usize,
 ) {
-    let ty = e.ty;
-    let lane_bytes = ty.bytes() as i32; // 4 for f32, 16 for f32x4
-    let lanes = ty.lane_count() as i32;
+    let single = unroll == 0;
+    let groups = unroll.max(1);
     // Byte offset of point i in an f32 array.
     let off = e.b.ins().ishl_imm_s(i, 2);
     let addr = |e: &mut Emit, base: Value| e.b.ins().iadd(base, off);
+    let load = |e: &mut Emit, base: Value, offset: i32| {
+        if single {
+            let s = e.b.ins().load(F32, mem(), base, offset);
+            e.b.ins().splat(F32X4, s)
+        } else {
+            e.b.ins().load(F32X4, mem(), base, offset)
+        }
+    };
+    let store = |e: &mut Emit, v: Value, base: Value, offset: i32| {
+        if single {
+            let s = e.b.ins().extractlane(v, 0);
+            e.b.ins().store(mem(), s, base, offset);
+        } else {
+            e.b.ins().store(mem(), v, base, offset);
+        }
+    };
     match kernel {
         Kernel::BatchSoa | Kernel::GradBatchSoa => {
             let bases = [addr(e, params[0]), addr(e, params[1]), addr(e, params[2])];
-            let inputs: Vec<[Value; 3]> = (0..unroll)
-                .map(|u| bases.map(|p| e.b.ins().load(ty, mem(), p, lane_bytes * u as i32)))
+            let inputs: Vec<[Value; 3]> = (0..groups)
+                .map(|u| bases.map(|p| load(e, p, 16 * u as i32)))
                 .collect();
             if kernel == Kernel::BatchSoa {
                 let out = addr(e, params[3]);
                 let vals = e.tape_interleaved(tape, &inputs);
                 for (u, v) in vals.into_iter().enumerate() {
-                    e.b.ins().store(mem(), v, out, lane_bytes * u as i32);
+                    store(e, v, out, 16 * u as i32);
                 }
             } else {
                 let outs = [params[3], params[4], params[5], params[6]].map(|p| addr(e, p));
                 let d = e.tape_dual(tape, inputs[0]);
-                e.b.ins().store(mem(), d.v, outs[0], 0);
+                store(e, d.v, outs[0], 0);
                 for k in 0..3 {
-                    e.b.ins().store(mem(), d.d[k], outs[k + 1], 0);
+                    store(e, d.d[k], outs[k + 1], 0);
                 }
             }
         }
@@ -902,30 +969,28 @@ fn emit_points(
             // Point i starts at byte 12 i.
             let off3 = e.b.ins().imul_imm_s(off, 3);
             let base = e.b.ins().iadd(params[0], off3);
-            let inputs: Vec<[Value; 3]> = (0..unroll)
+            let lanes = if single { 1 } else { 4 };
+            let inputs: Vec<[Value; 3]> = (0..groups)
                 .map(|u| {
-                    let mut xyz = [Value::from_u32(0); 3];
-                    for (k, slot) in xyz.iter_mut().enumerate() {
-                        let at = |lane: i32| 12 * (lanes * u as i32 + lane) + 4 * k as i32;
-                        *slot = if lanes == 1 {
-                            e.b.ins().load(F32, mem(), base, at(0))
-                        } else {
-                            let first = e.b.ins().load(F32, mem(), base, at(0));
-                            let mut v = e.b.ins().scalar_to_vector(F32X4, first);
-                            for lane in 1..lanes {
-                                let s = e.b.ins().load(F32, mem(), base, at(lane));
-                                v = e.b.ins().insertlane(v, s, lane as u8);
-                            }
-                            v
-                        };
-                    }
-                    xyz
+                    [0, 1, 2].map(|k| {
+                        let at = |lane: i32| 12 * (lanes * u as i32 + lane) + 4 * k;
+                        if single {
+                            return load(e, base, at(0));
+                        }
+                        let first = e.b.ins().load(F32, mem(), base, at(0));
+                        let mut v = e.b.ins().scalar_to_vector(F32X4, first);
+                        for lane in 1..lanes {
+                            let s = e.b.ins().load(F32, mem(), base, at(lane));
+                            v = e.b.ins().insertlane(v, s, lane as u8);
+                        }
+                        v
+                    })
                 })
                 .collect();
             let out = e.b.ins().iadd(params[1], off);
             let vals = e.tape_interleaved(tape, &inputs);
             for (u, v) in vals.into_iter().enumerate() {
-                e.b.ins().store(mem(), v, out, lane_bytes * u as i32);
+                store(e, v, out, 16 * u as i32);
             }
         }
         Kernel::Scalar | Kernel::Grad | Kernel::GradF64 => unreachable!("not a loop kernel"),

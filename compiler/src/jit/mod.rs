@@ -42,9 +42,12 @@
 //!
 //! # Accuracy
 //! The `f32` kernels compute every tape operation in `f32`. Arithmetic, `sqrt`, `abs`,
-//! `min`/`max` (NaN-propagating, like the IR), `floor`/`ceil`/`round` (half to even) and the
-//! comparisons are single Cranelift instructions, correctly rounded, so they differ from the
-//! `f64` interpreter only by the rounding of `f32`. The transcendental functions are inline
+//! `min`/`max` (NaN-propagating, like the IR; of `+0` and `-0` either may come out),
+//! `floor`/`ceil`/`round` (half to even) and the comparisons are exact instructions, so they
+//! equal the IR's definitions evaluated in `f32` bit for bit and differ from the `f64`
+//! interpreter only by the rounding of `f32` (and by overflow: `mod` of a huge quotient).
+//! Single points are evaluated in one lane of the same vector code as the batch kernels, so
+//! [`JitFunction::eval`] and [`JitFunction::eval_batch`] agree bit for bit. The transcendental functions are inline
 //! polynomial approximations whose error bounds are documented in `math.rs`: 2-3 ulp (pow:
 //! more for results with large exponents). The `f64` kernel calls `libm` for the
 //! transcendentals and agrees with [`Tape::eval_grad`](crate::ir::Tape::eval_grad) to rounding.
@@ -79,6 +82,10 @@ pub use object::{c_header, clif_text, compile_object};
 
 /// Vectors of four lanes evaluated per iteration of the batch loop.
 const UNROLL: usize = 4;
+/// Points per iteration of the value batch kernel.
+const STEP: usize = 4 * UNROLL;
+/// Points per iteration of the gradient batch kernel (one vector of duals).
+const GRAD_STEP: usize = 4;
 
 /// Why a tape could not be compiled.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
@@ -135,6 +142,27 @@ type GradF64Fn = unsafe extern "C" fn(f64, f64, f64, *mut f64) -> f64;
 ///
 /// All kernels are pure functions of their arguments, so one `JitFunction` can be shared by
 /// any number of threads. The code is freed when it is dropped.
+///
+/// ```
+/// use flock_compiler::ir::{Axis, BinaryOp, Graph, UnaryOp};
+/// use flock_compiler::jit::JitFunction;
+///
+/// // |x| - 1, a slab of half-width 1
+/// let mut g = Graph::new();
+/// let x = g.input(Axis::X);
+/// let ax = g.unary(UnaryOp::Abs, x);
+/// let one = g.constant(1.0);
+/// let d = g.binary(BinaryOp::Sub, ax, one);
+/// let f = JitFunction::new(&g.tape(d))?;
+///
+/// assert_eq!(f.eval(-3.0, 7.0, 7.0), 2.0);
+/// assert_eq!(f.eval_grad(-3.0, 0.0, 0.0), (2.0, [-1.0, 0.0, 0.0]));
+/// let xs: Vec<f32> = (0..37).map(|i| i as f32).collect();
+/// let mut out = vec![0.0; 37];
+/// f.eval_batch(&xs, &xs, &xs, &mut out);
+/// assert_eq!(out[36], 35.0);
+/// # Ok::<(), flock_compiler::jit::JitError>(())
+/// ```
 pub struct JitFunction {
     module: ManuallyDrop<JITModule>,
     scalar: ScalarFn,
@@ -339,9 +367,30 @@ impl JitFunction {
             ys.len(),
             zs.len()
         );
-        // SAFETY: the kernel reads `n` floats from each input and writes `n` floats to `out`,
-        // all of which the slices own; `out` does not alias the inputs (`&mut`).
-        unsafe { (self.batch)(xs.as_ptr(), ys.as_ptr(), zs.as_ptr(), out.as_mut_ptr(), n) }
+        let main = n - n % STEP;
+        // SAFETY: the kernel reads `main <= n` floats from each input and writes as many to
+        // `out`, all of which the slices own; `out` does not alias the inputs (`&mut`).
+        unsafe {
+            (self.batch)(
+                xs.as_ptr(),
+                ys.as_ptr(),
+                zs.as_ptr(),
+                out.as_mut_ptr(),
+                main,
+            )
+        }
+        if main < n {
+            // The last `n % STEP` points, padded to one step (the kernel has no tail loop).
+            let rest = n - main;
+            let mut buf = [[0.0f32; STEP]; 4];
+            for (b, src) in buf.iter_mut().zip([xs, ys, zs]) {
+                b[..rest].copy_from_slice(&src[main..]);
+            }
+            let [bx, by, bz, bo] = &mut buf;
+            // SAFETY: as above, on four local arrays of exactly `STEP` floats.
+            unsafe { (self.batch)(bx.as_ptr(), by.as_ptr(), bz.as_ptr(), bo.as_mut_ptr(), STEP) }
+            out[main..].copy_from_slice(&bo[..rest]);
+        }
     }
 
     /// The value and gradient `[d/dx, d/dy, d/dz]` at one point, by forward-mode
@@ -374,8 +423,9 @@ impl JitFunction {
                 .all(|&l| l == n),
             "eval_grad_batch: all slices must have the length of `out` ({n})"
         );
-        // SAFETY: the kernel reads `n` floats from each input and writes `n` floats to each
-        // output; the outputs are distinct `&mut` slices, so nothing aliases.
+        let main = n - n % GRAD_STEP;
+        // SAFETY: the kernel reads `main <= n` floats from each input and writes as many to
+        // each output; the outputs are distinct `&mut` slices, so nothing aliases.
         unsafe {
             (self.grad_batch)(
                 xs.as_ptr(),
@@ -385,8 +435,14 @@ impl JitFunction {
                 dx.as_mut_ptr(),
                 dy.as_mut_ptr(),
                 dz.as_mut_ptr(),
-                n,
+                main,
             )
+        }
+        // The last `n % 4` points, one at a time.
+        for i in main..n {
+            let (v, g) = self.eval_grad(xs[i], ys[i], zs[i]);
+            out[i] = v;
+            [dx[i], dy[i], dz[i]] = g;
         }
     }
 
@@ -398,5 +454,37 @@ impl JitFunction {
         // calls only the pure `libm` wrappers of this module.
         let v = unsafe { (self.grad_f64)(p[0], p[1], p[2], g.as_mut_ptr()) };
         (v, g)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::ir::{Axis, TapeOp, UnaryOp};
+
+    /// W^X: the page holding the generated code is executable and not writable.
+    #[test]
+    #[cfg(target_os = "linux")]
+    fn code_pages_are_not_writable() {
+        let tape = Tape {
+            ops: vec![TapeOp::Input(Axis::X), TapeOp::Unary(UnaryOp::Sin, 0)],
+        };
+        let f = JitFunction::new(&tape).expect("compiles");
+        let addr = f.scalar as usize;
+        let maps = std::fs::read_to_string("/proc/self/maps").expect("/proc/self/maps");
+        let perms = maps
+            .lines()
+            .find_map(|line| {
+                let (range, rest) = line.split_once(' ')?;
+                let (lo, hi) = range.split_once('-')?;
+                let (lo, hi) = (
+                    usize::from_str_radix(lo, 16).ok()?,
+                    usize::from_str_radix(hi, 16).ok()?,
+                );
+                (lo <= addr && addr < hi).then(|| rest[..4].to_string())
+            })
+            .expect("the code is mapped");
+        assert!(perms.starts_with("r-x"), "code mapped {perms}");
+        assert!((f.eval(1.0, 0.0, 0.0) - 1f32.sin()).abs() < 1e-7);
     }
 }

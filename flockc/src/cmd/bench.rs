@@ -53,7 +53,10 @@ pub fn run(args: Args) -> anyhow::Result<Status> {
     let shape = match flock_stdlib::compile(&loaded.source, &loaded.name) {
         Ok(s) => s,
         Err(d) => {
-            crate::report::print_human(&d, &flock_compiler::SourceFile::new(loaded.name.clone(), loaded.source.clone()));
+            crate::report::print_human(
+                &d,
+                &flock_compiler::SourceFile::new(loaded.name.clone(), loaded.source.clone()),
+            );
             return Ok(Status::Errors);
         }
     };
@@ -63,13 +66,21 @@ pub fn run(args: Args) -> anyhow::Result<Status> {
     let jit_ms = jit_start.elapsed().as_secs_f64() * 1e3;
 
     // A grid over [-1.5, 1.5]^3 scaled to the shape's bounds when they are known.
-    let (lo, hi) = match flock_compiler::interval::shape_bounds(&shape.tape, [-50.0, -50.0, -50.0], [50.0, 50.0, 50.0]) {
+    let (lo, hi) = match flock_compiler::interval::shape_bounds(
+        &shape.tape,
+        [-50.0, -50.0, -50.0],
+        [50.0, 50.0, 50.0],
+    ) {
         flock_compiler::interval::Bounds::Finite { min, max } => (min, max),
         _ => ([-1.5; 3], [1.5; 3]),
     };
     let side = (args.points as f64).cbrt().ceil().max(2.0) as usize;
     let n = side * side * side;
-    let (mut xs, mut ys, mut zs) = (Vec::with_capacity(n), Vec::with_capacity(n), Vec::with_capacity(n));
+    let (mut xs, mut ys, mut zs) = (
+        Vec::with_capacity(n),
+        Vec::with_capacity(n),
+        Vec::with_capacity(n),
+    );
     for i in 0..side {
         for j in 0..side {
             for k in 0..side {
@@ -96,7 +107,12 @@ pub fn run(args: Args) -> anyhow::Result<Status> {
     } else {
         let chunk = n.div_ceil(threads);
         std::thread::scope(|s| {
-            for (((o, x), y), z) in out.chunks_mut(chunk).zip(xs.chunks(chunk)).zip(ys.chunks(chunk)).zip(zs.chunks(chunk)) {
+            for (((o, x), y), z) in out
+                .chunks_mut(chunk)
+                .zip(xs.chunks(chunk))
+                .zip(ys.chunks(chunk))
+                .zip(zs.chunks(chunk))
+            {
                 let jit = &jit;
                 s.spawn(move || jit.eval_batch(x, y, z, o));
             }
@@ -117,7 +133,10 @@ pub fn run(args: Args) -> anyhow::Result<Status> {
     let t = Instant::now();
     let mut iacc = 0.0;
     for i in (0..n).step_by(n / sample) {
-        iacc += shape.tape.eval_into([f64::from(xs[i]), f64::from(ys[i]), f64::from(zs[i])], &mut slots);
+        iacc += shape.tape.eval_into(
+            [f64::from(xs[i]), f64::from(ys[i]), f64::from(zs[i])],
+            &mut slots,
+        );
     }
     let interp_s = t.elapsed().as_secs_f64();
     let interp_n = n.div_ceil(n / sample);
@@ -139,8 +158,14 @@ pub fn run(args: Args) -> anyhow::Result<Status> {
     match args.format {
         Format::Json => println!("{}", serde_json::to_string_pretty(&r)?),
         Format::Human => {
-            println!("{}: {} instructions, {} points, {} thread(s)", r.file, r.tape_len, r.points, r.threads);
-            println!("  compile      {:>10.3} ms  (parse + evaluate + optimise + JIT; JIT alone {:.3} ms)", r.compile_ms, r.jit_ms);
+            println!(
+                "{}: {} instructions, {} points, {} thread(s)",
+                r.file, r.tape_len, r.points, r.threads
+            );
+            println!(
+                "  compile      {:>10.3} ms  (parse + evaluate + optimise + JIT; JIT alone {:.3} ms)",
+                r.compile_ms, r.jit_ms
+            );
             println!("  scalar       {:>10.1} Mpts/s", r.scalar_mpts);
             println!("  batch (SIMD) {:>10.1} Mpts/s", r.batch_mpts);
             println!("  gradient     {:>10.1} Mpts/s", r.grad_mpts);

@@ -4,7 +4,11 @@ mod bench;
 mod check;
 mod compile;
 mod eval;
+mod fly;
 mod fmt;
+mod mesh;
+mod render;
+mod shape;
 mod shapes;
 
 use clap::Subcommand;
@@ -40,8 +44,35 @@ pub enum Command {
     )]
     Compile(compile::Args),
     /// Measure compile time and evaluation speed of the native kernels and the interpreter.
-    #[command(after_help = "Examples:\n  flockc bench pawn\n  flockc bench shape.flock --points 1000000 --format json")]
+    #[command(
+        after_help = "Examples:\n  flockc bench pawn\n  flockc bench shape.flock --points 1000000 --format json"
+    )]
     Bench(bench::Args),
+    /// Render a picture of a shape (sphere-traced, shaded), or of drones over it.
+    #[command(
+        after_help = "Examples:\n  flockc render pawn -o pawn.png\n  flockc render pawn --view front --size 1024x1024\n  flockc render pawn --drones points.csv -o show.png"
+    )]
+    Render(render::Args),
+    /// Print (or write as PNG) a cross-section of a shape.
+    #[command(
+        after_help = "Examples:\n  flockc slice pawn --axis z --at 1.0\n  flockc slice pawn --axis y -o section.png"
+    )]
+    Slice(render::SliceArgs),
+    /// Write a watertight triangle mesh (.stl, .obj or .ply).
+    #[command(
+        after_help = "Examples:\n  flockc mesh pawn -o pawn.stl\n  flockc mesh shape.flock -o shape.ply --step 0.01"
+    )]
+    Mesh(mesh::Args),
+    /// Spread N points evenly over a shape's surface and print the uniformity metrics.
+    #[command(
+        after_help = "Examples:\n  flockc distribute pawn -n 64\n  flockc distribute sphere -n 1000 -o points.csv\n  flockc distribute sphere -n 64 --method paper"
+    )]
+    Distribute(fly::DistributeArgs),
+    /// Fly a simulated swarm: take off, form each shape in turn, hold, land; report and draw it.
+    #[command(
+        after_help = "Examples:\n  flockc fly stdlib/shapes/pawn.flock -n 64 --gif pawn.gif\n  flockc fly sphere cube pawn -n 256 --report report.json\n  flockc fly saturn -n 1000 --model point --png saturn.png\n  flockc fly pawn -n 16 --model quad --controller apf"
+    )]
+    Fly(fly::Args),
 }
 
 /// Runs a subcommand.
@@ -53,6 +84,11 @@ pub fn run(command: Command) -> anyhow::Result<Status> {
         Command::Shapes(a) => shapes::run(a),
         Command::Compile(a) => compile::run(a),
         Command::Bench(a) => bench::run(a),
+        Command::Render(a) => render::run(a),
+        Command::Slice(a) => render::run_slice(a),
+        Command::Mesh(a) => mesh::run(a),
+        Command::Distribute(a) => fly::run_distribute(a),
+        Command::Fly(a) => fly::run(a),
     }
 }
 

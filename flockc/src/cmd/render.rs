@@ -1,0 +1,165 @@
+//! `flockc render FILE -o OUT.png` and `flockc slice FILE --axis z --at 0`
+
+use std::path::Path;
+
+use anyhow::Context as _;
+use flock_runtime::render::{self, Axis, RenderOptions, View};
+
+use super::shape;
+use crate::Status;
+
+/// Arguments of `flockc render`.
+#[derive(clap::Args)]
+pub struct Args {
+    /// The program (a path, `-`, or a library shape name).
+    #[arg(value_name = "FILE")]
+    file: String,
+    /// The PNG to write.
+    #[arg(short, long, value_name = "OUT.png", default_value = "shape.png")]
+    output: String,
+    /// Picture size in pixels.
+    #[arg(long, value_name = "WxH", default_value = "800x600")]
+    size: String,
+    /// Camera direction: iso, front, side or top.
+    #[arg(long, default_value = "iso")]
+    view: String,
+    /// Draw drones from a points file (`x,y,z` per line) as glowing dots over a night sky.
+    #[arg(long, value_name = "POINTS.csv")]
+    drones: Option<String>,
+    /// Bounds `x0,y0,z0,x1,y1,z1` instead of the computed ones.
+    #[arg(long, value_name = "BOX", allow_hyphen_values = true)]
+    bounds: Option<String>,
+    /// Also print a small ASCII preview to the terminal.
+    #[arg(long)]
+    ascii: bool,
+}
+
+/// Parses `WxH`.
+pub fn parse_size(text: &str) -> anyhow::Result<(u32, u32)> {
+    let (w, h) = text
+        .split_once(['x', 'X'])
+        .with_context(|| format!("`--size {text}`: expected `WIDTHxHEIGHT`, e.g. `800x600`"))?;
+    let w: u32 = w
+        .trim()
+        .parse()
+        .with_context(|| format!("`--size {text}`: bad width"))?;
+    let h: u32 = h
+        .trim()
+        .parse()
+        .with_context(|| format!("`--size {text}`: bad height"))?;
+    if !(8..=8192).contains(&w) || !(8..=8192).contains(&h) {
+        anyhow::bail!("`--size {text}`: width and height must be between 8 and 8192");
+    }
+    Ok((w, h))
+}
+
+/// Reads a points file: one `x,y,z` per line; blank lines and `#` comments are ignored; a header
+/// line that is not numbers is skipped.
+pub fn read_points(path: &str) -> anyhow::Result<Vec<[f64; 3]>> {
+    let text = std::fs::read_to_string(path).with_context(|| format!("reading {path}"))?;
+    let mut out = Vec::new();
+    for (i, line) in text.lines().enumerate() {
+        let t = line.split('#').next().unwrap_or("").trim();
+        if t.is_empty() {
+            continue;
+        }
+        let v: Result<Vec<f64>, _> = t
+            .split(',')
+            .take(3)
+            .map(|s| s.trim().parse::<f64>())
+            .collect();
+        match v {
+            Ok(v) if v.len() == 3 && v.iter().all(|x| x.is_finite()) => {
+                out.push([v[0], v[1], v[2]])
+            }
+            _ if i == 0 => continue,
+            _ => anyhow::bail!("{path}:{}: expected `x,y,z`, found `{t}`", i + 1),
+        }
+    }
+    Ok(out)
+}
+
+/// Renders the shape.
+pub fn run(args: Args) -> anyhow::Result<Status> {
+    let s = match shape::load(&args.file, args.bounds.as_deref(), true)? {
+        Ok(s) => s,
+        Err(status) => return Ok(status),
+    };
+    let (width, height) = parse_size(&args.size)?;
+    let view: View = args
+        .view
+        .parse()
+        .map_err(|e| anyhow::anyhow!("`--view {}`: {e}", args.view))?;
+    let drones = args.drones.as_deref().map(read_points).transpose()?;
+    let options = RenderOptions {
+        width,
+        height,
+        view,
+        drones,
+        ..RenderOptions::default()
+    };
+    let start = std::time::Instant::now();
+    let img = render::render(&s.field, s.bounds, &options);
+    let ms = start.elapsed().as_secs_f64() * 1e3;
+    render::write_png(&img, Path::new(&args.output))
+        .with_context(|| format!("writing {}", args.output))?;
+    if args.ascii {
+        println!("{}", render::render_ascii(&s.field, s.bounds, 64, 28));
+    }
+    let b = s.bounds;
+    eprintln!(
+        "wrote {} ({width}x{height}, {ms:.0} ms); bounds {:.2},{:.2},{:.2} to {:.2},{:.2},{:.2} m",
+        args.output, b.min[0], b.min[1], b.min[2], b.max[0], b.max[1], b.max[2]
+    );
+    Ok(Status::Ok)
+}
+
+/// Arguments of `flockc slice`.
+#[derive(clap::Args)]
+pub struct SliceArgs {
+    /// The program (a path, `-`, or a library shape name).
+    #[arg(value_name = "FILE")]
+    file: String,
+    /// The axis normal to the cross-section: x, y or z.
+    #[arg(long, default_value = "z")]
+    axis: String,
+    /// Where along the axis, metres (default: the middle of the shape).
+    #[arg(long, allow_hyphen_values = true)]
+    at: Option<f64>,
+    /// Write a PNG instead of printing ASCII.
+    #[arg(short, long, value_name = "OUT.png")]
+    output: Option<String>,
+    /// Bounds `x0,y0,z0,x1,y1,z1` instead of the computed ones.
+    #[arg(long, value_name = "BOX", allow_hyphen_values = true)]
+    bounds: Option<String>,
+}
+
+/// Prints or writes a cross-section.
+pub fn run_slice(args: SliceArgs) -> anyhow::Result<Status> {
+    let s = match shape::load(&args.file, args.bounds.as_deref(), true)? {
+        Ok(s) => s,
+        Err(status) => return Ok(status),
+    };
+    let (axis, index) = match args.axis.to_ascii_lowercase().as_str() {
+        "x" => (Axis::X, 0),
+        "y" => (Axis::Y, 1),
+        "z" => (Axis::Z, 2),
+        other => anyhow::bail!("`--axis {other}`: expected x, y or z"),
+    };
+    let at = args
+        .at
+        .unwrap_or(0.5 * (s.bounds.min[index] + s.bounds.max[index]));
+    let bounds = s.bounds.expanded(0.1);
+    match args.output {
+        Some(out) => {
+            render::slice_png(&s.field, bounds, axis, at, 512, 512, Path::new(&out))
+                .with_context(|| format!("writing {out}"))?;
+            eprintln!("wrote {out}");
+        }
+        None => print!(
+            "{}",
+            render::slice_ascii(&s.field, bounds, axis, at, 72, 36)
+        ),
+    }
+    Ok(Status::Ok)
+}

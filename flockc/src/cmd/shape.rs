@@ -1,0 +1,106 @@
+//! Loading a program as a runtime field with bounds: shared by render, mesh, slice, distribute
+//! and fly.
+
+use anyhow::bail;
+use flock_compiler::interval::{Bounds, shape_bounds};
+use flock_runtime::Aabb;
+
+use super::{Loaded, load_and_compile};
+use crate::Status;
+use crate::field::CompiledField;
+
+/// The volume searched for a shape's bounds: the flight area, metres.
+pub const SEARCH_MIN: [f64; 3] = [-40.0, -40.0, -10.0];
+/// The far corner of the search volume.
+pub const SEARCH_MAX: [f64; 3] = [40.0, 40.0, 40.0];
+
+/// A compiled shape ready for the runtime.
+pub struct FieldShape {
+    /// The source and compiled program.
+    pub loaded: Loaded,
+    /// The distance field.
+    pub field: CompiledField,
+    /// A box containing the solid.
+    pub bounds: Aabb,
+    /// The shape's name for reports: the library name or the file stem.
+    pub name: String,
+}
+
+/// Parses `x0,y0,z0,x1,y1,z1`.
+pub fn parse_bounds(text: &str) -> anyhow::Result<Aabb> {
+    let v: Vec<f64> = text
+        .split(',')
+        .map(|s| s.trim().parse::<f64>())
+        .collect::<Result<_, _>>()
+        .map_err(|_| {
+            anyhow::anyhow!("`--bounds {text}`: expected six numbers `x0,y0,z0,x1,y1,z1`")
+        })?;
+    if v.len() != 6
+        || v.iter().any(|x| !x.is_finite())
+        || v[0] >= v[3]
+        || v[1] >= v[4]
+        || v[2] >= v[5]
+    {
+        bail!(
+            "`--bounds {text}`: expected six finite numbers `x0,y0,z0,x1,y1,z1` with each minimum below its maximum"
+        );
+    }
+    Ok(Aabb::new([v[0], v[1], v[2]], [v[3], v[4], v[5]]))
+}
+
+/// Compiles `arg` and finds its bounds (interval arithmetic on the tape), unless given.
+pub fn load(
+    arg: &str,
+    bounds: Option<&str>,
+    use_jit: bool,
+) -> anyhow::Result<Result<FieldShape, Status>> {
+    let loaded = match load_and_compile(arg)? {
+        Ok(l) => l,
+        Err(s) => return Ok(Err(s)),
+    };
+    let name = std::path::Path::new(arg)
+        .file_stem()
+        .and_then(|s| s.to_str())
+        .unwrap_or(arg)
+        .to_string();
+    let bounds = match bounds {
+        Some(text) => parse_bounds(text)?,
+        None => match shape_bounds(&loaded.shape.tape, SEARCH_MIN, SEARCH_MAX) {
+            Bounds::Finite { min, max } => Aabb::new(min, max),
+            Bounds::Unbounded { .. } => bail!(
+                "`{}` is unbounded: it reaches beyond the flight volume {:?} to {:?}\nhint: intersect it with a box or slab (e.g. `f = f & box(4)` or `f & slab(z0=0.5, z1=4)`), or pass `--bounds x0,y0,z0,x1,y1,z1`",
+                loaded.file.name,
+                SEARCH_MIN,
+                SEARCH_MAX
+            ),
+            Bounds::Empty => bail!(
+                "`{}` has no inside within the flight volume: every distance is positive\nhint: check signs (`a - b` removes b from a) and sizes, or pass `--bounds`",
+                loaded.file.name
+            ),
+        },
+    };
+    let (field, warning) = CompiledField::new(loaded.shape.tape.clone(), use_jit);
+    if let Some(w) = warning {
+        eprintln!("warning: {w}");
+    }
+    Ok(Ok(FieldShape {
+        loaded,
+        field,
+        bounds,
+        name,
+    }))
+}
+
+/// A progress bar on standard error (hidden when it is not a terminal).
+pub fn progress_bar(len: u64, message: &str) -> indicatif::ProgressBar {
+    let bar = indicatif::ProgressBar::new(len);
+    bar.set_style(
+        indicatif::ProgressStyle::with_template(
+            "{msg:>10} [{bar:40.cyan/blue}] {percent:>3}% {elapsed_precise} {wide_msg}",
+        )
+        .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar())
+        .progress_chars("=> "),
+    );
+    bar.set_message(message.to_string());
+    bar
+}

@@ -1,0 +1,921 @@
+//! Exactly N points on the surface of a field, as evenly spread as possible.
+//!
+//! The default method, [`Method::Even`], runs in three stages:
+//!
+//! 1. **Surface samples.** Jittered-grid points fill the bounds; each is projected onto the
+//!    surface with Newton steps `p -= f(p) ∇f / |∇f|²` and kept if it converges. The same points
+//!    estimate the surface area: the fraction that starts inside a thin shell `|f|/|∇f| < ε`,
+//!    times the volume, over `2ε`.
+//! 2. **Weighted sample elimination** (Yuksel 2015) picks exactly N of about 5N samples, removing
+//!    the most crowded sample first, which gives blue-noise spacing without a radius to tune.
+//! 3. **Surface-constrained repulsion** (after Witkin and Heckbert 1994): each point is pushed
+//!    away from neighbours closer than 1.5 `d_hex`, moved in the tangent plane and re-projected,
+//!    with a shrinking step.
+//!
+//! [`Method::Paper`] reproduces FlockGPT's pipeline as the baseline to beat.
+
+use crate::field::{Aabb, Field, Point};
+use crate::grid::{Grid, dist2};
+use crate::rng::Rng;
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+use std::cmp::Ordering;
+use std::collections::BinaryHeap;
+
+/// How to place the points.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Method {
+    /// Samples, weighted sample elimination, then surface repulsion (the default).
+    #[default]
+    Even,
+    /// FlockGPT's pipeline: 1000 random points, projection, k-means to N, a final descent.
+    Paper,
+}
+
+/// Options for [`distribute`].
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct DistributeOptions {
+    /// The placement method (default [`Method::Even`]).
+    pub method: Method,
+    /// The random seed (default 0); the same seed always gives the same points.
+    pub seed: u64,
+    /// The minimum spacing the drones need, in metres; if the surface is too small to hold N
+    /// drones this far apart, [`distribute`] fails with [`DistributeError::TooSmall`].
+    /// Default: none (no check).
+    pub min_spacing_m: Option<f64>,
+    /// Repulsion iterations for [`Method::Even`]; `None` picks by N (default).
+    pub relax_iterations: Option<usize>,
+}
+
+impl Default for DistributeOptions {
+    fn default() -> Self {
+        DistributeOptions {
+            method: Method::Even,
+            seed: 0,
+            min_spacing_m: None,
+            relax_iterations: None,
+        }
+    }
+}
+
+/// Why points could not be distributed.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum DistributeError {
+    /// Zero points were asked for.
+    #[error("cannot distribute zero drones")]
+    NoDrones,
+    /// More points were asked for than [`MAX_POINTS`].
+    #[error("cannot distribute {0} drones; the limit is {MAX_POINTS}")]
+    TooMany(usize),
+    /// The bounds are empty, inverted or not finite.
+    #[error("the shape's bounds are empty or not finite")]
+    BadBounds,
+    /// No sample converged onto the surface inside the bounds.
+    #[error("the shape has no surface inside its bounds")]
+    NoSurface,
+    /// The surface is too small for N drones at the minimum spacing.
+    #[error(
+        "the shape's surface ({area_m2:.3} m²) cannot hold {drones} drones {spacing_m} m apart; \
+         scale it by {scale:.3} or more"
+    )]
+    TooSmall {
+        /// The estimated surface area.
+        area_m2: f64,
+        /// The number of drones asked for.
+        drones: usize,
+        /// The minimum spacing asked for.
+        spacing_m: f64,
+        /// The uniform scale factor that would make the surface just large enough.
+        scale: f64,
+    },
+}
+
+/// The most points [`distribute`] places (memory and time grow linearly; 200 000 takes about a
+/// minute on two cores).
+pub const MAX_POINTS: usize = 200_000;
+
+/// Points on a surface together with the surface's estimated area.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SurfaceSamples {
+    /// Points on the surface, `|f| < 1e-6 × size`, in random order.
+    pub points: Vec<Point>,
+    /// The estimated surface area in m².
+    pub area_m2: f64,
+}
+
+/// The result of [`distribute`].
+#[derive(Clone, Debug, PartialEq)]
+pub struct Distribution {
+    /// Exactly N points on the surface.
+    pub points: Vec<Point>,
+    /// The estimated surface area in m².
+    pub area_m2: f64,
+}
+
+/// The ideal hexagonal spacing for `n` points on area `area_m2`: `sqrt(2A / (√3 N))`.
+pub fn d_hex_m(area_m2: f64, n: usize) -> f64 {
+    (2.0 * area_m2 / (3f64.sqrt() * n.max(1) as f64)).sqrt()
+}
+
+/// The largest extent of the bounds, the "size" that tolerances are relative to.
+pub fn shape_size_m(bounds: &Aabb) -> f64 {
+    let s = bounds.size();
+    s[0].max(s[1]).max(s[2])
+}
+
+fn valid_bounds(bounds: &Aabb) -> bool {
+    let s = bounds.size();
+    let finite = bounds
+        .min
+        .iter()
+        .chain(bounds.max.iter())
+        .all(|v| v.is_finite());
+    finite && s.iter().all(|v| *v >= 0.0) && shape_size_m(bounds) > 0.0
+}
+
+/// Projects `p` onto the surface with Newton steps; `None` if it does not converge to within
+/// `tol_m` in `steps` steps.
+pub fn project(
+    field: &dyn Field,
+    mut p: Point,
+    tol_m: f64,
+    steps: usize,
+    max_step_m: f64,
+) -> Option<Point> {
+    for _ in 0..steps {
+        let (f, g) = field.distance_and_gradient(p);
+        if !f.is_finite() {
+            return None;
+        }
+        if f.abs() < tol_m {
+            return Some(p);
+        }
+        let gg = g[0] * g[0] + g[1] * g[1] + g[2] * g[2];
+        if !(gg.is_finite() && gg > 1e-18) {
+            return None;
+        }
+        let mut s = f / gg;
+        let len = s.abs() * gg.sqrt();
+        if len > max_step_m {
+            s *= max_step_m / len;
+        }
+        for a in 0..3 {
+            p[a] -= s * g[a];
+        }
+    }
+    let f = field.distance(p);
+    (f.abs() < tol_m).then_some(p)
+}
+
+fn inside(b: &Aabb, p: Point) -> bool {
+    (0..3).all(|a| p[a] >= b.min[a] && p[a] <= b.max[a])
+}
+
+/// About `count` points on the surface of `field` within `bounds`, and the surface area.
+///
+/// Jittered-grid points in the bounds are projected onto the surface; the area comes from the
+/// share of those points that start in a thin shell around it.
+pub fn surface_samples(
+    field: &dyn Field,
+    bounds: &Aabb,
+    count: usize,
+    seed: u64,
+) -> Result<SurfaceSamples, DistributeError> {
+    if !valid_bounds(bounds) {
+        return Err(DistributeError::BadBounds);
+    }
+    let size = shape_size_m(bounds);
+    // A flat shape's bounds may be zero thick: give every axis some room. The box then grows by
+    // two sample spacings so the whole shell used for the area estimate lies inside it.
+    let base = {
+        let mut b = bounds.expanded(0.01 * size);
+        for a in 0..3 {
+            let c = 0.5 * (b.min[a] + b.max[a]);
+            let half = (0.5 * (b.max[a] - b.min[a])).max(0.05 * size);
+            b.min[a] = c - half;
+            b.max[a] = c + half;
+        }
+        b
+    };
+    let base_ext = base.size();
+    let h0 = (base_ext[0] * base_ext[1] * base_ext[2] / count.max(1) as f64).cbrt();
+    let sample_box = base.expanded(2.0 * h0);
+    let keep_box = bounds.expanded(1e-3 * size);
+    let ext = sample_box.size();
+    let volume = ext[0] * ext[1] * ext[2];
+    let h = (volume / count.max(1) as f64).cbrt();
+    let dims: [usize; 3] = std::array::from_fn(|a| ((ext[a] / h).round() as usize).max(1));
+    let cell: [f64; 3] = std::array::from_fn(|a| ext[a] / dims[a] as f64);
+    let cell_volume = cell[0] * cell[1] * cell[2];
+    let eps = cell[0].max(cell[1]).max(cell[2]);
+    let tol = 1e-6 * size;
+    let root = Rng::new(seed);
+    let total = dims[0] * dims[1] * dims[2];
+    let results: Vec<(bool, Option<Point>)> = (0..total)
+        .into_par_iter()
+        .map(|i| {
+            let mut r = root.fork(i as u64);
+            let (ix, iy, iz) = (
+                i % dims[0],
+                (i / dims[0]) % dims[1],
+                i / (dims[0] * dims[1]),
+            );
+            let p = [
+                sample_box.min[0] + (ix as f64 + r.uniform()) * cell[0],
+                sample_box.min[1] + (iy as f64 + r.uniform()) * cell[1],
+                sample_box.min[2] + (iz as f64 + r.uniform()) * cell[2],
+            ];
+            let (f, g) = field.distance_and_gradient(p);
+            let gn = (g[0] * g[0] + g[1] * g[1] + g[2] * g[2]).sqrt();
+            let in_shell = f.is_finite() && gn > 1e-9 && (f / gn).abs() < eps;
+            let q = project(field, p, tol, 12, 0.25 * size).filter(|q| inside(&keep_box, *q));
+            (in_shell, q)
+        })
+        .collect();
+    let shell = results.iter().filter(|(s, _)| *s).count();
+    let mut points: Vec<Point> = results.into_iter().filter_map(|(_, q)| q).collect();
+    if points.is_empty() {
+        return Err(DistributeError::NoSurface);
+    }
+    let mut r = Rng::new(seed ^ 0x5EED);
+    r.shuffle(&mut points);
+    let area_m2 = shell as f64 * cell_volume / (2.0 * eps);
+    Ok(SurfaceSamples { points, area_m2 })
+}
+
+/// Fails with [`DistributeError::TooSmall`] if `area_m2` cannot hold `n` drones `spacing_m` apart
+/// (hexagonal packing needs `(√3/2) s² N`).
+pub fn check_feasible(area_m2: f64, n: usize, spacing_m: f64) -> Result<(), DistributeError> {
+    if !(spacing_m.is_finite() && spacing_m > 0.0) {
+        return Ok(());
+    }
+    let needed = 0.5 * 3f64.sqrt() * spacing_m * spacing_m * n as f64;
+    if area_m2 < needed {
+        let scale = if area_m2 > 0.0 {
+            (needed / area_m2).sqrt()
+        } else {
+            f64::INFINITY
+        };
+        return Err(DistributeError::TooSmall {
+            area_m2,
+            drones: n,
+            spacing_m,
+            scale,
+        });
+    }
+    Ok(())
+}
+
+/// Exactly `n` points on the surface of `field` inside `bounds`.
+pub fn distribute(
+    field: &dyn Field,
+    bounds: &Aabb,
+    n: usize,
+    options: &DistributeOptions,
+) -> Result<Distribution, DistributeError> {
+    if n == 0 {
+        return Err(DistributeError::NoDrones);
+    }
+    if n > MAX_POINTS {
+        return Err(DistributeError::TooMany(n));
+    }
+    let count = (40 * n).clamp(20_000, 800_000);
+    let samples = surface_samples(field, bounds, count, options.seed)?;
+    if let Some(s) = options.min_spacing_m {
+        check_feasible(samples.area_m2, n, s)?;
+    }
+    let points = match options.method {
+        Method::Even => even(field, bounds, n, &samples, options),
+        Method::Paper => paper(field, bounds, n, options.seed),
+    };
+    Ok(Distribution {
+        points,
+        area_m2: samples.area_m2,
+    })
+}
+
+fn even(
+    field: &dyn Field,
+    bounds: &Aabb,
+    n: usize,
+    samples: &SurfaceSamples,
+    options: &DistributeOptions,
+) -> Vec<Point> {
+    let d = d_hex_m(samples.area_m2, n);
+    let mut pts = if samples.points.len() <= n {
+        // Fewer samples than drones (a tiny surface): reuse samples cyclically; relaxation
+        // then spreads the copies apart.
+        (0..n)
+            .map(|i| samples.points[i % samples.points.len()])
+            .collect()
+    } else {
+        let pool = &samples.points[..samples.points.len().min(5 * n)];
+        eliminate(pool, n, samples.area_m2)
+    };
+    let iterations = options
+        .relax_iterations
+        .unwrap_or(if n <= 2000 { 150 } else { 100 });
+    relax(field, bounds, &mut pts, d, iterations);
+    // Repulsion balances forces, not the closest pair; a short pass that only separates
+    // pairs closer than 0.9 d lifts nn_min/d_hex by about 0.03-0.08 (sphere 0.90, box 0.84).
+    spread(field, bounds, &mut pts, d, 20, 0.9);
+    pts
+}
+
+/// Pushes apart the closest pairs: each point whose nearest neighbour is closer than
+/// `target × d_m` moves half the shortfall away from it, in the tangent plane.
+pub fn spread(
+    field: &dyn Field,
+    bounds: &Aabb,
+    pts: &mut [Point],
+    d_m: f64,
+    iterations: usize,
+    target: f64,
+) {
+    if pts.len() < 2 || !(d_m.is_finite() && d_m > 0.0) {
+        return;
+    }
+    let size = shape_size_m(bounds);
+    let tol = 1e-6 * size;
+    let keep_box = bounds.expanded(1e-3 * size);
+    let want = target * d_m;
+    for _ in 0..iterations {
+        let grid = Grid::new(pts, d_m);
+        let snapshot: &[Point] = pts;
+        let moved: Vec<Point> = snapshot
+            .par_iter()
+            .enumerate()
+            .map(|(i, &p)| {
+                let Some((j, r)) = grid.nearest(snapshot, p, Some(i)) else {
+                    return p;
+                };
+                if r >= want || r < 1e-12 {
+                    return p;
+                }
+                let q = snapshot[j];
+                let mut dir = [(p[0] - q[0]) / r, (p[1] - q[1]) / r, (p[2] - q[2]) / r];
+                let (_, g) = field.distance_and_gradient(p);
+                let gg = g[0] * g[0] + g[1] * g[1] + g[2] * g[2];
+                if gg.is_finite() && gg > 1e-18 {
+                    let dot = (dir[0] * g[0] + dir[1] * g[1] + dir[2] * g[2]) / gg;
+                    for a in 0..3 {
+                        dir[a] -= dot * g[a];
+                    }
+                }
+                let s = 0.5 * (want - r);
+                let moved = [p[0] + s * dir[0], p[1] + s * dir[1], p[2] + s * dir[2]];
+                match project(field, moved, tol, 8, 0.5 * d_m) {
+                    Some(m) if inside(&keep_box, m) => m,
+                    _ => p,
+                }
+            })
+            .collect();
+        pts.copy_from_slice(&moved);
+    }
+}
+
+#[derive(PartialEq)]
+struct HeapItem(f64, u32);
+impl Eq for HeapItem {}
+impl PartialOrd for HeapItem {
+    fn partial_cmp(&self, o: &Self) -> Option<Ordering> {
+        Some(self.cmp(o))
+    }
+}
+impl Ord for HeapItem {
+    fn cmp(&self, o: &Self) -> Ordering {
+        self.0.total_cmp(&o.0).then(o.1.cmp(&self.1))
+    }
+}
+
+/// Yuksel's weighted sample elimination from `pool` down to `n` points on a surface of
+/// `area_m2`.
+pub fn eliminate(pool: &[Point], n: usize, area_m2: f64) -> Vec<Point> {
+    let m = pool.len();
+    if m <= n {
+        return pool.to_vec();
+    }
+    // Parameters from the paper: α = 8, β = 0.65, γ = 1.5, and the 2-D maximal radius.
+    let r_max = (area_m2 / (2.0 * 3f64.sqrt() * n as f64)).sqrt();
+    let r_min = r_max * (1.0 - (n as f64 / m as f64).powf(1.5)) * 0.65;
+    let reach = 2.0 * r_max;
+    let weight = |d2: f64| {
+        let d = d2.sqrt().max(r_min);
+        (1.0 - d / reach).powi(8)
+    };
+    let grid = Grid::new(pool, reach);
+    let neighbours: Vec<Vec<(u32, f64)>> = pool
+        .par_iter()
+        .enumerate()
+        .map(|(i, p)| {
+            let mut v = Vec::new();
+            grid.for_each_within(pool, *p, reach, |j, d2| {
+                if j != i {
+                    v.push((j as u32, weight(d2)));
+                }
+            });
+            v
+        })
+        .collect();
+    let mut w: Vec<f64> = neighbours
+        .iter()
+        .map(|v| v.iter().map(|x| x.1).sum())
+        .collect();
+    let mut alive = vec![true; m];
+    let mut heap: BinaryHeap<HeapItem> = w
+        .iter()
+        .enumerate()
+        .map(|(i, &x)| HeapItem(x, i as u32))
+        .collect();
+    let mut left = m;
+    while left > n {
+        let Some(HeapItem(x, i)) = heap.pop() else {
+            break;
+        };
+        let i = i as usize;
+        if !alive[i] || x != w[i] {
+            continue; // stale entry: weights only fall, the fresh one is further down
+        }
+        alive[i] = false;
+        left -= 1;
+        for &(j, wij) in &neighbours[i] {
+            let j = j as usize;
+            if alive[j] {
+                w[j] -= wij;
+                heap.push(HeapItem(w[j], j as u32));
+            }
+        }
+    }
+    pool.iter()
+        .zip(alive)
+        .filter(|(_, a)| *a)
+        .map(|(p, _)| *p)
+        .collect()
+}
+
+/// Surface-constrained repulsion toward spacing `d_m`: `iterations` steps of tangential
+/// repulsion from neighbours within 1.5 `d_m`, each followed by re-projection.
+pub fn relax(field: &dyn Field, bounds: &Aabb, pts: &mut [Point], d_m: f64, iterations: usize) {
+    if pts.len() < 2 || !(d_m.is_finite() && d_m > 0.0) {
+        return;
+    }
+    let size = shape_size_m(bounds);
+    let tol = 1e-6 * size;
+    let keep_box = bounds.expanded(1e-3 * size);
+    // Tuned on sphere and box at N = 64..10000: a cutoff of 1.5 d (first hexagonal ring only)
+    // and a step that falls from d to 0.05 d, capped at 0.2 d per iteration.
+    let reach = 1.5 * d_m;
+    let (g0, g1, cap) = (1.0, 0.05, 0.2);
+    for it in 0..iterations {
+        // The step shrinks linearly so the points settle instead of jittering.
+        let frac = it as f64 / iterations as f64;
+        let step = d_m * (g0 * (1.0 - frac) + g1);
+        let grid = Grid::new(pts, reach);
+        let snapshot: &[Point] = pts;
+        let moved: Vec<Point> = snapshot
+            .par_iter()
+            .enumerate()
+            .map(|(i, &p)| {
+                let mut force = [0.0; 3];
+                grid.for_each_within(snapshot, p, reach, |j, d2| {
+                    if j == i {
+                        return;
+                    }
+                    let r = d2.sqrt();
+                    let dir = if r > 1e-12 * d_m {
+                        let q = snapshot[j];
+                        [(p[0] - q[0]) / r, (p[1] - q[1]) / r, (p[2] - q[2]) / r]
+                    } else {
+                        // Coincident points: split them along a direction fixed by the index.
+                        let a = i as f64 * 2.399_963;
+                        [a.cos(), a.sin(), 0.3]
+                    };
+                    let w = (1.0 - r / reach).powi(2);
+                    for a in 0..3 {
+                        force[a] += w * dir[a];
+                    }
+                });
+                let (_, g) = field.distance_and_gradient(p);
+                let gg = g[0] * g[0] + g[1] * g[1] + g[2] * g[2];
+                if gg > 1e-18 && gg.is_finite() {
+                    let dot = (force[0] * g[0] + force[1] * g[1] + force[2] * g[2]) / gg;
+                    for a in 0..3 {
+                        force[a] -= dot * g[a];
+                    }
+                }
+                let len = (force[0] * force[0] + force[1] * force[1] + force[2] * force[2]).sqrt();
+                if !(len.is_finite() && len > 0.0) {
+                    return p;
+                }
+                // Force is a sum of weights ≤ 1 each; a lone close neighbour gives |F| near 1.
+                let scale = (step * len).min(cap * d_m) / len;
+                let q = [
+                    p[0] + scale * force[0],
+                    p[1] + scale * force[1],
+                    p[2] + scale * force[2],
+                ];
+                match project(field, q, tol, 8, 0.5 * d_m) {
+                    Some(q) if inside(&keep_box, q) => q,
+                    _ => p,
+                }
+            })
+            .collect();
+        pts.copy_from_slice(&moved);
+    }
+}
+
+/// FlockGPT's distribution pipeline, the baseline: 1000 random points in the bounds, projected
+/// to the surface, k-means (k-means++ seeding) to `n` centres, then plain gradient descent on
+/// `100 Σ|f| − 0.5 Σ nn-distance`.
+///
+/// FlockGPT also rewards convex-hull volume (`− 0.5 V(P)`) and uses L-BFGS-B with
+/// finite differences. Here the hull term is left out and descent is plain gradient descent
+/// with analytic gradients: the hull term only pushes points outward, which the `|f|` term
+/// (weight 100) cancels, and a baseline needs FlockGPT's structure, not its solver.
+pub fn paper(field: &dyn Field, bounds: &Aabb, n: usize, seed: u64) -> Vec<Point> {
+    let size = shape_size_m(bounds);
+    let mut r = Rng::new(seed);
+    let mut cloud: Vec<Point> = Vec::with_capacity(1000);
+    for _ in 0..1000 {
+        let p = [
+            r.range(bounds.min[0], bounds.max[0]),
+            r.range(bounds.min[1], bounds.max[1]),
+            r.range(bounds.min[2], bounds.max[2]),
+        ];
+        cloud.push(project(field, p, 1e-9 * size, 20, 0.25 * size).unwrap_or(p));
+    }
+    let mut centres = kmeans(&cloud, n, &mut r, 50);
+    // Final descent on a Σ|f| − b Σ nn-distance.
+    let (a, b) = (100.0, 0.5);
+    let rate = 1e-3 * size;
+    for _ in 0..100 {
+        let grid = Grid::new(&centres, 0.5 * size / (n as f64).sqrt().max(1.0));
+        let snapshot = centres.clone();
+        for (i, c) in centres.iter_mut().enumerate() {
+            let p = snapshot[i];
+            let (f, g) = field.distance_and_gradient(p);
+            let mut grad = [
+                a * f.signum() * g[0],
+                a * f.signum() * g[1],
+                a * f.signum() * g[2],
+            ];
+            if let Some((j, d)) = grid.nearest(&snapshot, p, Some(i))
+                && d > 1e-12
+            {
+                for k in 0..3 {
+                    grad[k] -= b * (p[k] - snapshot[j][k]) / d;
+                }
+            }
+            let gl = (grad[0] * grad[0] + grad[1] * grad[1] + grad[2] * grad[2]).sqrt();
+            if gl > 0.0 && gl.is_finite() {
+                // Descent with a step no larger than |f| near the surface, so the sign term
+                // does not make points oscillate across it forever.
+                let s = rate.min(f.abs().max(1e-4 * size)) / gl;
+                for k in 0..3 {
+                    c[k] -= s * grad[k];
+                }
+            }
+        }
+    }
+    centres
+}
+
+fn kmeans(data: &[Point], k: usize, r: &mut Rng, iterations: usize) -> Vec<Point> {
+    if data.len() <= k {
+        return (0..k).map(|i| data[i % data.len()]).collect();
+    }
+    // k-means++ seeding.
+    let mut centres = vec![data[r.index(data.len())]];
+    let mut d2: Vec<f64> = data.iter().map(|p| dist2(*p, centres[0])).collect();
+    while centres.len() < k {
+        let total: f64 = d2.iter().sum();
+        let mut t = r.uniform() * total;
+        let mut pick = data.len() - 1;
+        for (i, w) in d2.iter().enumerate() {
+            t -= w;
+            if t <= 0.0 {
+                pick = i;
+                break;
+            }
+        }
+        let c = data[pick];
+        centres.push(c);
+        for (i, p) in data.iter().enumerate() {
+            d2[i] = d2[i].min(dist2(*p, c));
+        }
+    }
+    let mut label = vec![0usize; data.len()];
+    for _ in 0..iterations {
+        for (i, p) in data.iter().enumerate() {
+            let mut best = (f64::INFINITY, 0);
+            for (j, c) in centres.iter().enumerate() {
+                let d = dist2(*p, *c);
+                if d < best.0 {
+                    best = (d, j);
+                }
+            }
+            label[i] = best.1;
+        }
+        let mut sum = vec![[0.0; 3]; k];
+        let mut cnt = vec![0usize; k];
+        for (i, p) in data.iter().enumerate() {
+            for a in 0..3 {
+                sum[label[i]][a] += p[a];
+            }
+            cnt[label[i]] += 1;
+        }
+        for j in 0..k {
+            if cnt[j] > 0 {
+                centres[j] = [
+                    sum[j][0] / cnt[j] as f64,
+                    sum[j][1] / cnt[j] as f64,
+                    sum[j][2] / cnt[j] as f64,
+                ];
+            }
+        }
+    }
+    centres
+}
+
+/// Quality measures of a point set on a surface.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Metrics {
+    /// The number of points.
+    pub points: usize,
+    /// The largest |f| over the points, in metres.
+    pub max_abs_sdf_m: f64,
+    /// The smallest nearest-neighbour distance.
+    pub nn_min_m: f64,
+    /// The mean nearest-neighbour distance.
+    pub nn_mean_m: f64,
+    /// The ideal hexagonal spacing for this many points on this area.
+    pub d_hex_m: f64,
+    /// `nn_min_m / d_hex_m`: 1 is a perfect hexagonal packing.
+    pub nn_min_over_d_hex: f64,
+    /// `nn_mean_m / d_hex_m`.
+    pub nn_mean_over_d_hex: f64,
+    /// The largest distance from a surface sample to its nearest point: the biggest hole.
+    pub covering_radius_m: f64,
+    /// The estimated surface area.
+    pub area_m2: f64,
+}
+
+/// Measures `points` against the surface described by `samples` (from [`surface_samples`]).
+pub fn metrics_with(field: &dyn Field, points: &[Point], samples: &SurfaceSamples) -> Metrics {
+    let n = points.len();
+    let d = d_hex_m(samples.area_m2, n);
+    let max_abs_sdf_m = points
+        .iter()
+        .map(|p| field.distance(*p).abs())
+        .fold(0.0, f64::max);
+    let nn = crate::grid::nearest_neighbour_distances(points, d);
+    let finite: Vec<f64> = nn.iter().copied().filter(|x| x.is_finite()).collect();
+    let nn_min_m = finite.iter().copied().fold(f64::INFINITY, f64::min);
+    let nn_mean_m = if finite.is_empty() {
+        0.0
+    } else {
+        finite.iter().sum::<f64>() / finite.len() as f64
+    };
+    let grid = Grid::new(points, d);
+    let covering_radius_m = samples
+        .points
+        .par_iter()
+        .map(|s| {
+            grid.nearest(points, *s, None)
+                .map_or(f64::INFINITY, |(_, d)| d)
+        })
+        .reduce(|| 0.0, f64::max);
+    Metrics {
+        points: n,
+        max_abs_sdf_m,
+        nn_min_m,
+        nn_mean_m,
+        d_hex_m: d,
+        nn_min_over_d_hex: nn_min_m / d,
+        nn_mean_over_d_hex: nn_mean_m / d,
+        covering_radius_m,
+        area_m2: samples.area_m2,
+    }
+}
+
+/// Measures `points` on the surface of `field` in `bounds`, sampling the surface densely
+/// (a fixed seed, so the measure itself is deterministic).
+pub fn metrics(
+    field: &dyn Field,
+    bounds: &Aabb,
+    points: &[Point],
+) -> Result<Metrics, DistributeError> {
+    let count = (50 * points.len()).clamp(50_000, 1_000_000);
+    let samples = surface_samples(field, bounds, count, 0x00C0_FFEE)?;
+    Ok(metrics_with(field, points, &samples))
+}
+
+#[cfg(test)]
+pub(crate) mod tests {
+    use super::*;
+    use crate::field::{FnField, Sphere};
+
+    /// A box of half extents `h` centred at `c` (exact SDF).
+    pub fn cuboid(c: Point, h: Point) -> impl Field {
+        FnField(move |p: Point| {
+            let q = [
+                (p[0] - c[0]).abs() - h[0],
+                (p[1] - c[1]).abs() - h[1],
+                (p[2] - c[2]).abs() - h[2],
+            ];
+            let out =
+                (q[0].max(0.0).powi(2) + q[1].max(0.0).powi(2) + q[2].max(0.0).powi(2)).sqrt();
+            out + q[0].max(q[1]).max(q[2]).min(0.0)
+        })
+    }
+
+    /// A vertical capsule from `c - half_len z` to `c + half_len z` of radius `r`.
+    pub fn capsule(c: Point, half_len: f64, r: f64) -> impl Field {
+        FnField(move |p: Point| {
+            let z = (p[2] - c[2]).clamp(-half_len, half_len);
+            let d = [p[0] - c[0], p[1] - c[1], p[2] - c[2] - z];
+            (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt() - r
+        })
+    }
+
+    /// A torus around the z axis through `c`, major radius `big`, tube radius `small`.
+    pub fn torus(c: Point, big: f64, small: f64) -> impl Field {
+        FnField(move |p: Point| {
+            let x = p[0] - c[0];
+            let y = p[1] - c[1];
+            let q = (x * x + y * y).sqrt() - big;
+            (q * q + (p[2] - c[2]).powi(2)).sqrt() - small
+        })
+    }
+
+    /// A regular tetrahedron-like shape: the intersection of four half-spaces (not exact
+    /// outside, as FlockGPT's tetrahedron).
+    pub fn tetrahedron(c: Point, r: f64) -> impl Field {
+        FnField(move |p: Point| {
+            let q = [p[0] - c[0], p[1] - c[1], p[2] - c[2]];
+            let k = 1.0 / 3f64.sqrt();
+            let n = [[k, k, k], [-k, -k, k], [-k, k, -k], [k, -k, -k]];
+            n.iter()
+                .map(|v| v[0] * q[0] + v[1] * q[1] + v[2] * q[2])
+                .fold(f64::MIN, f64::max)
+                - r
+        })
+    }
+
+    fn sphere() -> (Sphere, Aabb) {
+        (
+            Sphere {
+                center: [0.0, 0.0, 2.0],
+                radius_m: 1.0,
+            },
+            Aabb::new([-1.0, -1.0, 1.0], [1.0, 1.0, 3.0]),
+        )
+    }
+
+    fn check(
+        field: &dyn Field,
+        bounds: Aabb,
+        n: usize,
+        min_ratio: f64,
+        true_area: Option<f64>,
+    ) -> Metrics {
+        let d = distribute(field, &bounds, n, &DistributeOptions::default()).unwrap();
+        assert_eq!(d.points.len(), n);
+        let m = metrics(field, &bounds, &d.points).unwrap();
+        if let Some(a) = true_area {
+            assert!(
+                (m.area_m2 / a - 1.0).abs() < 0.03,
+                "area {} vs {a}",
+                m.area_m2
+            );
+        }
+        let size = shape_size_m(&bounds);
+        assert!(m.max_abs_sdf_m <= 1e-4 * size, "{m:?}");
+        assert!(m.nn_min_over_d_hex >= min_ratio, "{m:?}");
+        assert!(m.nn_mean_over_d_hex >= 0.85, "{m:?}");
+        assert!(m.covering_radius_m <= 1.0 * m.d_hex_m, "{m:?}");
+        m
+    }
+
+    #[test]
+    fn sphere_64_is_even() {
+        let (s, b) = sphere();
+        check(&s, b, 64, 0.8, Some(4.0 * std::f64::consts::PI));
+    }
+
+    #[test]
+    fn sphere_256_is_even() {
+        let (s, b) = sphere();
+        check(&s, b, 256, 0.8, Some(4.0 * std::f64::consts::PI));
+    }
+
+    #[test]
+    fn box_64_is_even() {
+        let f = cuboid([0.0, 0.0, 2.0], [0.75, 0.75, 0.75]);
+        check(
+            &f,
+            Aabb::new([-0.75, -0.75, 1.25], [0.75, 0.75, 2.75]),
+            64,
+            0.8,
+            Some(6.0 * 2.25),
+        );
+    }
+
+    #[test]
+    fn capsule_and_torus_are_even() {
+        let f = capsule([0.0, 0.0, 2.0], 0.5, 0.5);
+        let area = 4.0 * std::f64::consts::PI * 0.25 + 2.0 * std::f64::consts::PI * 0.5;
+        check(
+            &f,
+            Aabb::new([-0.5, -0.5, 1.0], [0.5, 0.5, 3.0]),
+            100,
+            0.8,
+            Some(area),
+        );
+        let t = torus([0.0, 0.0, 2.0], 1.0, 0.35);
+        let area = 4.0 * std::f64::consts::PI.powi(2) * 1.0 * 0.35;
+        check(
+            &t,
+            Aabb::new([-1.35, -1.35, 1.65], [1.35, 1.35, 2.35]),
+            150,
+            0.8,
+            Some(area),
+        );
+    }
+
+    #[test]
+    fn tetrahedron_64_is_on_surface_and_spread() {
+        let f = tetrahedron([0.0, 0.0, 2.0], 0.5);
+        let b = Aabb::new([-1.5, -1.5, 0.5], [1.5, 1.5, 3.5]);
+        check(&f, b, 64, 0.8, None);
+    }
+
+    #[test]
+    fn same_seed_same_points() {
+        let (s, b) = sphere();
+        let o = DistributeOptions::default();
+        let a = distribute(&s, &b, 40, &o).unwrap();
+        let c = distribute(&s, &b, 40, &o).unwrap();
+        assert_eq!(a, c);
+    }
+
+    #[test]
+    fn even_beats_paper() {
+        let (s, b) = sphere();
+        let even = distribute(&s, &b, 64, &DistributeOptions::default()).unwrap();
+        let o = DistributeOptions {
+            method: Method::Paper,
+            ..Default::default()
+        };
+        let paper = distribute(&s, &b, 64, &o).unwrap();
+        let me = metrics(&s, &b, &even.points).unwrap();
+        let mp = metrics(&s, &b, &paper.points).unwrap();
+        assert_eq!(paper.points.len(), 64);
+        assert!(
+            me.nn_min_over_d_hex > mp.nn_min_over_d_hex + 0.1,
+            "{me:?} {mp:?}"
+        );
+        assert!(me.max_abs_sdf_m < mp.max_abs_sdf_m + 1e-12, "{me:?} {mp:?}");
+    }
+
+    #[test]
+    fn too_small_reports_scale() {
+        let (s, b) = sphere();
+        let o = DistributeOptions {
+            min_spacing_m: Some(1.0),
+            ..Default::default()
+        };
+        match distribute(&s, &b, 64, &o) {
+            Err(DistributeError::TooSmall { scale, .. }) => {
+                // 64 drones 1 m apart need 55.4 m²; the sphere has 12.57 m².
+                assert!((scale - (55.43f64 / 12.566).sqrt()).abs() < 0.05, "{scale}");
+            }
+            other => panic!("{other:?}"),
+        }
+    }
+
+    #[test]
+    fn bad_inputs_are_errors() {
+        let (s, b) = sphere();
+        let o = DistributeOptions::default();
+        assert_eq!(distribute(&s, &b, 0, &o), Err(DistributeError::NoDrones));
+        assert_eq!(
+            distribute(&s, &b, MAX_POINTS + 1, &o),
+            Err(DistributeError::TooMany(MAX_POINTS + 1))
+        );
+        let nan = Aabb::new([f64::NAN, 0.0, 0.0], [1.0, 1.0, 1.0]);
+        assert_eq!(distribute(&s, &nan, 4, &o), Err(DistributeError::BadBounds));
+        let empty = FnField(|_p: Point| 1.0);
+        assert_eq!(
+            distribute(&empty, &b, 4, &o),
+            Err(DistributeError::NoSurface)
+        );
+        let nan_field = FnField(|_p: Point| f64::NAN);
+        assert_eq!(
+            distribute(&nan_field, &b, 4, &o),
+            Err(DistributeError::NoSurface)
+        );
+    }
+}

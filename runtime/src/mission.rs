@@ -1,0 +1,864 @@
+//! A whole flight: take off, form each shape in turn, hold, land — and a report of how it went.
+//!
+//! [`fly`] takes off from a grid on the floor, and for each shape distributes goals on its
+//! surface, assigns drones to them from where they are, and runs controller → supervisor →
+//! simulator until the shape is formed (95 % of the drones within 5 cm of their goals and all
+//! within 15 cm) or a timeout, then holds. Finally the drones return to their grid and land.
+//! Take-off counts toward the first shape's figures and landing toward the last's.
+
+use crate::assign::{AssignError, AssignMethod, assign};
+use crate::control::{ControlParams, Controller};
+use crate::distribute::{DistributeError, DistributeOptions, distribute};
+use crate::field::{Aabb, Field, Point};
+use crate::grid::{Grid, dist2};
+use crate::safety::{SafetyLimits, SafetyStats, Supervisor};
+use crate::sim::{Backend, Sim, SimParams};
+use serde::{Deserialize, Serialize};
+use std::collections::HashSet;
+use std::io::Write;
+
+/// A shape to form: its name (for the report), its field and its bounds.
+#[derive(Clone, Copy)]
+pub struct ShapeSpec<'a> {
+    /// The name shown in the report.
+    pub name: &'a str,
+    /// The signed distance field.
+    pub field: &'a dyn Field,
+    /// Bounds containing the surface.
+    pub bounds: Aabb,
+}
+
+/// Options for [`fly`].
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct FlyOptions {
+    /// The controller.
+    pub control: ControlParams,
+    /// The simulator.
+    pub sim: SimParams,
+    /// How goals are placed on each shape.
+    pub distribute: DistributeOptions,
+    /// How drones are assigned to goals (default auto).
+    pub assign: AssignMethod,
+    /// Centre distance below which two drones collide (default 0.1 m, Crazyflie 2.1 with
+    /// prop guards).
+    pub collision_distance_m: f64,
+    /// Take-off grid spacing, at least twice the safety distance; `None` means exactly twice
+    /// (the default).
+    pub takeoff_spacing_m: Option<f64>,
+    /// Height of the first climb above the take-off grid (default 1 m).
+    pub takeoff_altitude_m: f64,
+    /// Goals on a shape must be able to lie this far apart; `None` means the repulsion range
+    /// over 0.8, so that evenly spread goals sit outside each other's repulsion (the default).
+    pub min_goal_spacing_m: Option<f64>,
+    /// Longest time to wait for a formation, per phase (default 120 s).
+    pub form_timeout_s: f64,
+    /// How long each shape is held once formed (default 3 s).
+    pub hold_s: f64,
+    /// Record trajectories (default false).
+    pub record: bool,
+    /// Record every this many simulator steps (default 5: 10 Hz at 50 Hz).
+    pub record_every_steps: usize,
+    /// Call the progress callback every this many steps (default 25).
+    pub progress_every_steps: usize,
+}
+
+impl Default for FlyOptions {
+    fn default() -> Self {
+        FlyOptions {
+            control: ControlParams::default(),
+            sim: SimParams::default(),
+            distribute: DistributeOptions::default(),
+            assign: AssignMethod::Auto,
+            collision_distance_m: 0.1,
+            takeoff_spacing_m: None,
+            takeoff_altitude_m: 1.0,
+            min_goal_spacing_m: None,
+            form_timeout_s: 120.0,
+            hold_s: 3.0,
+            record: false,
+            record_every_steps: 5,
+            progress_every_steps: 25,
+        }
+    }
+}
+
+/// Figures for one shape of a flight.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ShapeReport {
+    /// The shape's name.
+    pub shape: String,
+    /// Seconds from the start of the transition until formed; `None` (JSON null) if it never
+    /// formed before the timeout.
+    pub time_to_form_s: Option<f64>,
+    /// The smallest distance between two drones during this shape.
+    pub min_distance_m: f64,
+    /// The safety distance the violations are counted against.
+    pub safety_distance_m: f64,
+    /// Times a pair of drones came closer than the safety distance (each approach counts once).
+    pub safety_violations: u64,
+    /// Times a pair came closer than the collision distance (each approach counts once).
+    pub collisions: u64,
+    /// The highest speed of any working drone.
+    pub max_speed_mps: f64,
+    /// The highest acceleration of any working drone.
+    pub max_accel_mps2: f64,
+    /// The largest |f| over the drones at the end of the hold.
+    pub final_max_abs_sdf_m: f64,
+}
+
+/// The report of a whole flight; serialises to JSON with exactly these keys.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct FlightReport {
+    /// The number of drones.
+    pub drones: usize,
+    /// Simulated seconds, take-off to landing.
+    pub sim_time_s: f64,
+    /// Wall-clock seconds the simulation took.
+    pub wall_time_s: f64,
+    /// Simulated seconds per wall-clock second.
+    pub realtime_factor: f64,
+    /// One entry per shape, in flight order.
+    pub shapes: Vec<ShapeReport>,
+}
+
+impl FlightReport {
+    /// The report as pretty-printed JSON.
+    pub fn to_json(&self) -> String {
+        serde_json::to_string_pretty(self).unwrap_or_else(|e| format!("{{\"error\": \"{e}\"}}"))
+    }
+}
+
+/// One recorded drone state.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Sample {
+    /// Simulated time.
+    pub t_s: f64,
+    /// The drone.
+    pub id: u32,
+    /// Position.
+    pub position: Point,
+    /// Velocity.
+    pub velocity: Point,
+}
+
+/// Recorded trajectories, grouped into frames of equal time.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Recording {
+    /// Frames in time order; each holds every drone once.
+    pub frames: Vec<Vec<Sample>>,
+}
+
+impl Recording {
+    /// Writes CSV with the header `t,id,x,y,z,vx,vy,vz`.
+    pub fn write_csv(&self, w: &mut dyn Write) -> std::io::Result<()> {
+        writeln!(w, "t,id,x,y,z,vx,vy,vz")?;
+        for frame in &self.frames {
+            for s in frame {
+                let (p, v) = (s.position, s.velocity);
+                writeln!(
+                    w,
+                    "{:.3},{},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4}",
+                    s.t_s, s.id, p[0], p[1], p[2], v[0], v[1], v[2]
+                )?;
+            }
+        }
+        Ok(())
+    }
+}
+
+/// What [`fly`] tells its progress callback.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Progress {
+    /// The phase: `takeoff`, `form <shape>`, `hold <shape>`, `return` or `land`.
+    pub phase: String,
+    /// Simulated time.
+    pub t_s: f64,
+    /// The share of working drones within 5 cm of their goals.
+    pub at_goal_fraction: f64,
+}
+
+/// The outcome of [`fly`].
+#[derive(Clone, Debug)]
+pub struct Flight {
+    /// The report.
+    pub report: FlightReport,
+    /// The trajectories, if asked for.
+    pub recording: Option<Recording>,
+    /// The goals of each shape, in drone order.
+    pub goals: Vec<Vec<Point>>,
+    /// What the safety supervisor changed.
+    pub safety: SafetyStats,
+}
+
+/// Why a flight could not be planned.
+#[derive(Debug, thiserror::Error)]
+pub enum FlyError {
+    /// A flight needs at least one drone.
+    #[error("a flight needs at least one drone")]
+    NoDrones,
+    /// An option is out of range.
+    #[error("option `{name}` must be {expected}")]
+    BadOption {
+        /// The option's name.
+        name: &'static str,
+        /// What it must be.
+        expected: &'static str,
+    },
+    /// Goals could not be placed on a shape.
+    #[error("shape `{shape}`: {source}")]
+    Distribute {
+        /// The shape's name.
+        shape: String,
+        /// The cause.
+        source: DistributeError,
+    },
+    /// Drones could not be assigned to goals.
+    #[error("assignment failed: {0}")]
+    Assign(#[from] AssignError),
+    /// A shape reaches below the floor.
+    #[error(
+        "shape `{shape}` reaches below the floor (z = {min_z_m:.2} m); shapes stand above z = 0"
+    )]
+    BelowFloor {
+        /// The shape's name.
+        shape: String,
+        /// The lowest z of its bounds.
+        min_z_m: f64,
+    },
+}
+
+fn check_options(o: &FlyOptions) -> Result<(), FlyError> {
+    let bad = |name, expected| Err(FlyError::BadOption { name, expected });
+    let positive = |x: f64| x.is_finite() && x > 0.0;
+    let c = &o.control;
+    if !(o.sim.dt_s.is_finite() && o.sim.dt_s > 0.0 && o.sim.dt_s <= 0.1) {
+        return bad("sim.dt_s", "in (0, 0.1] seconds");
+    }
+    if !(o.form_timeout_s.is_finite() && (0.0..=3600.0).contains(&o.form_timeout_s)) {
+        return bad("form_timeout_s", "between 0 and 3600 seconds");
+    }
+    if !(o.hold_s.is_finite() && (0.0..=3600.0).contains(&o.hold_s)) {
+        return bad("hold_s", "between 0 and 3600 seconds");
+    }
+    if !positive(c.safety_distance_m) || !positive(c.max_speed_mps) || !positive(c.max_accel_mps2) {
+        return bad(
+            "control",
+            "finite positive safety distance, speed and acceleration limits",
+        );
+    }
+    if !(o.collision_distance_m.is_finite() && o.collision_distance_m >= 0.0) {
+        return bad("collision_distance_m", "finite and not negative");
+    }
+    if o.takeoff_spacing_m
+        .is_some_and(|s| !(s.is_finite() && s >= 2.0 * c.safety_distance_m))
+    {
+        return bad(
+            "takeoff_spacing_m",
+            "finite and at least twice the safety distance",
+        );
+    }
+    if !(o.takeoff_altitude_m.is_finite() && o.takeoff_altitude_m >= 0.0) {
+        return bad("takeoff_altitude_m", "finite and not negative");
+    }
+    Ok(())
+}
+
+/// The take-off grid: `n` points on the floor (z = 0) about the origin, `spacing_m` apart.
+pub fn takeoff_grid(n: usize, spacing_m: f64) -> Vec<Point> {
+    let cols = (n as f64).sqrt().ceil().max(1.0) as usize;
+    let rows = n.div_ceil(cols);
+    let x0 = -0.5 * (cols as f64 - 1.0) * spacing_m;
+    let y0 = -0.5 * (rows as f64 - 1.0) * spacing_m;
+    (0..n)
+        .map(|i| {
+            [
+                x0 + (i % cols) as f64 * spacing_m,
+                y0 + (i / cols) as f64 * spacing_m,
+                0.0,
+            ]
+        })
+        .collect()
+}
+
+struct PhaseStats {
+    min_distance_m: f64,
+    safety_violations: u64,
+    collisions: u64,
+    max_speed_mps: f64,
+    max_accel_mps2: f64,
+}
+
+impl PhaseStats {
+    fn new() -> Self {
+        PhaseStats {
+            min_distance_m: f64::INFINITY,
+            safety_violations: 0,
+            collisions: 0,
+            max_speed_mps: 0.0,
+            max_accel_mps2: 0.0,
+        }
+    }
+}
+
+struct Runner<'p> {
+    sim: Sim,
+    controller: Controller,
+    supervisor: Supervisor,
+    options: FlyOptions,
+    recording: Option<Recording>,
+    step: u64,
+    close_pairs: HashSet<(u32, u32)>,
+    colliding_pairs: HashSet<(u32, u32)>,
+    cmd: Vec<Point>,
+    progress: &'p mut dyn FnMut(&Progress),
+}
+
+impl Runner<'_> {
+    fn at_goal(&self) -> (f64, bool) {
+        let goals = self.controller.goals();
+        let (mut near, mut working, mut all_close) = (0usize, 0usize, true);
+        for (i, g) in goals.iter().enumerate() {
+            if self.sim.failed[i] {
+                continue;
+            }
+            working += 1;
+            let d2 = dist2(self.sim.positions[i], *g);
+            if d2 <= 0.05 * 0.05 {
+                near += 1;
+            }
+            if d2.is_nan() || d2 > 0.15 * 0.15 {
+                all_close = false;
+            }
+        }
+        let frac = if working == 0 {
+            1.0
+        } else {
+            near as f64 / working as f64
+        };
+        (frac, all_close && frac >= 0.95)
+    }
+
+    /// Runs until formed (if `until_formed`) or `duration_s` passes; returns the formation time.
+    fn run(
+        &mut self,
+        phase: &str,
+        duration_s: f64,
+        until_formed: bool,
+        stats: &mut PhaseStats,
+    ) -> Option<f64> {
+        let dt = self.sim.params.dt_s;
+        let start = self.sim.t_s;
+        let steps = (duration_s / dt).ceil().max(0.0) as u64;
+        let safety = self.controller.params.safety_distance_m;
+        let collision = self.options.collision_distance_m;
+        for _ in 0..steps {
+            if until_formed {
+                let (_, formed) = self.at_goal();
+                if formed {
+                    return Some(self.sim.t_s - start);
+                }
+            }
+            let t = self.sim.t_s;
+            let obs = self.sim.observed_positions();
+            let vel = self.sim.observed_velocities();
+            self.controller.command(t, &obs, &vel, &mut self.cmd);
+            self.supervisor.filter(t, &obs, &mut self.cmd, dt);
+            self.sim.step(&self.cmd);
+            self.step += 1;
+            self.measure(safety, collision, stats);
+            if self.options.record
+                && self
+                    .step
+                    .is_multiple_of(self.options.record_every_steps.max(1) as u64)
+                && let Some(rec) = self.recording.as_mut()
+            {
+                let frame = (0..self.sim.positions.len())
+                    .map(|i| Sample {
+                        t_s: self.sim.t_s,
+                        id: i as u32,
+                        position: self.sim.positions[i],
+                        velocity: self.sim.velocities[i],
+                    })
+                    .collect();
+                rec.frames.push(frame);
+            }
+            if self
+                .step
+                .is_multiple_of(self.options.progress_every_steps.max(1) as u64)
+            {
+                let (frac, _) = self.at_goal();
+                (self.progress)(&Progress {
+                    phase: phase.to_string(),
+                    t_s: self.sim.t_s,
+                    at_goal_fraction: frac,
+                });
+            }
+        }
+        if until_formed && self.at_goal().1 {
+            Some(self.sim.t_s - start)
+        } else {
+            None
+        }
+    }
+
+    fn measure(&mut self, safety: f64, collision: f64, stats: &mut PhaseStats) {
+        let pos = &self.sim.positions;
+        // One fixed-radius pass finds close pairs and the step's minimum distance; only if no
+        // pair is within the radius is a nearest-neighbour pass needed for the minimum.
+        let reach = safety.max(collision).max(1.0);
+        let grid = Grid::new(pos, reach);
+        let mut close = HashSet::new();
+        let mut colliding = HashSet::new();
+        let mut min_d2 = f64::INFINITY;
+        for (i, p) in pos.iter().enumerate() {
+            grid.for_each_within(pos, *p, reach, |j, d2| {
+                if j > i {
+                    min_d2 = min_d2.min(d2);
+                    let key = (i as u32, j as u32);
+                    if d2 < safety * safety {
+                        close.insert(key);
+                    }
+                    if d2 < collision * collision {
+                        colliding.insert(key);
+                    }
+                }
+            });
+        }
+        if min_d2.is_infinite() && pos.len() > 1 {
+            min_d2 = crate::grid::min_pair_distance(pos, reach).0.powi(2);
+        }
+        stats.min_distance_m = stats.min_distance_m.min(min_d2.sqrt());
+        stats.safety_violations += close.difference(&self.close_pairs).count() as u64;
+        stats.collisions += colliding.difference(&self.colliding_pairs).count() as u64;
+        self.close_pairs = close;
+        self.colliding_pairs = colliding;
+        for i in 0..pos.len() {
+            if self.sim.failed[i] {
+                continue;
+            }
+            let v = self.sim.velocities[i];
+            let a = self.sim.accelerations[i];
+            stats.max_speed_mps = stats.max_speed_mps.max(dist2(v, [0.0; 3]).sqrt());
+            stats.max_accel_mps2 = stats.max_accel_mps2.max(dist2(a, [0.0; 3]).sqrt());
+        }
+    }
+
+    fn retarget(
+        &mut self,
+        targets: &[Point],
+        method: AssignMethod,
+    ) -> Result<Vec<Point>, FlyError> {
+        let a = assign(&self.sim.positions, targets, method)?;
+        let goals: Vec<Point> = a.goal_of.iter().map(|&j| targets[j]).collect();
+        self.controller
+            .retarget(goals.clone(), &self.sim.positions, self.sim.t_s);
+        Ok(goals)
+    }
+}
+
+/// Flies `n` simulated drones through `shapes` and reports; `progress` is called every
+/// [`FlyOptions::progress_every_steps`] steps (the CLI draws a bar from it).
+pub fn fly(
+    shapes: &[ShapeSpec<'_>],
+    n: usize,
+    options: &FlyOptions,
+    progress: &mut dyn FnMut(&Progress),
+) -> Result<Flight, FlyError> {
+    if n == 0 {
+        return Err(FlyError::NoDrones);
+    }
+    check_options(options)?;
+    let wall = std::time::Instant::now();
+    let cp = &options.control;
+    let spacing = options
+        .takeoff_spacing_m
+        .unwrap_or(2.0 * cp.safety_distance_m);
+    let min_goal_spacing = options
+        .min_goal_spacing_m
+        .unwrap_or(cp.repulsion_range_m / 0.8);
+    // Plan every shape first so a bad one fails before anything flies.
+    let mut targets = Vec::with_capacity(shapes.len());
+    for s in shapes {
+        if s.bounds.min[2] < 0.0 {
+            return Err(FlyError::BelowFloor {
+                shape: s.name.to_string(),
+                min_z_m: s.bounds.min[2],
+            });
+        }
+        let opts = DistributeOptions {
+            min_spacing_m: Some(min_goal_spacing),
+            ..options.distribute.clone()
+        };
+        let d =
+            distribute(s.field, &s.bounds, n, &opts).map_err(|source| FlyError::Distribute {
+                shape: s.name.to_string(),
+                source,
+            })?;
+        targets.push(d.points);
+    }
+    let ground = takeoff_grid(n, spacing);
+    // The arena and geofence hold the take-off grid and every shape with a margin.
+    let mut arena = Aabb::new(ground[0], ground[0]);
+    for p in &ground {
+        for (a, x) in p.iter().enumerate() {
+            arena.min[a] = arena.min[a].min(*x);
+            arena.max[a] = arena.max[a].max(*x);
+        }
+    }
+    arena.max[2] = arena.max[2].max(options.takeoff_altitude_m);
+    for s in shapes {
+        for a in 0..3 {
+            arena.min[a] = arena.min[a].min(s.bounds.min[a]);
+            arena.max[a] = arena.max[a].max(s.bounds.max[a]);
+        }
+    }
+    let mut arena = arena.expanded(1.0);
+    arena.min[2] = arena.min[2].max(-1.0);
+    let mut control = cp.clone();
+    if control.arena.is_none() {
+        control.arena = Some(arena);
+    }
+    let fence = control.arena;
+    let limits = SafetyLimits {
+        max_speed_mps: cp.max_speed_mps,
+        max_accel_mps2: cp.max_accel_mps2 * 1.5,
+        geofence: fence.map(|f| f.expanded(0.5)),
+        fence_margin_m: 0.2,
+    };
+    let mut runner = Runner {
+        sim: Sim::new(options.sim.clone(), ground.clone()),
+        controller: Controller::new(control),
+        supervisor: Supervisor::new(limits),
+        options: options.clone(),
+        recording: options.record.then(Recording::default),
+        step: 0,
+        close_pairs: HashSet::new(),
+        colliding_pairs: HashSet::new(),
+        cmd: Vec::new(),
+        progress,
+    };
+    let timeout = options.form_timeout_s;
+    let mut reports = Vec::new();
+    let mut all_goals = Vec::new();
+    // Take off straight up: the grid itself at altitude.
+    let mut stats = PhaseStats::new();
+    let lifted: Vec<Point> = ground
+        .iter()
+        .map(|p| [p[0], p[1], options.takeoff_altitude_m])
+        .collect();
+    runner.controller.retarget(lifted, &ground, 0.0);
+    runner.run("takeoff", timeout, true, &mut stats);
+    for (k, s) in shapes.iter().enumerate() {
+        let goals = runner.retarget(&targets[k], options.assign)?;
+        let formed = runner.run(&format!("form {}", s.name), timeout, true, &mut stats);
+        runner.run(
+            &format!("hold {}", s.name),
+            options.hold_s,
+            false,
+            &mut stats,
+        );
+        let final_max_abs_sdf_m = runner
+            .sim
+            .positions
+            .iter()
+            .zip(&runner.sim.failed)
+            .filter(|(_, f)| !**f)
+            .map(|(p, _)| s.field.distance(*p).abs())
+            .fold(0.0, f64::max);
+        if k + 1 == shapes.len() {
+            // Return above the grid (any drone to any slot), then descend.
+            let above: Vec<Point> = ground
+                .iter()
+                .map(|p| [p[0], p[1], options.takeoff_altitude_m])
+                .collect();
+            let back = runner.retarget(&above, options.assign)?;
+            runner.run("return", timeout, true, &mut stats);
+            let down: Vec<Point> = back.iter().map(|p| [p[0], p[1], 0.0]).collect();
+            // The floor is the landing target, so its shill wall must not push back.
+            if let Some(a) = runner.controller.params.arena.as_mut() {
+                a.min[2] = -1.0;
+            }
+            runner
+                .controller
+                .retarget(down, &runner.sim.positions.clone(), runner.sim.t_s);
+            runner.run("land", timeout, true, &mut stats);
+        }
+        reports.push(ShapeReport {
+            shape: s.name.to_string(),
+            time_to_form_s: formed,
+            min_distance_m: stats.min_distance_m,
+            safety_distance_m: cp.safety_distance_m,
+            safety_violations: stats.safety_violations,
+            collisions: stats.collisions,
+            max_speed_mps: stats.max_speed_mps,
+            max_accel_mps2: stats.max_accel_mps2,
+            final_max_abs_sdf_m,
+        });
+        all_goals.push(goals);
+        stats = PhaseStats::new();
+    }
+    let wall_time_s = wall.elapsed().as_secs_f64();
+    let sim_time_s = runner.sim.time_s();
+    Ok(Flight {
+        report: FlightReport {
+            drones: n,
+            sim_time_s,
+            wall_time_s,
+            realtime_factor: if wall_time_s > 0.0 {
+                sim_time_s / wall_time_s
+            } else {
+                f64::INFINITY
+            },
+            shapes: reports,
+        },
+        recording: runner.recording,
+        goals: all_goals,
+        safety: runner.supervisor.stats,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::field::Sphere;
+
+    fn sphere_flight(n: usize, radius_m: f64) -> Flight {
+        let center = [0.0, 0.0, 1.5 + radius_m];
+        let s = Sphere { center, radius_m };
+        let r = radius_m;
+        let shape = ShapeSpec {
+            name: "sphere",
+            field: &s,
+            bounds: Aabb::new([-r, -r, center[2] - r], [r, r, center[2] + r]),
+        };
+        let options = FlyOptions {
+            hold_s: 1.0,
+            record: true,
+            ..Default::default()
+        };
+        let mut calls = 0;
+        let flight = fly(&[shape], n, &options, &mut |_| calls += 1).unwrap();
+        assert!(calls > 0);
+        flight
+    }
+
+    fn check(f: &Flight) {
+        let s = &f.report.shapes[0];
+        assert_eq!(s.collisions, 0, "{:?}", f.report);
+        assert_eq!(s.safety_violations, 0, "{:?}", f.report);
+        assert!(s.time_to_form_s.is_some(), "{:?}", f.report);
+        assert!(s.min_distance_m >= 0.3, "{:?}", f.report);
+        assert!(s.max_speed_mps <= 0.8 + 1e-9, "{:?}", f.report);
+        assert!(s.final_max_abs_sdf_m < 0.15, "{:?}", f.report);
+        assert_eq!(f.safety.non_finite, 0);
+    }
+
+    #[test]
+    fn sphere_of_64_forms_without_collisions() {
+        let f = sphere_flight(64, 1.4);
+        check(&f);
+        let json: serde_json::Value = serde_json::from_str(&f.report.to_json()).unwrap();
+        for key in [
+            "drones",
+            "sim_time_s",
+            "wall_time_s",
+            "realtime_factor",
+            "shapes",
+        ] {
+            assert!(json.get(key).is_some(), "{key}");
+        }
+        let shape = &json["shapes"][0];
+        for key in [
+            "shape",
+            "time_to_form_s",
+            "min_distance_m",
+            "safety_distance_m",
+            "safety_violations",
+            "collisions",
+            "max_speed_mps",
+            "max_accel_mps2",
+            "final_max_abs_sdf_m",
+        ] {
+            assert!(shape.get(key).is_some(), "{key}");
+        }
+        let rec = f.recording.unwrap();
+        let mut csv = Vec::new();
+        rec.write_csv(&mut csv).unwrap();
+        let text = String::from_utf8(csv).unwrap();
+        assert!(text.starts_with("t,id,x,y,z,vx,vy,vz\n"));
+        assert_eq!(text.lines().count(), 1 + 64 * rec.frames.len());
+        // Everyone landed.
+        let last = rec.frames.last().unwrap();
+        assert!(last.iter().all(|s| s.position[2] < 0.1), "{last:?}");
+    }
+
+    #[test]
+    fn sphere_of_256_forms_without_collisions() {
+        check(&sphere_flight(256, 2.6));
+    }
+
+    #[test]
+    fn quadrotor_dynamics_and_disturbances_stay_collision_free() {
+        let s = Sphere {
+            center: [0.0, 0.0, 2.5],
+            radius_m: 1.0,
+        };
+        let shape = ShapeSpec {
+            name: "ball",
+            field: &s,
+            bounds: Aabb::new([-1.0, -1.0, 1.5], [1.0, 1.0, 3.5]),
+        };
+        let mut options = FlyOptions {
+            hold_s: 1.0,
+            ..Default::default()
+        };
+        options.sim.model = crate::sim::VehicleModel::Quadrotor;
+        options.sim.position_noise_m = 0.005;
+        options.sim.latency_steps = 2;
+        options.sim.gust_mps2 = 0.2;
+        let f = fly(&[shape], 32, &options, &mut |_| {}).unwrap();
+        let r = &f.report.shapes[0];
+        assert_eq!(r.collisions, 0, "{r:?}");
+        assert!(r.time_to_form_s.is_some(), "{r:?}");
+        assert!(r.min_distance_m > 0.2, "{r:?}");
+    }
+
+    /// Sphere, cube, torus in turn, 64 drones; the radii leave room for the goal spacing.
+    fn three_shapes(kind: crate::control::ControllerKind, assign: AssignMethod) -> FlightReport {
+        use crate::distribute::tests::{cuboid, torus};
+        let c = [0.0, 0.0, 2.9];
+        let s = Sphere {
+            center: c,
+            radius_m: 1.4,
+        };
+        let cube = cuboid(c, [1.2, 1.2, 1.2]);
+        let ring = torus(c, 1.4, 0.63);
+        let shapes = [
+            ShapeSpec {
+                name: "sphere",
+                field: &s,
+                bounds: Aabb::new([-1.4, -1.4, 1.5], [1.4, 1.4, 4.3]),
+            },
+            ShapeSpec {
+                name: "cube",
+                field: &cube,
+                bounds: Aabb::new([-1.2, -1.2, 1.7], [1.2, 1.2, 4.1]),
+            },
+            ShapeSpec {
+                name: "torus",
+                field: &ring,
+                bounds: Aabb::new([-2.03, -2.03, 2.27], [2.03, 2.03, 3.53]),
+            },
+        ];
+        let mut options = FlyOptions {
+            hold_s: 0.5,
+            assign,
+            ..Default::default()
+        };
+        options.control.kind = kind;
+        fly(&shapes, 64, &options, &mut |_| {}).unwrap().report
+    }
+
+    #[test]
+    fn flock_holds_spacing_through_transitions_where_flockgpt_does_not() {
+        use crate::control::ControllerKind;
+        let min = |r: &FlightReport| {
+            r.shapes
+                .iter()
+                .map(|s| s.min_distance_m)
+                .fold(f64::INFINITY, f64::min)
+        };
+        let flock = three_shapes(ControllerKind::Flock, AssignMethod::Auto);
+        for s in &flock.shapes {
+            assert_eq!((s.safety_violations, s.collisions), (0, 0), "{s:?}");
+            assert!(s.time_to_form_s.is_some(), "{s:?}");
+        }
+        // Even with FlockGPT's greedy assignment the flocking law keeps the safety distance;
+        // FlockGPT's own potential field (the baseline) lets drones come closer.
+        let flock_greedy = three_shapes(ControllerKind::Flock, AssignMethod::Greedy);
+        assert!(
+            flock_greedy.shapes.iter().all(|s| s.safety_violations == 0),
+            "{flock_greedy:?}"
+        );
+        let baseline = three_shapes(ControllerKind::Apf, AssignMethod::Greedy);
+        assert!(min(&baseline) < min(&flock_greedy), "{baseline:?}");
+    }
+
+    #[test]
+    fn options_deserialise_with_defaults_for_missing_keys() {
+        let o: FlyOptions = serde_json::from_str(
+            r#"{"control": {"kind": "apf", "max_speed_mps": 0.5}, "sim": {"model": "quadrotor"},
+                "distribute": {"method": "paper", "seed": 3}, "assign": "greedy"}"#,
+        )
+        .unwrap();
+        assert_eq!(o.control.kind, crate::control::ControllerKind::Apf);
+        assert_eq!(o.control.max_speed_mps, 0.5);
+        assert_eq!(o.control.safety_distance_m, 0.3);
+        assert_eq!(o.sim.model, crate::sim::VehicleModel::Quadrotor);
+        assert_eq!(o.distribute.method, crate::distribute::Method::Paper);
+        assert_eq!(o.assign, AssignMethod::Greedy);
+        assert_eq!(o.hold_s, 3.0);
+    }
+
+    #[test]
+    fn bad_options_are_errors() {
+        let s = Sphere {
+            center: [0.0, 0.0, 2.5],
+            radius_m: 1.0,
+        };
+        let shape = ShapeSpec {
+            name: "ball",
+            field: &s,
+            bounds: Aabb::new([-1.0, -1.0, 1.5], [1.0, 1.0, 3.5]),
+        };
+        let mut o = FlyOptions::default();
+        o.sim.dt_s = 0.0;
+        assert!(matches!(
+            fly(&[shape], 8, &o, &mut |_| {}),
+            Err(FlyError::BadOption { .. })
+        ));
+        let o = FlyOptions {
+            form_timeout_s: f64::NAN,
+            ..Default::default()
+        };
+        assert!(matches!(
+            fly(&[shape], 8, &o, &mut |_| {}),
+            Err(FlyError::BadOption { .. })
+        ));
+        assert!(matches!(
+            fly(&[shape], 0, &FlyOptions::default(), &mut |_| {}),
+            Err(FlyError::NoDrones)
+        ));
+        let low = ShapeSpec {
+            bounds: Aabb::new([-1.0, -1.0, -0.5], [1.0, 1.0, 1.5]),
+            ..shape
+        };
+        assert!(matches!(
+            fly(&[low], 8, &FlyOptions::default(), &mut |_| {}),
+            Err(FlyError::BelowFloor { .. })
+        ));
+    }
+
+    #[test]
+    fn too_small_shape_is_an_error() {
+        let s = Sphere {
+            center: [0.0, 0.0, 2.0],
+            radius_m: 0.3,
+        };
+        let shape = ShapeSpec {
+            name: "tiny",
+            field: &s,
+            bounds: Aabb::new([-0.3, -0.3, 1.7], [0.3, 0.3, 2.3]),
+        };
+        let err = fly(&[shape], 64, &FlyOptions::default(), &mut |_| {}).unwrap_err();
+        assert!(matches!(
+            err,
+            FlyError::Distribute {
+                source: DistributeError::TooSmall { .. },
+                ..
+            }
+        ));
+        assert!(err.to_string().contains("scale it by"), "{err}");
+    }
+}

@@ -1,0 +1,1427 @@
+//! Pictures of fields: shaded sphere-traced renders, drone-show renders, terminal previews and
+//! cross-sections.
+//!
+//! [`render`] sphere traces the field from a camera outside the bounds (the step is the distance,
+//! which is safe because a signed distance field is 1-Lipschitz). Rays start where they enter
+//! the bounding box; each 8x8 pixel tile first marches one cone that encloses all its rays, so
+//! the per-pixel march starts close to the surface, and all rays of a band of rows are evaluated
+//! together through [`Field::distance_batch`]. Bands are rendered in parallel.
+//!
+//! Shading: a warm key light with a short soft shadow, a cool fill, a sky/ground ambient term
+//! with ambient occlusion from a few distance samples along the normal, and a floor with a grid
+//! and a soft contact shadow. With drones given, the shape is drawn faintly under a night sky
+//! and every drone is an additive glow.
+
+use std::path::{Path, PathBuf};
+use std::sync::OnceLock;
+
+use image::{Rgb, RgbImage};
+use rayon::prelude::*;
+
+use crate::field::{Aabb, Field, Point};
+
+/// Where the camera looks from. z is up in every view but [`View::Top`].
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum View {
+    /// From the front, right and above (-y, +x, +z).
+    #[default]
+    Iso,
+    /// From the front (-y), x to the right.
+    Front,
+    /// From the right (+x), y to the right.
+    Side,
+    /// From above (+z), x to the right and y up the picture.
+    Top,
+}
+
+impl std::str::FromStr for View {
+    type Err = String;
+
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        match s.to_ascii_lowercase().as_str() {
+            "iso" => Ok(View::Iso),
+            "front" => Ok(View::Front),
+            "side" => Ok(View::Side),
+            "top" => Ok(View::Top),
+            other => Err(format!(
+                "unknown view `{other}`: expected iso, front, side or top"
+            )),
+        }
+    }
+}
+
+/// How to draw a picture with [`render`].
+#[derive(Clone, Debug, PartialEq)]
+pub struct RenderOptions {
+    /// Picture width in pixels (at most [`MAX_SIZE`]).
+    pub width: u32,
+    /// Picture height in pixels (at most [`MAX_SIZE`]).
+    pub height: u32,
+    /// The camera direction.
+    pub view: View,
+    /// Drone positions: when given, they are drawn as glowing dots over a night sky with the
+    /// shape faint behind them.
+    pub drones: Option<Vec<Point>>,
+    /// Draws a floor with a grid and a contact shadow at the bottom of the bounds.
+    pub floor: bool,
+    /// The drones' glow colour (sRGB).
+    pub drone_color: [u8; 3],
+    /// The glow radius of a drone at the centre's distance, in pixels; 0 picks one from the
+    /// picture size.
+    pub drone_radius_px: f64,
+    /// The most sphere-tracing steps per ray.
+    pub max_steps: u32,
+}
+
+impl Default for RenderOptions {
+    fn default() -> Self {
+        RenderOptions {
+            width: 800,
+            height: 600,
+            view: View::Iso,
+            drones: None,
+            floor: true,
+            drone_color: [255, 196, 120],
+            drone_radius_px: 0.0,
+            max_steps: 128,
+        }
+    }
+}
+
+/// The largest picture side [`render`] and [`slice_image`] draw; larger requests are clamped.
+pub const MAX_SIZE: u32 = 16_384;
+
+/// Why a picture could not be written.
+#[derive(Debug, thiserror::Error)]
+pub enum RenderError {
+    /// PNG encoding failed.
+    #[error("cannot encode PNG: {0}")]
+    Encode(#[from] image::ImageError),
+    /// Writing the file failed; nothing was left at `path`.
+    #[error("cannot write {}: {source}", path.display())]
+    Io {
+        /// The file that was being written.
+        path: PathBuf,
+        /// The underlying error.
+        #[source]
+        source: std::io::Error,
+    },
+}
+
+// ---------------------------------------------------------------------------------------------
+// Small vector helpers.
+
+fn add(a: Point, b: Point) -> Point {
+    [a[0] + b[0], a[1] + b[1], a[2] + b[2]]
+}
+fn sub(a: Point, b: Point) -> Point {
+    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
+}
+fn scale(a: Point, s: f64) -> Point {
+    [a[0] * s, a[1] * s, a[2] * s]
+}
+fn dot(a: Point, b: Point) -> f64 {
+    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+}
+fn cross(a: Point, b: Point) -> Point {
+    [
+        a[1] * b[2] - a[2] * b[1],
+        a[2] * b[0] - a[0] * b[2],
+        a[0] * b[1] - a[1] * b[0],
+    ]
+}
+fn norm(a: Point) -> f64 {
+    dot(a, a).sqrt()
+}
+fn normalize(a: Point) -> Point {
+    let n = norm(a);
+    if n > 0.0 {
+        scale(a, 1.0 / n)
+    } else {
+        [0.0, 0.0, 1.0]
+    }
+}
+fn smoothstep(e0: f64, e1: f64, x: f64) -> f64 {
+    let t = ((x - e0) / (e1 - e0)).clamp(0.0, 1.0);
+    t * t * (3.0 - 2.0 * t)
+}
+fn mix3(a: [f64; 3], b: [f64; 3], t: f64) -> [f64; 3] {
+    [
+        a[0] + (b[0] - a[0]) * t,
+        a[1] + (b[1] - a[1]) * t,
+        a[2] + (b[2] - a[2]) * t,
+    ]
+}
+/// An sRGB-ish display colour (0..1) to linear light.
+fn lin(c: [f64; 3]) -> [f64; 3] {
+    c.map(|v| v.powf(2.2))
+}
+/// Linear light to display bytes: a soft shoulder above 0.8 so bright glows saturate
+/// gracefully, then gamma 2.2, through a table.
+struct ToBytes(&'static [u8]);
+
+impl ToBytes {
+    const N: usize = 4096;
+
+    fn new() -> ToBytes {
+        static LUT: OnceLock<Vec<u8>> = OnceLock::new();
+        ToBytes(LUT.get_or_init(|| {
+            (0..=Self::N)
+                .map(|i| ((i as f64 / Self::N as f64).powf(1.0 / 2.2) * 255.0 + 0.5) as u8)
+                .collect()
+        }))
+    }
+
+    #[inline]
+    fn byte(&self, v: f64) -> u8 {
+        let v = if v < 0.8 {
+            v
+        } else {
+            0.8 + 0.2 * (1.0 - (-(v - 0.8) / 0.2).exp())
+        };
+        let i = (v * Self::N as f64 + 0.5).clamp(0.0, Self::N as f64) as usize;
+        self.0[i.min(Self::N)]
+    }
+
+    fn write(&self, bytes: &mut [u8], colours: &[[f64; 3]]) {
+        for (px, c) in bytes.chunks_exact_mut(3).zip(colours) {
+            px[0] = self.byte(c[0]);
+            px[1] = self.byte(c[1]);
+            px[2] = self.byte(c[2]);
+        }
+    }
+}
+
+/// A round step (1, 2 or 5 times a power of ten) near `x`.
+fn nice_step(x: f64) -> f64 {
+    if !(x.is_finite() && x > 0.0) {
+        return 1.0;
+    }
+    let p = 10f64.powf(x.log10().floor());
+    let m = x / p;
+    p * if m < 1.5 {
+        1.0
+    } else if m < 3.5 {
+        2.0
+    } else if m < 7.5 {
+        5.0
+    } else {
+        10.0
+    }
+}
+
+fn valid_bounds(b: &Aabb) -> bool {
+    b.min.iter().chain(&b.max).all(|v| v.is_finite()) && (0..3).all(|a| b.max[a] >= b.min[a])
+}
+
+// ---------------------------------------------------------------------------------------------
+// Camera.
+
+/// A perspective camera framing some bounds from a [`View`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Camera {
+    /// The eye position.
+    pub eye: Point,
+    /// The unit viewing direction.
+    pub forward: Point,
+    /// The unit vector to the right of the picture.
+    pub right: Point,
+    /// The unit vector up the picture.
+    pub up: Point,
+    /// Tangent of half the horizontal field of view.
+    pub tan_x: f64,
+    /// Tangent of half the vertical field of view.
+    pub tan_y: f64,
+    /// Picture width in pixels.
+    pub width: f64,
+    /// Picture height in pixels.
+    pub height: f64,
+}
+
+impl Camera {
+    /// A camera outside `bounds` looking at its centre from `view`, framing the whole box in a
+    /// `width` x `height` picture of square pixels.
+    pub fn new(bounds: Aabb, view: View, width: u32, height: u32) -> Camera {
+        Camera::with_pixel_aspect(bounds, view, width, height, 1.0)
+    }
+
+    /// [`Camera::new`] for pixels `pixel_aspect` times as wide as they are tall (0.5 for
+    /// terminal character cells).
+    pub fn with_pixel_aspect(
+        bounds: Aabb,
+        view: View,
+        width: u32,
+        height: u32,
+        pixel_aspect: f64,
+    ) -> Camera {
+        let (w, h) = (f64::from(width.max(1)), f64::from(height.max(1)));
+        let (centre, radius) = if valid_bounds(&bounds) {
+            (bounds.center(), 0.5 * norm(bounds.size()))
+        } else {
+            ([0.0; 3], 1.0)
+        };
+        let radius = if radius > 0.0 { radius } else { 1.0 };
+        let to_eye = normalize(match view {
+            View::Iso => [1.0, -1.25, 0.9],
+            View::Front => [0.0, -1.0, 0.0],
+            View::Side => [1.0, 0.0, 0.0],
+            View::Top => [0.0, 0.0, 1.0],
+        });
+        let up_hint = if view == View::Top {
+            [0.0, 1.0, 0.0]
+        } else {
+            [0.0, 0.0, 1.0]
+        };
+        let eye = add(centre, scale(to_eye, 3.5 * radius));
+        let forward = scale(to_eye, -1.0);
+        let right = normalize(cross(forward, up_hint));
+        let up = cross(right, forward);
+        // Fit the projected corners of the box.
+        let (mut sx, mut sy) = (1e-9f64, 1e-9f64);
+        let b = if valid_bounds(&bounds) {
+            bounds
+        } else {
+            Aabb::new([-0.5; 3], [0.5; 3])
+        };
+        for c in 0..8 {
+            let corner = [
+                if c & 1 == 0 { b.min[0] } else { b.max[0] },
+                if c & 2 == 0 { b.min[1] } else { b.max[1] },
+                if c & 4 == 0 { b.min[2] } else { b.max[2] },
+            ];
+            let v = sub(corner, eye);
+            let z = dot(v, forward).max(1e-9);
+            sx = sx.max((dot(v, right) / z).abs());
+            sy = sy.max((dot(v, up) / z).abs());
+        }
+        let aspect = w * pixel_aspect.clamp(0.05, 20.0) / h;
+        let tan_y = sy.max(sx / aspect) * 1.08;
+        Camera {
+            eye,
+            forward,
+            right,
+            up,
+            tan_x: tan_y * aspect,
+            tan_y,
+            width: w,
+            height: h,
+        }
+    }
+
+    /// The unit direction of the ray through picture position (`x`, `y`) in pixels from the
+    /// top-left corner (pixel centres are at +0.5).
+    pub fn ray(&self, x: f64, y: f64) -> Point {
+        let nx = 2.0 * x / self.width - 1.0;
+        let ny = 1.0 - 2.0 * y / self.height;
+        normalize(add(
+            self.forward,
+            add(
+                scale(self.right, nx * self.tan_x),
+                scale(self.up, ny * self.tan_y),
+            ),
+        ))
+    }
+
+    /// The picture position (`x`, `y` in pixels from the top-left) and distance from the eye of
+    /// `p`, or `None` when `p` is behind the camera.
+    pub fn project(&self, p: Point) -> Option<(f64, f64, f64)> {
+        let v = sub(p, self.eye);
+        let z = dot(v, self.forward);
+        if z.is_nan() || z <= 1e-12 {
+            return None;
+        }
+        let nx = dot(v, self.right) / z / self.tan_x;
+        let ny = dot(v, self.up) / z / self.tan_y;
+        Some((
+            (nx + 1.0) * 0.5 * self.width,
+            (1.0 - ny) * 0.5 * self.height,
+            norm(v),
+        ))
+    }
+
+    /// The angle one pixel spans at the picture centre, in radians (about).
+    fn pixel_angle(&self) -> f64 {
+        2.0 * self.tan_y / self.height
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// Sphere tracing.
+
+/// Pixels per tile edge for the cone pre-pass; also the height of a band of rows.
+const TILE: usize = 8;
+
+struct Tracer<'a> {
+    field: &'a dyn Field,
+    cam: Camera,
+    bounds: Aabb,
+    centre: Point,
+    /// Half the size of the bounds along each axis.
+    half: Point,
+    radius: f64,
+    max_steps: u32,
+}
+
+/// What a pixel's ray found.
+#[derive(Clone, Copy)]
+struct Hit {
+    /// Distance along the ray; infinite for a miss.
+    t: f64,
+    normal: Point,
+    ao: f64,
+    shadow: f64,
+}
+
+const MISS: Hit = Hit {
+    t: f64::INFINITY,
+    normal: [0.0; 3],
+    ao: 1.0,
+    shadow: 1.0,
+};
+
+impl<'a> Tracer<'a> {
+    fn new(field: &'a dyn Field, bounds: Aabb, cam: Camera, max_steps: u32) -> Tracer<'a> {
+        let radius = (0.5 * norm(bounds.size())).max(1e-9);
+        Tracer {
+            field,
+            cam,
+            bounds: bounds.expanded(1e-4 * radius),
+            centre: bounds.center(),
+            half: scale(bounds.size(), 0.5),
+            radius,
+            max_steps: max_steps.clamp(1, 10_000),
+        }
+    }
+
+    /// The ray's span inside the bounds, if it enters them.
+    fn clip(&self, dir: Point) -> Option<(f64, f64)> {
+        let (mut t0, mut t1) = (0.0f64, f64::INFINITY);
+        for (a, &da) in dir.iter().enumerate() {
+            let o = self.cam.eye[a];
+            if da.abs() < 1e-15 {
+                if o < self.bounds.min[a] || o > self.bounds.max[a] {
+                    return None;
+                }
+            } else {
+                let inv = 1.0 / da;
+                let (ta, tb) = (
+                    (self.bounds.min[a] - o) * inv,
+                    (self.bounds.max[a] - o) * inv,
+                );
+                t0 = t0.max(ta.min(tb));
+                t1 = t1.min(ta.max(tb));
+            }
+        }
+        (t0 <= t1).then_some((t0, t1))
+    }
+
+    /// Traces `rows` of a `width`-pixel picture, returning ray directions and hits.
+    fn trace_band(
+        &self,
+        y0: usize,
+        rows: usize,
+        width: usize,
+        shade: bool,
+    ) -> (Vec<Point>, Vec<Hit>) {
+        let n = rows * width;
+        let mut dirs = Vec::with_capacity(n);
+        for y in y0..y0 + rows {
+            for x in 0..width {
+                dirs.push(self.cam.ray(x as f64 + 0.5, y as f64 + 0.5));
+            }
+        }
+        let mut hits = vec![MISS; n];
+        let spans: Vec<Option<(f64, f64)>> = dirs.iter().map(|&d| self.clip(d)).collect();
+        if spans.iter().all(Option::is_none) {
+            return (dirs, hits);
+        }
+        let eye = self.cam.eye;
+        let pix = self.cam.pixel_angle();
+        let mut pts: Vec<Point> = Vec::with_capacity(n);
+        let mut ds: Vec<f64> = Vec::with_capacity(n);
+
+        // Cone pre-pass: one cone per tile, enclosing every ray of the tile.
+        let tiles = width.div_ceil(TILE);
+        let mut cone_t = vec![0.0f64; tiles];
+        {
+            let ec = norm(sub(self.centre, eye));
+            let start = (ec - self.radius * 1.01).max(0.0);
+            let end = ec + self.radius * 1.01;
+            let mut axis = Vec::with_capacity(tiles);
+            let mut slope = Vec::with_capacity(tiles);
+            let mut active: Vec<usize> = Vec::with_capacity(tiles);
+            for (tile, ct) in cone_t.iter_mut().enumerate() {
+                let x0 = (tile * TILE) as f64;
+                let x1 = ((tile + 1) * TILE).min(width) as f64;
+                let y1 = (y0 + rows) as f64;
+                let c = self.cam.ray(0.5 * (x0 + x1), 0.5 * (y0 as f64 + y1));
+                let mut k = 0.0f64;
+                for (cx, cy) in [(x0, y0 as f64), (x1, y0 as f64), (x0, y1), (x1, y1)] {
+                    let r = self.cam.ray(cx, cy);
+                    let cos = dot(c, r).clamp(-1.0, 1.0);
+                    k = k.max(norm(cross(c, r)) / cos.max(1e-6));
+                }
+                axis.push(c);
+                slope.push(k * 1.02 + 1e-9);
+                *ct = start;
+                let tile_hits = (tile * TILE..(tile * TILE + TILE).min(width))
+                    .any(|x| (0..rows).any(|r| spans[r * width + x].is_some()));
+                if tile_hits {
+                    active.push(tile);
+                }
+            }
+            for _ in 0..64 {
+                if active.is_empty() {
+                    break;
+                }
+                pts.clear();
+                pts.extend(active.iter().map(|&i| add(eye, scale(axis[i], cone_t[i]))));
+                ds.resize(pts.len(), 0.0);
+                self.field.distance_batch(&pts, &mut ds);
+                let mut keep = 0;
+                for j in 0..active.len() {
+                    let i = active[j];
+                    let step = ds[j] - slope[i] * cone_t[i];
+                    if step.is_nan() || step < 2.0 * pix * cone_t[i] {
+                        continue;
+                    }
+                    cone_t[i] += step;
+                    if cone_t[i] < end {
+                        active[keep] = i;
+                        keep += 1;
+                    }
+                }
+                active.truncate(keep);
+            }
+        }
+
+        // Per-pixel sphere tracing, all rays of the band in lockstep.
+        let mut t = vec![0.0f64; n];
+        let mut active: Vec<usize> = Vec::with_capacity(n);
+        for (i, span) in spans.iter().enumerate() {
+            if let Some((t0, t1)) = span {
+                t[i] = t0.max(cone_t[(i % width) / TILE]);
+                if t[i] <= *t1 {
+                    active.push(i);
+                }
+            }
+        }
+        let min_eps = 1e-6 * self.radius;
+        let mut last_d = vec![f64::INFINITY; n];
+        for _ in 0..self.max_steps {
+            if active.is_empty() {
+                break;
+            }
+            pts.clear();
+            pts.extend(active.iter().map(|&i| add(eye, scale(dirs[i], t[i]))));
+            ds.resize(pts.len(), 0.0);
+            self.field.distance_batch(&pts, &mut ds);
+            let mut keep = 0;
+            for j in 0..active.len() {
+                let i = active[j];
+                let d = ds[j];
+                let eps = (0.5 * pix * t[i]).max(min_eps);
+                if d < eps {
+                    hits[i].t = t[i];
+                    continue;
+                }
+                if d.is_nan() {
+                    continue;
+                }
+                t[i] += d;
+                last_d[i] = d;
+                let t1 = spans[i].map_or(0.0, |s| s.1);
+                if t[i] <= t1 {
+                    active[keep] = i;
+                    keep += 1;
+                }
+            }
+            active.truncate(keep);
+        }
+        // Out of steps: grazing rays close to the surface count as hits.
+        for &i in &active {
+            if last_d[i] < 8.0 * (pix * t[i]).max(min_eps) {
+                hits[i].t = t[i];
+            }
+        }
+        if shade {
+            self.shade_hits(&dirs, &mut hits, &mut pts, &mut ds);
+        }
+        (dirs, hits)
+    }
+
+    /// Normals, ambient occlusion and key-light shadow for every hit, in batches.
+    fn shade_hits(
+        &self,
+        dirs: &[Point],
+        hits: &mut [Hit],
+        pts: &mut Vec<Point>,
+        ds: &mut Vec<f64>,
+    ) {
+        let eye = self.cam.eye;
+        let pix = self.cam.pixel_angle();
+        let hit_idx: Vec<usize> = (0..hits.len()).filter(|&i| hits[i].t.is_finite()).collect();
+        if hit_idx.is_empty() {
+            return;
+        }
+        const TETRA: [Point; 4] = [
+            [1.0, -1.0, -1.0],
+            [-1.0, -1.0, 1.0],
+            [-1.0, 1.0, -1.0],
+            [1.0, 1.0, 1.0],
+        ];
+        pts.clear();
+        for &i in &hit_idx {
+            let p = add(eye, scale(dirs[i], hits[i].t));
+            let e = (pix * hits[i].t).max(1e-5 * self.radius);
+            for k in TETRA {
+                pts.push(add(p, scale(k, e)));
+            }
+        }
+        ds.resize(pts.len(), 0.0);
+        self.field.distance_batch(pts, ds);
+        for (j, &i) in hit_idx.iter().enumerate() {
+            let mut g = [0.0; 3];
+            for (k, dir) in TETRA.iter().enumerate() {
+                g = add(g, scale(*dir, ds[4 * j + k]));
+            }
+            let n = normalize(g);
+            // Face the camera even if the gradient is noisy.
+            hits[i].normal = if dot(n, dirs[i]) > 0.3 {
+                scale(n, -1.0)
+            } else {
+                n
+            };
+        }
+        // Ambient occlusion along the normal, shadow toward the key light.
+        const AO: [(f64, f64); 3] = [(0.02, 1.0), (0.06, 0.7), (0.14, 0.45)];
+        const SH: [f64; 3] = [0.05, 0.17, 0.45];
+        let key = key_light(&self.cam);
+        pts.clear();
+        for &i in &hit_idx {
+            let h = hits[i];
+            let p = add(eye, scale(dirs[i], h.t));
+            for (s, _) in AO {
+                pts.push(add(p, scale(h.normal, s * self.radius)));
+            }
+            let lift = add(p, scale(h.normal, 0.01 * self.radius));
+            for s in SH {
+                pts.push(add(lift, scale(key, s * self.radius)));
+            }
+        }
+        ds.resize(pts.len(), 0.0);
+        self.field.distance_batch(pts, ds);
+        let wsum: f64 = AO.iter().map(|a| a.1).sum();
+        for (j, &i) in hit_idx.iter().enumerate() {
+            let base = (AO.len() + SH.len()) * j;
+            let mut occ = 0.0;
+            for (k, (s, w)) in AO.iter().enumerate() {
+                let h = s * self.radius;
+                occ += w * ((h - ds[base + k]) / h).clamp(0.0, 1.0);
+            }
+            hits[i].ao = (1.0 - 1.1 * occ / wsum).clamp(0.0, 1.0);
+            let mut sh = 1.0f64;
+            for (k, s) in SH.iter().enumerate() {
+                let d = ds[base + AO.len() + k];
+                sh = sh.min((6.0 * d / (s * self.radius + 0.01 * self.radius)).clamp(0.0, 1.0));
+            }
+            hits[i].shadow = if sh.is_nan() { 1.0 } else { sh };
+            if hits[i].ao.is_nan() {
+                hits[i].ao = 1.0;
+            }
+        }
+    }
+}
+
+fn key_light(cam: &Camera) -> Point {
+    normalize(add(
+        add(scale(cam.right, -0.55), scale([0.0, 0.0, 1.0], 0.9)),
+        scale(cam.forward, -0.55),
+    ))
+}
+
+fn fill_light(cam: &Camera) -> Point {
+    normalize(add(
+        add(scale(cam.right, 0.8), scale(cam.up, -0.15)),
+        scale(cam.forward, -0.5),
+    ))
+}
+
+/// The light directions for a camera.
+struct Lights {
+    key: Point,
+    fill: Point,
+}
+
+impl Lights {
+    fn new(cam: &Camera) -> Lights {
+        Lights {
+            key: key_light(cam),
+            fill: fill_light(cam),
+        }
+    }
+}
+
+/// Lit surface colour (linear) for a hit.
+fn shade_surface(lights: &Lights, dir: Point, h: &Hit) -> [f64; 3] {
+    let n = h.normal;
+    let albedo = [0.718, 0.612, 0.486]; // lin([0.86, 0.80, 0.72])
+    let diff = dot(n, lights.key).max(0.0) * h.shadow;
+    let fill_d = dot(n, lights.fill).max(0.0);
+    let hemi = 0.5 + 0.5 * n[2];
+    // lin([0.42, 0.38, 0.36]) to lin([0.72, 0.80, 0.95]).
+    let amb = mix3([0.148, 0.119, 0.106], [0.485, 0.612, 0.893], hemi);
+    let half = normalize(sub(lights.key, dir));
+    let spec = dot(n, half).max(0.0).powi(48) * 0.22 * h.shadow;
+    let rim = (1.0 + dot(n, dir)).clamp(0.0, 1.0).powi(3) * 0.12 * h.ao;
+    let key_col = [1.0, 0.93, 0.82];
+    let fill_col = [0.55, 0.65, 0.85];
+    let mut c = [0.0; 3];
+    for a in 0..3 {
+        c[a] = albedo[a]
+            * (key_col[a] * diff * 0.95 + fill_col[a] * fill_d * 0.28 + amb[a] * 0.5 * h.ao)
+            + spec
+            + rim * amb[a];
+    }
+    c
+}
+
+/// Where the ray meets the floor plane, if it does.
+fn floor_hit(cam: &Camera, dir: Point, floor_z: f64) -> Option<(f64, Point)> {
+    if dir[2] > -1e-9 {
+        return None;
+    }
+    let t = (floor_z - cam.eye[2]) / dir[2];
+    (t > 0.0).then(|| (t, add(cam.eye, scale(dir, t))))
+}
+
+#[derive(Clone, Copy, PartialEq)]
+enum Palette {
+    Day,
+    Night,
+}
+
+/// Background and floor colours (linear) for one band, with contact shadows in batches.
+fn background_band(
+    tr: &Tracer,
+    y0: usize,
+    width: usize,
+    dirs: &[Point],
+    hits: &[Hit],
+    floor_z: Option<f64>,
+    palette: Palette,
+) -> Vec<[f64; 3]> {
+    let cam = &tr.cam;
+    let (top, bottom, floor_col, line_col) = match palette {
+        Palette::Day => (
+            lin([0.74, 0.80, 0.88]),
+            lin([0.96, 0.96, 0.965]),
+            lin([0.93, 0.925, 0.915]),
+            lin([0.76, 0.78, 0.82]),
+        ),
+        Palette::Night => (
+            lin([0.012, 0.016, 0.045]),
+            lin([0.05, 0.06, 0.12]),
+            lin([0.045, 0.05, 0.09]),
+            lin([0.10, 0.12, 0.22]),
+        ),
+    };
+    let mut out = Vec::with_capacity(dirs.len());
+    let mut floor_pts: Vec<(usize, Point, f64)> = Vec::new();
+    let grid = nice_step(tr.radius / 2.0);
+    let pix = cam.pixel_angle();
+    let rows = dirs.len() / width.max(1);
+    let skies: Vec<[f64; 3]> = (0..rows)
+        .map(|r| {
+            mix3(
+                top,
+                bottom,
+                smoothstep(0.0, 1.0, ((y0 + r) as f64 + 0.5) / cam.height),
+            )
+        })
+        .collect();
+    for (i, (&dir, h)) in dirs.iter().zip(hits).enumerate() {
+        let sky = skies[i / width];
+        if h.t.is_finite() {
+            out.push(sky);
+            continue;
+        }
+        let Some(fz) = floor_z else {
+            out.push(sky);
+            continue;
+        };
+        let Some((t, p)) = floor_hit(cam, dir, fz) else {
+            out.push(sky);
+            continue;
+        };
+        let r = norm([p[0] - tr.centre[0], p[1] - tr.centre[1], 0.0]);
+        let fade = 1.0 - smoothstep(1.0 * tr.radius, 2.6 * tr.radius, r);
+        if fade <= 0.0 {
+            out.push(sky);
+            continue;
+        }
+        // Anti-aliased grid lines about a pixel wide.
+        let w = (pix * t / dir[2].abs().max(0.05)).max(1e-9);
+        let line = |v: f64| {
+            let f = (v / grid).rem_euclid(1.0);
+            let dist = f.min(1.0 - f) * grid;
+            1.0 - smoothstep(0.3 * w, 1.2 * w, dist)
+        };
+        let l = line(p[0]).max(line(p[1])) * 0.8 * smoothstep(0.0, 0.6, grid / (8.0 * w));
+        let c = mix3(floor_col, line_col, l);
+        out.push(mix3(sky, c, fade));
+        // Contact shadows only near the footprint of the bounds.
+        let (ox, oy) = (
+            ((p[0] - tr.centre[0]).abs() - tr.half[0]).max(0.0),
+            ((p[1] - tr.centre[1]).abs() - tr.half[1]).max(0.0),
+        );
+        if ox * ox + oy * oy < (0.35 * tr.radius).powi(2) {
+            floor_pts.push((i, p, fade));
+        }
+    }
+    // Contact shadow: how close the solid is above each floor point.
+    const UP: [f64; 2] = [0.06, 0.3];
+    if !floor_pts.is_empty() {
+        let mut pts = Vec::with_capacity(floor_pts.len() * UP.len());
+        for (_, p, _) in &floor_pts {
+            for s in UP {
+                pts.push([p[0], p[1], p[2] + s * tr.radius]);
+            }
+        }
+        let mut ds = vec![0.0; pts.len()];
+        tr.field.distance_batch(&pts, &mut ds);
+        for (j, (i, _, fade)) in floor_pts.iter().enumerate() {
+            let mut occ = 0.0;
+            for (k, s) in UP.iter().enumerate() {
+                let h = s * tr.radius;
+                occ += (1.0 - ds[UP.len() * j + k] / (1.5 * h)).clamp(0.0, 1.0) / UP.len() as f64;
+            }
+            if occ.is_nan() {
+                continue;
+            }
+            let dark = 1.0 - 0.55 * occ * fade;
+            out[*i] = out[*i].map(|v| v * dark);
+        }
+    }
+    out
+}
+
+fn clamp_size(v: u32) -> usize {
+    v.min(MAX_SIZE) as usize
+}
+
+/// Renders `field` inside `bounds` as a shaded picture (or, with drones, a night-sky drone show).
+///
+/// `bounds` should contain the solid; rays only look for the surface inside them.
+pub fn render(field: &dyn Field, bounds: Aabb, options: &RenderOptions) -> RgbImage {
+    let (w, h) = (clamp_size(options.width), clamp_size(options.height));
+    let mut img = RgbImage::new(w as u32, h as u32);
+    if w == 0 || h == 0 {
+        return img;
+    }
+    let ok = valid_bounds(&bounds);
+    let bounds = if ok {
+        bounds
+    } else {
+        Aabb::new([-0.5; 3], [0.5; 3])
+    };
+    let cam = Camera::new(bounds, options.view, w as u32, h as u32);
+    let tr = Tracer::new(field, bounds, cam, options.max_steps);
+    let night = options.drones.is_some();
+    let palette = if night { Palette::Night } else { Palette::Day };
+    let floor_z = options.floor.then_some(bounds.min[2]);
+    let lights = Lights::new(&cam);
+    let band_colours = |y0: usize| -> (Vec<[f64; 3]>, Vec<Hit>) {
+        let rows = TILE.min(h - y0);
+        let (dirs, hits) = if ok {
+            tr.trace_band(y0, rows, w, true)
+        } else {
+            let dirs = (0..rows * w)
+                .map(|i| cam.ray((i % w) as f64 + 0.5, (y0 + i / w) as f64 + 0.5))
+                .collect();
+            (dirs, vec![MISS; rows * w])
+        };
+        let mut colours = background_band(&tr, y0, w, &dirs, &hits, floor_z, palette);
+        for (i, hit) in hits.iter().enumerate() {
+            if hit.t.is_finite() {
+                let c = shade_surface(&lights, dirs[i], hit);
+                colours[i] = if night {
+                    // Faint and cool: the shape is only a ghost behind the drones.
+                    let l = 0.2126 * c[0] + 0.7152 * c[1] + 0.0722 * c[2];
+                    let ghost = [0.022, 0.032, 0.075];
+                    mix3(colours[i], ghost.map(|g| g * (0.3 + 1.4 * l)), 0.9)
+                } else {
+                    c
+                };
+            }
+        }
+        (colours, hits)
+    };
+    let band_bytes = 3 * w * TILE;
+    let to_bytes = ToBytes::new();
+    match &options.drones {
+        None => {
+            img.par_chunks_mut(band_bytes)
+                .enumerate()
+                .for_each(|(b, bytes)| {
+                    let (colours, _) = band_colours(b * TILE);
+                    to_bytes.write(bytes, &colours);
+                });
+        }
+        Some(drones) => {
+            let mut buf = vec![[0.0f64; 3]; w * h];
+            let mut depth = vec![f64::INFINITY; w * h];
+            buf.par_chunks_mut(w * TILE)
+                .zip(depth.par_chunks_mut(w * TILE))
+                .enumerate()
+                .for_each(|(b, (cs, ds))| {
+                    let (colours, hits) = band_colours(b * TILE);
+                    cs.copy_from_slice(&colours);
+                    for (d, h) in ds.iter_mut().zip(&hits) {
+                        *d = h.t;
+                    }
+                });
+            draw_drones(&mut buf, &depth, w, h, &cam, &tr, drones, options);
+            img.par_chunks_mut(band_bytes)
+                .zip(buf.par_chunks(w * TILE))
+                .for_each(|(bytes, cs)| {
+                    to_bytes.write(bytes, cs);
+                });
+        }
+    }
+    img
+}
+
+#[allow(clippy::too_many_arguments)]
+fn draw_drones(
+    buf: &mut [[f64; 3]],
+    depth: &[f64],
+    w: usize,
+    h: usize,
+    cam: &Camera,
+    tr: &Tracer,
+    drones: &[Point],
+    options: &RenderOptions,
+) {
+    let ref_depth = norm(sub(tr.centre, cam.eye)).max(1e-9);
+    let base = if options.drone_radius_px > 0.0 && options.drone_radius_px.is_finite() {
+        options.drone_radius_px
+    } else {
+        (0.009 * w.min(h) as f64).max(1.5)
+    };
+    let colour = lin(options.drone_color.map(|c| f64::from(c) / 255.0));
+    let mut projected: Vec<(f64, f64, f64)> = drones
+        .iter()
+        .filter(|p| p.iter().all(|v| v.is_finite()))
+        .filter_map(|&p| cam.project(p))
+        .collect();
+    // Far to near, with each glow's size and reach.
+    projected.sort_by(|a, b| b.2.total_cmp(&a.2));
+    let sprites: Vec<(f64, f64, f64, f64)> = projected
+        .into_iter()
+        .map(|(x, y, d)| (x, y, d, (base * ref_depth / d).clamp(0.6, 64.0)))
+        .filter(|&(x, y, _, s)| {
+            let reach = 2.6 * s;
+            x + reach >= 0.0 && x - reach <= w as f64 && y + reach >= 0.0 && y - reach <= h as f64
+        })
+        .collect();
+    let occlusion_margin = 0.02 * tr.radius;
+    // Bands of rows in parallel; every band draws the glows that reach it, far to near.
+    buf.par_chunks_mut(w * TILE)
+        .zip(depth.par_chunks(w * TILE))
+        .enumerate()
+        .for_each(|(band, (cs, ds))| {
+            let y0 = band * TILE;
+            let y1 = y0 + cs.len() / w;
+            for &(x, y, d, s) in &sprites {
+                let reach = 2.6 * s;
+                let ya = ((y - reach).floor().max(y0 as f64)) as usize;
+                let yb = ((y + reach).ceil().min(y1 as f64)).max(0.0) as usize;
+                let xa = (x - reach).floor().max(0.0) as usize;
+                let xb = (x + reach).ceil().clamp(0.0, w as f64) as usize;
+                let inv = 1.0 / (s * s);
+                for py in ya..yb {
+                    let dy = py as f64 + 0.5 - y;
+                    for px in xa..xb {
+                        let dx = px as f64 + 0.5 - x;
+                        let r2 = (dx * dx + dy * dy) * inv;
+                        if r2 > 6.8 {
+                            continue;
+                        }
+                        let core = if r2 < 1.0 {
+                            (-r2 * 9.0).exp() * 2.2
+                        } else {
+                            0.0
+                        };
+                        let halo = (-r2 * 1.6).exp() * 0.55 + (-r2.sqrt() * 1.4).exp() * 0.08;
+                        let i = (py - y0) * w + px;
+                        // Drones behind the (faint) shape show through dimmed.
+                        let vis = if ds[i] < d - occlusion_margin {
+                            0.35
+                        } else {
+                            1.0
+                        };
+                        for a in 0..3 {
+                            cs[i][a] += vis * (core * (0.55 + 0.45 * colour[a]) + halo * colour[a]);
+                        }
+                    }
+                }
+            }
+        });
+}
+
+/// A small shaded terminal preview of `field` inside `bounds`, `cols` x `rows` characters from
+/// the iso view, shaded with " .:-=+*#%@"; rows end with a newline.
+pub fn render_ascii(field: &dyn Field, bounds: Aabb, cols: usize, rows: usize) -> String {
+    const RAMP: &[u8] = b" .:-=+*#%@";
+    let (cols, rows) = (cols.min(MAX_SIZE as usize), rows.min(MAX_SIZE as usize));
+    let mut s = String::with_capacity((cols + 1) * rows);
+    if cols == 0 || rows == 0 || !valid_bounds(&bounds) {
+        for _ in 0..rows {
+            s.extend(std::iter::repeat_n(' ', cols));
+            s.push('\n');
+        }
+        return s;
+    }
+    let cam = Camera::with_pixel_aspect(bounds, View::Iso, cols as u32, rows as u32, 0.5);
+    let tr = Tracer::new(field, bounds, cam, 128);
+    let key = key_light(&cam);
+    for y0 in (0..rows).step_by(TILE) {
+        let n = TILE.min(rows - y0);
+        let (dirs, hits) = tr.trace_band(y0, n, cols, true);
+        for r in 0..n {
+            for x in 0..cols {
+                let i = r * cols + x;
+                let h = &hits[i];
+                let ch = if h.t.is_finite() {
+                    let l = (0.15 + 0.7 * dot(h.normal, key).max(0.0) * h.shadow)
+                        * (0.5 + 0.5 * h.ao)
+                        + 0.15 * (1.0 - dot(h.normal, scale(dirs[i], -1.0)).max(0.0));
+                    let idx = 1 + ((l.clamp(0.0, 1.0) * 8.999) as usize);
+                    RAMP[idx.min(RAMP.len() - 1)] as char
+                } else {
+                    ' '
+                };
+                s.push(ch);
+            }
+            s.push('\n');
+        }
+    }
+    s
+}
+
+/// An axis perpendicular to a cross-section.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Axis {
+    /// The x axis: the section shows y to the right and z up.
+    X,
+    /// The y axis: the section shows x to the right and z up.
+    Y,
+    /// The z axis: the section shows x to the right and y up.
+    Z,
+}
+
+impl std::str::FromStr for Axis {
+    type Err = String;
+
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        match s.to_ascii_lowercase().as_str() {
+            "x" => Ok(Axis::X),
+            "y" => Ok(Axis::Y),
+            "z" => Ok(Axis::Z),
+            other => Err(format!("unknown axis `{other}`: expected x, y or z")),
+        }
+    }
+}
+
+/// Maps a section picture's pixels to points on the plane, fitting the bounds' rectangle.
+struct SlicePlane {
+    u: usize,
+    v: usize,
+    axis: usize,
+    at: f64,
+    cu: f64,
+    cv: f64,
+    pw: f64,
+    ph: f64,
+    cols: f64,
+    rows: f64,
+    extent: f64,
+}
+
+impl SlicePlane {
+    fn new(
+        bounds: Aabb,
+        axis: Axis,
+        at: f64,
+        cols: usize,
+        rows: usize,
+        pixel_aspect: f64,
+    ) -> SlicePlane {
+        let (axis, u, v) = match axis {
+            Axis::X => (0, 1, 2),
+            Axis::Y => (1, 0, 2),
+            Axis::Z => (2, 0, 1),
+        };
+        let b = if valid_bounds(&bounds) {
+            bounds.expanded(0.04 * norm(bounds.size()))
+        } else {
+            Aabb::new([-1.0; 3], [1.0; 3])
+        };
+        let (su, sv) = (
+            (b.max[u] - b.min[u]).max(1e-9),
+            (b.max[v] - b.min[v]).max(1e-9),
+        );
+        let (c, r) = (cols.max(1) as f64, rows.max(1) as f64);
+        let ph = (su / (c * pixel_aspect)).max(sv / r);
+        SlicePlane {
+            u,
+            v,
+            axis,
+            at: if at.is_finite() { at } else { 0.0 },
+            cu: 0.5 * (b.min[u] + b.max[u]),
+            cv: 0.5 * (b.min[v] + b.max[v]),
+            pw: ph * pixel_aspect,
+            ph,
+            cols: c,
+            rows: r,
+            extent: su.max(sv),
+        }
+    }
+
+    fn point(&self, x: usize, y: usize) -> Point {
+        let mut p = [0.0; 3];
+        p[self.axis] = self.at;
+        p[self.u] = self.cu + (x as f64 + 0.5 - 0.5 * self.cols) * self.pw;
+        p[self.v] = self.cv - (y as f64 + 0.5 - 0.5 * self.rows) * self.ph;
+        p
+    }
+
+    fn sample(&self, field: &dyn Field, y: usize, cols: usize) -> Vec<f64> {
+        let pts: Vec<Point> = (0..cols).map(|x| self.point(x, y)).collect();
+        let mut d = vec![0.0; cols];
+        field.distance_batch(&pts, &mut d);
+        d
+    }
+}
+
+/// A cross-section of `field` through the plane `axis` = `at`, framed on `bounds`, as
+/// `cols` x `rows` characters: `#` inside, `o` on the outline, and alternating bands of `.`
+/// and space outside, each band a round distance wide. Rows end with a newline.
+pub fn slice_ascii(
+    field: &dyn Field,
+    bounds: Aabb,
+    axis: Axis,
+    at: f64,
+    cols: usize,
+    rows: usize,
+) -> String {
+    let (cols, rows) = (cols.min(MAX_SIZE as usize), rows.min(MAX_SIZE as usize));
+    let plane = SlicePlane::new(bounds, axis, at, cols, rows, 0.5);
+    let band = nice_step(plane.extent / 8.0);
+    let mut s = String::with_capacity((cols + 1) * rows);
+    for y in 0..rows {
+        for d in plane.sample(field, y, cols) {
+            s.push(if d.is_nan() {
+                '?'
+            } else if d <= 0.0 {
+                '#'
+            } else if d < 0.5 * plane.ph {
+                'o'
+            } else if ((d / band) as u64) % 2 == 1 {
+                '.'
+            } else {
+                ' '
+            });
+        }
+        s.push('\n');
+    }
+    s
+}
+
+/// A cross-section of `field` through the plane `axis` = `at`, framed on `bounds`: warm inside,
+/// cool outside, darker bands every round distance, and a white outline.
+pub fn slice_image(
+    field: &dyn Field,
+    bounds: Aabb,
+    axis: Axis,
+    at: f64,
+    width: u32,
+    height: u32,
+) -> RgbImage {
+    let (w, h) = (clamp_size(width), clamp_size(height));
+    let mut img = RgbImage::new(w as u32, h as u32);
+    if w == 0 || h == 0 {
+        return img;
+    }
+    let plane = SlicePlane::new(bounds, axis, at, w, h, 1.0);
+    let band = nice_step(plane.extent / 10.0);
+    let rows: Vec<Vec<[u8; 3]>> = (0..h)
+        .into_par_iter()
+        .map(|y| {
+            plane
+                .sample(field, y, w)
+                .into_iter()
+                .map(|d| {
+                    if d.is_nan() {
+                        return [255, 0, 255];
+                    }
+                    let base = if d > 0.0 {
+                        [0.55, 0.70, 0.90]
+                    } else {
+                        [0.95, 0.62, 0.32]
+                    };
+                    let ph = (d.abs() / band).fract();
+                    let stripe = 0.86 + 0.14 * smoothstep(0.0, 0.12, ph.min(1.0 - ph) * 2.0);
+                    let shade = (1.0 - 0.5 * (d.abs() / plane.extent).min(1.0)) * stripe;
+                    let mut c = base.map(|v| v * shade);
+                    let outline = 1.0 - smoothstep(0.5 * plane.ph, 1.5 * plane.ph, d.abs());
+                    c = mix3(c, [1.0, 1.0, 1.0], outline);
+                    c.map(|v| (v.clamp(0.0, 1.0) * 255.0 + 0.5) as u8)
+                })
+                .collect()
+        })
+        .collect();
+    for (y, row) in rows.iter().enumerate() {
+        for (x, c) in row.iter().enumerate() {
+            img.put_pixel(x as u32, y as u32, Rgb(*c));
+        }
+    }
+    img
+}
+
+/// Writes [`slice_image`] to `path` as a PNG, atomically.
+#[allow(clippy::too_many_arguments)]
+pub fn slice_png(
+    field: &dyn Field,
+    bounds: Aabb,
+    axis: Axis,
+    at: f64,
+    width: u32,
+    height: u32,
+    path: &Path,
+) -> Result<(), RenderError> {
+    write_png(&slice_image(field, bounds, axis, at, width, height), path)
+}
+
+/// Writes a picture to `path` as a PNG through a temporary file and a rename, so a failed
+/// write leaves nothing behind.
+pub fn write_png(img: &RgbImage, path: &Path) -> Result<(), RenderError> {
+    let mut bytes = Vec::new();
+    img.write_to(
+        &mut std::io::Cursor::new(&mut bytes),
+        image::ImageFormat::Png,
+    )?;
+    crate::mesh::write_atomic(path, |w| std::io::Write::write_all(w, &bytes)).map_err(|e| match e {
+        crate::mesh::MeshError::Io { path, source } => RenderError::Io { path, source },
+        other => RenderError::Io {
+            path: path.to_path_buf(),
+            source: std::io::Error::other(other.to_string()),
+        },
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::field::{FnField, Sphere};
+
+    fn sphere() -> (Sphere, Aabb) {
+        (
+            Sphere {
+                center: [0.0; 3],
+                radius_m: 1.0,
+            },
+            Aabb::new([-1.0; 3], [1.0; 3]),
+        )
+    }
+
+    fn lum(p: &Rgb<u8>) -> f64 {
+        0.2126 * f64::from(p[0]) + 0.7152 * f64::from(p[1]) + 0.0722 * f64::from(p[2])
+    }
+
+    #[test]
+    fn sphere_fills_the_centre_and_not_the_corners() {
+        let (s, b) = sphere();
+        for view in [View::Iso, View::Front, View::Side, View::Top] {
+            let opts = RenderOptions {
+                width: 96,
+                height: 64,
+                view,
+                floor: false,
+                ..Default::default()
+            };
+            let img = render(&s, b, &opts);
+            let bg = render(&FnField(|_| 1.0), b, &opts);
+            assert_eq!(img.dimensions(), (96, 64));
+            // The centre differs from the empty picture; the corners do not.
+            assert_ne!(img.get_pixel(48, 32), bg.get_pixel(48, 32), "{view:?}");
+            for (x, y) in [(0, 0), (95, 0), (0, 63), (95, 63)] {
+                assert_eq!(img.get_pixel(x, y), bg.get_pixel(x, y), "{view:?}");
+            }
+        }
+    }
+
+    #[test]
+    fn camera_projects_rays_back_to_their_pixels() {
+        let (_, b) = sphere();
+        for view in [View::Iso, View::Front, View::Side, View::Top] {
+            let cam = Camera::new(b, view, 200, 100);
+            let (x, y, _) = cam.project(b.center()).unwrap();
+            assert!((x - 100.0).abs() < 1e-6 && (y - 50.0).abs() < 1e-6);
+            let d = cam.ray(30.5, 70.5);
+            let (x, y, depth) = cam.project(add(cam.eye, scale(d, 5.0))).unwrap();
+            assert!(
+                (x - 30.5).abs() < 1e-6 && (y - 70.5).abs() < 1e-6 && (depth - 5.0).abs() < 1e-9
+            );
+            // Every corner of the bounds is in the picture.
+            for c in 0..8 {
+                let p = [
+                    if c & 1 == 0 { -1.0 } else { 1.0 },
+                    if c & 2 == 0 { -1.0 } else { 1.0 },
+                    if c & 4 == 0 { -1.0 } else { 1.0 },
+                ];
+                let (x, y, _) = cam.project(p).unwrap();
+                assert!(
+                    (0.0..=200.0).contains(&x) && (0.0..=100.0).contains(&y),
+                    "{view:?} {p:?}"
+                );
+            }
+        }
+        // Front: x to the right, z up; top: x right, y up.
+        let front = Camera::new(b, View::Front, 100, 100);
+        assert!(front.project([0.5, 0.0, 0.0]).unwrap().0 > 50.0);
+        assert!(front.project([0.0, 0.0, 0.5]).unwrap().1 < 50.0);
+        let top = Camera::new(b, View::Top, 100, 100);
+        assert!(top.project([0.5, 0.0, 0.0]).unwrap().0 > 50.0);
+        assert!(top.project([0.0, 0.5, 0.0]).unwrap().1 < 50.0);
+        let side = Camera::new(b, View::Side, 100, 100);
+        assert!(side.project([0.0, 0.5, 0.0]).unwrap().0 > 50.0);
+    }
+
+    #[test]
+    fn drones_glow_where_they_project() {
+        let (s, b) = sphere();
+        // On or just outside the front of the sphere, and one beside it.
+        let drones = vec![[0.0, -1.0, 0.0], [0.75, -0.6, 0.3], [-0.9, -0.2, -0.5]];
+        let opts = RenderOptions {
+            width: 120,
+            height: 90,
+            view: View::Front,
+            drones: Some(drones.clone()),
+            ..Default::default()
+        };
+        let img = render(&s, b, &opts);
+        let dark = render(
+            &s,
+            b,
+            &RenderOptions {
+                drones: Some(vec![]),
+                ..opts.clone()
+            },
+        );
+        let cam = Camera::new(b, View::Front, 120, 90);
+        for d in drones {
+            let (x, y, _) = cam.project(d).unwrap();
+            let (px, py) = (x as u32, y as u32);
+            assert!(lum(img.get_pixel(px, py)) > 200.0, "{d:?} at {x},{y}");
+            assert!(lum(dark.get_pixel(px, py)) < 100.0);
+        }
+        // The night sky is dark.
+        assert!(lum(dark.get_pixel(0, 0)) < 30.0);
+    }
+
+    #[test]
+    fn ascii_preview_has_the_shape_in_the_middle() {
+        let (s, b) = sphere();
+        let art = render_ascii(&s, b, 40, 20);
+        let lines: Vec<&str> = art.lines().collect();
+        assert_eq!(lines.len(), 20);
+        assert!(lines.iter().all(|l| l.chars().count() == 40));
+        assert_ne!(lines[10].as_bytes()[20], b' ');
+        assert_eq!(lines[0].as_bytes()[0], b' ');
+        assert_eq!(lines[19].as_bytes()[39], b' ');
+    }
+
+    #[test]
+    fn slices_show_inside_and_outside() {
+        let (s, b) = sphere();
+        let art = slice_ascii(&s, b, Axis::Z, 0.0, 41, 21);
+        let lines: Vec<&str> = art.lines().collect();
+        assert_eq!(lines.len(), 21);
+        assert_eq!(lines[10].as_bytes()[20], b'#');
+        assert_ne!(lines[0].as_bytes()[0], b'#');
+        // Above the sphere there is nothing inside.
+        assert!(!slice_ascii(&s, b, Axis::X, 1.5, 20, 10).contains('#'));
+        let img = slice_image(&s, b, Axis::Y, 0.0, 64, 48);
+        let (c, corner) = (img.get_pixel(32, 24), img.get_pixel(0, 0));
+        assert!(c[0] > c[2] && corner[2] > corner[0]);
+    }
+
+    #[test]
+    fn degenerate_inputs_do_not_panic() {
+        let (s, b) = sphere();
+        let nan = Aabb::new([f64::NAN; 3], [1.0; 3]);
+        assert_eq!(
+            render(
+                &s,
+                nan,
+                &RenderOptions {
+                    width: 8,
+                    height: 8,
+                    ..Default::default()
+                }
+            )
+            .width(),
+            8
+        );
+        assert_eq!(
+            render(
+                &s,
+                b,
+                &RenderOptions {
+                    width: 0,
+                    height: 5,
+                    ..Default::default()
+                }
+            )
+            .width(),
+            0
+        );
+        let nan_field = FnField(|_| f64::NAN);
+        let _ = render(
+            &nan_field,
+            b,
+            &RenderOptions {
+                width: 16,
+                height: 16,
+                ..Default::default()
+            },
+        );
+        let _ = render_ascii(&nan_field, b, 10, 5);
+        let _ = slice_ascii(&nan_field, b, Axis::X, f64::NAN, 10, 5);
+        assert_eq!(render_ascii(&s, nan, 4, 2), "    \n    \n");
+        let far = RenderOptions {
+            drones: Some(vec![[0.0, -1e9, 0.0], [f64::NAN; 3]]),
+            width: 16,
+            height: 16,
+            ..Default::default()
+        };
+        let _ = render(&s, b, &far);
+    }
+
+    #[test]
+    fn png_is_written_atomically() {
+        let (s, b) = sphere();
+        let dir = std::env::temp_dir().join(format!("flock-render-test-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("slice.png");
+        slice_png(&s, b, Axis::Z, 0.0, 32, 32, &path).unwrap();
+        let img = image::open(&path).unwrap();
+        assert_eq!((img.width(), img.height()), (32, 32));
+        assert!(write_png(&RgbImage::new(2, 2), &dir.join("no").join("x.png")).is_err());
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+}
