@@ -90,7 +90,8 @@ impl Printer<'_> {
                     .map_or(stmt.span.start, |d| d.span.start.saturating_sub(1)),
                 _ => stmt.span.start,
             };
-            let around_def = depth == 0 && (is_def || matches!(body[i - 1.min(i)].kind, StmtKind::Def(_)));
+            let around_def =
+                depth == 0 && (is_def || matches!(body[i - 1.min(i)].kind, StmtKind::Def(_)));
             let had_blank = i > 0 && {
                 let prev_end = last_end(&body[i - 1]);
                 self.blank_lines.iter().any(|&b| b > prev_end && b < start)
@@ -188,7 +189,10 @@ fn last_end(stmt: &Stmt) -> u32 {
     let nested = match &stmt.kind {
         StmtKind::Def(d) => d.body.last(),
         StmtKind::For { body, .. } | StmtKind::While { body, .. } => body.last(),
-        StmtKind::If { branches, orelse } => orelse.as_ref().and_then(|b| b.last()).or_else(|| branches.last().and_then(|(_, b)| b.last())),
+        StmtKind::If { branches, orelse } => orelse
+            .as_ref()
+            .and_then(|b| b.last())
+            .or_else(|| branches.last().and_then(|(_, b)| b.last())),
         _ => None,
     };
     nested.map_or(stmt.span.end, last_end).max(stmt.span.end)

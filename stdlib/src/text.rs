@@ -389,7 +389,8 @@ fn layout_for(interp: &mut Interp, a: &TextArgs) -> (Layout, bool) {
     {
         Some(l) => (l, true),
         None => {
-            let builtin_name = ["", "flock", "stroke", "builtin", "default"].contains(&a.font.to_ascii_lowercase().as_str());
+            let builtin_name = ["", "flock", "stroke", "builtin", "default"]
+                .contains(&a.font.to_ascii_lowercase().as_str());
             if !builtin_name {
                 interp.diagnostics.push(
                     Diagnostic::warning("W0104", format!("font `{}` is not a readable font file; using Flock's built-in stroke font", a.font), a.span)

@@ -5,7 +5,10 @@ use flock_compiler::{Diagnostic, Limits, SourceFile, diag};
 
 fn errors(src: &str) -> Vec<Diagnostic> {
     match flock_stdlib::compile(src, "t.flock") {
-        Ok(shape) => panic!("expected errors, got a shape with {} instructions", shape.tape.len()),
+        Ok(shape) => panic!(
+            "expected errors, got a shape with {} instructions",
+            shape.tape.len()
+        ),
         Err(d) => d,
     }
 }
@@ -24,31 +27,59 @@ macro_rules! snapshot {
     };
 }
 
-snapshot!(unknown_names_are_all_reported, "f = spher(1) | bx(2)\ng = sphere(1).translat((1, 0, 0))\n");
-snapshot!(unknown_method_suggests, "f = sphere(1).translat((1, 0, 0))\n");
-snapshot!(unknown_keyword_suggests, "f = sphere(1, centre=(0, 0, 1))\n");
+snapshot!(
+    unknown_names_are_all_reported,
+    "f = spher(1) | bx(2)\ng = sphere(1).translat((1, 0, 0))\n"
+);
+snapshot!(
+    unknown_method_suggests,
+    "f = sphere(1).translat((1, 0, 0))\n"
+);
+snapshot!(
+    unknown_keyword_suggests,
+    "f = sphere(1, centre=(0, 0, 1))\n"
+);
 snapshot!(tuple_radius_has_a_hint, "f = sphere((1, 1, 0))\n");
 snapshot!(cylinder_with_height, "f = cylinder(1, 2)\n");
 snapshot!(missing_argument, "f = capped_cone(Z, Z * 0.5, 0.1)\n");
-snapshot!(branch_on_the_point, "@sdf3\ndef half():\n    def f(p):\n        if p[0] > 0:\n            return p[0]\n        return -p[0]\n    return f\nf = half()\n");
+snapshot!(
+    branch_on_the_point,
+    "@sdf3\ndef half():\n    def f(p):\n        if p[0] > 0:\n            return p[0]\n        return -p[0]\n    return f\nf = half()\n"
+);
 snapshot!(while_is_rejected, "while True:\n    pass\nf = sphere(1)\n");
-snapshot!(recursion_is_rejected, "def g(n):\n    return g(n - 1)\nf = sphere(g(3))\n");
+snapshot!(
+    recursion_is_rejected,
+    "def g(n):\n    return g(n - 1)\nf = sphere(g(3))\n"
+);
 snapshot!(file_access_is_rejected, "import os\nf = sphere(1)\n");
-snapshot!(open_is_unknown, "data = open('x.txt').read()\nf = sphere(1)\n");
+snapshot!(
+    open_is_unknown,
+    "data = open('x.txt').read()\nf = sphere(1)\n"
+);
 snapshot!(mixing_dimensions, "f = sphere(1) & circle(1)\n");
 snapshot!(two_d_result, "f = circle(1)\n");
 snapshot!(no_shape_at_all, "x = 1\n");
-snapshot!(syntax_errors_on_two_lines, "f = sphere(1\ng = box(1))\nh = (1 +\n");
-snapshot!(missing_colon, "for i in range(3)\n    pass\nf = sphere(1)\n");
+snapshot!(
+    syntax_errors_on_two_lines,
+    "f = sphere(1\ng = box(1))\nh = (1 +\n"
+);
+snapshot!(
+    missing_colon,
+    "for i in range(3)\n    pass\nf = sphere(1)\n"
+);
 snapshot!(overflow, "f = sphere(1e308 * 10)\n");
 snapshot!(division_by_zero, "r = 1 / 0\nf = sphere(r)\n");
-snapshot!(huge_loop, "f = sphere(1)\nfor i in range(10 ** 9):\n    pass\n");
+snapshot!(
+    huge_loop,
+    "f = sphere(1)\nfor i in range(10 ** 9):\n    pass\n"
+);
 snapshot!(shape_times_number, "f = sphere(1) * 2\n");
 snapshot!(none_union, "f = None\nf = f | sphere(1)\n");
 
 #[test]
 fn warnings_do_not_fail_compilation() {
-    let shape = flock_stdlib::compile("f = sphere(1)\nf += box(1)\nprint(f)\n", "w.flock").expect("compiles");
+    let shape = flock_stdlib::compile("f = sphere(1)\nf += box(1)\nprint(f)\n", "w.flock")
+        .expect("compiles");
     let codes: Vec<&str> = shape.diagnostics.iter().map(|d| d.code).collect();
     assert_eq!(codes, ["W0102", "W0103"]);
 }
@@ -58,7 +89,10 @@ fn json_diagnostics_have_positions() {
     let src = "f = sphere(1)\ng = spher(2)\n";
     let file = SourceFile::new("t.flock", src);
     let json = diag::to_json(&errors(src)[0], &file);
-    assert_eq!((json.line, json.column, json.end_line, json.end_column), (2, 5, 2, 10));
+    assert_eq!(
+        (json.line, json.column, json.end_line, json.end_column),
+        (2, 5, 2, 10)
+    );
     assert_eq!(json.code, "E0101");
     assert!(json.help.contains("sphere"));
 }
@@ -69,9 +103,13 @@ fn bad_inputs_give_errors() {
     let deep_parens = format!("f = {}1{}\n", "(".repeat(500), ")".repeat(500));
     let deep_unary = format!("f = sphere({}1)\n", "-".repeat(5000));
     let long_chain = format!("f = sphere(1){}\n", ".translate((0, 0, 0))".repeat(3000));
-    let many_unions = "f = sphere(1)\nfor i in range(100000):\n    f = f | sphere(0.1).translate((i, 0, 0))\n".to_string();
+    let many_unions =
+        "f = sphere(1)\nfor i in range(100000):\n    f = f | sphere(0.1).translate((i, 0, 0))\n"
+            .to_string();
     let ten_mb = format!("f = sphere(1)\n{}", "# padding\n".repeat(1_100_000));
-    let garbage: String = (0..3000u32).map(|i| char::from_u32((i * 7919) % 0x2FFF + 1).unwrap_or('?')).collect();
+    let garbage: String = (0..3000u32)
+        .map(|i| char::from_u32((i * 7919) % 0x2FFF + 1).unwrap_or('?'))
+        .collect();
     let cases = [
         ("nan literal", "f = sphere(float('nan'))\n".to_string()),
         ("inf literal", "f = sphere(float('inf'))\n".to_string()),
@@ -83,12 +121,20 @@ fn bad_inputs_give_errors() {
         ("10 MB file", ten_mb),
         ("binary garbage", garbage),
         ("empty", String::new()),
-        ("unbounded loop", "while 1:\n    f = sphere(1)\n".to_string()),
-        ("list doubling", "x = [1]\nfor i in range(100):\n    x = x + x\nf = sphere(1)\n".to_string()),
+        (
+            "unbounded loop",
+            "while 1:\n    f = sphere(1)\n".to_string(),
+        ),
+        (
+            "list doubling",
+            "x = [1]\nfor i in range(100):\n    x = x + x\nf = sphere(1)\n".to_string(),
+        ),
     ];
     for (what, src) in cases {
         let result = flock_stdlib::compile(&src, "bad.flock");
-        let Err(diags) = result else { panic!("{what}: compiled, but should have been refused") };
+        let Err(diags) = result else {
+            panic!("{what}: compiled, but should have been refused")
+        };
         assert!(!diags.is_empty(), "{what}: no diagnostic");
         let file = SourceFile::new("bad.flock", src.as_str());
         // Rendering must not panic either, and must say where.
@@ -99,7 +145,16 @@ fn bad_inputs_give_errors() {
 
 #[test]
 fn limits_are_configurable() {
-    let limits = Limits { max_graph_nodes: 20, ..Limits::default() };
-    let err = flock_stdlib::compile_with_limits("f = sphere(1) | box(1) | torus(1, 0.2)\n", "l.flock", &limits).err().expect("over the limit");
+    let limits = Limits {
+        max_graph_nodes: 20,
+        ..Limits::default()
+    };
+    let err = flock_stdlib::compile_with_limits(
+        "f = sphere(1) | box(1) | torus(1, 0.2)\n",
+        "l.flock",
+        &limits,
+    )
+    .err()
+    .expect("over the limit");
     assert_eq!(err[0].code, "E0501");
 }

@@ -32,7 +32,8 @@ fn shape() -> impl Strategy<Value = String> {
             (inner.clone(), inner.clone()).prop_map(|(a, b)| format!("({a} | {b})")),
             (inner.clone(), inner.clone()).prop_map(|(a, b)| format!("({a} & {b})")),
             (inner.clone(), inner.clone()).prop_map(|(a, b)| format!("({a} - {b})")),
-            (inner.clone(), inner.clone(), num()).prop_map(|(a, b, k)| format!("union({a}, {b}, k={k})")),
+            (inner.clone(), inner.clone(), num())
+                .prop_map(|(a, b, k)| format!("union({a}, {b}, k={k})")),
             (inner.clone(), vec3()).prop_map(|(a, v)| format!("{a}.translate({v})")),
             (inner.clone(), num()).prop_map(|(a, s)| format!("{a}.scale({s})")),
             (inner.clone(), num(), vec3()).prop_map(|(a, t, v)| format!("{a}.rotate({t}, {v})")),
