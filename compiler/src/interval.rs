@@ -68,7 +68,7 @@ fn mul(a: Interval, b: Interval) -> Interval {
 }
 
 fn sin_interval(a: Interval) -> Interval {
-    if !(a.hi - a.lo < TAU) {
+    if a.hi - a.lo >= TAU || (a.hi - a.lo).is_nan() {
         return Interval::new(-1.0, 1.0);
     }
     let (mut lo, mut hi) = (a.lo.sin().min(a.hi.sin()), a.lo.sin().max(a.hi.sin()));
@@ -111,7 +111,7 @@ fn unary(op: UnaryOp, a: Interval) -> Interval {
         UnaryOp::Cos => sin_interval(Interval::new(a.lo + FRAC_PI_2, a.hi + FRAC_PI_2)),
         UnaryOp::Tan => {
             let k = ((a.lo - FRAC_PI_2) / PI).ceil();
-            if FRAC_PI_2 + k * PI <= a.hi || !(a.hi - a.lo < PI) {
+            if FRAC_PI_2 + k * PI <= a.hi || a.hi - a.lo >= PI || (a.hi - a.lo).is_nan() {
                 EVERYTHING
             } else {
                 a.monotone(f64::tan)

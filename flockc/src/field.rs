@@ -31,16 +31,6 @@ impl CompiledField {
             ),
         }
     }
-
-    /// The tape behind the field.
-    pub fn tape(&self) -> &Tape {
-        &self.tape
-    }
-
-    /// Whether native code is used.
-    pub fn is_jit(&self) -> bool {
-        self.jit.is_some()
-    }
 }
 
 impl Field for CompiledField {

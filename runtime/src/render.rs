@@ -546,7 +546,7 @@ impl<'a> Tracer<'a> {
             }
         }
         if shade {
-            self.shade_hits(&dirs, &mut hits, &mut pts, &mut ds);
+            self.shade_hits(width, &dirs, &mut hits, &mut pts, &mut ds);
         }
         (dirs, hits)
     }
@@ -554,6 +554,7 @@ impl<'a> Tracer<'a> {
     /// Normals, ambient occlusion and key-light shadow for every hit, in batches.
     fn shade_hits(
         &self,
+        width: usize,
         dirs: &[Point],
         hits: &mut [Hit],
         pts: &mut Vec<Point>,
@@ -594,12 +595,49 @@ impl<'a> Tracer<'a> {
                 n
             };
         }
-        // Ambient occlusion along the normal, shadow toward the key light.
+        // Ambient occlusion along the normal and shadow toward the key light vary slowly: work
+        // them out once per 2x2 block and share them with the block's pixels on the same
+        // surface (similar depth and normal).
+        let mut source = vec![usize::MAX; hits.len()];
+        let mut own: Vec<usize> = Vec::with_capacity(hit_idx.len() / 3 + 1);
+        for &i in &hit_idx {
+            let (r, x) = (i / width, i % width);
+            let b = (r & !1) * width + (x & !1);
+            let mut chosen = None;
+            let right = (x & !1) + 1 < width;
+            for c in [
+                Some(b),
+                right.then_some(b + 1),
+                Some(b + width),
+                right.then_some(b + width + 1),
+            ]
+            .into_iter()
+            .flatten()
+            {
+                if c >= i {
+                    break;
+                }
+                if source[c] == c
+                    && (hits[c].t - hits[i].t).abs() < 0.01 * self.radius
+                    && dot(hits[c].normal, hits[i].normal) > 0.9
+                {
+                    chosen = Some(c);
+                    break;
+                }
+            }
+            match chosen {
+                Some(c) => source[i] = c,
+                None => {
+                    source[i] = i;
+                    own.push(i);
+                }
+            }
+        }
         const AO: [(f64, f64); 3] = [(0.02, 1.0), (0.06, 0.7), (0.14, 0.45)];
         const SH: [f64; 3] = [0.05, 0.17, 0.45];
         let key = key_light(&self.cam);
         pts.clear();
-        for &i in &hit_idx {
+        for &i in &own {
             let h = hits[i];
             let p = add(eye, scale(dirs[i], h.t));
             for (s, _) in AO {
@@ -613,22 +651,27 @@ impl<'a> Tracer<'a> {
         ds.resize(pts.len(), 0.0);
         self.field.distance_batch(pts, ds);
         let wsum: f64 = AO.iter().map(|a| a.1).sum();
-        for (j, &i) in hit_idx.iter().enumerate() {
+        for (j, &i) in own.iter().enumerate() {
             let base = (AO.len() + SH.len()) * j;
             let mut occ = 0.0;
             for (k, (s, w)) in AO.iter().enumerate() {
                 let h = s * self.radius;
                 occ += w * ((h - ds[base + k]) / h).clamp(0.0, 1.0);
             }
-            hits[i].ao = (1.0 - 1.1 * occ / wsum).clamp(0.0, 1.0);
+            let ao = (1.0 - 1.1 * occ / wsum).clamp(0.0, 1.0);
+            hits[i].ao = if ao.is_nan() { 1.0 } else { ao };
             let mut sh = 1.0f64;
             for (k, s) in SH.iter().enumerate() {
                 let d = ds[base + AO.len() + k];
                 sh = sh.min((6.0 * d / (s * self.radius + 0.01 * self.radius)).clamp(0.0, 1.0));
             }
             hits[i].shadow = if sh.is_nan() { 1.0 } else { sh };
-            if hits[i].ao.is_nan() {
-                hits[i].ao = 1.0;
+        }
+        for &i in &hit_idx {
+            let c = source[i];
+            if c != i {
+                hits[i].ao = hits[c].ao;
+                hits[i].shadow = hits[c].shadow;
             }
         }
     }

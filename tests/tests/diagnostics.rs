@@ -154,7 +154,6 @@ fn limits_are_configurable() {
         "l.flock",
         &limits,
     )
-    .err()
-    .expect("over the limit");
+    .expect_err("over the limit");
     assert_eq!(err[0].code, "E0501");
 }

@@ -74,7 +74,7 @@ fn golden_values_match_fogleman_sdf() {
             checked_points += 1;
             let err = (got - e).abs();
             let allowed = ABS_TOL.max(REL_TOL * e.abs());
-            if !(err <= allowed) && worst.as_ref().is_none_or(|w| err > w.0) {
+            if (err.is_nan() || err > allowed) && worst.as_ref().is_none_or(|w| err > w.0) {
                 worst = Some((err, coords, got, e));
             }
         }

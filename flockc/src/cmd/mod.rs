@@ -16,7 +16,7 @@ use flock_compiler::{CompiledShape, Diagnostic, Severity, SourceFile};
 
 use crate::Status;
 use crate::input::{self, Input};
-use crate::report::{self, Format};
+use crate::report;
 
 /// What `flockc` can do.
 #[derive(Subcommand)]
@@ -120,16 +120,4 @@ pub fn load_and_compile(arg: &str) -> anyhow::Result<Result<Loaded, Status>> {
             Ok(Err(Status::Errors))
         }
     }
-}
-
-/// Prints diagnostics in the chosen format (JSON goes to standard output).
-pub fn emit(diags: &[Diagnostic], file: &SourceFile, format: Format) -> anyhow::Result<()> {
-    match format {
-        Format::Human => report::print_human(diags, file),
-        Format::Json => println!(
-            "{}",
-            serde_json::to_string_pretty(&report::json(diags, file))?
-        ),
-    }
-    Ok(())
 }
