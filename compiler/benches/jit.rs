@@ -3,6 +3,25 @@
 //!
 //! `cargo bench -p flock-compiler --bench jit`; divan prints the time per call and the
 //! throughput in points ("item") per second.
+//!
+//! Measured on the 2-vCPU AVX2 Xeon (shared with other builds, so medians are noisy; fastest
+//! sample first, median second), Mpts/s:
+//!
+//! | kernel                         | sphere        | CSG         |
+//! |--------------------------------|---------------|-------------|
+//! | batch, whole grid in one call  | 2,098 / 1,946 | 557 / 505   |
+//! | batch, 4096-point chunks       | 2,594 / 2,498 | 556 / 498   |
+//! | batch, one chunk kept in cache | 4,972 / 4,832 | 583 / 544   |
+//! | scalar, one call per point     | 528 / 493     | 115 / 71    |
+//! | grad batch (f32x4 duals)       | 838 / 748     | 117 / 87    |
+//! | grad, one call per point       | 110 / 70      | 30 / 22     |
+//! | grad f64, one call per point   | 211 / 185     | 42 / 37     |
+//! | interpreter (`Tape::eval_into`)| 33 / 33       | 7.2 / 6.6   |
+//! | native Rust, default target    | 583 / 531     | 126 / 115   |
+//!
+//! Compile (tape -> all five kernels): 0.55 ms (sphere), 3.4 ms (CSG). fidget's raw JIT:
+//! 2,053 and 595 Mpts/s with 8-lane AVX2; Cranelift's x86 back end has 128-bit vectors only,
+//! so these kernels run 4 lanes (four vectors in flight per iteration).
 
 #[path = "../tests/jit_shapes.rs"]
 mod shapes;

@@ -301,6 +301,33 @@ fn min_max_propagate_nan() {
 }
 
 #[test]
+fn min_max_with_a_constant_propagate_nan() {
+    // The constant-operand form is one instruction (constant first); both operand orders.
+    for op in [BinaryOp::Min, BinaryOp::Max] {
+        for const_first in [false, true] {
+            let (a, b) = if const_first { (1, 0) } else { (0, 1) };
+            let tape = Tape {
+                ops: vec![
+                    TapeOp::Input(Axis::X),
+                    TapeOp::Const(0.5),
+                    TapeOp::Binary(op, a, b),
+                ],
+            };
+            let f = jit(&tape);
+            assert!(
+                f.eval(f32::NAN, 0.0, 0.0).is_nan(),
+                "{op:?} const_first={const_first}"
+            );
+            let mut out = [0.0; 17];
+            f.eval_batch(&[f32::NAN; 17], &[0.0; 17], &[0.0; 17], &mut out);
+            assert!(out.iter().all(|v| v.is_nan()));
+            let want = if op == BinaryOp::Min { -1.0 } else { 0.5 };
+            assert_eq!(f.eval(-1.0, 0.0, 0.0), want);
+        }
+    }
+}
+
+#[test]
 fn special_values_follow_libm() {
     let specials = [
         0.0,
@@ -544,8 +571,16 @@ fn eval_f32(tape: &Tape, p: [f32; 3]) -> f32 {
                     op => eval_unary(op, a.into()) as f32,
                 }
             }
-            TapeOp::Binary(op, a, b) => {
-                let (a, b) = (s[a as usize], s[b as usize]);
+            TapeOp::Binary(op, ia, ib) => {
+                let (mut a, mut b) = (s[ia as usize], s[ib as usize]);
+                // With a constant operand of min/max the JIT puts the constant first (see
+                // `binary_in`), which decides the sign of a zero result.
+                if matches!(op, BinaryOp::Min | BinaryOp::Max)
+                    && matches!(tape.ops[ib as usize], TapeOp::Const(_))
+                    && !matches!(tape.ops[ia as usize], TapeOp::Const(_))
+                {
+                    (a, b) = (b, a);
+                }
                 match op {
                     BinaryOp::Add => a + b,
                     BinaryOp::Sub => a - b,

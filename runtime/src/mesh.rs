@@ -8,8 +8,9 @@
 //! consistently oriented (normals point out of the solid).
 //!
 //! Sampling is sparse: the grid is processed in z-slabs in parallel, and coarse tiles and blocks
-//! whose centre is farther from the surface than their half-diagonal are skipped, which is sound
-//! because a signed distance field is 1-Lipschitz. Samples on the outer layer of the grid are
+//! whose centre is farther from the surface than twice their half-diagonal are skipped, which is
+//! sound for a signed distance field (1-Lipschitz) and leaves room for the inexact distances of
+//! operators such as `extrude_to`, `twist` and non-uniform `scale`. Samples on the outer layer of the grid are
 //! treated as outside, so a solid cut by the bounds is capped there and the mesh stays closed.
 //!
 //! [`bounds_from_samples`] finds a tight box around a solid that has no analytic bounds.
@@ -411,6 +412,9 @@ fn cases() -> &'static [Case; 256] {
 // ---------------------------------------------------------------------------------------------
 // Sparse slab marching.
 
+/// How much faster than 1 per metre a field's distance may change before skipping loses surface.
+const LIPSCHITZ_MARGIN: f64 = 2.0;
+
 /// Cells per block edge; blocks are the unit of empty-space skipping.
 const BLOCK: usize = 4;
 /// Cells per slab in z (a multiple of `BLOCK`); slabs are the unit of parallel work.
@@ -493,7 +497,9 @@ fn filter_boxes(
                 diag2 += s * s;
                 edge |= b.lo[a] == 0 || b.hi[a] == n;
             }
-            let half = 0.5 * diag2.sqrt() * grid.step * (1.0 + 1e-6);
+            // Distances of inexact operators (extrude_to, twist, non-uniform scale) may change
+            // faster than 1 per metre: skip only blocks well clear of the surface.
+            let half = LIPSCHITZ_MARGIN * 0.5 * diag2.sqrt() * grid.step * (1.0 + 1e-6);
             // NaN distances are kept: the samples decide.
             let skip = if edge { d > half } else { d.abs() > half };
             keep.push(!skip);

@@ -158,30 +158,37 @@ fn lin(c: [f64; 3]) -> [f64; 3] {
     c.map(|v| v.powf(2.2))
 }
 /// Linear light to display bytes: a soft shoulder above 0.8 so bright glows saturate
-/// gracefully, then gamma 2.2, through a table.
+/// gracefully, then gamma 2.2, through a table indexed by the square root of the light (fine
+/// steps in the darks, no per-pixel `powf` or `exp`).
 struct ToBytes(&'static [u8]);
 
 impl ToBytes {
+    /// Table entries per unit of sqrt(light); the table covers light 0 to 4.
     const N: usize = 4096;
 
     fn new() -> ToBytes {
         static LUT: OnceLock<Vec<u8>> = OnceLock::new();
         ToBytes(LUT.get_or_init(|| {
-            (0..=Self::N)
-                .map(|i| ((i as f64 / Self::N as f64).powf(1.0 / 2.2) * 255.0 + 0.5) as u8)
+            (0..=2 * Self::N)
+                .map(|i| {
+                    let s = i as f64 / Self::N as f64;
+                    let v = s * s;
+                    let v = if v < 0.8 {
+                        v
+                    } else {
+                        0.8 + 0.2 * (1.0 - (-(v - 0.8) / 0.2).exp())
+                    };
+                    (v.powf(1.0 / 2.2) * 255.0 + 0.5).min(255.0) as u8
+                })
                 .collect()
         }))
     }
 
     #[inline]
     fn byte(&self, v: f64) -> u8 {
-        let v = if v < 0.8 {
-            v
-        } else {
-            0.8 + 0.2 * (1.0 - (-(v - 0.8) / 0.2).exp())
-        };
-        let i = (v * Self::N as f64 + 0.5).clamp(0.0, Self::N as f64) as usize;
-        self.0[i.min(Self::N)]
+        // `as usize` saturates: negative and NaN light give 0.
+        let i = (v.max(0.0).sqrt() * Self::N as f64 + 0.5) as usize;
+        self.0[i.min(2 * Self::N)]
     }
 
     fn write(&self, bytes: &mut [u8], colours: &[[f64; 3]]) {

@@ -1,8 +1,8 @@
 //! Lowering a [`Tape`] to Cranelift IR.
 //!
-//! One generic emitter, [`Emit`], produces the same arithmetic for three lane types: `f32`
-//! (scalar kernels and loop tails), `f32x4` (batch kernels) and `f64` (the optimiser's gradient
-//! kernel). The tape is emitted op by op; in unrolled loops each op is emitted for every vector
+//! One generic emitter, [`Emit`], produces the same arithmetic for `f32x4` (every `f32`
+//! kernel: single points run in one lane, so they match the batch kernels bit for bit) and
+//! `f64` (the optimiser's gradient kernel, scalar). Scalar `f32` also works but is unused. The tape is emitted op by op; in unrolled loops each op is emitted for every vector
 //! in flight before the next op, because Cranelift does not schedule instructions and the
 //! interleaving is what keeps several independent dependency chains in the pipeline.
 
@@ -383,6 +383,29 @@ impl Emit<'_, '_> {
         }
     }
 
+    /// A binary operation of the tape, given its operands' slots: `min`/`max` with a constant
+    /// operand need no NaN fix-up on vectors, because `minps`/`maxps` return their second
+    /// operand when either is NaN, so putting the (never NaN) constant first propagates the
+    /// other's NaN in one instruction.
+    fn binary_in(&mut self, tape: &Tape, op: BinaryOp, a: (u32, Value), b: (u32, Value)) -> Value {
+        let is_const = |s: u32| matches!(tape.ops[s as usize], TapeOp::Const(c) if !c.is_nan());
+        if self.is_vector() && matches!(op, BinaryOp::Min | BinaryOp::Max) {
+            let (c, v) = match (is_const(a.0), is_const(b.0)) {
+                (true, _) => (a.1, b.1),
+                (_, true) => (b.1, a.1),
+                _ => return self.binary(op, a.1, b.1),
+            };
+            // min: c < v ? c : v (minps c, v); max: v < c ? c : v (maxps c, v)
+            let m = if op == BinaryOp::Min {
+                self.cmp(FloatCC::LessThan, c, v)
+            } else {
+                self.cmp(FloatCC::LessThan, v, c)
+            };
+            return self.sel(m, c, v);
+        }
+        self.binary(op, a.1, b.1)
+    }
+
     fn cmp_value(&mut self, cc: FloatCC, a: Value, b: Value) -> Value {
         let m = self.cmp(cc, a, b);
         self.mask_to_float(m)
@@ -608,7 +631,9 @@ impl Emit<'_, '_> {
                 TapeOp::Input(axis) => inputs[axis_index(axis)],
                 TapeOp::Const(c) => self.c(c),
                 TapeOp::Unary(op, a) => self.unary(op, slots[a as usize]),
-                TapeOp::Binary(op, a, b) => self.binary(op, slots[a as usize], slots[b as usize]),
+                TapeOp::Binary(op, a, b) => {
+                    self.binary_in(tape, op, (a, slots[a as usize]), (b, slots[b as usize]))
+                }
                 TapeOp::Select(c, a, b) => {
                     self.select(slots[c as usize], slots[a as usize], slots[b as usize])
                 }
@@ -636,7 +661,10 @@ impl Emit<'_, '_> {
                     .map(|u| self.unary(op, slots[a as usize][u]))
                     .collect(),
                 TapeOp::Binary(op, a, b) => (0..n)
-                    .map(|u| self.binary(op, slots[a as usize][u], slots[b as usize][u]))
+                    .map(|u| {
+                        let (va, vb) = (slots[a as usize][u], slots[b as usize][u]);
+                        self.binary_in(tape, op, (a, va), (b, vb))
+                    })
                     .collect(),
                 TapeOp::Select(c, a, b) => (0..n)
                     .map(|u| {
@@ -724,7 +752,8 @@ pub(crate) enum Kernel {
     BatchSoa,
     /// `fn(xyz: *const f32, out: *mut f32, n: usize)`, points interleaved
     BatchInterleaved,
-    /// `fn(x: f32, y: f32, z: f32, grad: *mut f32) -> f32`
+    /// `fn(x: f32, y: f32, z: f32, grad: *mut f32) -> f32` (AOT only; the JIT runs single
+    /// points through [`Kernel::GradBatchSoa`])
     Grad,
     /// `fn(xs, ys, zs: *const f32, out, dx, dy, dz: *mut f32, n: usize)`; the first
     /// `n - n % 4` points

@@ -1,10 +1,9 @@
 //! Native code for a [`Tape`](crate::ir::Tape), generated with Cranelift.
 //!
-//! [`JitFunction::new`] compiles a tape into five kernels at once: a scalar `f32` evaluator, a
-//! batch `f32` evaluator over structure-of-arrays inputs (SIMD `f32x4`, several vectors in
-//! flight per loop iteration, scalar tail), a scalar and a batch forward-mode gradient
-//! (dual numbers in the generated code), and an `f64` value-and-gradient kernel for
-//! optimisers. [`compile_object`] writes the same code ahead of time as a relocatable object
+//! [`JitFunction::new`] compiles a tape into four kernels at once: a single-point `f32`
+//! evaluator, a batch `f32` evaluator over structure-of-arrays inputs (SIMD `f32x4`, four
+//! vectors in flight per loop iteration), a forward-mode gradient over `f32x4` dual numbers
+//! (used for one point or many), and an `f64` value-and-gradient kernel for optimisers. [`compile_object`] writes the same code ahead of time as a relocatable object
 //! file with C entry points (see [`c_header`]); [`clif_text`] shows the Cranelift IR.
 //!
 //! ```
@@ -125,7 +124,6 @@ pub enum JitError {
 
 type ScalarFn = unsafe extern "C" fn(f32, f32, f32) -> f32;
 type BatchFn = unsafe extern "C" fn(*const f32, *const f32, *const f32, *mut f32, usize);
-type GradFn = unsafe extern "C" fn(f32, f32, f32, *mut f32) -> f32;
 type GradBatchFn = unsafe extern "C" fn(
     *const f32,
     *const f32,
@@ -167,7 +165,6 @@ pub struct JitFunction {
     module: ManuallyDrop<JITModule>,
     scalar: ScalarFn,
     batch: BatchFn,
-    grad: GradFn,
     grad_batch: GradBatchFn,
     grad_f64: GradF64Fn,
 }
@@ -299,7 +296,6 @@ impl JitFunction {
         let kernels = [
             ("flock_sdf", Kernel::Scalar),
             ("flock_sdf_batch", Kernel::BatchSoa),
-            ("flock_sdf_grad", Kernel::Grad),
             ("flock_sdf_grad_batch", Kernel::GradBatchSoa),
             ("flock_sdf_grad_f64", Kernel::GradF64),
         ];
@@ -329,20 +325,18 @@ impl JitFunction {
         // SAFETY: each pointer is the entry of a finalized (read-execute) function that was
         // built with exactly the signature of the type it is cast to, in the ISA's default
         // calling convention, which is `extern "C"` on every supported target.
-        let (scalar, batch, grad, grad_batch, grad_f64) = unsafe {
+        let (scalar, batch, grad_batch, grad_f64) = unsafe {
             (
                 std::mem::transmute::<*const u8, ScalarFn>(ptr(0)),
                 std::mem::transmute::<*const u8, BatchFn>(ptr(1)),
-                std::mem::transmute::<*const u8, GradFn>(ptr(2)),
-                std::mem::transmute::<*const u8, GradBatchFn>(ptr(3)),
-                std::mem::transmute::<*const u8, GradF64Fn>(ptr(4)),
+                std::mem::transmute::<*const u8, GradBatchFn>(ptr(2)),
+                std::mem::transmute::<*const u8, GradF64Fn>(ptr(3)),
             )
         };
         Ok(JitFunction {
             module: ManuallyDrop::new(module),
             scalar,
             batch,
-            grad,
             grad_batch,
             grad_f64,
         })
@@ -396,10 +390,26 @@ impl JitFunction {
     /// The value and gradient `[d/dx, d/dy, d/dz]` at one point, by forward-mode
     /// differentiation with the rules of [`Tape::eval_grad`].
     pub fn eval_grad(&self, x: f32, y: f32, z: f32) -> (f32, [f32; 3]) {
-        let mut g = [0.0f32; 3];
-        // SAFETY: the kernel writes three floats to the pointer, which `g` provides.
-        let v = unsafe { (self.grad)(x, y, z, g.as_mut_ptr()) };
-        (v, g)
+        // One vector of duals with the point in every lane: the work of a dedicated scalar
+        // kernel, and one kernel less to compile.
+        let (xs, ys, zs) = ([x; GRAD_STEP], [y; GRAD_STEP], [z; GRAD_STEP]);
+        let mut o = [[0.0f32; GRAD_STEP]; 4];
+        let [v, dx, dy, dz] = &mut o;
+        // SAFETY: the kernel reads `GRAD_STEP` floats from each input array and writes as many
+        // to each of the four distinct output arrays.
+        unsafe {
+            (self.grad_batch)(
+                xs.as_ptr(),
+                ys.as_ptr(),
+                zs.as_ptr(),
+                v.as_mut_ptr(),
+                dx.as_mut_ptr(),
+                dy.as_mut_ptr(),
+                dz.as_mut_ptr(),
+                GRAD_STEP,
+            )
+        }
+        (v[0], [dx[0], dy[0], dz[0]])
     }
 
     /// Values and gradients of many points: `out[i]` and `(grad[0][i], grad[1][i],

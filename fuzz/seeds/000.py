@@ -1,0 +1,4 @@
+from sdf import *
+
+f = sphere()
+f.save('out.stl')

@@ -1,0 +1,4 @@
+from sdf import *
+
+f = box(1)
+f.save('out.stl')

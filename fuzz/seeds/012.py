@@ -1,0 +1,4 @@
+from sdf import *
+
+cube = box(1)
+cube.save('out.stl')

@@ -1,0 +1,5 @@
+from sdf import *
+
+f = sphere() - box(1)
+
+f.save('out.stl')

@@ -1,0 +1,4 @@
+from sdf import *
+
+f = sphere(1) - box(0.5)
+f.save('out.stl')
