@@ -12,14 +12,14 @@
 //! | batch, whole grid in one call  | 2,098 / 1,946 | 557 / 505   |
 //! | batch, 4096-point chunks       | 2,594 / 2,498 | 556 / 498   |
 //! | batch, one chunk kept in cache | 4,972 / 4,832 | 583 / 544   |
-//! | scalar, one call per point     | 528 / 493     | 115 / 71    |
-//! | grad batch (f32x4 duals)       | 838 / 748     | 117 / 87    |
-//! | grad, one call per point       | 110 / 70      | 30 / 22     |
-//! | grad f64, one call per point   | 211 / 185     | 42 / 37     |
+//! | scalar, one call per point     | 528 / 493     | 131 / 125   |
+//! | grad batch (f32x4 duals)       | 958 / 908     | 123 / 109   |
+//! | grad, one call per point       | 154 / 140     | 30 / 29     |
+//! | grad f64, one call per point   | 220 / 208     | 41 / 40     |
 //! | interpreter (`Tape::eval_into`)| 33 / 33       | 7.2 / 6.6   |
 //! | native Rust, default target    | 583 / 531     | 126 / 115   |
 //!
-//! Compile (tape -> all five kernels): 0.55 ms (sphere), 3.4 ms (CSG). fidget's raw JIT:
+//! Compile (tape -> all four kernels): 0.43 ms (sphere), 2.5 ms (CSG). fidget's raw JIT:
 //! 2,053 and 595 Mpts/s with 8-lane AVX2; Cranelift's x86 back end has 128-bit vectors only,
 //! so these kernels run 4 lanes (four vectors in flight per iteration).
 
@@ -55,7 +55,7 @@ fn jit(shape: &str) -> JitFunction {
     JitFunction::new(&tape(shape)).expect("the benchmark shapes compile")
 }
 
-/// Tape -> callable (all five kernels).
+/// Tape -> callable (all four kernels).
 #[divan::bench(args = SHAPES)]
 fn compile(bencher: Bencher, shape: &str) {
     let t = tape(shape);

@@ -358,7 +358,7 @@ pub fn bounds(tape: &Tape, search_min: [f64; 3], search_max: [f64; 3], cell_m: f
                 * ((hi[0] - lo[0]).powi(2) + (hi[1] - lo[1]).powi(2) + (hi[2] - lo[2]).powi(2))
                     .sqrt();
             let d = tape.eval_into(center, &mut point_slots);
-            if d > LIPSCHITZ * half_diagonal {
+            if d.is_finite() && d > LIPSCHITZ * half_diagonal {
                 continue;
             }
             let extent = (0..3).map(|i| hi[i] - lo[i]).fold(0.0, f64::max);
@@ -441,6 +441,26 @@ pub fn shape_bounds(tape: &Tape, search_min: [f64; 3], search_max: [f64; 3]) -> 
         }
         other => other,
     }
+}
+
+/// A point of the box `min..max` where the tape's value is not finite (NaN or infinite), found
+/// on a regular grid of `side`³ points, if there is one.
+pub fn find_non_finite(tape: &Tape, min: [f64; 3], max: [f64; 3], side: usize) -> Option<([f64; 3], f64)> {
+    let side = side.max(2);
+    let mut slots = Vec::with_capacity(tape.len());
+    for i in 0..side {
+        for j in 0..side {
+            for k in 0..side {
+                let t = |v: usize, a: usize| min[a] + (max[a] - min[a]) * v as f64 / (side - 1) as f64;
+                let p = [t(i, 0), t(j, 1), t(k, 2)];
+                let d = tape.eval_into(p, &mut slots);
+                if !d.is_finite() {
+                    return Some((p, d));
+                }
+            }
+        }
+    }
+    None
 }
 
 #[cfg(test)]

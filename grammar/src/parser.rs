@@ -357,9 +357,12 @@ struct Builder<'a> {
 type R<T> = Result<T, SyntaxError>;
 
 impl Builder<'_> {
+    /// The span of a pair without the white space and comments pest's implicit rules may have
+    /// consumed at its end (before an optional trailing `,` or `;` that was not there).
     fn span(&self, pair: &Pair<'_, Rule>) -> Span {
         let s = pair.as_span();
-        Span::new(self.base + s.start(), self.base + s.end())
+        let end = s.start() + content_end(pair.as_str());
+        Span::new(self.base + s.start(), self.base + end)
     }
 
     fn line(&self, pair: Option<Pair<'_, Rule>>, line: &LogicalLine) -> R<Option<Item>> {
@@ -1257,6 +1260,41 @@ impl Builder<'_> {
             unescape(inner)
         };
         Ok((text, prefix.contains('f')))
+    }
+}
+
+/// The length of `text` without trailing white space and comments.
+fn content_end(text: &str) -> usize {
+    let bytes = text.as_bytes();
+    let mut end = bytes.len();
+    loop {
+        while end > 0 && matches!(bytes[end - 1], b' ' | b'\t' | b'\r' | b'\n' | 0x0C) {
+            end -= 1;
+        }
+        // Is there a comment on this physical line? Scan it from its start, minding strings.
+        let line_start = bytes[..end].iter().rposition(|&b| b == b'\n').map_or(0, |p| p + 1);
+        let mut quote: Option<u8> = None;
+        let mut comment = None;
+        let mut i = line_start;
+        while i < end {
+            let b = bytes[i];
+            match quote {
+                Some(_) if b == b'\\' => i += 1,
+                Some(q) if b == q => quote = None,
+                Some(_) => {}
+                None if b == b'"' || b == b'\'' => quote = Some(b),
+                None if b == b'#' => {
+                    comment = Some(i);
+                    break;
+                }
+                None => {}
+            }
+            i += 1;
+        }
+        match comment {
+            Some(c) if c < end => end = c,
+            _ => return end,
+        }
     }
 }
 

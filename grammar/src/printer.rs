@@ -552,3 +552,14 @@ fn quote(s: &str) -> String {
     out.push(q);
     out
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn trailing_comments_stay_on_their_line() {
+        let p = crate::parse("x=1  # a\nif x:  # b\n    y = 2  # c\n# d\nz = 3\n").expect("parses");
+        assert_eq!(format_program(&p), "x = 1  # a\nif x:  # b\n    y = 2  # c\n# d\nz = 3\n", "{:?} {:?}", p.comments, p.body);
+    }
+}

@@ -22,6 +22,9 @@ pub struct Args {
     /// Threads for the batch kernel (1 = one core, as the published comparisons use).
     #[arg(long, default_value_t = 1)]
     threads: usize,
+    /// The box the points fill, `x0,y0,z0,x1,y1,z1` (default: the shape's bounds).
+    #[arg(long, value_name = "BOX", allow_hyphen_values = true)]
+    bounds: Option<String>,
     /// `human` or `json` (keys `compile_ms`, `scalar_mpts`, `batch_mpts`, `grad_mpts`, `interp_mpts`).
     #[arg(long, value_enum, default_value_t = Format::Human)]
     format: Format,
@@ -49,6 +52,8 @@ fn mpts(n: usize, seconds: f64) -> f64 {
 /// Measures compile time and the throughput of each kernel, in one run.
 pub fn run(args: Args) -> anyhow::Result<Status> {
     let loaded = input::load(&args.file)?;
+    // Parse the standard library once first: the figure is the cost of one program.
+    let _ = flock_stdlib::compile("f = sphere(1)", "warm-up");
     let start = Instant::now();
     let shape = match flock_stdlib::compile(&loaded.source, &loaded.name) {
         Ok(s) => s,
@@ -66,13 +71,21 @@ pub fn run(args: Args) -> anyhow::Result<Status> {
     let jit_ms = jit_start.elapsed().as_secs_f64() * 1e3;
 
     // A grid over [-1.5, 1.5]^3 scaled to the shape's bounds when they are known.
-    let (lo, hi) = match flock_compiler::interval::shape_bounds(
-        &shape.tape,
-        [-50.0, -50.0, -50.0],
-        [50.0, 50.0, 50.0],
-    ) {
-        flock_compiler::interval::Bounds::Finite { min, max } => (min, max),
-        _ => ([-1.5; 3], [1.5; 3]),
+    let given = args
+        .bounds
+        .as_deref()
+        .map(super::shape::parse_bounds)
+        .transpose()?;
+    let (lo, hi) = match given {
+        Some(b) => (b.min, b.max),
+        None => match flock_compiler::interval::shape_bounds(
+            &shape.tape,
+            [-50.0, -50.0, -50.0],
+            [50.0, 50.0, 50.0],
+        ) {
+            flock_compiler::interval::Bounds::Finite { min, max } => (min, max),
+            _ => ([-1.5; 3], [1.5; 3]),
+        },
     };
     let side = (args.points as f64).cbrt().ceil().max(2.0) as usize;
     let n = side * side * side;
@@ -93,54 +106,53 @@ pub fn run(args: Args) -> anyhow::Result<Status> {
     }
     let mut out = vec![0f32; n];
 
-    let t = Instant::now();
+    // Each kernel runs once to warm caches and pages, then the median of five timed runs counts.
+    fn median_time(mut run: impl FnMut()) -> f64 {
+        run();
+        let mut times: Vec<f64> = (0..5)
+            .map(|_| {
+                let t = Instant::now();
+                run();
+                t.elapsed().as_secs_f64()
+            })
+            .collect();
+        times.sort_by(f64::total_cmp);
+        times[2]
+    }
     let mut acc = 0f32;
-    for i in 0..n {
-        acc += jit.eval(xs[i], ys[i], zs[i]);
-    }
-    let scalar_s = t.elapsed().as_secs_f64();
-
+    let scalar_s = median_time(|| {
+        for i in 0..n {
+            acc += jit.eval(xs[i], ys[i], zs[i]);
+        }
+    });
     let threads = args.threads.max(1);
-    let t = Instant::now();
-    if threads == 1 {
-        jit.eval_batch(&xs, &ys, &zs, &mut out);
-    } else {
-        let chunk = n.div_ceil(threads);
-        std::thread::scope(|s| {
-            for (((o, x), y), z) in out
-                .chunks_mut(chunk)
-                .zip(xs.chunks(chunk))
-                .zip(ys.chunks(chunk))
-                .zip(zs.chunks(chunk))
-            {
-                let jit = &jit;
-                s.spawn(move || jit.eval_batch(x, y, z, o));
-            }
-        });
-    }
-    let batch_s = t.elapsed().as_secs_f64();
+    let batch_s = median_time(|| {
+        if threads == 1 {
+            jit.eval_batch(&xs, &ys, &zs, &mut out);
+        } else {
+            let chunk = n.div_ceil(threads);
+            std::thread::scope(|s| {
+                for (((o, x), y), z) in out.chunks_mut(chunk).zip(xs.chunks(chunk)).zip(ys.chunks(chunk)).zip(zs.chunks(chunk)) {
+                    let jit = &jit;
+                    s.spawn(move || jit.eval_batch(x, y, z, o));
+                }
+            });
+        }
+    });
     let checksum: f64 = out.iter().map(|&v| f64::from(v)).sum();
-
-    let t = Instant::now();
-    for i in 0..n {
-        acc += jit.eval_grad(xs[i], ys[i], zs[i]).0;
-    }
-    let grad_s = t.elapsed().as_secs_f64();
-
+    let (mut gv, mut gx, mut gy, mut gz) = (vec![0f32; n], vec![0f32; n], vec![0f32; n], vec![0f32; n]);
+    let grad_s = median_time(|| jit.eval_grad_batch(&xs, &ys, &zs, &mut gv, [&mut gx, &mut gy, &mut gz]));
     // The interpreter is slow: time a sample of the points.
-    let sample = (n / 20).max(1);
+    let stride = 20;
     let mut slots = Vec::new();
-    let t = Instant::now();
     let mut iacc = 0.0;
-    for i in (0..n).step_by(n / sample) {
-        iacc += shape.tape.eval_into(
-            [f64::from(xs[i]), f64::from(ys[i]), f64::from(zs[i])],
-            &mut slots,
-        );
-    }
-    let interp_s = t.elapsed().as_secs_f64();
-    let interp_n = n.div_ceil(n / sample);
-    std::hint::black_box((acc, iacc));
+    let interp_s = median_time(|| {
+        for i in (0..n).step_by(stride) {
+            iacc += shape.tape.eval_into([f64::from(xs[i]), f64::from(ys[i]), f64::from(zs[i])], &mut slots);
+        }
+    });
+    let interp_n = n.div_ceil(stride);
+    std::hint::black_box((acc, iacc, gv[0]));
 
     let r = Results {
         file: loaded.name,
@@ -168,7 +180,7 @@ pub fn run(args: Args) -> anyhow::Result<Status> {
             );
             println!("  scalar       {:>10.1} Mpts/s", r.scalar_mpts);
             println!("  batch (SIMD) {:>10.1} Mpts/s", r.batch_mpts);
-            println!("  gradient     {:>10.1} Mpts/s", r.grad_mpts);
+            println!("  gradient (SIMD batch) {:>5.1} Mpts/s", r.grad_mpts);
             println!("  interpreter  {:>10.1} Mpts/s", r.interp_mpts);
         }
     }

@@ -17,6 +17,24 @@ pub struct Args {
     format: Format,
 }
 
+/// Samples the shape inside its bounds and warns if a distance there is NaN or infinite.
+fn non_finite_warning(tape: &flock_compiler::ir::Tape) -> Option<Diagnostic> {
+    use flock_compiler::interval::{Bounds, find_non_finite, shape_bounds};
+    let (min, max) = match shape_bounds(tape, super::shape::SEARCH_MIN, super::shape::SEARCH_MAX) {
+        Bounds::Finite { min, max } => (min, max),
+        _ => return None,
+    };
+    let (p, d) = find_non_finite(tape, min, max, 25)?;
+    Some(
+        Diagnostic::warning(
+            flock_compiler::codes::W_NONFINITE,
+            format!("the distance is {d} at ({:.3}, {:.3}, {:.3}), inside the shape's bounds", p[0], p[1], p[2]),
+            flock_grammar::Span::detached(),
+        )
+        .with_help("look for a division by a value that can be zero, or `sqrt`/`log` of a value that can be negative; drones cannot be placed where the distance is not a number"),
+    )
+}
+
 /// Checks every file; all diagnostics are reported, then the exit status says whether any failed.
 pub fn run(args: Args) -> anyhow::Result<Status> {
     let mut failed = 0usize;
@@ -25,7 +43,11 @@ pub fn run(args: Args) -> anyhow::Result<Status> {
         let loaded = input::load(arg)?;
         let file = SourceFile::new(loaded.name.clone(), loaded.source.clone());
         let diags: Vec<Diagnostic> = match flock_stdlib::compile(&loaded.source, &loaded.name) {
-            Ok(shape) => shape.diagnostics,
+            Ok(shape) => {
+                let mut d = shape.diagnostics;
+                d.extend(non_finite_warning(&shape.tape));
+                d
+            }
             Err(d) => {
                 failed += 1;
                 d

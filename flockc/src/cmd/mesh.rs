@@ -69,17 +69,14 @@ pub fn run(args: Args) -> anyhow::Result<Status> {
     }
     .with_context(|| format!("writing {}", args.output))?;
     println!(
-        "{}: {} triangles, {} vertices, area {:.3} m², volume {:.3} m³, {} ({secs:.2} s)",
+        "{}: {} triangles, {} vertices, area {:.3} m², volume {:.3} m³, {} (meshed in {:.1} ms)",
         args.output,
         m.triangles.len(),
         m.vertices.len(),
         m.area(),
         m.volume(),
-        if m.is_watertight() {
-            "watertight"
-        } else {
-            "NOT watertight"
-        }
+        if m.is_watertight() { "watertight" } else { "NOT watertight" },
+        secs * 1e3
     );
     Ok(Status::Ok)
 }
