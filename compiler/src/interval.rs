@@ -445,13 +445,19 @@ pub fn shape_bounds(tape: &Tape, search_min: [f64; 3], search_max: [f64; 3]) -> 
 
 /// A point of the box `min..max` where the tape's value is not finite (NaN or infinite), found
 /// on a regular grid of `side`³ points, if there is one.
-pub fn find_non_finite(tape: &Tape, min: [f64; 3], max: [f64; 3], side: usize) -> Option<([f64; 3], f64)> {
+pub fn find_non_finite(
+    tape: &Tape,
+    min: [f64; 3],
+    max: [f64; 3],
+    side: usize,
+) -> Option<([f64; 3], f64)> {
     let side = side.max(2);
     let mut slots = Vec::with_capacity(tape.len());
     for i in 0..side {
         for j in 0..side {
             for k in 0..side {
-                let t = |v: usize, a: usize| min[a] + (max[a] - min[a]) * v as f64 / (side - 1) as f64;
+                let t =
+                    |v: usize, a: usize| min[a] + (max[a] - min[a]) * v as f64 / (side - 1) as f64;
                 let p = [t(i, 0), t(j, 1), t(k, 2)];
                 let d = tape.eval_into(p, &mut slots);
                 if !d.is_finite() {

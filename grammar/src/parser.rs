@@ -1047,7 +1047,17 @@ impl Builder<'_> {
             }
             Rule::star_arg => Ok(Arg::Star(self.expr(first(pair)?)?)),
             Rule::dstar_arg => Ok(Arg::DoubleStar(self.expr(first(pair)?)?)),
-            Rule::gen_arg => Ok(Arg::Positional(self.comprehension(pair, span)?)),
+            Rule::pos_arg => {
+                if pair
+                    .clone()
+                    .into_inner()
+                    .any(|p| p.as_rule() == Rule::comp_for)
+                {
+                    Ok(Arg::Positional(self.comprehension(pair, span)?))
+                } else {
+                    Ok(Arg::Positional(self.expr(first(pair)?)?))
+                }
+            }
             _ => Ok(Arg::Positional(self.expr(pair)?)),
         }
     }
@@ -1113,7 +1123,7 @@ impl Builder<'_> {
                     .collect();
                 if inner.iter().any(|p| p.as_rule() == Rule::comp_for) {
                     let mut pairs = inner.into_iter();
-                    let elt = self.expr(pairs.next().ok_or_else(|| internal(span))?)?;
+                    let elt = self.star_or_expr(pairs.next().ok_or_else(|| internal(span))?)?;
                     return self.comp_from_parts(elt, pairs, span);
                 }
                 let mut items = inner
@@ -1127,15 +1137,21 @@ impl Builder<'_> {
                 }
                 ExprKind::Tuple(items)
             }
-            Rule::list => ExprKind::List(
-                pair.into_inner()
-                    .map(|p| self.star_or_expr(p))
-                    .collect::<R<Vec<_>>>()?,
-            ),
-            Rule::list_comp => {
-                let mut pairs = pair.into_inner();
-                let elt = self.expr(pairs.next().ok_or_else(|| internal(span))?)?;
-                return self.comp_from_parts(elt, pairs, span);
+            Rule::list => {
+                if pair
+                    .clone()
+                    .into_inner()
+                    .any(|p| p.as_rule() == Rule::comp_for)
+                {
+                    let mut pairs = pair.into_inner();
+                    let elt = self.star_or_expr(pairs.next().ok_or_else(|| internal(span))?)?;
+                    return self.comp_from_parts(elt, pairs, span);
+                }
+                ExprKind::List(
+                    pair.into_inner()
+                        .map(|p| self.star_or_expr(p))
+                        .collect::<R<Vec<_>>>()?,
+                )
             }
             Rule::dict => {
                 let mut items = Vec::new();
@@ -1147,7 +1163,7 @@ impl Builder<'_> {
                 }
                 ExprKind::Dict(items)
             }
-            _ => return self.expr(pair),
+            _ => return Err(internal(span)),
         };
         Ok(Expr { kind, span })
     }
@@ -1272,7 +1288,10 @@ fn content_end(text: &str) -> usize {
             end -= 1;
         }
         // Is there a comment on this physical line? Scan it from its start, minding strings.
-        let line_start = bytes[..end].iter().rposition(|&b| b == b'\n').map_or(0, |p| p + 1);
+        let line_start = bytes[..end]
+            .iter()
+            .rposition(|&b| b == b'\n')
+            .map_or(0, |p| p + 1);
         let mut quote: Option<u8> = None;
         let mut comment = None;
         let mut i = line_start;
@@ -1436,7 +1455,7 @@ fn rule_words(rule: Rule) -> Option<&'static str> {
         | Rule::ident
         | Rule::paren
         | Rule::list
-        | Rule::list_comp
+        | Rule::pos_arg
         | Rule::lambda
         | Rule::star_expr
         | Rule::kwarg

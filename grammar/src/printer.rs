@@ -560,6 +560,12 @@ mod tests {
     #[test]
     fn trailing_comments_stay_on_their_line() {
         let p = crate::parse("x=1  # a\nif x:  # b\n    y = 2  # c\n# d\nz = 3\n").expect("parses");
-        assert_eq!(format_program(&p), "x = 1  # a\nif x:  # b\n    y = 2  # c\n# d\nz = 3\n", "{:?} {:?}", p.comments, p.body);
+        assert_eq!(
+            format_program(&p),
+            "x = 1  # a\nif x:  # b\n    y = 2  # c\n# d\nz = 3\n",
+            "{:?} {:?}",
+            p.comments,
+            p.body
+        );
     }
 }

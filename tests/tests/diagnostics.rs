@@ -157,3 +157,40 @@ fn limits_are_configurable() {
     .expect_err("over the limit");
     assert_eq!(err[0].code, "E0501");
 }
+
+/// Regression (fuzzer, `fuzz/regressions/timeout-nested-*.flock`): nested brackets and calls
+/// used to be parsed twice per level (comprehension first, display second), doubling the time
+/// with each level. Forty levels would take years that way; now they are instant.
+#[test]
+fn deeply_nested_brackets_parse_in_linear_time() {
+    for (open, close) in [("[", "]"), ("(", ")"), ("abs(", ")")] {
+        let src = format!(
+            "x = {}1{}\nf = sphere(1)\n",
+            open.repeat(40),
+            close.repeat(40)
+        );
+        assert!(
+            flock_stdlib::compile(&src, "n.flock").is_ok(),
+            "{open}: {src}"
+        );
+        let unclosed = format!("x = {}1\nf = sphere(1)\n", open.repeat(40));
+        assert!(flock_stdlib::compile(&unclosed, "u.flock").is_err());
+    }
+}
+
+/// Regression (fuzzer, `fuzz/regressions/leak-closure-scope-cycle.flock`): closures and the
+/// scopes they are defined in referred to each other, so every compilation leaked its scopes.
+#[test]
+fn compiling_does_not_leak_scopes() {
+    let src = "def g(p):\n    return 1\nf = sphere(g(0))\n";
+    let shape = flock_stdlib::compile(src, "leak.flock").expect("compiles");
+    drop(shape);
+    let prelude = flock_stdlib::prelude();
+    let interp = prelude.interp(Limits::default()).expect("prelude loads");
+    let probe = std::rc::Rc::downgrade(&interp.builtin_scope());
+    drop(interp);
+    assert!(
+        probe.upgrade().is_none(),
+        "the built-in scope outlived its evaluator"
+    );
+}

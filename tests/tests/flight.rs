@@ -14,20 +14,50 @@ fn check(names: &[&str], n: usize) {
     let scale = (n as f64 / 64.0).sqrt().max(1.0);
     let scaled: Vec<Scaled<'_>> = fields
         .iter()
-        .map(|(f, b)| Scaled { inner: f, scale, pivot: [0.5 * (b.min[0] + b.max[0]), 0.5 * (b.min[1] + b.max[1]), b.min[2]] })
+        .map(|(f, b)| Scaled {
+            inner: f,
+            scale,
+            pivot: [
+                0.5 * (b.min[0] + b.max[0]),
+                0.5 * (b.min[1] + b.max[1]),
+                b.min[2],
+            ],
+        })
         .collect();
     let specs: Vec<ShapeSpec<'_>> = names
         .iter()
         .zip(&scaled)
         .zip(&fields)
-        .map(|((name, f), (_, b))| ShapeSpec { name, field: f, bounds: Aabb::new(f.place(b.min), f.place(b.max)) })
+        .map(|((name, f), (_, b))| ShapeSpec {
+            name,
+            field: f,
+            bounds: Aabb::new(f.place(b.min), f.place(b.max)),
+        })
         .collect();
-    let flight = fly(&specs, n, &FlyOptions::default(), &mut |_| {}).unwrap_or_else(|e| panic!("{names:?} with {n} drones: {e}"));
+    let flight = fly(&specs, n, &FlyOptions::default(), &mut |_| {})
+        .unwrap_or_else(|e| panic!("{names:?} with {n} drones: {e}"));
     for s in &flight.report.shapes {
-        assert_eq!(s.collisions, 0, "{} with {n} drones: {} collisions", s.shape, s.collisions);
-        assert_eq!(s.safety_violations, 0, "{} with {n} drones: {} pairs closer than {} m (min {:.3} m)", s.shape, s.safety_violations, s.safety_distance_m, s.min_distance_m);
-        assert!(s.time_to_form_s.is_some(), "{} with {n} drones never formed", s.shape);
-        assert!(s.final_max_abs_sdf_m < 0.15, "{} with {n} drones: final max|sdf| {:.3} m", s.shape, s.final_max_abs_sdf_m);
+        assert_eq!(
+            s.collisions, 0,
+            "{} with {n} drones: {} collisions",
+            s.shape, s.collisions
+        );
+        assert_eq!(
+            s.safety_violations, 0,
+            "{} with {n} drones: {} pairs closer than {} m (min {:.3} m)",
+            s.shape, s.safety_violations, s.safety_distance_m, s.min_distance_m
+        );
+        assert!(
+            s.time_to_form_s.is_some(),
+            "{} with {n} drones never formed",
+            s.shape
+        );
+        assert!(
+            s.final_max_abs_sdf_m < 0.15,
+            "{} with {n} drones: final max|sdf| {:.3} m",
+            s.shape,
+            s.final_max_abs_sdf_m
+        );
     }
 }
 

@@ -198,7 +198,7 @@ impl Interp {
             bail!(codes::UNSUPPORTED, args.span, "`{}` calls itself: recursion is not allowed in Flock", c.name;
                 help = "every Flock program must terminate: use a `for` loop over `range(n)` instead");
         }
-        let scope = Scope::child(c.env.clone());
+        let scope = self.child_scope(c.env.clone());
         let call_span = args.span;
         self.bind(c, args, &scope)?;
         let was_stdlib = self.code_is_stdlib;

@@ -103,6 +103,27 @@ pub struct Interp {
     loading_stdlib: bool,
     /// Values the standard library's native functions keep between calls (e.g. loaded fonts).
     pub extensions: HashMap<&'static str, Rc<dyn std::any::Any>>,
+    /// Every scope made, so that dropping the evaluator can break the reference cycles between
+    /// scopes and the closures defined in them (a closure keeps its scope alive, and the scope
+    /// holds the closure).
+    scopes: Vec<std::rc::Weak<RefCell<Scope>>>,
+}
+
+impl Drop for Interp {
+    fn drop(&mut self) {
+        for scope in self
+            .scopes
+            .drain(..)
+            .chain([Rc::downgrade(&self.globals), Rc::downgrade(&self.builtins)])
+        {
+            if let Some(scope) = scope.upgrade() {
+                let vars = std::mem::take(&mut scope.borrow_mut().vars);
+                drop(vars);
+            }
+        }
+        self.ops2.clear();
+        self.ops3.clear();
+    }
 }
 
 impl Interp {
@@ -127,6 +148,7 @@ impl Interp {
             last_shape: None,
             loading_stdlib: false,
             extensions: HashMap::new(),
+            scopes: Vec::new(),
         };
         builtins::install(&mut interp);
         for (name, func) in natives {
@@ -135,9 +157,26 @@ impl Interp {
         interp
     }
 
+    /// A new scope inside `parent`, registered so that its cycles are broken when the evaluator
+    /// is dropped.
+    pub fn child_scope(&mut self, parent: Rc<RefCell<Scope>>) -> Rc<RefCell<Scope>> {
+        let scope = Scope::child(parent);
+        // Forget scopes that are already gone, so the list stays as small as the live ones.
+        if self.scopes.len() >= 1024 && self.scopes.len().is_power_of_two() {
+            self.scopes.retain(|w| w.strong_count() > 0);
+        }
+        self.scopes.push(Rc::downgrade(&scope));
+        scope
+    }
+
     /// Binds a name in the built-in scope.
     pub fn define_builtin(&mut self, name: &str, value: Value) {
         self.builtins.borrow_mut().set(name, value);
+    }
+
+    /// The scope of the built-ins (for tests that check it is freed).
+    pub fn builtin_scope(&self) -> Rc<RefCell<Scope>> {
+        self.builtins.clone()
     }
 
     /// Looks up a built-in.
@@ -152,7 +191,7 @@ impl Interp {
         program: &Program,
         namespace: Option<&str>,
     ) -> Result<(), EvalError> {
-        let scope = Scope::child(self.builtins.clone());
+        let scope = self.child_scope(self.builtins.clone());
         self.loading_stdlib = true;
         self.code_is_stdlib = true;
         let result = self.exec_block(&program.body, &scope);
@@ -857,7 +896,7 @@ impl Interp {
                 }
             }
             ExprKind::ListComp { elt, clauses } => {
-                let inner = Scope::child(scope.clone());
+                let inner = self.child_scope(scope.clone());
                 let mut out = Vec::new();
                 self.comprehension(elt, clauses, &inner, &mut out)?;
                 Value::List(Rc::new(RefCell::new(out)))
