@@ -3,6 +3,7 @@
 mod cmd;
 mod field;
 mod input;
+mod llm;
 mod report;
 
 use std::process::ExitCode;

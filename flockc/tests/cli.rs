@@ -8,9 +8,16 @@ fn flockc(args: &[&str], stdin: Option<&str>) -> Output {
     match stdin {
         Some(text) => {
             use std::io::Write as _;
-            cmd.stdin(std::process::Stdio::piped()).stdout(std::process::Stdio::piped()).stderr(std::process::Stdio::piped());
+            cmd.stdin(std::process::Stdio::piped())
+                .stdout(std::process::Stdio::piped())
+                .stderr(std::process::Stdio::piped());
             let mut child = cmd.spawn().expect("flockc runs");
-            child.stdin.take().expect("stdin").write_all(text.as_bytes()).expect("write");
+            child
+                .stdin
+                .take()
+                .expect("stdin")
+                .write_all(text.as_bytes())
+                .expect("write");
             child.wait_with_output().expect("flockc finishes")
         }
         None => cmd.output().expect("flockc runs"),
@@ -26,18 +33,34 @@ fn write(dir: &std::path::Path, name: &str, text: &str) -> String {
 #[test]
 fn check_exit_statuses_and_json() {
     let dir = tempfile::tempdir().expect("tempdir");
-    let good = write(dir.path(), "good.py", "from sdf import *\nf = sphere(1)\nf.save('out.stl')\n");
+    let good = write(
+        dir.path(),
+        "good.py",
+        "from sdf import *\nf = sphere(1)\nf.save('out.stl')\n",
+    );
     let bad = write(dir.path(), "bad.flock", "f = spher(1)\n");
     assert_eq!(flockc(&["check", &good], None).status.code(), Some(0));
     assert_eq!(flockc(&["check", &bad], None).status.code(), Some(1));
-    assert_eq!(flockc(&["check"], None).status.code(), Some(2), "usage errors exit 2");
+    assert_eq!(
+        flockc(&["check"], None).status.code(),
+        Some(2),
+        "usage errors exit 2"
+    );
     let out = flockc(&["check", "--format", "json", &good, &bad], None);
     assert_eq!(out.status.code(), Some(1));
     let json: serde_json::Value = serde_json::from_slice(&out.stdout).expect("JSON on stdout");
     let first = &json[0];
     assert_eq!(first["code"], "E0101");
-    assert_eq!((first["line"].as_u64(), first["column"].as_u64()), (Some(1), Some(5)));
-    assert!(first["help"].as_str().unwrap_or_default().contains("sphere"));
+    assert_eq!(
+        (first["line"].as_u64(), first["column"].as_u64()),
+        (Some(1), Some(5))
+    );
+    assert!(
+        first["help"]
+            .as_str()
+            .unwrap_or_default()
+            .contains("sphere")
+    );
     for key in ["severity", "message", "file", "end_line", "end_column"] {
         assert!(first.get(key).is_some(), "missing {key}");
     }
@@ -55,15 +78,29 @@ fn check_warns_about_non_finite_distances() {
 
 #[test]
 fn eval_prints_distances_and_gradients() {
-    let out = flockc(&["eval", "-", "--at", "3,0,0", "--gradient", "--interp"], Some("f = sphere(1)\n"));
-    assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
+    let out = flockc(
+        &["eval", "-", "--at", "3,0,0", "--gradient", "--interp"],
+        Some("f = sphere(1)\n"),
+    );
+    assert_eq!(
+        out.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     assert_eq!(String::from_utf8_lossy(&out.stdout).trim(), "2,1,0,0");
     let dir = tempfile::tempdir().expect("tempdir");
     let pts = write(dir.path(), "pts.csv", "# probes\n0,0,0\n\n0,0,2\n");
     let out = flockc(&["eval", "sphere", "--points", &pts], None);
-    let lines: Vec<f64> = String::from_utf8_lossy(&out.stdout).lines().map(|l| l.parse().expect("number")).collect();
+    let lines: Vec<f64> = String::from_utf8_lossy(&out.stdout)
+        .lines()
+        .map(|l| l.parse().expect("number"))
+        .collect();
     assert_eq!(lines.len(), 2);
-    assert!(lines[0] > 0.0 && lines[1] < 0.0, "{lines:?}: the library sphere is centred 2.5 m up");
+    assert!(
+        lines[0] > 0.0 && lines[1] < 0.0,
+        "{lines:?}: the library sphere is centred 2.5 m up"
+    );
     let bad = flockc(&["eval", "sphere", "--at", "1,2"], None);
     assert_eq!(bad.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&bad.stderr).contains("x,y,z"));
@@ -73,30 +110,60 @@ fn eval_prints_distances_and_gradients() {
 fn fmt_check_and_rewrite() {
     let dir = tempfile::tempdir().expect("tempdir");
     let path = write(dir.path(), "messy.flock", "f=sphere( 1 )  # keep me\n");
-    assert_eq!(flockc(&["fmt", "--check", &path], None).status.code(), Some(1));
+    assert_eq!(
+        flockc(&["fmt", "--check", &path], None).status.code(),
+        Some(1)
+    );
     assert_eq!(flockc(&["fmt", &path], None).status.code(), Some(0));
-    assert_eq!(std::fs::read_to_string(&path).expect("read"), "f = sphere(1)  # keep me\n");
-    assert_eq!(flockc(&["fmt", "--check", &path], None).status.code(), Some(0));
+    assert_eq!(
+        std::fs::read_to_string(&path).expect("read"),
+        "f = sphere(1)  # keep me\n"
+    );
+    assert_eq!(
+        flockc(&["fmt", "--check", &path], None).status.code(),
+        Some(0)
+    );
 }
 
 #[test]
 fn library_shapes_are_listed_and_usable_by_name() {
     let out = flockc(&["shapes"], None);
     let text = String::from_utf8_lossy(&out.stdout);
-    for name in ["pawn", "sphere", "cube", "tetrahedron", "cylinder", "cone", "saturn", "hello"] {
-        assert!(text.lines().any(|l| l.starts_with(name)), "{name} missing from `flockc shapes`");
+    for name in [
+        "pawn",
+        "sphere",
+        "cube",
+        "tetrahedron",
+        "cylinder",
+        "cone",
+        "saturn",
+        "hello",
+    ] {
+        assert!(
+            text.lines().any(|l| l.starts_with(name)),
+            "{name} missing from `flockc shapes`"
+        );
     }
     let typo = flockc(&["check", "pwan"], None);
     assert_eq!(typo.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&typo.stderr).contains("pawn"), "suggests the library shape");
+    assert!(
+        String::from_utf8_lossy(&typo.stderr).contains("pawn"),
+        "suggests the library shape"
+    );
 }
 
 #[test]
 fn unbounded_shapes_are_refused_with_a_hint() {
-    let out = flockc(&["render", "-", "-o", "/dev/null"], Some("f = cylinder(0.5)\n"));
+    let out = flockc(
+        &["render", "-", "-o", "/dev/null"],
+        Some("f = cylinder(0.5)\n"),
+    );
     assert_eq!(out.status.code(), Some(2));
     let err = String::from_utf8_lossy(&out.stderr);
-    assert!(err.contains("unbounded") && err.contains("--bounds"), "{err}");
+    assert!(
+        err.contains("unbounded") && err.contains("--bounds"),
+        "{err}"
+    );
 }
 
 #[test]
@@ -106,16 +173,49 @@ fn fly_reports_json_and_writes_pictures() {
     let png = dir.path().join("final.png");
     let traj = dir.path().join("traj.csv");
     let out = flockc(
-        &["fly", "sphere", "-n", "16", "--report", &report.display().to_string(), "--png", &png.display().to_string(), "--record", &traj.display().to_string()],
+        &[
+            "fly",
+            "sphere",
+            "-n",
+            "16",
+            "--report",
+            &report.display().to_string(),
+            "--png",
+            &png.display().to_string(),
+            "--record",
+            &traj.display().to_string(),
+        ],
         None,
     );
-    assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
-    let r: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&report).expect("report")).expect("JSON");
-    for key in ["drones", "sim_time_s", "wall_time_s", "realtime_factor", "shapes"] {
+    assert_eq!(
+        out.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let r: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&report).expect("report")).expect("JSON");
+    for key in [
+        "drones",
+        "sim_time_s",
+        "wall_time_s",
+        "realtime_factor",
+        "shapes",
+    ] {
         assert!(r.get(key).is_some(), "report lacks {key}");
     }
     let s = &r["shapes"][0];
-    for key in ["shape", "time_to_form_s", "min_distance_m", "safety_distance_m", "safety_violations", "collisions", "max_speed_mps", "max_accel_mps2", "final_max_abs_sdf_m"] {
+    for key in [
+        "shape",
+        "time_to_form_s",
+        "min_distance_m",
+        "safety_distance_m",
+        "safety_violations",
+        "collisions",
+        "max_speed_mps",
+        "max_accel_mps2",
+        "final_max_abs_sdf_m",
+    ] {
         assert!(s.get(key).is_some(), "shape report lacks {key}");
     }
     assert_eq!(s["collisions"], 0);

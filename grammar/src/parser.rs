@@ -1064,33 +1064,8 @@ impl Builder<'_> {
 
     fn comprehension(&self, pair: Pair<'_, Rule>, span: Span) -> R<Expr> {
         let mut it = pair.into_inner();
-        let elt = self.expr(it.next().ok_or_else(|| internal(span))?)?;
-        let mut clauses = Vec::new();
-        for clause in it {
-            let mut parts = clause
-                .into_inner()
-                .filter(|p| !matches!(p.as_rule(), Rule::kw_for | Rule::kw_in));
-            let target = self.for_targets(parts.next().ok_or_else(|| internal(span))?)?;
-            let iter = self.expr(parts.next().ok_or_else(|| internal(span))?)?;
-            let mut conds = Vec::new();
-            for c in parts {
-                if let Some(cond) = c.into_inner().find(|p| p.as_rule() != Rule::kw_if) {
-                    conds.push(self.expr(cond)?);
-                }
-            }
-            clauses.push(CompFor {
-                target,
-                iter,
-                conds,
-            });
-        }
-        Ok(Expr {
-            kind: ExprKind::ListComp {
-                elt: Box::new(elt),
-                clauses,
-            },
-            span,
-        })
+        let elt = self.star_or_expr(it.next().ok_or_else(|| internal(span))?)?;
+        self.comp_from_parts(elt, it, span)
     }
 
     fn atom(&self, pair: Pair<'_, Rule>) -> R<Expr> {

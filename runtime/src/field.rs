@@ -117,3 +117,53 @@ impl Field for Sphere {
         (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt() - self.radius_m
     }
 }
+
+/// A field moved by `offset_m` and scaled by `scale` about `pivot` (for `--offset` and `--fit`).
+pub struct Placed<'a> {
+    /// The original field.
+    pub inner: &'a dyn Field,
+    /// The uniform scale factor.
+    pub scale: f64,
+    /// The point the scale is about.
+    pub pivot: Point,
+    /// The translation applied after scaling, metres.
+    pub offset_m: Point,
+}
+
+impl Placed<'_> {
+    fn source_point(&self, p: Point) -> Point {
+        let mut q = [0.0; 3];
+        for i in 0..3 {
+            q[i] = (p[i] - self.offset_m[i] - self.pivot[i]) / self.scale + self.pivot[i];
+        }
+        q
+    }
+
+    /// Where a point of the original field ends up.
+    pub fn place(&self, p: Point) -> Point {
+        let mut q = [0.0; 3];
+        for i in 0..3 {
+            q[i] = (p[i] - self.pivot[i]) * self.scale + self.pivot[i] + self.offset_m[i];
+        }
+        q
+    }
+}
+
+impl Field for Placed<'_> {
+    fn distance(&self, p: Point) -> f64 {
+        self.inner.distance(self.source_point(p)) * self.scale
+    }
+
+    fn distance_and_gradient(&self, p: Point) -> (f64, Point) {
+        let (d, g) = self.inner.distance_and_gradient(self.source_point(p));
+        (d * self.scale, g)
+    }
+
+    fn distance_batch(&self, points: &[Point], out: &mut [f64]) {
+        let moved: Vec<Point> = points.iter().map(|&p| self.source_point(p)).collect();
+        self.inner.distance_batch(&moved, out);
+        for o in out.iter_mut() {
+            *o *= self.scale;
+        }
+    }
+}

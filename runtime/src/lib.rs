@@ -44,4 +44,4 @@ pub mod rng;
 pub mod safety;
 pub mod sim;
 
-pub use field::{Aabb, Field, Point};
+pub use field::{Aabb, Field, Placed, Point};

@@ -32,43 +32,20 @@ impl CompiledField {
 /// # Panics
 /// If the shape does not exist, does not compile, or is unbounded: test failures.
 pub fn library_field(name: &str) -> (CompiledField, Aabb) {
-    let source = flock_stdlib::shape_source(name).unwrap_or_else(|| panic!("no library shape {name}"));
+    let source =
+        flock_stdlib::shape_source(name).unwrap_or_else(|| panic!("no library shape {name}"));
     let shape = flock_stdlib::compile(source, name).unwrap_or_else(|d| panic!("{name}: {d:?}"));
-    let Bounds::Finite { min, max } = shape_bounds(&shape.tape, [-40.0, -40.0, -10.0], [40.0, 40.0, 40.0]) else {
+    let Bounds::Finite { min, max } =
+        shape_bounds(&shape.tape, [-40.0, -40.0, -10.0], [40.0, 40.0, 40.0])
+    else {
         panic!("{name} is not bounded");
     };
     let jit = JitFunction::new(&shape.tape).unwrap_or_else(|e| panic!("{name}: {e}"));
-    (CompiledField { tape: shape.tape, jit }, Aabb::new(min, max))
-}
-
-/// A field scaled by `scale` about the centre of its base, for flying a shape sized for 64
-/// drones with more.
-pub struct Scaled<'a> {
-    /// The original field.
-    pub inner: &'a dyn Field,
-    /// The scale factor.
-    pub scale: f64,
-    /// The fixed point of the scaling.
-    pub pivot: Point,
-}
-
-impl Scaled<'_> {
-    fn source(&self, p: Point) -> Point {
-        std::array::from_fn(|i| (p[i] - self.pivot[i]) / self.scale + self.pivot[i])
-    }
-
-    /// Where a point of the original field ends up.
-    pub fn place(&self, p: Point) -> Point {
-        std::array::from_fn(|i| (p[i] - self.pivot[i]) * self.scale + self.pivot[i])
-    }
-}
-
-impl Field for Scaled<'_> {
-    fn distance(&self, p: Point) -> f64 {
-        self.inner.distance(self.source(p)) * self.scale
-    }
-    fn distance_and_gradient(&self, p: Point) -> (f64, Point) {
-        let (d, g) = self.inner.distance_and_gradient(self.source(p));
-        (d * self.scale, g)
-    }
+    (
+        CompiledField {
+            tape: shape.tape,
+            jit,
+        },
+        Aabb::new(min, max),
+    )
 }

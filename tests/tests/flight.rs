@@ -2,9 +2,9 @@
 //! six shapes of FlockGPT's user study at 64 and 256 drones and for a sequence of three shapes
 //! at 1,000 drones (where FlockGPT's pipeline collapsed at 256).
 
-use flock_runtime::Aabb;
 use flock_runtime::mission::{FlyOptions, ShapeSpec, fly};
-use flock_tests::{Scaled, library_field};
+use flock_runtime::{Aabb, Placed};
+use flock_tests::library_field;
 
 const STUDY: [&str; 6] = ["sphere", "cube", "tetrahedron", "cylinder", "cone", "pawn"];
 
@@ -12,9 +12,9 @@ fn check(names: &[&str], n: usize) {
     let fields: Vec<_> = names.iter().map(|name| library_field(name)).collect();
     // Library shapes are sized for 64 drones; the area must grow with the swarm.
     let scale = (n as f64 / 64.0).sqrt().max(1.0);
-    let scaled: Vec<Scaled<'_>> = fields
+    let scaled: Vec<Placed<'_>> = fields
         .iter()
-        .map(|(f, b)| Scaled {
+        .map(|(f, b)| Placed {
             inner: f,
             scale,
             pivot: [
@@ -22,6 +22,7 @@ fn check(names: &[&str], n: usize) {
                 0.5 * (b.min[1] + b.max[1]),
                 b.min[2],
             ],
+            offset_m: [0.0; 3],
         })
         .collect();
     let specs: Vec<ShapeSpec<'_>> = names

@@ -270,18 +270,7 @@ pub fn binary_values(
             _ => "shapes combine with other shapes through `|`, `&` and `-`".to_string(),
         };
         let _ = shape;
-        return Err(interp
-            .error(
-                codes::OP_TYPE,
-                format!(
-                    "`{}` is not defined between a {} and a {}",
-                    op.symbol(),
-                    l.type_name(),
-                    r.type_name()
-                ),
-                span,
-            )
-            .help(hint));
+        return Err(undefined_op(interp, op, l, r, span).help(hint));
     }
     match (op, l, r) {
         (BinOp::Add, Value::Str(a), Value::Str(b)) => {
@@ -337,18 +326,7 @@ pub fn binary_values(
             BinOp::BitXor => "`^` is not power in Python: write `x ** 2`",
             _ => "see docs/language.md for the operators",
         };
-        return Err(interp
-            .error(
-                codes::OP_TYPE,
-                format!(
-                    "`{}` is not defined between a {} and a {}",
-                    op.symbol(),
-                    l.type_name(),
-                    r.type_name()
-                ),
-                span,
-            )
-            .help(hint));
+        return Err(undefined_op(interp, op, l, r, span).help(hint));
     };
     match (as_num(l), as_num(r)) {
         (Some(a), Some(b)) => Ok(Value::Num(interp.num_binary(arith, a, b, span)?)),
@@ -406,16 +384,7 @@ pub fn binary_values(
                             _ => Value::List(Rc::new(RefCell::new(out))),
                         });
                     }
-                    let mut e = interp.error(
-                        codes::OP_TYPE,
-                        format!(
-                            "`{}` is not defined between a {} and a {}",
-                            op.symbol(),
-                            l.type_name(),
-                            r.type_name()
-                        ),
-                        span,
-                    );
+                    let mut e = undefined_op(interp, op, l, r, span);
                     if matches!(l, Value::None) || matches!(r, Value::None) {
                         e = e.help("one side is `None`: was the variable assigned a value first?");
                     }
@@ -493,6 +462,17 @@ fn concat(interp: &Interp, l: &Value, r: &Value, span: Span) -> Result<Value, Ev
         Value::Tuple(_) => Value::tuple(a),
         _ => Value::List(Rc::new(RefCell::new(a))),
     })
+}
+
+/// "`op` is not defined between a X and a Y".
+fn undefined_op(interp: &Interp, op: BinOp, l: &Value, r: &Value, span: Span) -> EvalError {
+    let msg = format!(
+        "`{}` is not defined between a {} and a {}",
+        op.symbol(),
+        l.type_name(),
+        r.type_name()
+    );
+    interp.error(codes::OP_TYPE, msg, span)
 }
 
 /// The dot product of two vectors.

@@ -132,7 +132,12 @@ pub fn run(args: Args) -> anyhow::Result<Status> {
         } else {
             let chunk = n.div_ceil(threads);
             std::thread::scope(|s| {
-                for (((o, x), y), z) in out.chunks_mut(chunk).zip(xs.chunks(chunk)).zip(ys.chunks(chunk)).zip(zs.chunks(chunk)) {
+                for (((o, x), y), z) in out
+                    .chunks_mut(chunk)
+                    .zip(xs.chunks(chunk))
+                    .zip(ys.chunks(chunk))
+                    .zip(zs.chunks(chunk))
+                {
                     let jit = &jit;
                     s.spawn(move || jit.eval_batch(x, y, z, o));
                 }
@@ -140,15 +145,20 @@ pub fn run(args: Args) -> anyhow::Result<Status> {
         }
     });
     let checksum: f64 = out.iter().map(|&v| f64::from(v)).sum();
-    let (mut gv, mut gx, mut gy, mut gz) = (vec![0f32; n], vec![0f32; n], vec![0f32; n], vec![0f32; n]);
-    let grad_s = median_time(|| jit.eval_grad_batch(&xs, &ys, &zs, &mut gv, [&mut gx, &mut gy, &mut gz]));
+    let (mut gv, mut gx, mut gy, mut gz) =
+        (vec![0f32; n], vec![0f32; n], vec![0f32; n], vec![0f32; n]);
+    let grad_s =
+        median_time(|| jit.eval_grad_batch(&xs, &ys, &zs, &mut gv, [&mut gx, &mut gy, &mut gz]));
     // The interpreter is slow: time a sample of the points.
     let stride = 20;
     let mut slots = Vec::new();
     let mut iacc = 0.0;
     let interp_s = median_time(|| {
         for i in (0..n).step_by(stride) {
-            iacc += shape.tape.eval_into([f64::from(xs[i]), f64::from(ys[i]), f64::from(zs[i])], &mut slots);
+            iacc += shape.tape.eval_into(
+                [f64::from(xs[i]), f64::from(ys[i]), f64::from(zs[i])],
+                &mut slots,
+            );
         }
     });
     let interp_n = n.div_ceil(stride);

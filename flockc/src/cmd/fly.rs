@@ -9,11 +9,10 @@ use flock_runtime::distribute::{self, DistributeError, DistributeOptions, Method
 use flock_runtime::mission::{self, FlyOptions, ShapeSpec};
 use flock_runtime::picture::{self, GifOptions, PictureOptions};
 use flock_runtime::sim::VehicleModel;
-use flock_runtime::{Aabb, Field, Point};
+use flock_runtime::{Aabb, Field, Placed, Point};
 
 use super::shape::{self, FieldShape};
 use crate::Status;
-use crate::field::Placed;
 
 /// The flocking controller.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]

@@ -75,7 +75,11 @@ pub fn run(args: Args) -> anyhow::Result<Status> {
         m.vertices.len(),
         m.area(),
         m.volume(),
-        if m.is_watertight() { "watertight" } else { "NOT watertight" },
+        if m.is_watertight() {
+            "watertight"
+        } else {
+            "NOT watertight"
+        },
         secs * 1e3
     );
     Ok(Status::Ok)

@@ -1,14 +1,17 @@
 //! The subcommands.
 
+mod ask;
 mod bench;
 mod check;
 mod compile;
 mod eval;
-mod fly;
+pub(crate) mod fly;
 mod fmt;
 mod mesh;
-mod render;
-mod shape;
+mod prompt;
+pub(crate) mod render;
+mod repl;
+pub(crate) mod shape;
 mod shapes;
 
 use clap::Subcommand;
@@ -73,6 +76,25 @@ pub enum Command {
         after_help = "Examples:\n  flockc fly stdlib/shapes/pawn.flock -n 64 --gif pawn.gif\n  flockc fly sphere cube pawn -n 256 --report report.json\n  flockc fly saturn -n 1000 --model point --png saturn.png\n  flockc fly pawn -n 16 --model quad --controller apf"
     )]
     Fly(fly::Args),
+    /// Print the system prompt sent to the language model (generated from the standard library).
+    #[command(after_help = "Examples:\n  flockc prompt\n  flockc prompt -n 256 > prompt.txt")]
+    Prompt(prompt::Args),
+    /// Ask a language model for a shape: the program is repaired until it compiles.
+    #[command(
+        after_help = "Examples:\n  flockc ask \"a snowman\" -o snowman.flock\n  flockc ask \"a rocket\" --llm-url http://localhost:11434/v1 --model qwen2.5-coder --fly\n  flockc ask \"a heart\" --format json\n\nSee docs/llm.md for configuring OpenAI, Ollama, llama.cpp or vLLM."
+    )]
+    Ask(ask::Args),
+    /// Interactive: describe shapes, edit them in dialogue, preview and fly them.
+    #[command(
+        after_help = "Examples:\n  flockc repl\n  flockc repl --llm-url http://localhost:8080/v1 -n 100\n\nType :help inside for the commands. See docs/llm.md."
+    )]
+    Repl(repl::Args),
+    /// Evaluate a language model on a suite of requests and edits (FlockGPT's Table 1).
+    #[command(
+        name = "eval-llm",
+        after_help = "Examples:\n  flockc eval-llm --model gpt-4o\n  flockc eval-llm --suite my_suite.toml --llm-url http://localhost:11434/v1 --model qwen2.5-coder --json results.json"
+    )]
+    EvalLlm(crate::llm::eval::Args),
 }
 
 /// Runs a subcommand.
@@ -89,6 +111,10 @@ pub fn run(command: Command) -> anyhow::Result<Status> {
         Command::Mesh(a) => mesh::run(a),
         Command::Distribute(a) => fly::run_distribute(a),
         Command::Fly(a) => fly::run(a),
+        Command::Prompt(a) => prompt::run(a),
+        Command::Ask(a) => ask::run(a),
+        Command::Repl(a) => repl::run(a),
+        Command::EvalLlm(a) => crate::llm::eval::run(a),
     }
 }
 

@@ -1,0 +1,184 @@
+//! `flockc ask "REQUEST"`: one request to the language model, repaired until it compiles; print
+//! or save the program, and optionally fly it.
+
+use std::io::{IsTerminal as _, Write as _};
+
+use anyhow::Context as _;
+use clap::Parser as _;
+
+use crate::Status;
+use crate::llm::client::{Chat as _, ChatClient};
+use crate::llm::config::{self, LlmFlags};
+use crate::llm::session::{Attempt, MAX_ATTEMPTS, Session};
+use crate::report::Format;
+
+/// Arguments of `flockc ask`.
+#[derive(clap::Args)]
+pub struct Args {
+    /// What the swarm should form, in words.
+    #[arg(value_name = "REQUEST")]
+    request: String,
+    #[command(flatten)]
+    llm: LlmFlags,
+    /// Number of drones.
+    #[arg(short, default_value_t = 64)]
+    n: usize,
+    /// Write the program here.
+    #[arg(short, long, value_name = "program.flock")]
+    output: Option<String>,
+    /// Fly the shape in the simulator (like `flockc fly --fit`).
+    #[arg(long)]
+    fly: bool,
+    /// Fly and write the flight as an animated GIF.
+    #[arg(long, value_name = "out.gif")]
+    gif: Option<String>,
+    /// Output: the program and a summary (human), or one JSON object.
+    #[arg(long, value_enum, default_value_t = Format::Human)]
+    format: Format,
+    /// Fly without asking.
+    #[arg(long)]
+    yes: bool,
+}
+
+/// `flockc fly`'s own arguments, parsed from a command line so that flights go through it.
+#[derive(clap::Parser)]
+struct FlyCli {
+    #[command(flatten)]
+    args: super::fly::Args,
+}
+
+/// Flies `source` (written to `path`, or a temporary file) with `n` drones, as `flockc fly --fit`
+/// does.
+pub fn fly_program(
+    source: &str,
+    path: Option<&str>,
+    n: usize,
+    gif: Option<&str>,
+) -> anyhow::Result<Status> {
+    let tmp;
+    let path = match path {
+        Some(p) => p.to_string(),
+        None => {
+            tmp = temp_path("flight", "flock");
+            std::fs::write(&tmp, source).with_context(|| format!("writing {}", tmp.display()))?;
+            tmp.display().to_string()
+        }
+    };
+    let mut argv = vec![
+        "fly".to_string(),
+        path,
+        "-n".into(),
+        n.to_string(),
+        "--fit".into(),
+    ];
+    if let Some(g) = gif {
+        argv.push("--gif".into());
+        argv.push(g.to_string());
+    }
+    let cli = FlyCli::try_parse_from(argv).context("preparing the flight")?;
+    super::fly::run(cli.args)
+}
+
+/// A fresh path in this process's temporary directory: `flock-PID/STEM-N.EXT`.
+pub fn temp_path(stem: &str, ext: &str) -> std::path::PathBuf {
+    use std::sync::atomic::{AtomicUsize, Ordering};
+    static COUNT: AtomicUsize = AtomicUsize::new(0);
+    let k = COUNT.fetch_add(1, Ordering::Relaxed);
+    let dir = std::env::temp_dir().join(format!("flock-{}", std::process::id()));
+    let _ = std::fs::create_dir_all(&dir);
+    dir.join(format!("{stem}-{k}.{ext}"))
+}
+
+/// Prints one attempt's result to standard error.
+pub fn print_attempt(a: &Attempt, n: usize) {
+    if a.ok {
+        if a.text_answer {
+            eprintln!("attempt {n}/{MAX_ATTEMPTS}: the reply is text; it is shown in the sky");
+        } else {
+            eprintln!("attempt {n}/{MAX_ATTEMPTS}: the program compiles");
+        }
+    } else {
+        eprintln!("attempt {n}/{MAX_ATTEMPTS}: the program has errors:");
+        for line in a.diagnostics.lines() {
+            eprintln!("  {line}");
+        }
+    }
+}
+
+/// Asks once and reports.
+pub fn run(args: Args) -> anyhow::Result<Status> {
+    let cfg = config::resolve(&args.llm)?;
+    let client = ChatClient::new(cfg)?;
+    let human = args.format == Format::Human;
+    if human {
+        eprintln!("asking {} ...", client.name());
+    }
+    let mut session = Session::new(args.n);
+    let mut k = 0;
+    let mut on_delta = |d: &str| {
+        if human {
+            eprint!("{d}");
+        }
+    };
+    let mut on_attempt = |a: &Attempt| {
+        k += 1;
+        if human {
+            eprintln!();
+            print_attempt(a, k);
+        }
+    };
+    let outcome = session.request(&client, &args.request, &mut on_delta, &mut on_attempt)?;
+    if let (true, Some(path), Some(program)) = (outcome.ok, &args.output, &outcome.program) {
+        std::fs::write(path, program).with_context(|| format!("writing {path}"))?;
+        if human {
+            eprintln!("wrote {path}");
+        }
+    }
+    if human {
+        match (&outcome.program, outcome.ok) {
+            (Some(p), true) => print!("{p}"),
+            _ => eprintln!("no valid program after {} attempts", outcome.attempts.len()),
+        }
+    } else {
+        let json = serde_json::json!({
+            "ok": outcome.ok,
+            "request": outcome.request,
+            "model": client.config.model,
+            "program": if outcome.ok { outcome.program.clone() } else { None },
+            "attempts": outcome.attempts.len(),
+            "text_answer": outcome.attempts.last().is_some_and(|a| a.ok && a.text_answer),
+            "diagnostics": outcome.attempts.last().map(|a| a.diagnostics_json.clone()).unwrap_or_default(),
+            "history": outcome.attempts,
+        });
+        println!("{}", serde_json::to_string_pretty(&json)?);
+    }
+    std::io::stdout().flush()?;
+    if !outcome.ok {
+        return Ok(Status::Errors);
+    }
+    let Some(program) = outcome.program else {
+        return Ok(Status::Errors);
+    };
+    if args.fly || args.gif.is_some() {
+        if !args.yes && std::io::stdin().is_terminal() && !confirm(args.n)? {
+            eprintln!("not flying");
+            return Ok(Status::Ok);
+        }
+        let status = fly_program(
+            &program,
+            args.output.as_deref(),
+            args.n,
+            args.gif.as_deref(),
+        )?;
+        return Ok(status);
+    }
+    Ok(Status::Ok)
+}
+
+fn confirm(n: usize) -> anyhow::Result<bool> {
+    eprint!("fly {n} drones in the simulator? [y/N] ");
+    std::io::stderr().flush()?;
+    let mut line = String::new();
+    std::io::stdin().read_line(&mut line)?;
+    Ok(matches!(line.trim(), "y" | "Y" | "yes"))
+}

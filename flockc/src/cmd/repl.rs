@@ -1,0 +1,447 @@
+//! `flockc repl`: say what the swarm should form; edit it in dialogue; preview; fly.
+
+use std::io::{IsTerminal as _, Write as _};
+use std::path::{Path, PathBuf};
+
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+
+use anyhow::Context as _;
+use flock_runtime::render::{self, RenderOptions};
+
+use super::ask::{fly_program, print_attempt, temp_path};
+use super::shape;
+use crate::Status;
+use crate::input;
+use crate::llm::client::{Chat as _, ChatClient, LlmError};
+use crate::llm::config::{self, HOW_TO_CONFIGURE, LlmFlags};
+use crate::llm::session::{Attempt, Session, check, looks_like_code};
+
+const HELP: &str = "\
+Say what the swarm should form (\"a snowman\", \"make it taller\"), or type Flock code
+(`f = sphere(1).translate((0, 0, 1.5))`) or a library shape's name (`pawn`).
+  :help            this text
+  :code            print the current program
+  :undo            go back to the previous program (and forget that turn)
+  :history         the dialogue so far
+  :save FILE       write the current program to FILE
+  :load FILE|SHAPE load a program file or a library shape
+  :drones N        the number of drones (now {n})
+  :fly             fly the current program in the simulator
+  :render          render the preview again (PNG and ASCII)
+  :model [NAME]    show the model, or switch to NAME
+  :quit            leave (or Ctrl-D); Ctrl-C cancels the current input";
+
+/// Arguments of `flockc repl`.
+#[derive(clap::Args)]
+pub struct Args {
+    #[command(flatten)]
+    llm: LlmFlags,
+    /// Number of drones.
+    #[arg(short, default_value_t = 64)]
+    n: usize,
+    /// Fly without asking first.
+    #[arg(long)]
+    yes: bool,
+    /// Do not render previews after a shape compiles.
+    #[arg(long)]
+    no_preview: bool,
+}
+
+/// What reading a line gave.
+pub enum Read {
+    /// A line (without its newline).
+    Line(String),
+    /// Ctrl-C: the input was cancelled.
+    Interrupted,
+    /// Ctrl-D or the end of the input.
+    Eof,
+}
+
+/// Where lines come from: the line editor on a terminal, plain standard input otherwise.
+pub trait LineSource {
+    /// Reads a line after showing `prompt`.
+    fn read(&mut self, prompt: &str) -> Read;
+}
+
+struct Editor {
+    editor: rustyline::DefaultEditor,
+    history: Option<PathBuf>,
+}
+
+impl LineSource for Editor {
+    fn read(&mut self, prompt: &str) -> Read {
+        use rustyline::error::ReadlineError;
+        match self.editor.readline(prompt) {
+            Ok(line) => {
+                if !line.trim().is_empty() {
+                    let _ = self.editor.add_history_entry(line.as_str());
+                    if let Some(h) = &self.history {
+                        let _ = self.editor.save_history(h);
+                    }
+                }
+                Read::Line(line)
+            }
+            Err(ReadlineError::Interrupted) => Read::Interrupted,
+            Err(_) => Read::Eof,
+        }
+    }
+}
+
+struct Plain<R>(R);
+
+impl<R: std::io::BufRead> LineSource for Plain<R> {
+    fn read(&mut self, _prompt: &str) -> Read {
+        let mut line = String::new();
+        match self.0.read_line(&mut line) {
+            Ok(0) | Err(_) => Read::Eof,
+            Ok(_) => Read::Line(line.trim_end_matches(['\n', '\r']).to_string()),
+        }
+    }
+}
+
+/// The REPL's state.
+struct Repl {
+    session: Session,
+    /// Set by Ctrl-C while a request is in progress.
+    cancel: Arc<AtomicBool>,
+    /// A request is in progress.
+    busy: Arc<AtomicBool>,
+    client: Option<ChatClient>,
+    flags: LlmFlags,
+    yes: bool,
+    preview: bool,
+}
+
+fn history_path() -> Option<PathBuf> {
+    let dir = config::state_dir().or_else(config::config_dir)?;
+    std::fs::create_dir_all(&dir).ok()?;
+    Some(dir.join("repl_history"))
+}
+
+/// Runs the REPL on the terminal, or on standard input when it is not one.
+pub fn run(args: Args) -> anyhow::Result<Status> {
+    let mut repl = Repl {
+        session: Session::new(args.n),
+        cancel: Arc::new(AtomicBool::new(false)),
+        busy: Arc::new(AtomicBool::new(false)),
+        client: None,
+        flags: args.llm.clone(),
+        yes: args.yes,
+        preview: !args.no_preview,
+    };
+    repl.connect()?;
+    // Ctrl-C during a request cancels it; elsewhere (a flight) it stops flockc as usual. While the
+    // line editor reads, Ctrl-C is a key it handles itself (it cancels the input line).
+    let (cancel, busy) = (repl.cancel.clone(), repl.busy.clone());
+    let _ = ctrlc::set_handler(move || {
+        if busy.load(Ordering::SeqCst) {
+            cancel.store(true, Ordering::SeqCst);
+        } else {
+            std::process::exit(130);
+        }
+    });
+    if std::io::stdin().is_terminal() {
+        let mut editor = rustyline::DefaultEditor::new().context("starting the line editor")?;
+        let history = history_path();
+        if let Some(h) = &history {
+            let _ = editor.load_history(h);
+        }
+        println!("Flock REPL: {} drones. :help lists the commands.", args.n);
+        repl.run(&mut Editor { editor, history })
+    } else {
+        repl.run(&mut Plain(std::io::stdin().lock()))
+    }
+}
+
+impl Repl {
+    /// (Re)configures the model from the flags, the environment and the config file.
+    fn connect(&mut self) -> anyhow::Result<()> {
+        match config::resolve(&self.flags) {
+            Ok(cfg) => {
+                let mut client = ChatClient::new(cfg)?;
+                client.cancel = Some(self.cancel.clone());
+                println!("model: {}", client.name());
+                self.client = Some(client);
+            }
+            Err(LlmError::NotConfigured) => {
+                self.client = None;
+                println!(
+                    "no language model is configured: Flock code typed here, :load and library shape names still work.\n{HOW_TO_CONFIGURE}"
+                );
+            }
+            Err(e) => return Err(e.into()),
+        }
+        Ok(())
+    }
+
+    fn run(&mut self, lines: &mut dyn LineSource) -> anyhow::Result<Status> {
+        loop {
+            let line = match lines.read("flock> ") {
+                Read::Line(l) => l,
+                Read::Interrupted => {
+                    println!("(cancelled; :quit or Ctrl-D leaves)");
+                    continue;
+                }
+                Read::Eof => break,
+            };
+            let line = line.trim();
+            if line.is_empty() {
+                continue;
+            }
+            if let Some(cmd) = line.strip_prefix(':') {
+                let (name, arg) = match cmd.split_once(char::is_whitespace) {
+                    Some((n, a)) => (n, a.trim()),
+                    None => (cmd, ""),
+                };
+                match self.command(name, arg, lines) {
+                    Ok(true) => {}
+                    Ok(false) => break,
+                    Err(e) => println!("error: {e:#}"),
+                }
+            } else if let Err(e) = self.input(line) {
+                println!("error: {e:#}");
+            }
+            std::io::stdout().flush()?;
+        }
+        Ok(Status::Ok)
+    }
+
+    /// A command; `Ok(false)` quits.
+    fn command(
+        &mut self,
+        name: &str,
+        arg: &str,
+        lines: &mut dyn LineSource,
+    ) -> anyhow::Result<bool> {
+        match name {
+            "help" | "h" | "?" => {
+                println!("{}", HELP.replace("{n}", &self.session.drones.to_string()))
+            }
+            "quit" | "q" | "exit" => return Ok(false),
+            "code" => match &self.session.current {
+                Some(g) => print!("# from {}\n{}", g.origin, g.source),
+                None => println!("no program yet"),
+            },
+            "undo" => {
+                if self.session.undo() {
+                    match &self.session.current {
+                        Some(g) => print!("back to:\n{}", g.source),
+                        None => println!("back to no program"),
+                    }
+                } else {
+                    println!("nothing to undo");
+                }
+            }
+            "history" => {
+                for m in self.session.messages().iter().skip(1) {
+                    println!("[{}]\n{}\n", m.role, m.content.trim_end());
+                }
+                if self.session.messages().len() <= 1 {
+                    println!("no dialogue yet");
+                }
+            }
+            "save" => {
+                anyhow::ensure!(!arg.is_empty(), "usage: :save FILE");
+                let Some(g) = &self.session.current else {
+                    anyhow::bail!("no program to save");
+                };
+                std::fs::write(arg, &g.source).with_context(|| format!("writing {arg}"))?;
+                println!("wrote {arg}");
+            }
+            "load" => {
+                anyhow::ensure!(!arg.is_empty(), "usage: :load FILE|SHAPE");
+                let input = input::load(arg)?;
+                self.use_program(&input.source, arg)?;
+            }
+            "drones" | "n" => {
+                let n: usize = arg.parse().ok().filter(|n| *n > 0).with_context(|| {
+                    format!("usage: :drones N (a positive number), not `{arg}`")
+                })?;
+                self.session.set_drones(n);
+                println!("{n} drones");
+            }
+            "fly" => {
+                let Some(g) = self.session.current.clone() else {
+                    anyhow::bail!("no program to fly yet");
+                };
+                let n = self.session.drones;
+                if !self.yes {
+                    match lines.read(&format!("fly {n} drones in the simulator? [y/N] ")) {
+                        Read::Line(l) if matches!(l.trim(), "y" | "Y" | "yes") => {}
+                        _ => {
+                            println!("not flying");
+                            return Ok(true);
+                        }
+                    }
+                }
+                fly_program(&g.source, None, n, None)?;
+            }
+            "render" => {
+                let Some(g) = self.session.current.clone() else {
+                    anyhow::bail!("no program to render yet");
+                };
+                preview(&g.source)?;
+            }
+            "model" => {
+                if !arg.is_empty() {
+                    self.flags.model = Some(arg.to_string());
+                    self.connect()?;
+                } else {
+                    match &self.client {
+                        Some(c) => println!("model: {}", c.name()),
+                        None => println!("no model configured\n{HOW_TO_CONFIGURE}"),
+                    }
+                }
+            }
+            other => println!("unknown command `:{other}`; :help lists them"),
+        }
+        Ok(true)
+    }
+
+    /// Compiles `source` and makes it current, or prints its errors.
+    fn use_program(&mut self, source: &str, origin: &str) -> anyhow::Result<()> {
+        let (ok, diagnostics, _) = check(source, origin);
+        print!("{diagnostics}");
+        if !ok {
+            println!("the program has errors; the current shape is unchanged");
+            return Ok(());
+        }
+        self.session.set_program(source.to_string(), origin);
+        println!("ok: {origin}");
+        self.after_compile();
+        Ok(())
+    }
+
+    fn after_compile(&self) {
+        if !self.preview {
+            return;
+        }
+        if let Some(g) = &self.session.current
+            && let Err(e) = preview(&g.source)
+        {
+            println!("no preview: {e:#}");
+        }
+    }
+
+    /// A line that is not a command: code, a library shape, or a request for the model.
+    fn input(&mut self, line: &str) -> anyhow::Result<()> {
+        if flock_stdlib::shape_source(line).is_some() {
+            let input = input::load(line)?;
+            return self.use_program(&input.source, line);
+        }
+        if looks_like_code(line) {
+            let source = format!("{line}\n");
+            return self.use_program(&source, "typed");
+        }
+        let Some(client) = &self.client else {
+            println!(
+                "no language model is configured, so only Flock code and library shapes work here.\n{HOW_TO_CONFIGURE}"
+            );
+            return Ok(());
+        };
+        let mut out = std::io::stdout();
+        let mut on_delta = |d: &str| {
+            let _ = write!(out, "{d}");
+            let _ = out.flush();
+        };
+        let mut k = 0;
+        let mut on_attempt = |a: &Attempt| {
+            k += 1;
+            println!();
+            print_attempt(a, k);
+        };
+        self.cancel.store(false, Ordering::SeqCst);
+        self.busy.store(true, Ordering::SeqCst);
+        let result = self
+            .session
+            .request(client, line, &mut on_delta, &mut on_attempt);
+        self.busy.store(false, Ordering::SeqCst);
+        let outcome = match result {
+            Ok(o) => o,
+            Err(LlmError::Cancelled) => {
+                println!("\n(request cancelled; the shape is unchanged)");
+                return Ok(());
+            }
+            Err(e) => return Err(e.into()),
+        };
+        if outcome.ok {
+            self.after_compile();
+        } else {
+            match &outcome.program {
+                Some(_) => println!(
+                    "no valid program after {} attempts; keeping the last good shape (:code shows it)",
+                    outcome.attempts.len()
+                ),
+                None => println!("no valid program after {} attempts", outcome.attempts.len()),
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Renders a PNG preview (prints its path) and a small ASCII preview.
+fn preview(source: &str) -> anyhow::Result<()> {
+    let src = temp_path("preview", "flock");
+    std::fs::write(&src, source).with_context(|| format!("writing {}", src.display()))?;
+    let loaded = shape::load(&src.display().to_string(), None, true);
+    let _ = std::fs::remove_file(&src);
+    let s = match loaded? {
+        Ok(s) => s,
+        Err(_) => anyhow::bail!("the program does not compile"),
+    };
+    let png = src.with_extension("png");
+    let options = RenderOptions {
+        width: 480,
+        height: 360,
+        ..RenderOptions::default()
+    };
+    let img = render::render(&s.field, s.bounds, &options);
+    render::write_png(&img, Path::new(&png))
+        .with_context(|| format!("writing {}", png.display()))?;
+    println!("{}", render::render_ascii(&s.field, s.bounds, 48, 20));
+    let b = s.bounds;
+    println!(
+        "preview: {} (bounds {:.2},{:.2},{:.2} to {:.2},{:.2},{:.2} m)",
+        png.display(),
+        b.min[0],
+        b.min[1],
+        b.min[2],
+        b.max[0],
+        b.max[1],
+        b.max[2]
+    );
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn plain_source_reads_lines_until_eof() {
+        let mut src = Plain(std::io::Cursor::new("a\r\n:quit\n"));
+        assert!(matches!(src.read(">"), Read::Line(l) if l == "a"));
+        assert!(matches!(src.read(">"), Read::Line(l) if l == ":quit"));
+        assert!(matches!(src.read(">"), Read::Eof));
+    }
+
+    #[test]
+    fn typed_code_and_shapes_work_without_a_model() {
+        let mut repl = Repl {
+            session: Session::new(64),
+            cancel: Arc::new(AtomicBool::new(false)),
+            busy: Arc::new(AtomicBool::new(false)),
+            client: None,
+            flags: LlmFlags::default(),
+            yes: true,
+            preview: false,
+        };
+        let script = "f = sphere(1).translate((0, 0, 1.5))\n:code\npawn\n:undo\n:drones 32\nf = nope(\n:quit\n";
+        let mut src = Plain(std::io::Cursor::new(script));
+        assert_eq!(repl.run(&mut src).unwrap(), Status::Ok);
+        assert_eq!(repl.session.drones, 32);
+        let g = repl.session.current.as_ref().unwrap();
+        assert!(g.source.contains("sphere(1)"), "{}", g.source);
+    }
+}

@@ -1,0 +1,316 @@
+//! `flockc eval-llm`: FlockGPT's Table 1 for any model. For each request of a suite: did a valid
+//! program come back, is the geometry right (sampled IoU against the reference program, after
+//! centring both bounding boxes, at least [`IOU_THRESHOLD`]), and did each edit apply.
+
+use anyhow::Context as _;
+use flock_compiler::interval::{Bounds, shape_bounds};
+use flock_runtime::{Field as _, Point};
+use serde::{Deserialize, Serialize};
+
+use super::client::{Chat as _, ChatClient};
+use super::config::{self, LlmFlags};
+use super::session::Session;
+use crate::Status;
+use crate::cmd::shape::{SEARCH_MAX, SEARCH_MIN};
+use crate::field::CompiledField;
+
+/// The IoU at or above which the geometry counts as right.
+pub const IOU_THRESHOLD: f64 = 0.5;
+/// Sample points per comparison.
+const SAMPLES: usize = 20_000;
+/// The suite shipped with flockc.
+pub const DEFAULT_SUITE: &str = include_str!("../../suites/llm.toml");
+
+/// Arguments of `flockc eval-llm`.
+#[derive(clap::Args)]
+pub struct Args {
+    /// The suite (TOML); the shipped one by default.
+    #[arg(long, value_name = "FILE")]
+    suite: Option<String>,
+    #[command(flatten)]
+    llm: LlmFlags,
+    /// Number of drones the prompt states.
+    #[arg(short, default_value_t = 64)]
+    n: usize,
+    /// Write the results as JSON.
+    #[arg(long, value_name = "results.json")]
+    json: Option<String>,
+}
+
+/// A suite of cases.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Suite {
+    /// The cases.
+    #[serde(rename = "case")]
+    pub cases: Vec<Case>,
+}
+
+/// One case: a request, or an edit script of several.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Case {
+    /// The name in the table.
+    pub name: String,
+    /// The requests in order, each with its reference.
+    pub turns: Vec<Turn>,
+}
+
+/// One request and the program it should produce.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Turn {
+    /// What the user says.
+    pub request: String,
+    /// A library shape's name, or Flock source.
+    pub reference: String,
+}
+
+/// The result of one turn.
+#[derive(Debug, Serialize)]
+pub struct TurnResult {
+    /// The case.
+    pub case: String,
+    /// The turn (1-based); turns after the first are edits.
+    pub turn: usize,
+    /// A valid program came back.
+    pub valid: bool,
+    /// Replies used.
+    pub attempts: usize,
+    /// The sampled IoU with the reference (0 if invalid).
+    pub iou: f64,
+    /// `iou >= IOU_THRESHOLD`.
+    pub geometry_ok: bool,
+    /// The program, if valid.
+    pub program: Option<String>,
+    /// Why it failed, if it did.
+    pub error: Option<String>,
+}
+
+/// The source of a reference: a library shape, or the text itself.
+fn reference_source(r: &str) -> &str {
+    flock_stdlib::shape_source(r.trim()).unwrap_or(r)
+}
+
+/// A compiled field with its bounds.
+fn field(source: &str, name: &str) -> anyhow::Result<(CompiledField, [Point; 2])> {
+    let shape = flock_stdlib::compile(source, name)
+        .map_err(|d| anyhow::anyhow!("{name} does not compile ({} errors)", d.len()))?;
+    let b = match shape_bounds(&shape.tape, SEARCH_MIN, SEARCH_MAX) {
+        Bounds::Finite { min, max } => [min, max],
+        _ => anyhow::bail!("{name} is unbounded or empty"),
+    };
+    Ok((CompiledField::new(shape.tape, true).0, b))
+}
+
+/// A deterministic uniform random number generator on [0, 1).
+fn rng() -> impl FnMut() -> f64 {
+    let mut state = 0x9e37_79b9_7f4a_7c15u64;
+    move || {
+        state ^= state << 13;
+        state ^= state >> 7;
+        state ^= state << 17;
+        (state >> 11) as f64 / (1u64 << 53) as f64
+    }
+}
+
+/// The centroid of the solid, by sampling its bounding box.
+fn centroid(f: &CompiledField, b: &[Point; 2]) -> Point {
+    let mut rand = rng();
+    let mut sum = [0.0; 3];
+    let mut k = 0usize;
+    for _ in 0..SAMPLES {
+        let p: Point = std::array::from_fn(|i| b[0][i] + rand() * (b[1][i] - b[0][i]));
+        if f.distance(p) < 0.0 {
+            k += 1;
+            for i in 0..3 {
+                sum[i] += p[i];
+            }
+        }
+    }
+    if k == 0 {
+        std::array::from_fn(|i| 0.5 * (b[0][i] + b[1][i]))
+    } else {
+        sum.map(|s| s / k as f64)
+    }
+}
+
+/// Sampled IoU of two programs after moving their centroids onto each other (position does not
+/// count; size and shape do).
+pub fn iou(a: &str, b: &str) -> anyhow::Result<f64> {
+    let (fa, ba) = field(a, "result")?;
+    let (fb, bb) = field(b, "reference")?;
+    let ca = centroid(&fa, &ba);
+    let cb = centroid(&fb, &bb);
+    let half: Point = std::array::from_fn(|i| {
+        [
+            ba[1][i] - ca[i],
+            ca[i] - ba[0][i],
+            bb[1][i] - cb[i],
+            cb[i] - bb[0][i],
+        ]
+        .into_iter()
+        .fold(1e-3, f64::max)
+    });
+    let mut rand = rng();
+    let (mut both, mut either) = (0usize, 0usize);
+    for _ in 0..SAMPLES {
+        let o: Point = std::array::from_fn(|i| (2.0 * rand() - 1.0) * half[i]);
+        let ina = fa.distance(std::array::from_fn(|i| ca[i] + o[i])) < 0.0;
+        let inb = fb.distance(std::array::from_fn(|i| cb[i] + o[i])) < 0.0;
+        both += usize::from(ina && inb);
+        either += usize::from(ina || inb);
+    }
+    Ok(if either == 0 {
+        0.0
+    } else {
+        both as f64 / either as f64
+    })
+}
+
+/// Parses a suite.
+pub fn parse_suite(text: &str, name: &str) -> anyhow::Result<Suite> {
+    toml::from_str(text).with_context(|| format!("reading the suite {name}"))
+}
+
+fn pct(k: usize, n: usize) -> String {
+    if n == 0 {
+        "-".into()
+    } else {
+        format!("{k}/{n} ({:.0}%)", 100.0 * k as f64 / n as f64)
+    }
+}
+
+/// Runs the suite against the configured model and prints the table.
+pub fn run(args: Args) -> anyhow::Result<Status> {
+    let (text, name) = match &args.suite {
+        Some(p) => (
+            std::fs::read_to_string(p).with_context(|| format!("reading {p}"))?,
+            p.clone(),
+        ),
+        None => (DEFAULT_SUITE.to_string(), "<shipped suite>".to_string()),
+    };
+    let suite = parse_suite(&text, &name)?;
+    let client = ChatClient::new(config::resolve(&args.llm)?)?;
+    eprintln!(
+        "evaluating {} on {} cases ({name})",
+        client.name(),
+        suite.cases.len()
+    );
+    let mut results = Vec::new();
+    println!(
+        "{:<24} {:>4} {:>6} {:>8} {:>6} {:>9}",
+        "case", "turn", "valid", "attempts", "IoU", "geometry"
+    );
+    for case in &suite.cases {
+        let mut session = Session::new(args.n);
+        for (i, turn) in case.turns.iter().enumerate() {
+            let r = match session.request(&client, &turn.request, &mut |_| {}, &mut |_| {}) {
+                Ok(o) if o.ok => {
+                    let program = o.program.clone().unwrap_or_default();
+                    let (iou, error) = match iou(&program, reference_source(&turn.reference)) {
+                        Ok(v) => (v, None),
+                        Err(e) => (0.0, Some(format!("{e:#}"))),
+                    };
+                    TurnResult {
+                        case: case.name.clone(),
+                        turn: i + 1,
+                        valid: true,
+                        attempts: o.attempts.len(),
+                        iou,
+                        geometry_ok: iou >= IOU_THRESHOLD,
+                        program: Some(program),
+                        error,
+                    }
+                }
+                Ok(o) => TurnResult {
+                    case: case.name.clone(),
+                    turn: i + 1,
+                    valid: false,
+                    attempts: o.attempts.len(),
+                    iou: 0.0,
+                    geometry_ok: false,
+                    program: None,
+                    error: o.attempts.last().map(|a| a.diagnostics.clone()),
+                },
+                Err(e) => TurnResult {
+                    case: case.name.clone(),
+                    turn: i + 1,
+                    valid: false,
+                    attempts: 0,
+                    iou: 0.0,
+                    geometry_ok: false,
+                    program: None,
+                    error: Some(format!("{e}")),
+                },
+            };
+            println!(
+                "{:<24} {:>4} {:>6} {:>8} {:>6.2} {:>9}",
+                r.case,
+                r.turn,
+                if r.valid { "yes" } else { "no" },
+                r.attempts,
+                r.iou,
+                if r.geometry_ok { "yes" } else { "no" }
+            );
+            results.push(r);
+        }
+    }
+    let first: Vec<&TurnResult> = results.iter().filter(|r| r.turn == 1).collect();
+    let edits: Vec<&TurnResult> = results.iter().filter(|r| r.turn > 1).collect();
+    let valid = first.iter().filter(|r| r.valid).count();
+    let geom = first.iter().filter(|r| r.geometry_ok).count();
+    let first_try = first.iter().filter(|r| r.valid && r.attempts == 1).count();
+    let applied = edits.iter().filter(|r| r.geometry_ok).count();
+    println!();
+    println!("valid program          {}", pct(valid, first.len()));
+    println!("valid on the 1st try   {}", pct(first_try, first.len()));
+    println!(
+        "correct geometry       {} (IoU >= {IOU_THRESHOLD})",
+        pct(geom, first.len())
+    );
+    println!("edits applied          {}", pct(applied, edits.len()));
+    if let Some(path) = &args.json {
+        let j = serde_json::json!({
+            "model": client.config.model,
+            "base_url": client.config.base_url,
+            "iou_threshold": IOU_THRESHOLD,
+            "results": results,
+        });
+        std::fs::write(path, serde_json::to_string_pretty(&j)?)
+            .with_context(|| format!("writing {path}"))?;
+        eprintln!("wrote {path}");
+    }
+    Ok(Status::Ok)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_shipped_suite_parses_and_its_references_compile() {
+        let suite = parse_suite(DEFAULT_SUITE, "llm.toml").unwrap();
+        assert!(suite.cases.len() >= 15);
+        assert!(suite.cases.iter().filter(|c| c.turns.len() > 1).count() >= 2);
+        for case in &suite.cases {
+            for t in &case.turns {
+                let src = reference_source(&t.reference);
+                assert!(field(src, &case.name).is_ok(), "{}: {src}", case.name);
+            }
+        }
+    }
+
+    #[test]
+    fn iou_of_a_shape_with_itself_is_one_and_differs_otherwise() {
+        let a = "f = sphere(1).translate((0, 0, 1.5))\n";
+        assert!((iou(a, a).unwrap() - 1.0).abs() < 1e-12);
+        // Position does not matter (centroids are aligned), shape does.
+        let moved = "f = sphere(1).translate((3, 0, 4))\n";
+        let v = iou(a, moved).unwrap();
+        assert!(v > 0.97, "{v}");
+        let tall = "f = sphere(1).scale((1, 1, 2)).translate((0, 0, 2.5))\n";
+        let v = iou(a, tall).unwrap();
+        assert!((0.4..0.6).contains(&v), "{v}");
+    }
+}
