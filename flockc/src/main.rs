@@ -61,7 +61,14 @@ fn main() -> ExitCode {
             if is_broken_pipe(&e) {
                 return ExitCode::SUCCESS;
             }
-            let text = format!("{e:#}");
+            // Print the chain of causes, skipping causes an error already quotes in its message.
+            let mut text = e.to_string();
+            for cause in e.chain().skip(1) {
+                let c = cause.to_string();
+                if !text.contains(&c) {
+                    text = format!("{text}: {c}");
+                }
+            }
             let (msg, hint) = match text.split_once("\nhint: ") {
                 Some((m, h)) => (m.to_string(), Some(h.to_string())),
                 None => (text, None),

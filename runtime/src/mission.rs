@@ -63,6 +63,15 @@ pub struct FlyOptions {
     pub progress_every_steps: usize,
 }
 
+impl FlyOptions {
+    /// The spacing goal points must keep: `min_goal_spacing_m`, or by default the controller's
+    /// repulsion range / 0.8, so that drones at their goals do not push each other away.
+    pub fn goal_spacing_m(&self) -> f64 {
+        self.min_goal_spacing_m
+            .unwrap_or(self.control.repulsion_range_m / 0.8)
+    }
+}
+
 impl Default for FlyOptions {
     fn default() -> Self {
         FlyOptions {
@@ -474,9 +483,7 @@ pub fn fly(
     let spacing = options
         .takeoff_spacing_m
         .unwrap_or(2.0 * cp.safety_distance_m);
-    let min_goal_spacing = options
-        .min_goal_spacing_m
-        .unwrap_or(cp.repulsion_range_m / 0.8);
+    let min_goal_spacing = options.goal_spacing_m();
     // Plan every shape first so a bad one fails before anything flies.
     let mut targets = Vec::with_capacity(shapes.len());
     for s in shapes {

@@ -207,7 +207,7 @@ pub fn run(args: Args) -> anyhow::Result<Status> {
     options.sim.seed = args.seed;
     options.distribute.seed = args.seed;
     options.record = args.record.is_some() || args.gif.is_some();
-    let spacing = options.control.safety_distance_m;
+    let spacing = options.goal_spacing_m();
     let placements: Vec<Placement> = loaded
         .iter()
         .map(|s| place(s, offset, args.n, spacing, args.fit))

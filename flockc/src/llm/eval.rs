@@ -291,8 +291,14 @@ mod tests {
     #[test]
     fn the_shipped_suite_parses_and_its_references_compile() {
         let suite = parse_suite(DEFAULT_SUITE, "llm.toml").unwrap();
-        assert!(suite.cases.len() >= 15);
-        assert!(suite.cases.iter().filter(|c| c.turns.len() > 1).count() >= 2);
+        assert!(
+            suite.cases.iter().filter(|c| c.turns.len() == 1).count() >= 26,
+            "six study shapes and 20 more objects"
+        );
+        assert!(
+            suite.cases.iter().filter(|c| c.turns.len() > 1).count() >= 5,
+            "five edit scripts"
+        );
         for case in &suite.cases {
             for t in &case.turns {
                 let src = reference_source(&t.reference);
