@@ -1,4 +1,0 @@
-from sdf import *
-
-f = sphere()
-f.save('out.stl')

@@ -1,4 +1,0 @@
-from sdf import *
-
-f = box(1)
-f.save('out.stl')

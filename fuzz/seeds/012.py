@@ -1,4 +1,0 @@
-from sdf import *
-
-cube = box(1)
-cube.save('out.stl')

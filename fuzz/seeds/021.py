@@ -1,8 +1,0 @@
-from sdf import *
-
-torus1 = torus(1, 0.25)
-torus2 = torus(1, 0.25)
-
-chain = torus1.translate((0, 0, 0.5)) | torus2.translate((0, 0, -0.5))
-
-chain.save('out.stl')

@@ -1,5 +1,0 @@
-from sdf import *
-
-f = sphere() - box(1)
-
-f.save('out.stl')
