@@ -223,3 +223,44 @@ fn fly_reports_json_and_writes_pictures() {
     let csv = std::fs::read_to_string(&traj).expect("trajectory");
     assert_eq!(csv.lines().next(), Some("t,id,x,y,z,vx,vy,vz"));
 }
+
+#[test]
+fn fly_reads_parameters_from_toml() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let params = write(
+        dir.path(),
+        "params.toml",
+        "[control]\nsafety_distance_m = 0.35\n",
+    );
+    let report = dir.path().join("r.json");
+    let out = flockc(
+        &[
+            "fly",
+            "sphere",
+            "-n",
+            "8",
+            "--params",
+            &params,
+            "--report",
+            &report.display().to_string(),
+        ],
+        None,
+    );
+    assert_eq!(
+        out.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let r: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&report).expect("report")).expect("JSON");
+    assert_eq!(r["shapes"][0]["safety_distance_m"], 0.35);
+    let bad = write(
+        dir.path(),
+        "bad.toml",
+        "[control]\nsafety_distance_m = \"far\"\n",
+    );
+    let out = flockc(&["fly", "sphere", "-n", "8", "--params", &bad], None);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("bad.toml"));
+}

@@ -52,12 +52,16 @@ pub struct Args {
     /// Number of drones.
     #[arg(short, default_value_t = 64)]
     n: usize,
-    /// The controller.
-    #[arg(long, value_enum, default_value_t = Controller::Flock)]
-    controller: Controller,
-    /// The vehicle model.
-    #[arg(long, value_enum, default_value_t = Model::Point)]
-    model: Model,
+    /// The controller (default `flock`, or the one in `--params`).
+    #[arg(long, value_enum)]
+    controller: Option<Controller>,
+    /// The vehicle model (default `point`, or the one in `--params`).
+    #[arg(long, value_enum)]
+    model: Option<Model>,
+    /// Flight parameters from a TOML file: the fields of `FlyOptions` (`[control]`, `[sim]`,
+    /// `[distribute]`, ...); anything left out keeps its default. Flags given here win.
+    #[arg(long, value_name = "params.toml")]
+    params: Option<String>,
     /// Random seed (distribution and simulator noise).
     #[arg(long, default_value_t = 0)]
     seed: u64,
@@ -194,16 +198,26 @@ pub fn run(args: Args) -> anyhow::Result<Status> {
         .map(|o| parse_point(o, "--offset"))
         .transpose()?
         .unwrap_or([0.0; 3]);
-    let mut options = FlyOptions::default();
-    options.control.kind = match args.controller {
-        Controller::Flock => ControllerKind::Flock,
-        Controller::Apf => ControllerKind::Apf,
-        Controller::Capt => ControllerKind::Capt,
+    let mut options = match &args.params {
+        Some(path) => {
+            let text = std::fs::read_to_string(path).with_context(|| format!("reading {path}"))?;
+            toml::from_str::<FlyOptions>(&text).map_err(|e| anyhow::anyhow!("{path}: {e}\nhint: the file holds `FlyOptions` fields, e.g. `[control]\nsafety_distance_m = 0.4`"))?
+        }
+        None => FlyOptions::default(),
     };
-    options.sim.model = match args.model {
-        Model::Point => VehicleModel::PointMass,
-        Model::Quad => VehicleModel::Quadrotor,
-    };
+    if let Some(c) = args.controller {
+        options.control.kind = match c {
+            Controller::Flock => ControllerKind::Flock,
+            Controller::Apf => ControllerKind::Apf,
+            Controller::Capt => ControllerKind::Capt,
+        };
+    }
+    if let Some(m) = args.model {
+        options.sim.model = match m {
+            Model::Point => VehicleModel::PointMass,
+            Model::Quad => VehicleModel::Quadrotor,
+        };
+    }
     options.sim.seed = args.seed;
     options.distribute.seed = args.seed;
     options.record = args.record.is_some() || args.gif.is_some();
