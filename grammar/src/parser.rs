@@ -474,19 +474,8 @@ impl Builder<'_> {
                 let mut names = Vec::new();
                 for p in pair.into_inner().filter(|p| p.as_rule() == Rule::dotted_as) {
                     let pspan = self.span(&p);
-                    let mut it = p.into_inner();
-                    let name = it
-                        .next()
-                        .map(|n| n.as_str().split_whitespace().collect::<String>())
-                        .unwrap_or_default();
-                    let alias = it
-                        .find(|p| p.as_rule() == Rule::ident)
-                        .map(|p| self.ident(p));
-                    names.push(ImportName {
-                        name,
-                        alias,
-                        span: pspan,
-                    });
+                    let it = p.into_inner();
+                    names.push(self.import_name(it, pspan));
                 }
                 StmtKind::Import(names)
             }
@@ -501,19 +490,8 @@ impl Builder<'_> {
                         Rule::import_names => {
                             for n in p.into_inner() {
                                 let nspan = self.span(&n);
-                                let mut it = n.into_inner();
-                                let name = it
-                                    .next()
-                                    .map(|x| x.as_str().to_string())
-                                    .unwrap_or_default();
-                                let alias = it
-                                    .find(|p| p.as_rule() == Rule::ident)
-                                    .map(|p| self.ident(p));
-                                names.push(ImportName {
-                                    name,
-                                    alias,
-                                    span: nspan,
-                                });
+                                let it = n.into_inner();
+                                names.push(self.import_name(it, nspan));
                             }
                         }
                         _ => {}
@@ -558,6 +536,22 @@ impl Builder<'_> {
             _ => return Err(internal(span)),
         };
         Ok(Stmt { kind, span })
+    }
+
+    /// `name` or `a.b` with an optional `as alias`, from the pairs of `dotted_as` or `ident_as`.
+    fn import_name<'i>(
+        &self,
+        mut it: impl Iterator<Item = Pair<'i, Rule>>,
+        span: Span,
+    ) -> ImportName {
+        let name = it
+            .next()
+            .map(|n| n.as_str().split_whitespace().collect::<String>())
+            .unwrap_or_default();
+        let alias = it
+            .find(|p| p.as_rule() == Rule::ident)
+            .map(|p| self.ident(p));
+        ImportName { name, alias, span }
     }
 
     fn target_list(&self, pair: Pair<'_, Rule>) -> R<Target> {
