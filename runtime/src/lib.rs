@@ -31,6 +31,7 @@
 #![deny(missing_docs)]
 
 pub mod assign;
+pub mod backend;
 pub mod control;
 pub mod distribute;
 pub mod field;

@@ -12,7 +12,7 @@ use crate::distribute::{DistributeError, DistributeOptions, distribute};
 use crate::field::{Aabb, Field, Point};
 use crate::grid::{Grid, dist2};
 use crate::safety::{SafetyLimits, SafetyStats, Supervisor};
-use crate::sim::{Backend, Sim, SimParams};
+use crate::sim::{Sim, SimParams};
 use serde::{Deserialize, Serialize};
 use std::collections::HashSet;
 use std::io::Write;
@@ -370,7 +370,7 @@ impl Runner<'_> {
             }
             let t = self.sim.t_s;
             let obs = self.sim.observed_positions();
-            let vel = self.sim.observed_velocities();
+            let vel = self.sim.velocities.clone();
             self.controller.command(t, &obs, &vel, &mut self.cmd);
             self.supervisor.filter(t, &obs, &mut self.cmd, dt);
             self.sim.step(&self.cmd);
@@ -606,7 +606,7 @@ pub fn fly(
         stats = PhaseStats::new();
     }
     let wall_time_s = wall.elapsed().as_secs_f64();
-    let sim_time_s = runner.sim.time_s();
+    let sim_time_s = runner.sim.t_s;
     Ok(Flight {
         report: FlightReport {
             drones: n,

@@ -80,18 +80,6 @@ impl Default for SimParams {
     }
 }
 
-/// Anything that flies a swarm: the simulator here, real drones elsewhere.
-pub trait Backend {
-    /// The drones' positions as the controller sees them (possibly noisy).
-    fn observed_positions(&mut self) -> Vec<Point>;
-    /// The drones' velocities as the controller sees them.
-    fn observed_velocities(&self) -> Vec<Point>;
-    /// Sends one velocity command per drone and advances one step.
-    fn send(&mut self, commands: &[Point]);
-    /// The current time in seconds.
-    fn time_s(&self) -> f64;
-}
-
 /// The point-mass swarm simulator.
 #[derive(Clone, Debug)]
 pub struct Sim {
@@ -226,8 +214,10 @@ impl Sim {
     }
 }
 
-impl Backend for Sim {
-    fn observed_positions(&mut self) -> Vec<Point> {
+impl Sim {
+    /// The drones' positions as a controller sees them: the true ones plus the configured
+    /// noise.
+    pub fn observed_positions(&mut self) -> Vec<Point> {
         let s = self.params.position_noise_m;
         if s > 0.0 {
             let mut out = self.positions.clone();
@@ -240,18 +230,6 @@ impl Backend for Sim {
         } else {
             self.positions.clone()
         }
-    }
-
-    fn observed_velocities(&self) -> Vec<Point> {
-        self.velocities.clone()
-    }
-
-    fn send(&mut self, commands: &[Point]) {
-        self.step(commands);
-    }
-
-    fn time_s(&self) -> f64 {
-        self.t_s
     }
 }
 

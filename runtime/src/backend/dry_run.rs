@@ -1,0 +1,1 @@
+//! A back end that prints what would be sent.

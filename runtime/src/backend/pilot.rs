@@ -1,0 +1,1 @@
+//! The fixed-rate flocking loop over any back end.
