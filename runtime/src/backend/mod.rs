@@ -15,8 +15,14 @@ pub mod dry_run;
 pub mod pilot;
 pub mod sim;
 
+#[cfg(feature = "crazyflie")]
+pub mod crazyflie;
+#[cfg(feature = "crazyswarm2")]
+pub mod crazyswarm2;
 #[cfg(feature = "ros-msgs")]
 pub mod msgs;
+#[cfg(feature = "unity")]
+pub mod unity;
 
 use crate::field::Point;
 

@@ -1,0 +1,1 @@
+//! Crazyflies over the radio or UDP.

@@ -1,0 +1,1 @@
+//! Crazyswarm2 over ROS 2 (ros2-client).

@@ -1,0 +1,1 @@
+//! Unity ROS-TCP-Endpoint server.
