@@ -237,7 +237,7 @@ pub enum FlyError {
     },
 }
 
-fn check_options(o: &FlyOptions) -> Result<(), FlyError> {
+pub(crate) fn check_options(o: &FlyOptions) -> Result<(), FlyError> {
     let bad = |name, expected| Err(FlyError::BadOption { name, expected });
     let positive = |x: f64| x.is_finite() && x > 0.0;
     let c = &o.control;
@@ -466,6 +466,46 @@ impl Runner<'_> {
     }
 }
 
+/// The controller parameters with an arena and the supervisor's limits for a flight from
+/// `ground` through `shapes`: the arena holds the ground positions, the climb to
+/// `altitude_m` and every shape with a 1 m margin (and is kept if `control` already has one);
+/// the geofence is the arena plus 0.5 m.
+pub(crate) fn arena_and_limits(
+    control: &ControlParams,
+    ground: &[Point],
+    shapes: &[ShapeSpec<'_>],
+    altitude_m: f64,
+) -> (ControlParams, SafetyLimits) {
+    let first = ground.first().copied().unwrap_or([0.0; 3]);
+    let mut arena = Aabb::new(first, first);
+    for p in ground {
+        for (a, x) in p.iter().enumerate() {
+            arena.min[a] = arena.min[a].min(*x);
+            arena.max[a] = arena.max[a].max(*x);
+        }
+    }
+    arena.max[2] = arena.max[2].max(altitude_m);
+    for s in shapes {
+        for a in 0..3 {
+            arena.min[a] = arena.min[a].min(s.bounds.min[a]);
+            arena.max[a] = arena.max[a].max(s.bounds.max[a]);
+        }
+    }
+    let mut arena = arena.expanded(1.0);
+    arena.min[2] = arena.min[2].max(-1.0);
+    let mut control = control.clone();
+    if control.arena.is_none() {
+        control.arena = Some(arena);
+    }
+    let limits = SafetyLimits {
+        max_speed_mps: control.max_speed_mps,
+        max_accel_mps2: control.max_accel_mps2 * 1.5,
+        geofence: control.arena.map(|f| f.expanded(0.5)),
+        fence_margin_m: 0.2,
+    };
+    (control, limits)
+}
+
 /// Flies `n` simulated drones through `shapes` and reports; `progress` is called every
 /// [`FlyOptions::progress_every_steps`] steps (the CLI draws a bar from it).
 pub fn fly(
@@ -505,34 +545,7 @@ pub fn fly(
         targets.push(d.points);
     }
     let ground = takeoff_grid(n, spacing);
-    // The arena and geofence hold the take-off grid and every shape with a margin.
-    let mut arena = Aabb::new(ground[0], ground[0]);
-    for p in &ground {
-        for (a, x) in p.iter().enumerate() {
-            arena.min[a] = arena.min[a].min(*x);
-            arena.max[a] = arena.max[a].max(*x);
-        }
-    }
-    arena.max[2] = arena.max[2].max(options.takeoff_altitude_m);
-    for s in shapes {
-        for a in 0..3 {
-            arena.min[a] = arena.min[a].min(s.bounds.min[a]);
-            arena.max[a] = arena.max[a].max(s.bounds.max[a]);
-        }
-    }
-    let mut arena = arena.expanded(1.0);
-    arena.min[2] = arena.min[2].max(-1.0);
-    let mut control = cp.clone();
-    if control.arena.is_none() {
-        control.arena = Some(arena);
-    }
-    let fence = control.arena;
-    let limits = SafetyLimits {
-        max_speed_mps: cp.max_speed_mps,
-        max_accel_mps2: cp.max_accel_mps2 * 1.5,
-        geofence: fence.map(|f| f.expanded(0.5)),
-        fence_margin_m: 0.2,
-    };
+    let (control, limits) = arena_and_limits(cp, &ground, shapes, options.takeoff_altitude_m);
     let mut runner = Runner {
         sim: Sim::new(options.sim.clone(), ground.clone()),
         controller: Controller::new(control),
