@@ -264,3 +264,114 @@ fn fly_reads_parameters_from_toml() {
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("bad.toml"));
 }
+
+#[test]
+fn fly_starts_from_random_positions_or_a_file() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let rec = dir.path().join("t.csv").display().to_string();
+    let out = flockc(
+        &[
+            "fly", "sphere", "-n", "6", "--from", "random", "--record", &rec,
+        ],
+        None,
+    );
+    assert_eq!(
+        out.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let text = std::fs::read_to_string(&rec).expect("recording");
+    // The first frame is on the floor and not on the take-off grid's 0.6 m lattice.
+    let first: Vec<Vec<f64>> = text
+        .lines()
+        .skip(1)
+        .take(6)
+        .map(|l| {
+            l.split(',')
+                .skip(2)
+                .take(3)
+                .map(|x| x.parse().unwrap())
+                .collect()
+        })
+        .collect();
+    assert!(first.iter().all(|p| p[2] < 0.05), "{first:?}");
+    let on_lattice = first
+        .iter()
+        .all(|p| ((p[0] / 0.3).round() * 0.3 - p[0]).abs() < 0.01);
+    assert!(!on_lattice, "{first:?}");
+
+    let starts = write(dir.path(), "starts.csv", "x,y,z\n0,0,0\n1,0,0\n0,1,0\n");
+    let out = flockc(&["fly", "sphere", "--from", &starts], None);
+    assert_eq!(
+        out.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(String::from_utf8_lossy(&out.stdout).starts_with("3 drones"));
+
+    let crowded = write(dir.path(), "crowded.csv", "0,0,0\n0.1,0,0\n");
+    let out = flockc(&["fly", "sphere", "--from", &crowded], None);
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("positions 0 and 1 are 0.10 m apart"), "{err}");
+}
+
+#[test]
+fn fly_show_preset_scales_everything_up() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let report = dir.path().join("r.json").display().to_string();
+    let out = flockc(
+        &[
+            "fly", "sphere", "-n", "12", "--params", "show", "--fit", "--report", &report,
+        ],
+        None,
+    );
+    assert_eq!(
+        out.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let r: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&report).expect("report")).expect("JSON");
+    let s = &r["shapes"][0];
+    assert_eq!(s["safety_distance_m"], 2.0);
+    assert_eq!(s["collisions"], 0);
+    assert!(s["min_distance_m"].as_f64().unwrap() >= 2.0, "{s}");
+}
+
+#[test]
+fn dry_run_prints_what_a_back_end_would_send_and_sends_nothing() {
+    let out = flockc(
+        &[
+            "fly",
+            "sphere",
+            "-n",
+            "3",
+            "--backend",
+            "unity",
+            "--dry-run",
+        ],
+        None,
+    );
+    assert_eq!(
+        out.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(text.contains("[dry-run t="), "{text}");
+    assert!(text.contains("cf3"), "{text}");
+    assert!(text.contains("3 drones through `dry-run`"), "{text}");
+    // Unity drones have no high-level commander: no take-off or landing service calls.
+    assert!(!text.contains("take off ["), "{text}");
+    let out = flockc(
+        &["fly", "sphere", "--backend", "crazyflie", "--dry-run"],
+        None,
+    );
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("--uri"));
+}

@@ -83,6 +83,59 @@ pub struct ControlParams {
     pub capt_tracking_gain_per_s: f64,
 }
 
+impl ControlParams {
+    /// How far from an arena wall its shill still acts on a drone at rest: where the braking
+    /// curve first allows [`shill_speed_mps`](ControlParams::shill_speed_mps).
+    ///
+    /// ```
+    /// use flock_runtime::control::{braking_speed, ControlParams};
+    /// let p = ControlParams::default();
+    /// let d = p.shill_reach_m();
+    /// let at = |d| braking_speed(d, p.shill_offset_m, p.shill_gain_per_s, p.shill_decel_mps2);
+    /// assert!((at(d) - p.shill_speed_mps).abs() < 1e-9);
+    /// ```
+    pub fn shill_reach_m(&self) -> f64 {
+        let (v, g, a) = (
+            self.shill_speed_mps,
+            self.shill_gain_per_s,
+            self.shill_decel_mps2,
+        );
+        if !(v > 0.0 && g > 0.0 && a > 0.0) {
+            return self.shill_offset_m.max(0.0);
+        }
+        let beyond = if v <= a / g {
+            v / g
+        } else {
+            (v * v + a * a / (g * g)) / (2.0 * a)
+        };
+        self.shill_offset_m.max(0.0) + beyond
+    }
+
+    /// Parameters for outdoor show drones (about 1 kg, GPS-RTK): 2 m safety distance, 4 m/s,
+    /// 3 m/s². Lengths are the Crazyflie defaults scaled by 20/3, gains per second kept,
+    /// decelerations raised with the speed; within Skybrush's default safety limits (3 m
+    /// proximity warning, 10 m/s horizontal, 4 m/s²) once goals are spread 3.75 m apart.
+    pub fn show_scale() -> Self {
+        let k = 2.0 / 0.3;
+        let d = ControlParams::default();
+        ControlParams {
+            safety_distance_m: 2.0,
+            max_speed_mps: 4.0,
+            max_accel_mps2: 3.0,
+            goal_decel_mps2: 2.0,
+            repulsion_range_m: d.repulsion_range_m * k,
+            friction_slack_mps: 0.5,
+            friction_decel_mps2: 2.5,
+            friction_range_m: d.friction_range_m * k,
+            shill_speed_mps: 4.0,
+            shill_decel_mps2: 2.5,
+            shill_offset_m: d.shill_offset_m * k,
+            apf_range_m: d.apf_range_m * k,
+            ..d
+        }
+    }
+}
+
 impl Default for ControlParams {
     fn default() -> Self {
         ControlParams {

@@ -55,6 +55,9 @@ pub struct FlyOptions {
     pub form_timeout_s: f64,
     /// How long each shape is held once formed (default 3 s).
     pub hold_s: f64,
+    /// Where the drones stand before take-off; `None` means [`takeoff_grid`] at the take-off
+    /// spacing (the default). See [`random_start`] for scattered starts.
+    pub start_positions_m: Option<Vec<Point>>,
     /// Record trajectories (default false).
     pub record: bool,
     /// Record every this many simulator steps (default 5: 10 Hz at 50 Hz).
@@ -72,6 +75,34 @@ impl FlyOptions {
     }
 }
 
+impl FlyOptions {
+    /// Options for a drone show outdoors: [`ControlParams::show_scale`], 0.5 m collision
+    /// distance, take-off to 3 m (Skybrush: no sideways motion below 2.5 m), 5 m/s² vehicles,
+    /// 5-minute formation timeout. Shapes must be show-sized: `--fit` scales them up.
+    ///
+    /// ```
+    /// use flock_runtime::mission::FlyOptions;
+    /// let show = FlyOptions::show_scale();
+    /// assert_eq!(show.control.safety_distance_m, 2.0);
+    /// assert!(show.goal_spacing_m() > 3.0);
+    /// ```
+    pub fn show_scale() -> Self {
+        let d = FlyOptions::default();
+        FlyOptions {
+            control: ControlParams::show_scale(),
+            sim: SimParams {
+                max_accel_mps2: 5.0,
+                ..d.sim.clone()
+            },
+            collision_distance_m: 0.5,
+            takeoff_altitude_m: 3.0,
+            form_timeout_s: 300.0,
+            hold_s: 5.0,
+            ..d
+        }
+    }
+}
+
 impl Default for FlyOptions {
     fn default() -> Self {
         FlyOptions {
@@ -85,6 +116,7 @@ impl Default for FlyOptions {
             min_goal_spacing_m: None,
             form_timeout_s: 120.0,
             hold_s: 3.0,
+            start_positions_m: None,
             record: false,
             record_every_steps: 5,
             progress_every_steps: 25,
@@ -225,6 +257,9 @@ pub enum FlyError {
     /// Drones could not be assigned to goals.
     #[error("assignment failed: {0}")]
     Assign(#[from] AssignError),
+    /// The given start positions do not fit the swarm.
+    #[error("start positions: {0}")]
+    BadStart(String),
     /// A shape reaches below the floor.
     #[error(
         "shape `{shape}` reaches below the floor (z = {min_z_m:.2} m); shapes stand above z = 0"
@@ -269,6 +304,98 @@ pub(crate) fn check_options(o: &FlyOptions) -> Result<(), FlyError> {
     }
     if !(o.takeoff_altitude_m.is_finite() && o.takeoff_altitude_m >= 0.0) {
         return bad("takeoff_altitude_m", "finite and not negative");
+    }
+    Ok(())
+}
+
+/// `n` start positions scattered at random (seeded) on the floor, each at least `spacing_m`
+/// from every other, in a square about the origin twice the area of the take-off grid.
+///
+/// ```
+/// use flock_runtime::mission::random_start;
+/// let p = random_start(50, 0.6, 7);
+/// assert_eq!(p.len(), 50);
+/// for (i, a) in p.iter().enumerate() {
+///     for b in &p[i + 1..] {
+///         assert!(((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2)).sqrt() >= 0.6);
+///     }
+/// }
+/// ```
+pub fn random_start(n: usize, spacing_m: f64, seed: u64) -> Vec<Point> {
+    let spacing_m = if spacing_m.is_finite() && spacing_m > 0.0 {
+        spacing_m
+    } else {
+        0.6
+    };
+    let side = (2.0 * n as f64).sqrt().ceil().max(1.0) * spacing_m;
+    let mut rng = crate::rng::Rng::new(seed);
+    let mut points: Vec<Point> = Vec::with_capacity(n);
+    let mut grid = std::collections::HashMap::<(i64, i64), Vec<usize>>::new();
+    let cell = |p: Point| {
+        (
+            (p[0] / spacing_m).floor() as i64,
+            (p[1] / spacing_m).floor() as i64,
+        )
+    };
+    // Dart throwing with a bounded number of tries; the square holds about twice as many
+    // discs as needed, so this rarely runs out, and the grid is the fallback if it does.
+    let mut tries = 0usize;
+    while points.len() < n && tries < 1000 * n.max(1) {
+        tries += 1;
+        let p = [
+            rng.range(-0.5 * side, 0.5 * side),
+            rng.range(-0.5 * side, 0.5 * side),
+            0.0,
+        ];
+        let (cx, cy) = cell(p);
+        let clear = (-1..=1).all(|dx| {
+            (-1..=1).all(|dy| {
+                grid.get(&(cx + dx, cy + dy)).is_none_or(|ids| {
+                    ids.iter()
+                        .all(|&j| dist2(points[j], p) >= spacing_m * spacing_m)
+                })
+            })
+        });
+        if clear {
+            grid.entry((cx, cy)).or_default().push(points.len());
+            points.push(p);
+        }
+    }
+    if points.len() < n {
+        return takeoff_grid(n, spacing_m);
+    }
+    points
+}
+
+/// Checks start positions for `n` drones: the count, finite, not below the floor, and no two
+/// closer than `min_spacing_m`.
+pub fn check_start(points: &[Point], n: usize, min_spacing_m: f64) -> Result<(), FlyError> {
+    if points.len() != n {
+        return Err(FlyError::BadStart(format!(
+            "{} positions for {n} drones",
+            points.len()
+        )));
+    }
+    for (i, p) in points.iter().enumerate() {
+        if !p.iter().all(|x| x.is_finite()) {
+            return Err(FlyError::BadStart(format!("position {i} is not finite")));
+        }
+        if p[2] < 0.0 {
+            return Err(FlyError::BadStart(format!(
+                "position {i} is below the floor (z = {:.2} m)",
+                p[2]
+            )));
+        }
+    }
+    if points.len() > 1 {
+        let (d, pair) = crate::grid::min_pair_distance(points, min_spacing_m.max(0.1));
+        if d < min_spacing_m
+            && let Some((i, j)) = pair
+        {
+            return Err(FlyError::BadStart(format!(
+                "positions {i} and {j} are {d:.2} m apart, closer than {min_spacing_m:.2} m"
+            )));
+        }
     }
     Ok(())
 }
@@ -468,8 +595,8 @@ impl Runner<'_> {
 
 /// The controller parameters with an arena and the supervisor's limits for a flight from
 /// `ground` through `shapes`: the arena holds the ground positions, the climb to
-/// `altitude_m` and every shape with a 1 m margin (and is kept if `control` already has one);
-/// the geofence is the arena plus 0.5 m.
+/// `altitude_m` and every shape with a margin of at least 1 m (more for larger shill offsets),
+/// and is kept if `control` already has one; the geofence is the arena plus 0.5 m.
 pub(crate) fn arena_and_limits(
     control: &ControlParams,
     ground: &[Point],
@@ -491,8 +618,11 @@ pub(crate) fn arena_and_limits(
             arena.max[a] = arena.max[a].max(s.bounds.max[a]);
         }
     }
-    let mut arena = arena.expanded(1.0);
-    arena.min[2] = arena.min[2].max(-1.0);
+    // Shills act within `shill_reach_m` of a wall, so the margin keeps every goal clear of
+    // that (at least 1 m: for the Crazyflie defaults the reach is 0.6 m).
+    let margin = 1.0_f64.max(control.shill_reach_m() + 0.5 * control.safety_distance_m);
+    let mut arena = arena.expanded(margin);
+    arena.min[2] = arena.min[2].max(-margin);
     let mut control = control.clone();
     if control.arena.is_none() {
         control.arena = Some(arena);
@@ -544,7 +674,13 @@ pub fn fly(
             })?;
         targets.push(d.points);
     }
-    let ground = takeoff_grid(n, spacing);
+    let ground = match &options.start_positions_m {
+        Some(points) => {
+            check_start(points, n, cp.safety_distance_m)?;
+            points.clone()
+        }
+        None => takeoff_grid(n, spacing),
+    };
     let (control, limits) = arena_and_limits(cp, &ground, shapes, options.takeoff_altitude_m);
     let mut runner = Runner {
         sim: Sim::new(options.sim.clone(), ground.clone()),
@@ -596,8 +732,9 @@ pub fn fly(
             runner.run("return", timeout, true, &mut stats);
             let down: Vec<Point> = back.iter().map(|p| [p[0], p[1], 0.0]).collect();
             // The floor is the landing target, so its shill wall must not push back.
+            let reach = runner.controller.params.shill_reach_m();
             if let Some(a) = runner.controller.params.arena.as_mut() {
-                a.min[2] = -1.0;
+                a.min[2] = -(reach + 0.5);
             }
             runner
                 .controller
@@ -661,6 +798,33 @@ mod tests {
         let flight = fly(&[shape], n, &options, &mut |_| calls += 1).unwrap();
         assert!(calls > 0);
         flight
+    }
+
+    #[test]
+    fn show_scale_forms_a_ten_metre_sphere_without_collisions() {
+        let r = 10.0;
+        let center = [0.0, 0.0, 3.0 + r];
+        let s = Sphere {
+            center,
+            radius_m: r,
+        };
+        let shape = ShapeSpec {
+            name: "sphere",
+            field: &s,
+            bounds: Aabb::new([-r, -r, center[2] - r], [r, r, center[2] + r]),
+        };
+        let options = FlyOptions {
+            hold_s: 1.0,
+            ..FlyOptions::show_scale()
+        };
+        let f = fly(&[shape], 64, &options, &mut |_| {}).unwrap();
+        let s = &f.report.shapes[0];
+        assert!(s.time_to_form_s.is_some(), "{:?}", f.report);
+        assert_eq!(s.collisions, 0, "{:?}", f.report);
+        assert_eq!(s.safety_violations, 0, "{:?}", f.report);
+        assert!(s.min_distance_m >= 2.0, "{:?}", f.report);
+        assert!(s.max_speed_mps <= 4.0 + 1e-9, "{:?}", f.report);
+        assert!(s.max_speed_mps > 2.0, "{:?}", f.report);
     }
 
     fn check(f: &Flight) {

@@ -49,18 +49,28 @@ pub struct Args {
     /// Shapes to form in turn (paths or library names).
     #[arg(required = true, value_name = "SHAPE")]
     shapes: Vec<String>,
-    /// Number of drones.
-    #[arg(short, default_value_t = 64)]
-    n: usize,
+    /// Number of drones (default 64 in the simulator; a real back end's count comes from its
+    /// configuration).
+    #[arg(short)]
+    n: Option<usize>,
+    /// Where the drones start: `grid` (the take-off grid, default), `random` (scattered on the
+    /// floor, seeded) or a CSV file of `x,y,z` per line (one line per drone).
+    #[arg(long, value_name = "grid|random|FILE.csv", default_value = "grid")]
+    from: String,
+    #[command(flatten)]
+    backend: super::live::BackendArgs,
     /// The controller (default `flock`, or the one in `--params`).
     #[arg(long, value_enum)]
     controller: Option<Controller>,
     /// The vehicle model (default `point`, or the one in `--params`).
     #[arg(long, value_enum)]
     model: Option<Model>,
-    /// Flight parameters from a TOML file: the fields of `FlyOptions` (`[control]`, `[sim]`,
-    /// `[distribute]`, ...); anything left out keeps its default. Flags given here win.
-    #[arg(long, value_name = "params.toml")]
+    /// Flight parameters: a preset, `crazyflie` (the default: 0.3 m safety distance,
+    /// 0.8 m/s) or `show` (outdoor show drones: 2 m, 4 m/s; use with `--fit`), or a TOML
+    /// file with the fields of `FlyOptions` (`[control]`, `[sim]`, `[distribute]`, ...;
+    /// docs/params/ has both presets written out); anything left out keeps its default.
+    /// Flags given here win.
+    #[arg(long, value_name = "crazyflie|show|params.toml")]
     params: Option<String>,
     /// Random seed (distribution and simulator noise).
     #[arg(long, default_value_t = 0)]
@@ -199,6 +209,8 @@ pub fn run(args: Args) -> anyhow::Result<Status> {
         .transpose()?
         .unwrap_or([0.0; 3]);
     let mut options = match &args.params {
+        Some(preset) if preset == "crazyflie" => FlyOptions::default(),
+        Some(preset) if preset == "show" => FlyOptions::show_scale(),
         Some(path) => {
             let text = std::fs::read_to_string(path).with_context(|| format!("reading {path}"))?;
             toml::from_str::<FlyOptions>(&text).map_err(|e| anyhow::anyhow!("{path}: {e}\nhint: the file holds `FlyOptions` fields, e.g. `[control]\nsafety_distance_m = 0.4`"))?
@@ -220,11 +232,32 @@ pub fn run(args: Args) -> anyhow::Result<Status> {
     }
     options.sim.seed = args.seed;
     options.distribute.seed = args.seed;
+    let from_file = match args.from.as_str() {
+        "grid" | "random" => None,
+        path => Some(super::render::read_points(path).with_context(|| format!("--from {path}"))?),
+    };
+    let n = match (args.n, &from_file) {
+        (Some(n), _) => n,
+        (None, Some(points)) => points.len(),
+        (None, None) if args.backend.is_sim() => 64,
+        (None, None) => 0,
+    };
+    options.start_positions_m = match args.from.as_str() {
+        "grid" => None,
+        "random" => Some(mission::random_start(
+            n,
+            options
+                .takeoff_spacing_m
+                .unwrap_or(2.0 * options.control.safety_distance_m),
+            args.seed,
+        )),
+        _ => from_file,
+    };
     options.record = args.record.is_some() || args.gif.is_some();
     let spacing = options.goal_spacing_m();
     let placements: Vec<Placement> = loaded
         .iter()
-        .map(|s| place(s, offset, args.n, spacing, args.fit))
+        .map(|s| place(s, offset, n.max(1), spacing, args.fit))
         .collect::<anyhow::Result<_>>()?;
     let placed: Vec<Placed<'_>> = loaded
         .iter()
@@ -246,6 +279,9 @@ pub fn run(args: Args) -> anyhow::Result<Status> {
         })
         .collect();
 
+    if !args.backend.is_sim() {
+        return super::live::fly(&args.backend, &specs, n, &options, args.report.as_deref());
+    }
     let bar = shape::progress_bar(1000, "flying");
     let mut progress = |p: &mission::Progress| {
         bar.set_message(format!(
@@ -256,7 +292,7 @@ pub fn run(args: Args) -> anyhow::Result<Status> {
         ));
         bar.set_position((p.at_goal_fraction * 1000.0) as u64);
     };
-    let flight = mission::fly(&specs, args.n, &options, &mut progress)
+    let flight = mission::fly(&specs, n, &options, &mut progress)
         .context("the flight could not be planned")?;
     bar.finish_and_clear();
 

@@ -7,6 +7,7 @@ mod compile;
 mod eval;
 pub(crate) mod fly;
 mod fmt;
+pub(crate) mod live;
 mod mesh;
 mod prompt;
 pub(crate) mod render;
@@ -71,9 +72,10 @@ pub enum Command {
         after_help = "Examples:\n  flockc distribute pawn -n 64\n  flockc distribute sphere -n 1000 -o points.csv\n  flockc distribute sphere -n 64 --method paper"
     )]
     Distribute(fly::DistributeArgs),
-    /// Fly a simulated swarm: take off, form each shape in turn, hold, land; report and draw it.
+    /// Fly a swarm: take off, form each shape in turn, hold, land. In the simulator (default:
+    /// report, GIF, PNG) or on real drones (`--backend`).
     #[command(
-        after_help = "Examples:\n  flockc fly stdlib/shapes/pawn.flock -n 64 --gif pawn.gif\n  flockc fly sphere cube pawn -n 256 --report report.json\n  flockc fly saturn -n 1000 --model point --png saturn.png\n  flockc fly pawn -n 16 --model quad --controller apf"
+        after_help = "Examples:\n  flockc fly stdlib/shapes/pawn.flock -n 64 --gif pawn.gif\n  flockc fly sphere cube pawn -n 256 --report report.json\n  flockc fly saturn -n 1000 --model point --png saturn.png\n  flockc fly pawn -n 16 --model quad --controller apf\n  flockc fly pawn --from random -n 32 --png pawn.png\n  flockc fly pawn --backend crazyswarm2 --config crazyflies.yaml --dry-run\n  flockc fly pawn --backend crazyflie --uri radio://0/80/2M/E7E7E7E7E1 --uri radio://0/80/2M/E7E7E7E7E2\n  flockc fly pawn --backend unity -n 16 --bind 0.0.0.0:10000"
     )]
     Fly(fly::Args),
     /// Print the system prompt sent to the language model (generated from the standard library).

@@ -44,6 +44,7 @@ pub struct DryRun<'a, B: Backend> {
     /// Print one tick in full every this many seconds (default 1 s).
     pub every_s: f64,
     last_print_s: f64,
+    high_level: Option<bool>,
 }
 
 impl<'a, B: Backend> DryRun<'a, B> {
@@ -67,7 +68,15 @@ impl<'a, B: Backend> DryRun<'a, B> {
             out,
             every_s: 1.0,
             last_print_s: f64::NEG_INFINITY,
+            high_level: None,
         }
+    }
+
+    /// Presents the real back end's answer to [`Backend::has_high_level_commander`], so the
+    /// dry run takes off and lands the way the real flight would.
+    pub fn with_high_level_commander(mut self, has: bool) -> Self {
+        self.high_level = Some(has);
+        self
     }
 
     /// The wrapped back end.
@@ -128,7 +137,8 @@ impl<B: Backend> Backend for DryRun<'_, B> {
     }
 
     fn has_high_level_commander(&self) -> bool {
-        self.inner.has_high_level_commander()
+        self.high_level
+            .unwrap_or_else(|| self.inner.has_high_level_commander())
     }
 
     fn takeoff(

@@ -1065,8 +1065,10 @@ impl<'b, 'e> Pilot<'b, 'e> {
                 .map(|&i| [self.position[i][0], self.position[i][1], 0.0])
                 .collect();
             // The floor is the target, so the arena's floor wall must not push back.
-            if let Some(a) = self.guidance().params_mut().arena.as_mut() {
-                a.min[2] = a.min[2].min(-1.0);
+            let params = self.guidance().params_mut();
+            let reach = params.shill_reach_m();
+            if let Some(a) = params.arena.as_mut() {
+                a.min[2] = a.min[2].min(-(reach + 0.5));
             }
             self.set_goals(down);
             let timeout = self.options.fly.form_timeout_s;
