@@ -99,8 +99,15 @@ pub const MAX_POINTS: usize = 200_000;
 /// Points on a surface together with the surface's estimated area.
 #[derive(Clone, Debug, PartialEq)]
 pub struct SurfaceSamples {
-    /// Points on the surface, `|f| < 1e-6 × size`, in random order.
+    /// Points on the surface, `|f| < 1e-6 × size`: first, in random order, the projections of
+    /// points that started in a thin shell around the surface (evenly spread over it, with
+    /// density proportional to area); then, also shuffled, the projections of the others
+    /// (dense where much space lies closest to the surface, e.g. on convex bulges — a
+    /// fallback, only computed when the shell holds fewer than an eighth of the samples asked
+    /// for).
     pub points: Vec<Point>,
+    /// How many of [`points`](SurfaceSamples::points) come from the shell.
+    pub even_count: usize,
     /// The estimated surface area in m².
     pub area_m2: f64,
 }
@@ -213,7 +220,10 @@ pub fn surface_samples(
     let tol = 1e-6 * size;
     let root = Rng::new(seed);
     let total = dims[0] * dims[1] * dims[2];
-    let results: Vec<(bool, Option<Point>)> = (0..total)
+    // First the distance at every jittered grid point (one evaluation each); then only the
+    // points near the surface are projected (a dozen evaluations each), and the far ones only
+    // if the near ones are too few.
+    let starts: Vec<(Point, f64)> = (0..total)
         .into_par_iter()
         .map(|i| {
             let mut r = root.fork(i as u64);
@@ -229,20 +239,46 @@ pub fn surface_samples(
             ];
             let (f, g) = field.distance_and_gradient(p);
             let gn = (g[0] * g[0] + g[1] * g[1] + g[2] * g[2]).sqrt();
-            let in_shell = f.is_finite() && gn > 1e-9 && (f / gn).abs() < eps;
-            let q = project(field, p, tol, 12, 0.25 * size).filter(|q| inside(&keep_box, *q));
-            (in_shell, q)
+            let dist = if f.is_finite() && gn > 1e-9 {
+                (f / gn).abs()
+            } else {
+                f64::INFINITY
+            };
+            (p, dist)
         })
         .collect();
-    let shell = results.iter().filter(|(s, _)| *s).count();
-    let mut points: Vec<Point> = results.into_iter().filter_map(|(_, q)| q).collect();
-    if points.is_empty() {
+    let shell = starts.iter().filter(|(_, d)| *d < eps).count();
+    let project_all = |keep: &(dyn Fn(f64) -> bool + Sync)| -> Vec<Point> {
+        starts
+            .par_iter()
+            .filter(|(_, d)| keep(*d))
+            .filter_map(|(p, _)| {
+                project(field, *p, tol, 12, 0.25 * size).filter(|q| inside(&keep_box, *q))
+            })
+            .collect()
+    };
+    // A wider band for the even samples than for the area estimate: twice as many, and on a
+    // sphere of radius R the density bias is only about (2 eps / R)² / 3.
+    let mut even = project_all(&|d| d < 2.0 * eps);
+    let mut rest = if even.len() < count / 8 {
+        project_all(&|d| d >= 2.0 * eps)
+    } else {
+        Vec::new()
+    };
+    if even.is_empty() && rest.is_empty() {
         return Err(DistributeError::NoSurface);
     }
     let mut r = Rng::new(seed ^ 0x5EED);
-    r.shuffle(&mut points);
+    r.shuffle(&mut even);
+    r.shuffle(&mut rest);
+    let even_count = even.len();
+    even.extend(rest);
     let area_m2 = shell as f64 * cell_volume / (2.0 * eps);
-    Ok(SurfaceSamples { points, area_m2 })
+    Ok(SurfaceSamples {
+        points: even,
+        even_count,
+        area_m2,
+    })
 }
 
 /// Fails with [`DistributeError::TooSmall`] if `area_m2` cannot hold `n` drones `spacing_m` apart
@@ -296,6 +332,16 @@ pub fn distribute(
     })
 }
 
+/// How many candidate distributions [`even`] refines for `n` points, keeping the best: small
+/// swarms are cheap to refine and the most sensitive to an unlucky start.
+fn candidates(n: usize) -> usize {
+    match n {
+        0..=300 => 6,
+        301..=2000 => 2,
+        _ => 1,
+    }
+}
+
 fn even(
     field: &dyn Field,
     bounds: &Aabb,
@@ -304,24 +350,154 @@ fn even(
     options: &DistributeOptions,
 ) -> Vec<Point> {
     let d = d_hex_m(samples.area_m2, n);
-    let mut pts = if samples.points.len() <= n {
-        // Fewer samples than drones (a tiny surface): reuse samples cyclically; relaxation
-        // then spreads the copies apart.
-        (0..n)
-            .map(|i| samples.points[i % samples.points.len()])
-            .collect()
-    } else {
-        let pool = &samples.points[..samples.points.len().min(5 * n)];
-        eliminate(pool, n, samples.area_m2)
-    };
     let iterations = options
         .relax_iterations
         .unwrap_or(if n <= 2000 { 150 } else { 100 });
-    relax(field, bounds, &mut pts, d, iterations);
-    // Repulsion balances forces, not the closest pair; a short pass that only separates
-    // pairs closer than 0.9 d lifts nn_min/d_hex by about 0.03-0.08 (sphere 0.90, box 0.84).
-    spread(field, bounds, &mut pts, d, 20, 0.9);
-    pts
+    let refine = |k: usize| -> Vec<Point> {
+        let mut pts = if samples.points.len() <= n {
+            // Fewer samples than drones (a tiny surface): reuse samples cyclically;
+            // relaxation then spreads the copies apart.
+            (0..n)
+                .map(|i| samples.points[(i + k) % samples.points.len()])
+                .collect()
+        } else {
+            // Each candidate eliminates from its own pool of even samples where there are
+            // enough, else from a reshuffled one.
+            let want = 5 * n;
+            let pool: Vec<Point> = if samples.even_count >= want * (k + 1) {
+                samples.points[want * k..want * (k + 1)].to_vec()
+            } else {
+                let m = samples.points.len().min(want.max(samples.even_count));
+                let mut pool = samples.points[..m].to_vec();
+                if k > 0 {
+                    Rng::new(options.seed ^ (k as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15))
+                        .shuffle(&mut pool);
+                }
+                pool.truncate(want.min(pool.len()));
+                pool
+            };
+            eliminate(&pool, n, samples.area_m2)
+        };
+        relax(field, bounds, &mut pts, d, iterations);
+        // Repulsion balances forces, not the closest pair; a short pass that only separates
+        // pairs closer than 0.9 d lifts nn_min/d_hex by about 0.03-0.08 (sphere 0.90, box
+        // 0.84), and the max-min pass lifts it further around corners and edges.
+        spread(field, bounds, &mut pts, d, 20, 0.9);
+        maximin(field, bounds, &mut pts, d, 60);
+        pts
+    };
+    let runs: Vec<Vec<Point>> = (0..candidates(n)).into_par_iter().map(refine).collect();
+    // The candidate whose closest pair is farthest apart; ties go to the lowest index, so
+    // the choice is deterministic.
+    runs.into_iter()
+        .map(|p| (crate::grid::min_pair_distance(&p, d).0, p))
+        .fold(None, |best: Option<(f64, Vec<Point>)>, (r, p)| match best {
+            Some((b, _)) if b >= r => best,
+            _ => Some((r, p)),
+        })
+        .map(|(_, p)| p)
+        .unwrap_or_default()
+}
+
+/// Greedy max-min refinement: in each sweep, visits the points from the most crowded up and
+/// moves each away from its neighbours along the surface, keeping the move only if it leaves
+/// the point farther from its nearest neighbour than before.
+///
+/// Repulsion ([`relax`]) balances forces; around corners and sharp edges, where a surface
+/// cannot be tiled by equal triangles, balanced forces still leave a few close pairs. This pass
+/// raises the closest distance directly and never lowers it (an accepted move increases the
+/// moved point's nearest-neighbour distance, and others' can only fall to that).
+pub fn maximin(field: &dyn Field, bounds: &Aabb, pts: &mut [Point], d_m: f64, sweeps: usize) {
+    if pts.len() < 2 || !(d_m.is_finite() && d_m > 0.0) {
+        return;
+    }
+    let size = shape_size_m(bounds);
+    let tol = 1e-6 * size;
+    let keep_box = bounds.expanded(1e-3 * size);
+    let max_move = 0.25 * d_m;
+    let reach = 1.5 * d_m;
+    for _ in 0..sweeps {
+        // The grid holds the sweep's starting positions; a point moves at most `max_move`
+        // per sweep, so searching `reach + max_move` around the current position finds every
+        // current neighbour within `reach`.
+        let grid = Grid::new(pts, d_m);
+        let nearest = |pts: &[Point], i: usize, p: Point| -> Option<(usize, f64)> {
+            let mut best: Option<(usize, f64)> = None;
+            grid.for_each_within(pts, p, reach + max_move, |j, d2| {
+                if j != i && best.is_none_or(|(_, b)| d2 < b) {
+                    best = Some((j, d2));
+                }
+            });
+            best.map(|(j, d2)| (j, d2.sqrt()))
+        };
+        let mut order: Vec<(f64, usize)> = (0..pts.len())
+            .filter_map(|i| nearest(pts, i, pts[i]).map(|(_, r)| (r, i)))
+            .filter(|(r, _)| *r < d_m)
+            .collect();
+        if order.is_empty() {
+            break;
+        }
+        order.sort_by(|a, b| a.0.total_cmp(&b.0));
+        let mut moved = 0usize;
+        for &(_, i) in &order {
+            let p = pts[i];
+            let Some((j, r)) = nearest(pts, i, p) else {
+                continue;
+            };
+            if r >= d_m || r < 1e-12 {
+                continue;
+            }
+            // Two directions: away from every neighbour closer than 1.25 r, weighted by
+            // closeness (which escapes a squeeze between two), and straight away from the
+            // nearest one.
+            let q = pts[j];
+            let away = [(p[0] - q[0]) / r, (p[1] - q[1]) / r, (p[2] - q[2]) / r];
+            let mut push = [0.0; 3];
+            grid.for_each_within(pts, p, 1.25 * r + max_move, |k, d2| {
+                let rk = d2.sqrt();
+                if k != i && rk > 1e-12 && rk < 1.25 * r {
+                    let w = 1.25 * r - rk;
+                    for a in 0..3 {
+                        push[a] += w * (p[a] - pts[k][a]) / rk;
+                    }
+                }
+            });
+            let (_, g) = field.distance_and_gradient(p);
+            let gg = g[0] * g[0] + g[1] * g[1] + g[2] * g[2];
+            let tangent = |mut v: Point| {
+                if gg.is_finite() && gg > 1e-18 {
+                    let dot = (v[0] * g[0] + v[1] * g[1] + v[2] * g[2]) / gg;
+                    for a in 0..3 {
+                        v[a] -= dot * g[a];
+                    }
+                }
+                let len = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
+                (len > 1e-12).then(|| v.map(|x| x / len))
+            };
+            let step = (0.5 * (d_m - r)).min(max_move);
+            let tries = [tangent(push), tangent(away)]
+                .into_iter()
+                .flatten()
+                .flat_map(|dir| [step, 0.5 * step, 0.25 * step].map(|s| (dir, s)));
+            for (dir, s) in tries {
+                let c = [p[0] + s * dir[0], p[1] + s * dir[1], p[2] + s * dir[2]];
+                let Some(c) = project(field, c, tol, 8, 0.5 * d_m) else {
+                    continue;
+                };
+                if !inside(&keep_box, c) || dist2(c, p) > max_move * max_move {
+                    continue;
+                }
+                if nearest(pts, i, c).is_none_or(|(_, rc)| rc > r) {
+                    pts[i] = c;
+                    moved += 1;
+                    break;
+                }
+            }
+        }
+        if moved == 0 {
+            break;
+        }
+    }
 }
 
 /// Pushes apart the closest pairs: each point whose nearest neighbour is closer than
@@ -850,6 +1026,29 @@ pub(crate) mod tests {
         let f = tetrahedron([0.0, 0.0, 2.0], 0.5);
         let b = Aabb::new([-1.5, -1.5, 0.5], [1.5, 1.5, 3.5]);
         check(&f, b, 64, 0.8, None);
+    }
+
+    #[test]
+    fn a_tilted_tetrahedron_is_as_even_as_an_upright_one() {
+        // Turned 0.3 rad about x, so no face lines up with the sampling grid; 0.72 before
+        // shell-only sampling, the max-min pass and the best-of-six start.
+        let t = tetrahedron([0.0, 0.0, 0.0], 0.5);
+        let (c, s) = (0.3f64.cos(), 0.3f64.sin());
+        let f = FnField(move |p: Point| {
+            let q = [p[0], p[1], p[2] - 2.0];
+            t.distance([q[0], c * q[1] + s * q[2], -s * q[1] + c * q[2]])
+        });
+        let b = Aabb::new([-1.6, -1.6, 0.4], [1.6, 1.6, 3.6]);
+        for seed in [0, 1] {
+            let options = DistributeOptions {
+                seed,
+                ..DistributeOptions::default()
+            };
+            let d = distribute(&f, &b, 64, &options).unwrap();
+            let m = metrics(&f, &b, &d.points).unwrap();
+            assert!(m.nn_min_over_d_hex >= 0.8, "seed {seed}: {m:?}");
+            assert!(m.max_abs_sdf_m <= 1e-4 * shape_size_m(&b), "{m:?}");
+        }
     }
 
     #[test]
