@@ -53,9 +53,32 @@ pub struct BackendArgs {
     /// ignores velocity commands).
     #[arg(long)]
     full_state: bool,
+    /// Where Crazyswarm2 drone positions come from: `poses` (motion capture's `/poses`, the
+    /// default), `per-drone` (`/<name>/pose`) or `tf` (`/tf`; Crazyswarm2's `sim` back end).
+    #[arg(long, value_name = "poses|per-drone|tf", default_value = "poses")]
+    pose_source: String,
+    /// How ROS 2 services map onto DDS: `enhanced` (Fast DDS, ROS 2's default), `cyclone`
+    /// (rmw_cyclonedds) or `basic`.
+    #[arg(
+        long,
+        value_name = "enhanced|cyclone|basic",
+        default_value = "enhanced"
+    )]
+    services: String,
+    /// Take off and land with velocity setpoints instead of the drones' high-level commander.
+    #[arg(long)]
+    no_high_level: bool,
     /// Where the Unity server listens (ROS-TCP-Endpoint's default port is 10000).
     #[arg(long, value_name = "ADDR", default_value = "0.0.0.0:10000")]
     bind: String,
+    /// The serialization the Unity scene was built for: `ros2`, or `ros1` (the seed paper's
+    /// scene, built for ROS Noetic).
+    #[arg(long, value_name = "ros2|ros1", default_value = "ros2")]
+    unity_protocol: String,
+    /// Unity's coordinates: `ros` (the connector converted them to ROS, the default) or
+    /// `unity` (x right, y up, z forward; Flock converts).
+    #[arg(long, value_name = "ros|unity", default_value = "ros")]
+    unity_frame: String,
     /// The control loop rate in Hz.
     #[arg(long, value_name = "HZ", default_value_t = 20.0)]
     rate: f64,
@@ -89,7 +112,7 @@ fn open<'a>(
         let sim = SimBackend::new(options.sim.clone(), start);
         let describe = describe(args)?;
         // Crazyflies have an on-board high-level commander; Unity's drones do not.
-        let high_level = args.backend != BackendKind::Unity;
+        let high_level = args.backend != BackendKind::Unity && !args.no_high_level;
         return Ok(Box::new(
             DryRun::new(sim, names, describe, out).with_high_level_commander(high_level),
         ));
@@ -138,6 +161,7 @@ fn crazyswarm2_names(_: &BackendArgs) -> anyhow::Result<Vec<String>> {
     not_built("crazyswarm2")
 }
 
+#[cfg(not(all(feature = "crazyswarm2", feature = "crazyflie", feature = "unity")))]
 fn not_built<T>(feature: &str) -> anyhow::Result<T> {
     bail!(
         "this flockc was built without the `{feature}` back end\nhint: rebuild with `cargo install --path flockc --features {feature}`"
@@ -186,6 +210,13 @@ fn open_crazyswarm2(args: &BackendArgs) -> anyhow::Result<Box<dyn Backend>> {
     if args.full_state {
         config.command_mode = CommandMode::FullState;
     }
+    config.pose_source = args.pose_source.parse().map_err(anyhow::Error::msg)?;
+    config.service_mapping = args.services.parse().map_err(anyhow::Error::msg)?;
+    config.use_high_level = !args.no_high_level;
+    eprintln!(
+        "connecting to Crazyswarm2 on ROS 2 domain {} ...",
+        config.resolved_domain_id()?
+    );
     Ok(Box::new(Crazyswarm2Backend::connect(&config)?))
 }
 
@@ -210,9 +241,24 @@ fn open_crazyflie(_: &BackendArgs) -> anyhow::Result<Box<dyn Backend>> {
 #[cfg(feature = "unity")]
 fn open_unity(args: &BackendArgs, n: usize) -> anyhow::Result<Box<dyn Backend>> {
     use flock_runtime::backend::unity::{UnityBackend, UnityConfig};
-    let names = names(args, n)?;
-    let config = UnityConfig::new(&args.bind, names);
-    eprintln!("waiting for Unity on {} ...", args.bind);
+    if n == 0 {
+        bail!("how many drones does the Unity scene have?\nhint: pass `-n N`");
+    }
+    let mut config = UnityConfig::with_count(n);
+    config.bind = args.bind.parse().map_err(|_| {
+        anyhow::anyhow!(
+            "`--bind {}`: expected an address like `0.0.0.0:10000`",
+            args.bind
+        )
+    })?;
+    config.protocol = args.unity_protocol.parse().map_err(anyhow::Error::msg)?;
+    config.frame = args.unity_frame.parse().map_err(anyhow::Error::msg)?;
+    eprintln!(
+        "waiting up to {:.0} s for Unity ({}) on {} ...",
+        config.wait_timeout_s,
+        config.protocol.name(),
+        config.bind
+    );
     Ok(Box::new(UnityBackend::listen(&config)?))
 }
 

@@ -77,7 +77,7 @@ pub enum Command {
     #[command(
         after_help = "Examples:\n  flockc fly stdlib/shapes/pawn.flock -n 64 --gif pawn.gif\n  flockc fly sphere cube pawn -n 256 --report report.json\n  flockc fly saturn -n 1000 --model point --png saturn.png\n  flockc fly pawn -n 16 --model quad --controller apf\n  flockc fly pawn --from random -n 32 --png pawn.png\n  flockc fly pawn --backend crazyswarm2 --config crazyflies.yaml --dry-run\n  flockc fly pawn --backend crazyflie --uri radio://0/80/2M/E7E7E7E7E1 --uri radio://0/80/2M/E7E7E7E7E2\n  flockc fly pawn --backend unity -n 16 --bind 0.0.0.0:10000"
     )]
-    Fly(fly::Args),
+    Fly(Box<fly::Args>),
     /// Print the system prompt sent to the language model (generated from the standard library).
     #[command(after_help = "Examples:\n  flockc prompt\n  flockc prompt -n 256 > prompt.txt")]
     Prompt(prompt::Args),
@@ -112,7 +112,7 @@ pub fn run(command: Command) -> anyhow::Result<Status> {
         Command::Slice(a) => render::run_slice(a),
         Command::Mesh(a) => mesh::run(a),
         Command::Distribute(a) => fly::run_distribute(a),
-        Command::Fly(a) => fly::run(a),
+        Command::Fly(a) => fly::run(*a),
         Command::Prompt(a) => prompt::run(a),
         Command::Ask(a) => ask::run(a),
         Command::Repl(a) => repl::run(a),

@@ -1,1 +1,0 @@
-//! Crazyswarm2 over ROS 2 (ros2-client).

@@ -1,0 +1,412 @@
+//! What to connect to: `crazyflies.yaml`, the DDS domain, the pose topic and the command topic.
+
+use std::fmt;
+use std::path::{Path, PathBuf};
+use std::str::FromStr;
+
+use serde::{Deserialize, Serialize};
+use serde_yaml_ng::Value;
+
+use crate::backend::BackendError;
+
+/// The `crazyflies.yaml` layout Flock reads (Crazyswarm2's current one).
+pub const SUPPORTED_FILEVERSION: u64 = 3;
+
+/// The largest domain id ROS 2 allows with the default DDS port mapping.
+pub const MAX_DOMAIN_ID: u16 = 232;
+
+/// Where drone positions come from.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum PoseSource {
+    /// `/poses` (`motion_capture_tracking_interfaces/msg/NamedPoseArray`), what Crazyswarm2's
+    /// motion-capture node publishes, one message for the whole swarm.
+    #[default]
+    Poses,
+    /// `/<name>/pose` (`geometry_msgs/msg/PoseStamped`) per drone, the on-board estimate that
+    /// Crazyswarm2's firmware logging publishes.
+    PerDrone,
+    /// `/tf` (`tf2_msgs/msg/TFMessage`), transforms whose child frame is a drone's name; the
+    /// only pose output of Crazyswarm2's `sim` back end.
+    Tf,
+}
+
+/// What Flock publishes to make a drone move.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum CommandMode {
+    /// `crazyflie_interfaces/msg/VelocityWorld` on `/<name>/cmd_velocity_world`, for the `cpp`
+    /// and `cflib` back ends (real Crazyflies).
+    #[default]
+    Velocity,
+    /// `crazyflie_interfaces/msg/FullState` on `/<name>/cmd_full_state`, with the velocity
+    /// integrated into a position; for the `sim` back end, which ignores velocity commands.
+    FullState,
+}
+
+/// How ROS 2 services map onto DDS topics; it must match the server's RMW.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum ServiceMappingKind {
+    /// The OMG RPC-over-DDS basic mapping (RTI Connext with `basic`).
+    Basic,
+    /// The enhanced mapping: `rmw_fastrtps` (ROS 2's default RMW) and Connext.
+    #[default]
+    Enhanced,
+    /// `rmw_cyclonedds`'s own mapping.
+    Cyclone,
+}
+
+macro_rules! words {
+    ($ty:ident { $($variant:ident => $word:literal),* $(,)? }) => {
+        impl $ty {
+            /// Every accepted spelling, for help texts and error messages.
+            pub const WORDS: &'static [&'static str] = &[$($word),*];
+
+            /// The spelling used in flags and configuration files.
+            pub fn as_str(self) -> &'static str {
+                match self {
+                    $($ty::$variant => $word),*
+                }
+            }
+        }
+
+        impl fmt::Display for $ty {
+            fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+                f.write_str(self.as_str())
+            }
+        }
+
+        impl FromStr for $ty {
+            type Err = String;
+
+            fn from_str(s: &str) -> Result<Self, String> {
+                match s {
+                    $($word => Ok($ty::$variant),)*
+                    _ => Err(format!(
+                        "unknown {} `{s}`, expected one of {}",
+                        stringify!($ty),
+                        $ty::WORDS.join(", ")
+                    )),
+                }
+            }
+        }
+    };
+}
+
+words!(PoseSource { Poses => "poses", PerDrone => "per-drone", Tf => "tf" });
+words!(CommandMode { Velocity => "velocity", FullState => "full-state" });
+words!(ServiceMappingKind { Basic => "basic", Enhanced => "enhanced", Cyclone => "cyclone" });
+
+/// How to reach a Crazyswarm2 swarm.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct Crazyswarm2Config {
+    /// Crazyswarm2's `crazyflies.yaml` (fileversion 3); its enabled robots are the drones.
+    pub crazyflies_yaml: PathBuf,
+    /// The DDS domain (0 to [`MAX_DOMAIN_ID`]); `None` reads `ROS_DOMAIN_ID`, and 0 if that
+    /// is unset.
+    pub domain_id: Option<u32>,
+    /// Use only the loopback interface (tests, or Crazyswarm2 on the same computer).
+    pub loopback_only: bool,
+    /// Where positions come from.
+    pub pose_source: PoseSource,
+    /// What is published per drone.
+    pub command_mode: CommandMode,
+    /// Take off and land with Crazyswarm2's high-level commander services.
+    pub use_high_level: bool,
+    /// How services map onto DDS topics (must match the server's RMW).
+    pub service_mapping: ServiceMappingKind,
+    /// How long a service call waits for its reply before it warns and moves on.
+    pub service_timeout_s: f64,
+    /// How long [`connect`](super::Crazyswarm2Backend::connect) waits for every drone's first
+    /// pose (and, with the high-level commander, for the server's services).
+    pub connect_timeout_s: f64,
+}
+
+impl Default for Crazyswarm2Config {
+    fn default() -> Self {
+        Crazyswarm2Config {
+            crazyflies_yaml: PathBuf::from("crazyflies.yaml"),
+            domain_id: None,
+            loopback_only: false,
+            pose_source: PoseSource::default(),
+            command_mode: CommandMode::default(),
+            use_high_level: true,
+            service_mapping: ServiceMappingKind::default(),
+            service_timeout_s: 0.2,
+            connect_timeout_s: 5.0,
+        }
+    }
+}
+
+impl Crazyswarm2Config {
+    /// The defaults, for the swarm described by `crazyflies_yaml`.
+    pub fn new(crazyflies_yaml: impl Into<PathBuf>) -> Self {
+        Crazyswarm2Config {
+            crazyflies_yaml: crazyflies_yaml.into(),
+            ..Crazyswarm2Config::default()
+        }
+    }
+
+    /// The enabled robots of `crazyflies.yaml`, sorted by name.
+    pub fn drone_names(&self) -> Result<Vec<String>, BackendError> {
+        read_crazyflies_yaml(&self.crazyflies_yaml)
+    }
+
+    /// The domain to join: the configured one, else `ROS_DOMAIN_ID`, else 0.
+    pub fn resolved_domain_id(&self) -> Result<u16, BackendError> {
+        resolve_domain_id(
+            self.domain_id,
+            std::env::var("ROS_DOMAIN_ID").ok().as_deref(),
+        )
+    }
+}
+
+/// The domain id from a flag, else from the value of `ROS_DOMAIN_ID`, else 0.
+pub fn resolve_domain_id(flag: Option<u32>, env: Option<&str>) -> Result<u16, BackendError> {
+    let (id, source_name) = match (flag, env.map(str::trim)) {
+        (Some(id), _) => (id, "the domain id"),
+        (None, None | Some("")) => return Ok(0),
+        (None, Some(text)) => {
+            let id = text.parse::<u32>().map_err(|_| BackendError::Config {
+                source_name: "ROS_DOMAIN_ID".into(),
+                reason: format!("`{text}` is not a domain id (0 to {MAX_DOMAIN_ID})"),
+            })?;
+            (id, "ROS_DOMAIN_ID")
+        }
+    };
+    match u16::try_from(id) {
+        Ok(id) if id <= MAX_DOMAIN_ID => Ok(id),
+        _ => Err(BackendError::Config {
+            source_name: source_name.into(),
+            reason: format!("domain id {id} is out of range (ROS 2 allows 0 to {MAX_DOMAIN_ID})"),
+        }),
+    }
+}
+
+/// Reads `crazyflies.yaml` and returns its enabled robots, sorted by name.
+pub fn read_crazyflies_yaml(path: &Path) -> Result<Vec<String>, BackendError> {
+    let source_name = path.display().to_string();
+    let text = std::fs::read_to_string(path).map_err(|e| BackendError::Config {
+        source_name: source_name.clone(),
+        reason: format!("cannot read the Crazyswarm2 robot list: {e}"),
+    })?;
+    parse_crazyflies_yaml(&text, &source_name)
+}
+
+/// The enabled robots of a `crazyflies.yaml` text, sorted by name. Robots whose type has a
+/// `connection` other than `crazyflie` (tracked-only objects) are left out, as Crazyswarm2
+/// does.
+pub fn parse_crazyflies_yaml(text: &str, source_name: &str) -> Result<Vec<String>, BackendError> {
+    let bad = |reason: String| BackendError::Config {
+        source_name: source_name.to_owned(),
+        reason,
+    };
+    let doc: Value =
+        serde_yaml_ng::from_str(text).map_err(|e| bad(format!("not valid YAML: {e}")))?;
+    match doc.get("fileversion") {
+        None => {
+            return Err(bad(format!(
+                "no `fileversion`; Flock reads Crazyswarm2's fileversion {SUPPORTED_FILEVERSION}"
+            )));
+        }
+        Some(v) if v.as_u64() == Some(SUPPORTED_FILEVERSION) => {}
+        Some(v) => {
+            let shown = serde_yaml_ng::to_string(v).unwrap_or_default();
+            return Err(bad(format!(
+                "fileversion {} is not supported; Flock reads fileversion {SUPPORTED_FILEVERSION} \
+                 (the layout of Crazyswarm2's crazyflie/config/crazyflies.yaml)",
+                shown.trim()
+            )));
+        }
+    }
+    let robots = doc
+        .get("robots")
+        .and_then(Value::as_mapping)
+        .ok_or_else(|| bad("no `robots:` mapping of robot names".into()))?;
+    let mut names = Vec::new();
+    for (key, robot) in robots {
+        let name = key
+            .as_str()
+            .ok_or_else(|| bad("a robot's name is not a string".into()))?;
+        let enabled = robot
+            .get("enabled")
+            .ok_or_else(|| bad(format!("robot `{name}` has no `enabled: true` or `false`")))?
+            .as_bool()
+            .ok_or_else(|| bad(format!("robot `{name}`: `enabled` must be true or false")))?;
+        if !enabled || !is_crazyflie(&doc, robot) {
+            continue;
+        }
+        check_ros_name(name).map_err(|why| bad(format!("robot name `{name}` {why}")))?;
+        names.push(name.to_owned());
+    }
+    if names.is_empty() {
+        return Err(bad("no robot has `enabled: true`".into()));
+    }
+    names.sort();
+    Ok(names)
+}
+
+/// Whether a robot's type connects to a Crazyflie (the default) rather than being a
+/// tracked-only object.
+fn is_crazyflie(doc: &Value, robot: &Value) -> bool {
+    let connection = robot
+        .get("type")
+        .and_then(Value::as_str)
+        .and_then(|t| doc.get("robot_types")?.get(t)?.get("connection")?.as_str());
+    connection.is_none_or(|c| c == "crazyflie")
+}
+
+/// Drone names become ROS name tokens (`/<name>/cmd_velocity_world`).
+fn check_ros_name(name: &str) -> Result<(), &'static str> {
+    let mut chars = name.chars();
+    match chars.next() {
+        None => Err("is empty"),
+        Some(c) if !(c.is_ascii_alphabetic() || c == '_') => {
+            Err("must start with a letter or `_` to be a ROS 2 name")
+        }
+        _ if !name.chars().all(|c| c.is_ascii_alphanumeric() || c == '_') => {
+            Err("may only hold letters, digits and `_` to be a ROS 2 name")
+        }
+        _ if name.contains("__") => Err("must not hold `__` to be a ROS 2 name"),
+        _ => Ok(()),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const GOOD: &str = r#"
+fileversion: 3
+robots:
+  cf2:
+    enabled: true
+    uri: radio://0/80/2M/E7E7E7E702
+    initial_position: [0.5, 0.0, 0.0]
+    type: cf21
+  cf1:
+    enabled: true
+    uri: radio://0/80/2M/E7E7E7E701
+    initial_position: [0, 0, 0]
+    type: cf21
+  cf3: {enabled: false, uri: radio://0/80/2M/E7E7E7E703, initial_position: [1, 0, 0], type: cf21}
+  box: {enabled: true, initial_position: [0, 1, 0], type: marker_only, id: 9}
+robot_types:
+  cf21:
+    motion_capture: {tracking: "librigidbodytracker", marker: default_single_marker}
+    big_quad: false
+  marker_only:
+    connection: none
+all:
+  firmware_params: {commander: {enHighLevel: 1}}
+  reference_frame: "world"
+"#;
+
+    fn reason(e: BackendError) -> String {
+        match e {
+            BackendError::Config {
+                source_name,
+                reason,
+            } => format!("{source_name}: {reason}"),
+            other => panic!("expected a config error, got {other:?}"),
+        }
+    }
+
+    #[test]
+    fn enabled_robots_sorted() {
+        let names = parse_crazyflies_yaml(GOOD, "crazyflies.yaml").unwrap();
+        assert_eq!(names, ["cf1", "cf2"]);
+    }
+
+    #[test]
+    fn disabled_robot_is_left_out_and_none_enabled_is_an_error() {
+        let text = GOOD.replace("cf1:\n    enabled: true", "cf1:\n    enabled: false");
+        assert_eq!(parse_crazyflies_yaml(&text, "x.yaml").unwrap(), ["cf2"]);
+        let none = "fileversion: 3\nrobots:\n  cf1: {enabled: false}\n";
+        let r = reason(parse_crazyflies_yaml(none, "x.yaml").unwrap_err());
+        assert!(
+            r.contains("x.yaml") && r.contains("no robot has `enabled: true`"),
+            "{r}"
+        );
+    }
+
+    #[test]
+    fn wrong_or_missing_fileversion() {
+        let r = reason(
+            parse_crazyflies_yaml(&GOOD.replace("fileversion: 3", "fileversion: 2"), "a.yaml")
+                .unwrap_err(),
+        );
+        assert!(
+            r.starts_with("a.yaml: fileversion 2 is not supported"),
+            "{r}"
+        );
+        let r = reason(parse_crazyflies_yaml("robots: {}\n", "b.yaml").unwrap_err());
+        assert!(r.contains("b.yaml: no `fileversion`"), "{r}");
+    }
+
+    #[test]
+    fn missing_file_names_the_file() {
+        let path = std::env::temp_dir().join("flock-no-such-dir/crazyflies.yaml");
+        let r = reason(read_crazyflies_yaml(&path).unwrap_err());
+        assert!(
+            r.contains("flock-no-such-dir/crazyflies.yaml") && r.contains("cannot read"),
+            "{r}"
+        );
+    }
+
+    #[test]
+    fn bad_yaml_and_bad_names() {
+        let r = reason(parse_crazyflies_yaml("fileversion: [3\n", "c.yaml").unwrap_err());
+        assert!(r.contains("c.yaml: not valid YAML"), "{r}");
+        let r = reason(
+            parse_crazyflies_yaml(
+                "fileversion: 3\nrobots:\n  cf-1: {enabled: true}\n",
+                "d.yaml",
+            )
+            .unwrap_err(),
+        );
+        assert!(r.contains("robot name `cf-1`"), "{r}");
+        let r = reason(
+            parse_crazyflies_yaml("fileversion: 3\nrobots:\n  cf1: {uri: x}\n", "e.yaml")
+                .unwrap_err(),
+        );
+        assert!(r.contains("robot `cf1` has no `enabled"), "{r}");
+        let r = reason(parse_crazyflies_yaml("fileversion: 3\n", "f.yaml").unwrap_err());
+        assert!(r.contains("no `robots:`"), "{r}");
+    }
+
+    #[test]
+    fn domain_id_flag_then_env_then_zero() {
+        assert_eq!(resolve_domain_id(Some(7), Some("9")).unwrap(), 7);
+        assert_eq!(resolve_domain_id(None, Some("9")).unwrap(), 9);
+        assert_eq!(resolve_domain_id(None, Some(" ")).unwrap(), 0);
+        assert_eq!(resolve_domain_id(None, None).unwrap(), 0);
+        assert!(
+            reason(resolve_domain_id(None, Some("x")).unwrap_err()).starts_with("ROS_DOMAIN_ID:")
+        );
+        assert!(resolve_domain_id(Some(233), None).is_err());
+        assert!(resolve_domain_id(None, Some("70000")).is_err());
+    }
+
+    #[test]
+    fn words_round_trip() {
+        for w in CommandMode::WORDS {
+            assert_eq!(w.parse::<CommandMode>().unwrap().as_str(), *w);
+        }
+        assert!("tf".parse::<PoseSource>().is_ok());
+        assert!(
+            "fast"
+                .parse::<ServiceMappingKind>()
+                .unwrap_err()
+                .contains("enhanced")
+        );
+        let c: Crazyswarm2Config =
+            serde_json::from_str(r#"{"command_mode": "full-state", "domain_id": 5}"#).unwrap();
+        assert_eq!(
+            (c.command_mode, c.domain_id, c.use_high_level),
+            (CommandMode::FullState, Some(5), true)
+        );
+    }
+}

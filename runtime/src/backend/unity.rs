@@ -1,1 +1,0 @@
-//! Unity ROS-TCP-Endpoint server.
