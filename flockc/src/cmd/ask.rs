@@ -54,6 +54,7 @@ pub fn fly_program(
     path: Option<&str>,
     n: usize,
     gif: Option<&str>,
+    backend: &[String],
 ) -> anyhow::Result<Status> {
     let tmp;
     let path = match path {
@@ -75,8 +76,20 @@ pub fn fly_program(
         argv.push("--gif".into());
         argv.push(g.to_string());
     }
+    argv.extend(backend.iter().cloned());
     let cli = FlyCli::try_parse_from(argv).context("preparing the flight")?;
     super::fly::run(cli.args)
+}
+
+/// Checks extra `flockc fly` flags (the REPL's `:backend`) without flying.
+pub fn check_fly_flags(flags: &[String]) -> anyhow::Result<()> {
+    let mut argv = vec!["fly".to_string(), "sphere".to_string()];
+    argv.extend(flags.iter().cloned());
+    FlyCli::try_parse_from(argv).map(drop).map_err(|e| {
+        let text = e.to_string();
+        let text = text.trim_end();
+        anyhow::anyhow!("{}", text.strip_prefix("error: ").unwrap_or(text))
+    })
 }
 
 /// A fresh path in this process's temporary directory: `flock-PID/STEM-N.EXT`.
@@ -169,6 +182,7 @@ pub fn run(args: Args) -> anyhow::Result<Status> {
             args.output.as_deref(),
             args.n,
             args.gif.as_deref(),
+            &[],
         )?;
         return Ok(status);
     }

@@ -10,7 +10,41 @@ use flock_runtime::backend::pilot::{
 };
 use flock_runtime::backend::sim::SimBackend;
 use flock_runtime::mission::{FlyOptions, ShapeSpec, takeoff_grid};
-use std::sync::Arc;
+use std::sync::{Arc, Mutex};
+
+/// The stop button of the flight in progress, if any: Ctrl-C presses it (see
+/// [`stop_active_flight`]) instead of killing flockc, which would leave drones without
+/// setpoints.
+static ACTIVE_FLIGHT: Mutex<Option<Arc<StopSignal>>> = Mutex::new(None);
+
+/// Presses the stop button of the flight in progress (first press: land; second: stop the
+/// motors). Returns false if no flight is in progress.
+pub fn stop_active_flight() -> bool {
+    let active = ACTIVE_FLIGHT.lock().unwrap_or_else(|e| e.into_inner());
+    match active.as_ref() {
+        Some(stop) => {
+            stop.press();
+            true
+        }
+        None => false,
+    }
+}
+
+/// Makes `stop` the active flight's button until dropped.
+struct ActiveFlight;
+
+impl ActiveFlight {
+    fn register(stop: &Arc<StopSignal>) -> ActiveFlight {
+        *ACTIVE_FLIGHT.lock().unwrap_or_else(|e| e.into_inner()) = Some(Arc::clone(stop));
+        ActiveFlight
+    }
+}
+
+impl Drop for ActiveFlight {
+    fn drop(&mut self) {
+        *ACTIVE_FLIGHT.lock().unwrap_or_else(|e| e.into_inner()) = None;
+    }
+}
 
 use super::shape;
 use crate::Status;
@@ -284,11 +318,14 @@ pub fn fly(
     let mut stdout = std::io::stdout();
     let mut backend = open(args, n, options, &mut stdout)?;
     let stop = Arc::new(StopSignal::default());
-    {
-        let stop = Arc::clone(&stop);
-        // Only one handler per process; if one is set already (a REPL), it keeps its job.
-        let _ = ctrlc::set_handler(move || stop.press());
-    }
+    let _active = ActiveFlight::register(&stop);
+    // Only one handler per process; if one is set already (the REPL's), it calls
+    // `stop_active_flight` itself.
+    let _ = ctrlc::set_handler(|| {
+        if !stop_active_flight() {
+            std::process::exit(130);
+        }
+    });
     eprintln!(
         "flying {} drones through `{}`{} — Ctrl-C lands them all, a second Ctrl-C stops the motors",
         backend.drones().len(),

@@ -27,7 +27,10 @@ Say what the swarm should form (\"a snowman\", \"make it taller\"), or type Floc
   :save FILE       write the current program to FILE
   :load FILE|SHAPE load a program file or a library shape
   :drones N        the number of drones (now {n})
-  :fly             fly the current program in the simulator
+  :fly             fly the current program (in the simulator, or through the back end)
+  :backend [FLAGS] show or set where :fly goes: `sim`, or e.g.
+                   `crazyswarm2 --config crazyflies.yaml`, `crazyflie --uri radio://...`,
+                   `unity --unity-protocol ros1`; add `--dry-run` to rehearse
   :render          render the preview again (PNG and ASCII)
   :model [NAME]    show the model, or switch to NAME
   :quit            leave (or Ctrl-D); Ctrl-C cancels the current input";
@@ -111,6 +114,9 @@ struct Repl {
     flags: LlmFlags,
     yes: bool,
     preview: bool,
+    /// `flockc fly` flags naming the back end (`--backend crazyswarm2 --config ...`); empty
+    /// for the simulator.
+    backend: Vec<String>,
 }
 
 fn history_path() -> Option<PathBuf> {
@@ -129,6 +135,7 @@ pub fn run(args: Args) -> anyhow::Result<Status> {
         flags: args.llm.clone(),
         yes: args.yes,
         preview: !args.no_preview,
+        backend: Vec::new(),
     };
     repl.connect()?;
     // Ctrl-C during a request cancels it; elsewhere (a flight) it stops flockc as usual. While the
@@ -137,7 +144,9 @@ pub fn run(args: Args) -> anyhow::Result<Status> {
     let _ = ctrlc::set_handler(move || {
         if busy.load(Ordering::SeqCst) {
             cancel.store(true, Ordering::SeqCst);
-        } else {
+        } else if !super::live::stop_active_flight() {
+            // A flight through a back end lands its drones instead (a second Ctrl-C stops
+            // their motors); anything else ends flockc.
             std::process::exit(130);
         }
     });
@@ -152,6 +161,19 @@ pub fn run(args: Args) -> anyhow::Result<Status> {
     } else {
         repl.run(&mut Plain(std::io::stdin().lock()))
     }
+}
+
+/// The `flockc fly` flags for `:backend ARGS`, checked by parsing them as `flockc fly` would;
+/// empty for `sim`.
+fn backend_flags(arg: &str) -> anyhow::Result<Vec<String>> {
+    let words: Vec<String> = arg.split_whitespace().map(str::to_string).collect();
+    if words.first().map(String::as_str) == Some("sim") && words.len() == 1 {
+        return Ok(Vec::new());
+    }
+    let mut flags = vec!["--backend".to_string()];
+    flags.extend(words);
+    super::ask::check_fly_flags(&flags)?;
+    Ok(flags)
 }
 
 impl Repl {
@@ -266,8 +288,13 @@ impl Repl {
                     anyhow::bail!("no program to fly yet");
                 };
                 let n = self.session.drones;
+                let target = if self.backend.is_empty() {
+                    "in the simulator".to_string()
+                } else {
+                    format!("through `{}`", self.backend[1..].join(" "))
+                };
                 if !self.yes {
-                    match lines.read(&format!("fly {n} drones in the simulator? [y/N] ")) {
+                    match lines.read(&format!("fly {n} drones {target}? [y/N] ")) {
                         Read::Line(l) if matches!(l.trim(), "y" | "Y" | "yes") => {}
                         _ => {
                             println!("not flying");
@@ -275,7 +302,17 @@ impl Repl {
                         }
                     }
                 }
-                fly_program(&g.source, None, n, None)?;
+                fly_program(&g.source, None, n, None, &self.backend)?;
+            }
+            "backend" => {
+                if !arg.is_empty() {
+                    self.backend = backend_flags(arg)?;
+                }
+                if self.backend.is_empty() {
+                    println!("backend: sim");
+                } else {
+                    println!("backend: {}", self.backend[1..].join(" "));
+                }
             }
             "render" => {
                 let Some(g) = self.session.current.clone() else {
@@ -436,6 +473,7 @@ mod tests {
             flags: LlmFlags::default(),
             yes: true,
             preview: false,
+            backend: Vec::new(),
         };
         let script = "f = sphere(1).translate((0, 0, 1.5))\n:code\npawn\n:undo\n:drones 32\nf = nope(\n:quit\n";
         let mut src = Plain(std::io::Cursor::new(script));
@@ -443,5 +481,24 @@ mod tests {
         assert_eq!(repl.session.drones, 32);
         let g = repl.session.current.as_ref().unwrap();
         assert!(g.source.contains("sphere(1)"), "{}", g.source);
+    }
+
+    #[test]
+    fn backend_flags_are_checked_before_they_are_kept() {
+        let flags = backend_flags("crazyswarm2 --config cf.yaml --dry-run").unwrap();
+        assert_eq!(
+            flags,
+            [
+                "--backend",
+                "crazyswarm2",
+                "--config",
+                "cf.yaml",
+                "--dry-run"
+            ]
+        );
+        assert!(backend_flags("sim").unwrap().is_empty());
+        let e = backend_flags("nonsense").unwrap_err().to_string();
+        assert!(e.starts_with("invalid value 'nonsense'"), "{e}");
+        assert!(backend_flags("unity --no-such-flag").is_err());
     }
 }
