@@ -1,9 +1,9 @@
 //! Native code for a [`Tape`](crate::ir::Tape), generated with Cranelift.
 //!
-//! [`JitFunction::new`] compiles a tape into four kernels at once: a single-point `f32`
-//! evaluator, a batch `f32` evaluator over structure-of-arrays inputs (SIMD `f32x4`, four
-//! vectors in flight per loop iteration), a forward-mode gradient over `f32x4` dual numbers
-//! (used for one point or many), and an `f64` value-and-gradient kernel for optimisers. [`compile_object`] writes the same code ahead of time as a relocatable object
+//! [`JitFunction::new`] compiles a tape into four kernels: a single-point `f32` evaluator and a
+//! batch `f32` evaluator over structure-of-arrays inputs (SIMD `f32x4`, four vectors in flight
+//! per loop iteration) at once, and, on first use, a forward-mode gradient over `f32x4` dual
+//! numbers (used for one point or many) and an `f64` value-and-gradient kernel for optimisers. [`compile_object`] writes the same code ahead of time as a relocatable object
 //! file with C entry points (see [`c_header`]); [`clif_text`] shows the Cranelift IR.
 //!
 //! ```
@@ -162,31 +162,52 @@ type GradF64Fn = unsafe extern "C" fn(f64, f64, f64, *mut f64) -> f64;
 /// # Ok::<(), flock_compiler::jit::JitError>(())
 /// ```
 pub struct JitFunction {
-    module: ManuallyDrop<JITModule>,
+    _value: CodeModule,
     scalar: ScalarFn,
     batch: BatchFn,
+    /// Kept for the gradient kernels, compiled on first use, and the fallback if they fail.
+    tape: Tape,
+    gradients: OnceLock<Result<Gradients, JitError>>,
+}
+
+/// The gradient kernels, compiled by [`JitFunction::compile_gradients`] or on first use.
+struct Gradients {
+    _code: CodeModule,
     grad_batch: GradBatchFn,
     grad_f64: GradF64Fn,
 }
 
+/// Finalized code; freed when dropped.
+struct CodeModule(ManuallyDrop<JITModule>);
+
 // SAFETY: after `finalize_definitions` the module is never used again except to free its memory
 // in `Drop`, which has exclusive access; the generated functions read only their arguments
 // and write only through the output pointers each call passes, so concurrent calls are fine.
+unsafe impl Send for CodeModule {}
+// SAFETY: see `Send`: a `&CodeModule` gives access to nothing.
+unsafe impl Sync for CodeModule {}
+
+impl Drop for CodeModule {
+    fn drop(&mut self) {
+        // SAFETY: the module is taken exactly once, here; the function pointers into its code
+        // live only in the struct that owns this module (`JitFunction` or `Gradients`), which
+        // is being dropped, so no call is running and none can follow.
+        unsafe { ManuallyDrop::take(&mut self.0).free_memory() }
+    }
+}
+
+// SAFETY: the function pointers are to pure code in a `CodeModule` the struct owns (see
+// `CodeModule`'s `Send`/`Sync`); the tape and the `OnceLock` are `Send + Sync` themselves.
 unsafe impl Send for JitFunction {}
-// SAFETY: see `Send`: `&JitFunction` only gives access to the (pure) function pointers.
+// SAFETY: as for `Send`.
 unsafe impl Sync for JitFunction {}
 
 impl std::fmt::Debug for JitFunction {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("JitFunction").finish_non_exhaustive()
-    }
-}
-
-impl Drop for JitFunction {
-    fn drop(&mut self) {
-        // SAFETY: the module is taken exactly once, here; no pointer into its code escapes
-        // `self` (the function pointers are private), and `&mut self` means no call is running.
-        unsafe { ManuallyDrop::take(&mut self.module).free_memory() }
+        f.debug_struct("JitFunction")
+            .field("tape_len", &self.tape.ops.len())
+            .field("gradients_compiled", &self.gradients.get().is_some())
+            .finish_non_exhaustive()
     }
 }
 
@@ -279,66 +300,113 @@ pub(crate) fn codegen_error(
     }
 }
 
+/// Compiles `kernels` of a validated `tape` into one finalized module; returns it with the
+/// kernels' entry points in order.
+fn compile_kernels(
+    tape: &Tape,
+    kernels: &[(&'static str, Kernel)],
+) -> Result<(CodeModule, Vec<*const u8>), JitError> {
+    let isa = host_isa()?;
+    let target = target_for(&isa);
+    let mut module = JITModule::new(JITBuilder::with_isa(
+        isa,
+        cranelift_module::default_libcall_names(),
+    ));
+    let mut ctx = module.make_context();
+    let mut fctx = FunctionBuilderContext::new();
+    let mut ids = Vec::with_capacity(kernels.len());
+    for &(name, kernel) in kernels {
+        let err = codegen_error(name);
+        let id = module
+            .declare_function(name, Linkage::Local, &kernel.signature(&target))
+            .map_err(&err)?;
+        let fname = UserFuncName::user(0, id.as_u32());
+        ctx.func = lower::build(
+            tape,
+            kernel,
+            &target,
+            Some(libm_addresses()),
+            fname,
+            &mut fctx,
+        );
+        module.define_function(id, &mut ctx).map_err(&err)?;
+        module.clear_context(&mut ctx);
+        ids.push(id);
+    }
+    module
+        .finalize_definitions()
+        .map_err(codegen_error("finalize"))?;
+    let ptrs = ids
+        .iter()
+        .map(|id| module.get_finalized_function(*id))
+        .collect();
+    Ok((CodeModule(ManuallyDrop::new(module)), ptrs))
+}
+
 impl JitFunction {
-    /// Compiles `tape` for this machine.
+    /// Compiles `tape` for this machine: the value kernels now, the gradient kernels when
+    /// first needed (or at [`compile_gradients`](JitFunction::compile_gradients)), so that
+    /// value-only work (evaluating, meshing, rendering) never waits for them.
     ///
     /// An empty tape compiles to functions returning NaN, like [`Tape::eval`].
     pub fn new(tape: &Tape) -> Result<Self, JitError> {
         validate(tape)?;
-        let isa = host_isa()?;
-        let target = target_for(&isa);
-        let mut module = JITModule::new(JITBuilder::with_isa(
-            isa,
-            cranelift_module::default_libcall_names(),
-        ));
-        let mut ctx = module.make_context();
-        let mut fctx = FunctionBuilderContext::new();
-        let kernels = [
-            ("flock_sdf", Kernel::Scalar),
-            ("flock_sdf_batch", Kernel::BatchSoa),
-            ("flock_sdf_grad_batch", Kernel::GradBatchSoa),
-            ("flock_sdf_grad_f64", Kernel::GradF64),
-        ];
-        let mut ids = Vec::with_capacity(kernels.len());
-        for (name, kernel) in kernels {
-            let err = codegen_error(name);
-            let id = module
-                .declare_function(name, Linkage::Local, &kernel.signature(&target))
-                .map_err(&err)?;
-            let fname = UserFuncName::user(0, id.as_u32());
-            ctx.func = lower::build(
-                tape,
-                kernel,
-                &target,
-                Some(libm_addresses()),
-                fname,
-                &mut fctx,
-            );
-            module.define_function(id, &mut ctx).map_err(&err)?;
-            module.clear_context(&mut ctx);
-            ids.push(id);
-        }
-        module
-            .finalize_definitions()
-            .map_err(codegen_error("finalize"))?;
-        let ptr = |i: usize| module.get_finalized_function(ids[i]);
+        let (value, ptrs) = compile_kernels(
+            tape,
+            &[
+                ("flock_sdf", Kernel::Scalar),
+                ("flock_sdf_batch", Kernel::BatchSoa),
+            ],
+        )?;
         // SAFETY: each pointer is the entry of a finalized (read-execute) function that was
         // built with exactly the signature of the type it is cast to, in the ISA's default
         // calling convention, which is `extern "C"` on every supported target.
-        let (scalar, batch, grad_batch, grad_f64) = unsafe {
+        let (scalar, batch) = unsafe {
             (
-                std::mem::transmute::<*const u8, ScalarFn>(ptr(0)),
-                std::mem::transmute::<*const u8, BatchFn>(ptr(1)),
-                std::mem::transmute::<*const u8, GradBatchFn>(ptr(2)),
-                std::mem::transmute::<*const u8, GradF64Fn>(ptr(3)),
+                std::mem::transmute::<*const u8, ScalarFn>(ptrs[0]),
+                std::mem::transmute::<*const u8, BatchFn>(ptrs[1]),
             )
         };
         Ok(JitFunction {
-            module: ManuallyDrop::new(module),
+            _value: value,
             scalar,
             batch,
-            grad_batch,
-            grad_f64,
+            tape: tape.clone(),
+            gradients: OnceLock::new(),
+        })
+    }
+
+    /// Compiles the gradient kernels now if they are not yet (they are otherwise compiled on
+    /// the first gradient call). If code generation fails, the gradient methods fall back to
+    /// the reference interpreter, and this returns the error.
+    pub fn compile_gradients(&self) -> Result<(), JitError> {
+        match self.gradients() {
+            Ok(_) => Ok(()),
+            Err(e) => Err(e.clone()),
+        }
+    }
+
+    fn gradients(&self) -> &Result<Gradients, JitError> {
+        self.gradients.get_or_init(|| {
+            let (code, ptrs) = compile_kernels(
+                &self.tape,
+                &[
+                    ("flock_sdf_grad_batch", Kernel::GradBatchSoa),
+                    ("flock_sdf_grad_f64", Kernel::GradF64),
+                ],
+            )?;
+            // SAFETY: as in `new`.
+            let (grad_batch, grad_f64) = unsafe {
+                (
+                    std::mem::transmute::<*const u8, GradBatchFn>(ptrs[0]),
+                    std::mem::transmute::<*const u8, GradF64Fn>(ptrs[1]),
+                )
+            };
+            Ok(Gradients {
+                _code: code,
+                grad_batch,
+                grad_f64,
+            })
         })
     }
 
@@ -390,6 +458,10 @@ impl JitFunction {
     /// The value and gradient `[d/dx, d/dy, d/dz]` at one point, by forward-mode
     /// differentiation with the rules of [`Tape::eval_grad`].
     pub fn eval_grad(&self, x: f32, y: f32, z: f32) -> (f32, [f32; 3]) {
+        let Ok(g) = self.gradients() else {
+            let (v, d) = self.tape.eval_grad([x as f64, y as f64, z as f64]);
+            return (v as f32, d.map(|d| d as f32));
+        };
         // One vector of duals with the point in every lane: the work of a dedicated scalar
         // kernel, and one kernel less to compile.
         let (xs, ys, zs) = ([x; GRAD_STEP], [y; GRAD_STEP], [z; GRAD_STEP]);
@@ -398,7 +470,7 @@ impl JitFunction {
         // SAFETY: the kernel reads `GRAD_STEP` floats from each input array and writes as many
         // to each of the four distinct output arrays.
         unsafe {
-            (self.grad_batch)(
+            (g.grad_batch)(
                 xs.as_ptr(),
                 ys.as_ptr(),
                 zs.as_ptr(),
@@ -433,22 +505,27 @@ impl JitFunction {
                 .all(|&l| l == n),
             "eval_grad_batch: all slices must have the length of `out` ({n})"
         );
-        let main = n - n % GRAD_STEP;
-        // SAFETY: the kernel reads `main <= n` floats from each input and writes as many to
-        // each output; the outputs are distinct `&mut` slices, so nothing aliases.
-        unsafe {
-            (self.grad_batch)(
-                xs.as_ptr(),
-                ys.as_ptr(),
-                zs.as_ptr(),
-                out.as_mut_ptr(),
-                dx.as_mut_ptr(),
-                dy.as_mut_ptr(),
-                dz.as_mut_ptr(),
-                main,
-            )
+        let main = match self.gradients() {
+            Ok(_) => n - n % GRAD_STEP,
+            Err(_) => 0,
+        };
+        if let Ok(g) = self.gradients() {
+            // SAFETY: the kernel reads `main <= n` floats from each input and writes as many
+            // to each output; the outputs are distinct `&mut` slices, so nothing aliases.
+            unsafe {
+                (g.grad_batch)(
+                    xs.as_ptr(),
+                    ys.as_ptr(),
+                    zs.as_ptr(),
+                    out.as_mut_ptr(),
+                    dx.as_mut_ptr(),
+                    dy.as_mut_ptr(),
+                    dz.as_mut_ptr(),
+                    main,
+                )
+            }
         }
-        // The last `n % 4` points, one at a time.
+        // The last `n % 4` points (or all of them, on the fallback), one at a time.
         for i in main..n {
             let (v, g) = self.eval_grad(xs[i], ys[i], zs[i]);
             out[i] = v;
@@ -459,10 +536,13 @@ impl JitFunction {
     /// The value and gradient at one point in `f64`, for optimisers (transcendentals call
     /// `libm`, like the interpreter).
     pub fn eval_grad_f64(&self, p: [f64; 3]) -> (f64, [f64; 3]) {
+        let Ok(k) = self.gradients() else {
+            return self.tape.eval_grad(p);
+        };
         let mut g = [0.0f64; 3];
         // SAFETY: the kernel writes three doubles to the pointer, which `g` provides, and
         // calls only the pure `libm` wrappers of this module.
-        let v = unsafe { (self.grad_f64)(p[0], p[1], p[2], g.as_mut_ptr()) };
+        let v = unsafe { (k.grad_f64)(p[0], p[1], p[2], g.as_mut_ptr()) };
         (v, g)
     }
 }
@@ -471,6 +551,26 @@ impl JitFunction {
 mod tests {
     use super::*;
     use crate::ir::{Axis, TapeOp, UnaryOp};
+
+    #[test]
+    fn gradient_kernels_are_compiled_on_first_use() {
+        let tape = Tape {
+            ops: vec![TapeOp::Input(Axis::X), TapeOp::Unary(UnaryOp::Sin, 0)],
+        };
+        let f = JitFunction::new(&tape).expect("compiles");
+        assert!(f.gradients.get().is_none());
+        assert!((f.eval(0.5, 0.0, 0.0) - 0.5f32.sin()).abs() < 1e-7);
+        assert!(
+            f.gradients.get().is_none(),
+            "values need no gradient kernels"
+        );
+        let (v, g) = f.eval_grad(0.5, 0.0, 0.0);
+        assert!(f.gradients.get().is_some_and(|g| g.is_ok()));
+        assert!((v - 0.5f32.sin()).abs() < 1e-7 && (g[0] - 0.5f32.cos()).abs() < 1e-6);
+        assert_eq!(f.compile_gradients(), Ok(()));
+        let (v, g) = f.eval_grad_f64([0.5, 0.0, 0.0]);
+        assert!((v - 0.5f64.sin()).abs() < 1e-15 && (g[0] - 0.5f64.cos()).abs() < 1e-15);
+    }
 
     /// W^X: the page holding the generated code is executable and not writable.
     #[test]

@@ -25,7 +25,7 @@ pub struct Args {
     /// The box the points fill, `x0,y0,z0,x1,y1,z1` (default: the shape's bounds).
     #[arg(long, value_name = "BOX", allow_hyphen_values = true)]
     bounds: Option<String>,
-    /// `human` or `json` (keys `compile_ms`, `scalar_mpts`, `batch_mpts`, `grad_mpts`, `interp_mpts`).
+    /// `human` or `json` (keys `compile_ms`, `grad_compile_ms`, `scalar_mpts`, `batch_mpts`, `grad_mpts`, `interp_mpts`).
     #[arg(long, value_enum, default_value_t = Format::Human)]
     format: Format,
 }
@@ -38,6 +38,7 @@ struct Results {
     tape_len: usize,
     compile_ms: f64,
     jit_ms: f64,
+    grad_compile_ms: f64,
     scalar_mpts: f64,
     batch_mpts: f64,
     grad_mpts: f64,
@@ -69,6 +70,11 @@ pub fn run(args: Args) -> anyhow::Result<Status> {
     let jit_start = Instant::now();
     let jit = JitFunction::new(&shape.tape).context("compiling to native code")?;
     let jit_ms = jit_start.elapsed().as_secs_f64() * 1e3;
+    // The gradient kernels are compiled on first use; time them on their own.
+    let grad_start = Instant::now();
+    jit.compile_gradients()
+        .context("compiling the gradient kernels")?;
+    let grad_compile_ms = grad_start.elapsed().as_secs_f64() * 1e3;
 
     // A grid over [-1.5, 1.5]^3 scaled to the shape's bounds when they are known.
     let given = args
@@ -171,6 +177,7 @@ pub fn run(args: Args) -> anyhow::Result<Status> {
         tape_len: shape.tape.len(),
         compile_ms: front_ms + jit_ms,
         jit_ms,
+        grad_compile_ms,
         scalar_mpts: mpts(n, scalar_s),
         batch_mpts: mpts(n, batch_s),
         grad_mpts: mpts(n, grad_s),
@@ -185,8 +192,12 @@ pub fn run(args: Args) -> anyhow::Result<Status> {
                 r.file, r.tape_len, r.points, r.threads
             );
             println!(
-                "  compile      {:>10.3} ms  (parse + evaluate + optimise + JIT; JIT alone {:.3} ms)",
+                "  compile      {:>10.3} ms  (parse + evaluate + optimise + JIT of the value kernels; JIT alone {:.3} ms)",
                 r.compile_ms, r.jit_ms
+            );
+            println!(
+                "  + gradients  {:>10.3} ms  (JIT of the gradient kernels, on first use)",
+                r.grad_compile_ms
             );
             println!("  scalar       {:>10.1} Mpts/s", r.scalar_mpts);
             println!("  batch (SIMD) {:>10.1} Mpts/s", r.batch_mpts);
