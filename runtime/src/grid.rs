@@ -175,9 +175,25 @@ impl Grid {
             return;
         }
         let r2 = radius_m * radius_m;
-        let reach = (radius_m * self.inv_cell).ceil() as i64;
+        let reach = (radius_m * self.inv_cell).ceil().min(MAX_CELL) as i64;
         let c = cell_of(p, self.inv_cell);
         let span = |a: usize| (c[a] - reach).max(self.lo[a])..=(c[a] + reach).min(self.hi[a]);
+        let cells: f64 = (0..3)
+            .map(|a| {
+                let r = span(a);
+                (r.end() - r.start() + 1).max(0) as f64
+            })
+            .product();
+        if cells > (8 * self.order.len() + 4096) as f64 {
+            // More cells to visit than points: scan the points instead.
+            for &j in &self.order {
+                let d2 = dist2(points[j as usize], p);
+                if d2 <= r2 {
+                    f(j as usize, d2);
+                }
+            }
+            return;
+        }
         for x in span(0) {
             for y in span(1) {
                 for z in span(2) {
@@ -341,12 +357,13 @@ fn by_distance(a: &(usize, f64), b: &(usize, f64)) -> std::cmp::Ordering {
     a.1.total_cmp(&b.1).then(a.0.cmp(&b.0))
 }
 
+/// Cell coordinates are clamped to ±2⁴⁰ so that differences of them never overflow; points
+/// farther out share the boundary cells, which only adds candidates that the exact distance
+/// tests reject.
+const MAX_CELL: f64 = (1u64 << 40) as f64;
+
 fn cell_of(p: Point, inv_cell: f64) -> [i64; 3] {
-    [
-        (p[0] * inv_cell).floor() as i64,
-        (p[1] * inv_cell).floor() as i64,
-        (p[2] * inv_cell).floor() as i64,
-    ]
+    p.map(|x| (x * inv_cell).floor().clamp(-MAX_CELL, MAX_CELL) as i64)
 }
 
 /// The squared distance between two points.
@@ -386,6 +403,27 @@ pub fn min_pair_distance(points: &[Point], cell_m: f64) -> (f64, Option<(usize, 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn absurd_and_non_finite_points_neither_panic_nor_hang() {
+        let pts = vec![
+            [0.0, 0.0, 0.0],
+            [1e102, -1e300, 0.0],
+            [f64::NAN, 0.0, 0.0],
+            [0.5, 0.0, 0.0],
+            [f64::INFINITY, 0.0, 0.0],
+        ];
+        let g = Grid::new(&pts, 0.3);
+        assert_eq!(g.nearest(&pts, pts[0], Some(0)), Some((3, 0.5)));
+        let mut seen = Vec::new();
+        g.for_each_within(&pts, [0.0; 3], 10.0, |j, _| seen.push(j));
+        seen.sort_unstable();
+        assert_eq!(seen, [0, 3]);
+        let far = g.nearest(&pts, [1e102, -1e300, 0.0], None);
+        assert_eq!(far.map(|(j, _)| j), Some(1));
+        let (d, _) = min_pair_distance(&pts, 0.3);
+        assert_eq!(d, 0.5);
+    }
     use crate::rng::Rng;
 
     fn cloud(n: usize, seed: u64) -> Vec<Point> {

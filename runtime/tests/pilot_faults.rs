@@ -150,10 +150,12 @@ fn a_drone_whose_pose_goes_stale_is_landed_and_the_rest_reform() {
     assert_safe(&b, &r);
 }
 
-/// The simulator with one drone that never reports a pose, or without a high-level commander.
+/// The simulator with one drone that never reports a pose, or whose pose jumps a billion
+/// metres away after a time, or without a high-level commander.
 struct Wrapped {
     inner: SimBackend,
     blind: Option<usize>,
+    teleport: Option<(usize, f64)>,
     high_level: bool,
 }
 
@@ -171,6 +173,12 @@ impl Backend for Wrapped {
         let mut p = self.inner.poses()?;
         if let Some(i) = self.blind {
             p[i] = None;
+        }
+        if let Some((i, from_s)) = self.teleport
+            && self.inner.now_s() >= from_s
+            && let Some(Some(s)) = p.get_mut(i)
+        {
+            s.position_m = [1e9, -1e9, 1e9];
         }
         Ok(p)
     }
@@ -199,6 +207,7 @@ fn a_drone_that_never_reports_keeps_the_swarm_on_the_ground() {
     let mut b = Wrapped {
         inner: swarm(Faults::default()),
         blind: Some(2),
+        teleport: None,
         high_level: true,
     };
     let ball = ball();
@@ -225,6 +234,7 @@ fn without_a_high_level_commander_the_pilot_climbs_and_lands_by_velocity() {
     let mut b = Wrapped {
         inner: swarm(Faults::default()),
         blind: None,
+        teleport: None,
         high_level: false,
     };
     let mut events = Vec::new();
@@ -241,6 +251,27 @@ fn without_a_high_level_commander_the_pilot_climbs_and_lands_by_velocity() {
             "land"
         ]
     );
+    assert!(landed(&b.inner), "{:?}", b.inner.sim().positions);
+    assert_safe(&b.inner, &r);
+}
+
+#[test]
+fn a_pose_that_jumps_a_billion_metres_is_a_glitch_and_the_drone_is_landed() {
+    let mut b = Wrapped {
+        inner: swarm(Faults::default()),
+        blind: None,
+        teleport: Some((5, 8.0)),
+        high_level: true,
+    };
+    let mut events = Vec::new();
+    let r = fly(&mut b, &AtomicBool::new(false), &mut events).unwrap();
+    assert_eq!(r.lost.len(), 1, "{r:?}");
+    assert_eq!(
+        (r.lost[0].drone, &r.lost[0].reason),
+        (5, &LossReason::StalePose)
+    );
+    assert!(r.shapes[0].time_to_form_s.is_some(), "{r:?}");
+    assert_eq!(r.shapes[0].drones, N - 1);
     assert!(landed(&b.inner), "{:?}", b.inner.sim().positions);
     assert_safe(&b.inner, &r);
 }

@@ -112,6 +112,10 @@ impl StopSource for StopSignal {
     }
 }
 
+/// A reported position this far outside the geofence is taken for a tracking glitch and
+/// ignored.
+pub const POSE_GLITCH_MARGIN_M: f64 = 10.0;
+
 /// Settings of a flight through a back end.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default)]
@@ -552,6 +556,14 @@ impl<'b, 'e> Pilot<'b, 'e> {
             let Some(p) = p else { continue };
             if !p.position_m.iter().all(|x| x.is_finite()) || !p.stamp_s.is_finite() {
                 continue;
+            }
+            // A pose far outside the geofence is a tracking glitch, not a position: it is
+            // ignored, so if it persists the watchdog lands the drone.
+            if let Some(fence) = self.supervisor.as_ref().and_then(|s| s.limits.geofence) {
+                let wide = fence.expanded(POSE_GLITCH_MARGIN_M);
+                if (0..3).any(|a| p.position_m[a] < wide.min[a] || p.position_m[a] > wide.max[a]) {
+                    continue;
+                }
             }
             let dt = p.stamp_s - self.stamp_s[i];
             if dt <= 1e-4 {

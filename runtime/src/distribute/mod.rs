@@ -12,7 +12,8 @@
 //!    away from neighbours closer than 1.5 `d_hex`, moved in the tangent plane and re-projected,
 //!    with a shrinking step.
 //!
-//! [`Method::Paper`] reproduces FlockGPT's pipeline as the baseline to beat.
+//! [`Method::Paper`] reproduces FlockGPT's pipeline as the baseline to beat ([`paper`]: L-BFGS
+//! projection of 1000 random points, k-means, L-BFGS on FlockGPT's combined cost).
 
 use crate::field::{Aabb, Field, Point};
 use crate::grid::{Grid, dist2};
@@ -22,6 +23,9 @@ use serde::{Deserialize, Serialize};
 use std::cmp::Ordering;
 use std::collections::BinaryHeap;
 
+mod paper;
+pub use paper::paper;
+
 /// How to place the points.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
@@ -29,7 +33,8 @@ pub enum Method {
     /// Samples, weighted sample elimination, then surface repulsion (the default).
     #[default]
     Even,
-    /// FlockGPT's pipeline: 1000 random points, projection, k-means to N, a final descent.
+    /// FlockGPT's pipeline: 1000 random points, L-BFGS projection, k-means to N, then L-BFGS
+    /// on FlockGPT's cost (surface distance, neighbour spacing, hull volume).
     Paper,
 }
 
@@ -700,62 +705,6 @@ pub fn relax(field: &dyn Field, bounds: &Aabb, pts: &mut [Point], d_m: f64, iter
             .collect();
         pts.copy_from_slice(&moved);
     }
-}
-
-/// FlockGPT's distribution pipeline, the baseline: 1000 random points in the bounds, projected
-/// to the surface, k-means (k-means++ seeding) to `n` centres, then plain gradient descent on
-/// `100 Σ|f| − 0.5 Σ nn-distance`.
-///
-/// FlockGPT also rewards convex-hull volume (`− 0.5 V(P)`) and uses L-BFGS-B with
-/// finite differences. Here the hull term is left out and descent is plain gradient descent
-/// with analytic gradients: the hull term only pushes points outward, which the `|f|` term
-/// (weight 100) cancels, and a baseline needs FlockGPT's structure, not its solver.
-pub fn paper(field: &dyn Field, bounds: &Aabb, n: usize, seed: u64) -> Vec<Point> {
-    let size = shape_size_m(bounds);
-    let mut r = Rng::new(seed);
-    let mut cloud: Vec<Point> = Vec::with_capacity(1000);
-    for _ in 0..1000 {
-        let p = [
-            r.range(bounds.min[0], bounds.max[0]),
-            r.range(bounds.min[1], bounds.max[1]),
-            r.range(bounds.min[2], bounds.max[2]),
-        ];
-        cloud.push(project(field, p, 1e-9 * size, 20, 0.25 * size).unwrap_or(p));
-    }
-    let mut centres = kmeans(&cloud, n, &mut r, 50);
-    // Final descent on a Σ|f| − b Σ nn-distance.
-    let (a, b) = (100.0, 0.5);
-    let rate = 1e-3 * size;
-    for _ in 0..100 {
-        let grid = Grid::new(&centres, 0.5 * size / (n as f64).sqrt().max(1.0));
-        let snapshot = centres.clone();
-        for (i, c) in centres.iter_mut().enumerate() {
-            let p = snapshot[i];
-            let (f, g) = field.distance_and_gradient(p);
-            let mut grad = [
-                a * f.signum() * g[0],
-                a * f.signum() * g[1],
-                a * f.signum() * g[2],
-            ];
-            if let Some((j, d)) = grid.nearest(&snapshot, p, Some(i))
-                && d > 1e-12
-            {
-                for k in 0..3 {
-                    grad[k] -= b * (p[k] - snapshot[j][k]) / d;
-                }
-            }
-            let gl = (grad[0] * grad[0] + grad[1] * grad[1] + grad[2] * grad[2]).sqrt();
-            if gl > 0.0 && gl.is_finite() {
-                // Descent with a step no larger than |f| near the surface, so the sign term
-                // does not make points oscillate across it forever.
-                let s = rate.min(f.abs().max(1e-4 * size)) / gl;
-                for k in 0..3 {
-                    c[k] -= s * grad[k];
-                }
-            }
-        }
-    }
-    centres
 }
 
 fn kmeans(data: &[Point], k: usize, r: &mut Rng, iterations: usize) -> Vec<Point> {
