@@ -341,8 +341,7 @@ pub fn distribute(
 /// swarms are cheap to refine and the most sensitive to an unlucky start.
 fn candidates(n: usize) -> usize {
     match n {
-        0..=300 => 6,
-        301..=2000 => 2,
+        0..=300 => 4,
         _ => 1,
     }
 }
@@ -388,7 +387,7 @@ fn even(
         // pairs closer than 0.9 d lifts nn_min/d_hex by about 0.03-0.08 (sphere 0.90, box
         // 0.84), and the max-min pass lifts it further around corners and edges.
         spread(field, bounds, &mut pts, d, 20, 0.9);
-        maximin(field, bounds, &mut pts, d, 60);
+        maximin(field, bounds, &mut pts, d, 30);
         pts
     };
     let runs: Vec<Vec<Point>> = (0..candidates(n)).into_par_iter().map(refine).collect();
@@ -403,6 +402,10 @@ fn even(
         .map(|(_, p)| p)
         .unwrap_or_default()
 }
+
+/// [`maximin`] works on the points whose nearest neighbour is within this factor of the
+/// closest pair's distance.
+const FOCUS: f64 = 1.15;
 
 /// Greedy max-min refinement: in each sweep, visits the points from the most crowded up and
 /// moves each away from its neighbours along the surface, keeping the move only if it leaves
@@ -425,7 +428,8 @@ pub fn maximin(field: &dyn Field, bounds: &Aabb, pts: &mut [Point], d_m: f64, sw
         // The grid holds the sweep's starting positions; a point moves at most `max_move`
         // per sweep, so searching `reach + max_move` around the current position finds every
         // current neighbour within `reach`.
-        let grid = Grid::new(pts, d_m);
+        // Cells as large as the search radius: a query visits 27 cells.
+        let grid = Grid::new(pts, reach + max_move);
         let nearest = |pts: &[Point], i: usize, p: Point| -> Option<(usize, f64)> {
             let mut best: Option<(usize, f64)> = None;
             grid.for_each_within(pts, p, reach + max_move, |j, d2| {
@@ -443,6 +447,9 @@ pub fn maximin(field: &dyn Field, bounds: &Aabb, pts: &mut [Point], d_m: f64, sw
             break;
         }
         order.sort_by(|a, b| a.0.total_cmp(&b.0));
+        // Only the points near the closest pair decide the minimum: work on those.
+        let focus = FOCUS * order[0].0;
+        order.retain(|(r, _)| *r <= focus);
         let mut moved = 0usize;
         for &(_, i) in &order {
             let p = pts[i];
@@ -980,7 +987,7 @@ pub(crate) mod tests {
     #[test]
     fn a_tilted_tetrahedron_is_as_even_as_an_upright_one() {
         // Turned 0.3 rad about x, so no face lines up with the sampling grid; 0.72 before
-        // shell-only sampling, the max-min pass and the best-of-six start.
+        // shell-only sampling, the max-min pass and the best-of-four start.
         let t = tetrahedron([0.0, 0.0, 0.0], 0.5);
         let (c, s) = (0.3f64.cos(), 0.3f64.sin());
         let f = FnField(move |p: Point| {
