@@ -593,6 +593,31 @@ impl Runner<'_> {
     }
 }
 
+/// `n` goals spread on `shape` at the options' goal spacing; fails for a shape below the floor
+/// or one that cannot hold `n` goals that far apart.
+pub(crate) fn plan_shape(
+    shape: &ShapeSpec<'_>,
+    n: usize,
+    options: &FlyOptions,
+) -> Result<Vec<Point>, FlyError> {
+    if shape.bounds.min[2] < 0.0 {
+        return Err(FlyError::BelowFloor {
+            shape: shape.name.to_string(),
+            min_z_m: shape.bounds.min[2],
+        });
+    }
+    let opts = DistributeOptions {
+        min_spacing_m: Some(options.goal_spacing_m()),
+        ..options.distribute.clone()
+    };
+    distribute(shape.field, &shape.bounds, n, &opts)
+        .map(|d| d.points)
+        .map_err(|source| FlyError::Distribute {
+            shape: shape.name.to_string(),
+            source,
+        })
+}
+
 /// The controller parameters with an arena and the supervisor's limits for a flight from
 /// `ground` through `shapes`: the arena holds the ground positions, the climb to
 /// `altitude_m` and every shape with a margin of at least 1 m (more for larger shill offsets),
@@ -653,27 +678,11 @@ pub fn fly(
     let spacing = options
         .takeoff_spacing_m
         .unwrap_or(2.0 * cp.safety_distance_m);
-    let min_goal_spacing = options.goal_spacing_m();
     // Plan every shape first so a bad one fails before anything flies.
-    let mut targets = Vec::with_capacity(shapes.len());
-    for s in shapes {
-        if s.bounds.min[2] < 0.0 {
-            return Err(FlyError::BelowFloor {
-                shape: s.name.to_string(),
-                min_z_m: s.bounds.min[2],
-            });
-        }
-        let opts = DistributeOptions {
-            min_spacing_m: Some(min_goal_spacing),
-            ..options.distribute.clone()
-        };
-        let d =
-            distribute(s.field, &s.bounds, n, &opts).map_err(|source| FlyError::Distribute {
-                shape: s.name.to_string(),
-                source,
-            })?;
-        targets.push(d.points);
-    }
+    let targets = shapes
+        .iter()
+        .map(|s| plan_shape(s, n, options))
+        .collect::<Result<Vec<_>, _>>()?;
     let ground = match &options.start_positions_m {
         Some(points) => {
             check_start(points, n, cp.safety_distance_m)?;

@@ -42,10 +42,11 @@
 use super::{Backend, BackendError, PoseSample, Setpoint};
 use crate::assign::{AssignError, assign};
 use crate::control::{ControlParams, Controller};
-use crate::distribute::{DistributeError, DistributeOptions, distribute};
 use crate::field::Point;
 use crate::grid::{Grid, dist2};
-use crate::mission::{FlyError, FlyOptions, ShapeSpec, arena_and_limits, check_options};
+use crate::mission::{
+    FlyError, FlyOptions, ShapeSpec, arena_and_limits, check_options, plan_shape,
+};
 use crate::safety::{SafetyStats, Supervisor};
 use serde::{Deserialize, Serialize};
 use std::collections::HashSet;
@@ -380,18 +381,10 @@ pub fn fly_with_guidance(
     let mut pilot = Pilot::new(backend, options, events);
     let start = pilot.wait_for_poses()?;
     // Plan every shape before anything flies, so a bad one fails on the ground.
-    let spacing = options.fly.goal_spacing_m();
-    let mut targets = Vec::with_capacity(shapes.len());
-    for s in shapes {
-        if s.bounds.min[2] < 0.0 {
-            return Err(FlyError::BelowFloor {
-                shape: s.name.to_string(),
-                min_z_m: s.bounds.min[2],
-            }
-            .into());
-        }
-        targets.push(plan(s, n, spacing, &options.fly.distribute)?);
-    }
+    let targets = shapes
+        .iter()
+        .map(|s| plan_shape(s, n, &options.fly))
+        .collect::<Result<Vec<_>, _>>()?;
     let altitude = options.fly.takeoff_altitude_m;
     let (control, limits) = arena_and_limits(&options.fly.control, &start, shapes, altitude);
     pilot.supervisor = Some(Supervisor::new(limits));
@@ -423,24 +416,6 @@ fn check_pilot_options(o: &PilotOptions) -> Result<(), FlyError> {
         return bad("takeoff/land duration", "between 0.1 and 60 seconds");
     }
     Ok(())
-}
-
-fn plan(
-    shape: &ShapeSpec<'_>,
-    n: usize,
-    spacing_m: f64,
-    options: &DistributeOptions,
-) -> Result<Vec<Point>, FlyError> {
-    let opts = DistributeOptions {
-        min_spacing_m: Some(spacing_m),
-        ..options.clone()
-    };
-    distribute(shape.field, &shape.bounds, n, &opts)
-        .map(|d| d.points)
-        .map_err(|source: DistributeError| FlyError::Distribute {
-            shape: shape.name.to_string(),
-            source,
-        })
 }
 
 /// What a phase's goals are, so they can be rebuilt when a drone drops out.
@@ -739,13 +714,7 @@ impl<'b, 'e> Pilot<'b, 'e> {
         if targets.len() == self.active.len() {
             self.assign_to(targets)
         } else {
-            let spacing = self.options.fly.goal_spacing_m();
-            let fresh = plan(
-                shape,
-                self.active.len(),
-                spacing,
-                &self.options.fly.distribute,
-            )?;
+            let fresh = plan_shape(shape, self.active.len(), &self.options.fly)?;
             self.assign_to(&fresh)
         }
     }
@@ -773,13 +742,7 @@ impl<'b, 'e> Pilot<'b, 'e> {
                 self.set_goals(kept);
             }
             Goals::Shape(shape) => {
-                let spacing = self.options.fly.goal_spacing_m();
-                let targets = plan(
-                    shape,
-                    self.active.len(),
-                    spacing,
-                    &self.options.fly.distribute,
-                )?;
+                let targets = plan_shape(shape, self.active.len(), &self.options.fly)?;
                 let goals = self.assign_to(&targets)?;
                 self.set_goals(goals);
             }
