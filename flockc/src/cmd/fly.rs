@@ -57,8 +57,6 @@ pub struct Args {
     /// floor, seeded) or a CSV file of `x,y,z` per line (one line per drone).
     #[arg(long, value_name = "grid|random|FILE.csv", default_value = "grid")]
     from: String,
-    #[command(flatten)]
-    backend: super::live::BackendArgs,
     /// The controller (default `flock`, or the one in `--params`).
     #[arg(long, value_enum)]
     controller: Option<Controller>,
@@ -96,6 +94,9 @@ pub struct Args {
     /// Bounds `x0,y0,z0,x1,y1,z1` for every shape instead of the computed ones.
     #[arg(long, value_name = "BOX", allow_hyphen_values = true)]
     bounds: Option<String>,
+    // Last: its options go under their own help heading.
+    #[command(flatten)]
+    backend: super::live::BackendArgs,
 }
 
 fn parse_point(text: &str, flag: &str) -> anyhow::Result<Point> {
