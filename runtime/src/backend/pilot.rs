@@ -618,7 +618,11 @@ impl<'b, 'e> Pilot<'b, 'e> {
                 }
             }
         }
-        self.streaming.iter_mut().for_each(|s| *s = true);
+        // Only flying drones stream (a drone dropped during the take-off stays idle), so
+        // `streaming[i]` implies that `i` is active.
+        for &i in &self.active {
+            self.streaming[i] = true;
+        }
         let lifted: Vec<Point> = self.active.iter().map(|&i| above_start[i]).collect();
         self.set_goals(lifted);
         if self
@@ -972,7 +976,7 @@ impl<'b, 'e> Pilot<'b, 'e> {
         }
         (0..n)
             .map(|i| {
-                if self.streaming[i] && self.active.contains(&i) {
+                if self.streaming[i] {
                     let v = full[i];
                     // The supervisor already guarantees this; a setpoint is never non-finite.
                     Setpoint::Velocity(if v.iter().all(|x| x.is_finite()) {
