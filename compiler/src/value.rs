@@ -73,7 +73,7 @@ pub struct Closure {
 /// The body of a [`Closure`].
 pub enum FuncBody {
     /// A `def` body.
-    Block(Rc<Vec<Stmt>>),
+    Block(std::sync::Arc<Vec<Stmt>>),
     /// A lambda's expression.
     Expr(Rc<flock_grammar::ast::Expr>),
 }

@@ -13,7 +13,7 @@
 mod shapes;
 
 use flock_compiler::ir::{Axis, BinaryOp, Graph, Tape, TapeOp, UnaryOp, eval_binary, eval_unary};
-use flock_compiler::jit::{JitError, JitFunction};
+use flock_compiler::jit::{JitError, JitFunction, Tiers};
 use proptest::prelude::*;
 
 const UNARY: [UnaryOp; 17] = [
@@ -61,6 +61,17 @@ fn jit(tape: &Tape) -> JitFunction {
     }
 }
 
+/// The quick tier on its own and the optimised tier, to check both.
+fn both_tiers(tape: &Tape) -> [JitFunction; 2] {
+    [Tiers::QuickOnly, Tiers::Blocking].map(|tiers| match JitFunction::with_tiers(tape, tiers) {
+        Ok(f) => {
+            assert_eq!(f.is_optimized(), tiers == Tiers::Blocking);
+            f
+        }
+        Err(e) => panic!("compiling ({tiers:?})\n{tape}failed: {e}"),
+    })
+}
+
 fn unary_tape(op: UnaryOp) -> Tape {
     Tape {
         ops: vec![TapeOp::Input(Axis::X), TapeOp::Unary(op, 0)],
@@ -106,7 +117,13 @@ fn close(got: f64, want: f64, rel: f64, abs: f64) -> bool {
 /// Checks every kernel at `points` against the interpreter: values within `rel`/`abs`,
 /// gradients within `grad_rel`/`grad_abs`; batch kernels bit-identical to the scalar ones.
 fn check(tape: &Tape, points: &[[f32; 3]], rel: f64, abs: f64, grad_rel: f64, grad_abs: f64) {
-    let f = jit(tape);
+    for f in both_tiers(tape) {
+        check_one(&f, tape, points, [rel, abs, grad_rel, grad_abs]);
+    }
+}
+
+fn check_one(f: &JitFunction, tape: &Tape, points: &[[f32; 3]], tolerances: [f64; 4]) {
+    let [rel, abs, grad_rel, grad_abs] = tolerances;
     let n = points.len();
     let [xs, ys, zs] = [0, 1, 2].map(|k| points.iter().map(|p| p[k]).collect::<Vec<f32>>());
     let mut out = vec![0.0; n];
@@ -540,7 +557,12 @@ fn jit_function_is_send_and_sync() {
 #[test]
 fn batch_handles_every_tail_length() {
     let tape = shapes::csg();
-    let f = jit(&tape);
+    for f in both_tiers(&tape) {
+        tail_lengths(&f);
+    }
+}
+
+fn tail_lengths(f: &JitFunction) {
     for n in 0..40 {
         let pts = random_points(n as u64 + 1, n, -1.5, 1.5);
         let [xs, ys, zs] = [0, 1, 2].map(|k| pts.iter().map(|p| p[k]).collect::<Vec<f32>>());
@@ -696,11 +718,14 @@ proptest! {
         tape in exact_tape(),
         pts in prop::collection::vec(prop::array::uniform3(-3.0f32..3.0), 1..12),
     ) {
-        let f = jit(&tape);
+        let [quick, f] = both_tiers(&tape);
         let [xs, ys, zs] = [0, 1, 2].map(|k| pts.iter().map(|p| p[k]).collect::<Vec<f32>>());
         let mut out = vec![0.0; pts.len()];
         f.eval_batch(&xs, &ys, &zs, &mut out);
+        let mut quick_out = vec![0.0; pts.len()];
+        quick.eval_batch(&xs, &ys, &zs, &mut quick_out);
         for (i, p) in pts.iter().enumerate() {
+            prop_assert!(same(quick_out[i], out[i]), "tiers at {:?}: quick {}, optimised {}\n{}", p, quick_out[i], out[i], tape);
             let want = eval_f32(&tape, *p);
             let got = f.eval(p[0], p[1], p[2]);
             prop_assert!(same(got, want), "at {:?}: jit {}, f32 reference {}\n{}", p, got, want, tape);

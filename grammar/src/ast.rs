@@ -194,8 +194,8 @@ pub struct FuncDef {
     pub name: Ident,
     /// The parameters in order.
     pub params: Vec<Param>,
-    /// The body.
-    pub body: Vec<Stmt>,
+    /// The body, shared: the evaluator's closures point at it rather than copy it.
+    pub body: std::sync::Arc<Vec<Stmt>>,
     /// Decorators, outermost first (`@op3`).
     pub decorators: Vec<Expr>,
 }

@@ -64,3 +64,31 @@ pub struct SyntaxError {
 pub fn format_source(source: &str) -> Option<String> {
     parse(source).ok().map(|p| format_program(&p))
 }
+
+#[cfg(test)]
+mod tests {
+    use super::parse;
+
+    /// Every Python keyword is reserved (`as` was once matched before `assert` and `async`,
+    /// which then passed as names); names that merely start with one are not.
+    #[test]
+    fn keywords_are_not_names() {
+        for kw in [
+            "and", "as", "assert", "async", "await", "break", "class", "continue", "def", "del",
+            "elif", "else", "except", "finally", "for", "from", "global", "if", "import", "in",
+            "is", "lambda", "nonlocal", "not", "or", "pass", "raise", "return", "try", "while",
+            "with", "yield", "False", "None", "True",
+        ] {
+            assert!(
+                parse(&format!("{kw} = 1\n")).is_err(),
+                "`{kw}` taken as a name"
+            );
+            for name in [format!("{kw}x"), format!("{kw}_1"), format!("x{kw}")] {
+                assert!(
+                    parse(&format!("{name} = 1\n")).is_ok(),
+                    "`{name}` is a name, not the keyword `{kw}`"
+                );
+            }
+        }
+    }
+}

@@ -237,7 +237,7 @@ fn nest(
                             kind: StmtKind::Def(FuncDef {
                                 name: name.clone(),
                                 params: params.clone(),
-                                body: block,
+                                body: std::sync::Arc::new(block),
                                 decorators: std::mem::take(&mut decorators),
                             }),
                             span,

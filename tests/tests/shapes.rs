@@ -141,3 +141,97 @@ fn library_shapes() {
         insta::assert_snapshot!(format!("shape_{name}"), describe(name, source));
     }
 }
+
+/// Every library shape compiled to native code (both tiers) agrees with the reference
+/// interpreter on a grid over its bounds and on random points. The native kernels compute in
+/// f32, so: the tiers agree exactly; values within 1e-5 m (plus 1e-6 relative) at 95 % of the
+/// points and within 1e-3 m everywhere (the square root of a squared distance that cancels to
+/// a few f32 ulps, as on the axis of a cone, is off by up to size x sqrt(eps) = 3 m x 2.4e-4;
+/// checked to be f32 rounding, op by op); gradients within 1e-3 except at the few points that
+/// sit on a crease, where `min`/`max` may pick the other side in f32 (at most 2 % of the
+/// random points).
+#[test]
+fn library_shapes_compile_to_code_that_matches_the_interpreter() {
+    use flock_compiler::jit::{JitFunction, Tiers};
+    let mut rng = 0x9e37_79b9_7f4a_7c15u64;
+    let mut next = move || {
+        rng ^= rng << 13;
+        rng ^= rng >> 7;
+        rng ^= rng << 17;
+        (rng >> 40) as f64 / (1u64 << 24) as f64
+    };
+    for (name, source) in flock_stdlib::SHAPES {
+        let shape = flock_stdlib::compile(source, name)
+            .unwrap_or_else(|d| panic!("{name} does not compile: {d:?}"));
+        let Bounds::Finite { min, max } =
+            shape_bounds(&shape.tape, [-40.0, -40.0, -10.0], [40.0, 40.0, 40.0])
+        else {
+            panic!("{name}: not bounded");
+        };
+        let mut points = Vec::new();
+        let side = 7;
+        for i in 0..side {
+            for j in 0..side {
+                for k in 0..side {
+                    let t = |v: usize, a: usize| min[a] + (max[a] - min[a]) * v as f64 / 6.0;
+                    points.push([t(i, 0), t(j, 1), t(k, 2)]);
+                }
+            }
+        }
+        for _ in 0..300 {
+            points.push([0, 1, 2].map(|a| min[a] + (max[a] - min[a]) * next()));
+        }
+        let p32: Vec<[f32; 3]> = points.iter().map(|p| p.map(|c| c as f32)).collect();
+        let [xs, ys, zs] = [0, 1, 2].map(|a| p32.iter().map(|p| p[a]).collect::<Vec<f32>>());
+        let [quick, optimised] = [Tiers::QuickOnly, Tiers::Blocking].map(|tiers| {
+            JitFunction::with_tiers(&shape.tape, tiers)
+                .unwrap_or_else(|e| panic!("{name} ({tiers:?}): {e}"))
+        });
+        assert!(optimised.is_optimized(), "{name}");
+        let mut q = vec![0.0; p32.len()];
+        let mut o = vec![0.0; p32.len()];
+        quick.eval_batch(&xs, &ys, &zs, &mut q);
+        optimised.eval_batch(&xs, &ys, &zs, &mut o);
+        let mut crease = 0;
+        let mut loose = 0;
+        for (i, p) in p32.iter().enumerate() {
+            assert!(
+                q[i] == o[i] || (q[i].is_nan() && o[i].is_nan()),
+                "{name} at {p:?}: quick tier {}, optimised {}",
+                q[i],
+                o[i]
+            );
+            let exact = p.map(f64::from);
+            let want = shape.tape.eval(exact);
+            let got = f64::from(o[i]);
+            assert!(
+                (got - want).abs() <= 1e-3,
+                "{name} at {p:?}: native {got}, interpreter {want}"
+            );
+            if (got - want).abs() > 1e-5 + 1e-6 * want.abs() {
+                loose += 1;
+            }
+            let (v, g) = optimised.eval_grad(p[0], p[1], p[2]);
+            assert_eq!(v, o[i], "{name} at {p:?}: the gradient kernel's value");
+            let (_, want_g) = shape.tape.eval_grad(exact);
+            // Grid points sit on symmetry planes, exact ties of `min`/`max` whose side f32
+            // and f64 may choose differently; gradients are compared at the random points.
+            let random = i >= side * side * side;
+            if random
+                && (0..3)
+                    .any(|a| (f64::from(g[a]) - want_g[a]).abs() > 1e-3 * want_g[a].abs().max(1.0))
+            {
+                crease += 1;
+            }
+        }
+        assert!(
+            loose * 20 <= points.len(),
+            "{name}: {loose} of {} values differ from the interpreter's by more than 1e-5",
+            points.len()
+        );
+        assert!(
+            crease * 50 <= 300,
+            "{name}: gradients differ from the interpreter's at {crease} of 300 random points"
+        );
+    }
+}

@@ -469,7 +469,7 @@ impl Interp {
                 let closure = self.make_closure(
                     &def.name.name,
                     &def.params,
-                    FuncBody::Block(Rc::new(def.body.clone())),
+                    FuncBody::Block(std::sync::Arc::clone(&def.body)),
                     scope,
                     stmt.span,
                 )?;

@@ -1,10 +1,17 @@
 //! Native code for a [`Tape`](crate::ir::Tape), generated with Cranelift.
 //!
-//! [`JitFunction::new`] compiles a tape into four kernels: a single-point `f32` evaluator and a
-//! batch `f32` evaluator over structure-of-arrays inputs (SIMD `f32x4`, four vectors in flight
-//! per loop iteration) at once, and, on first use, a forward-mode gradient over `f32x4` dual
-//! numbers (used for one point or many) and an `f64` value-and-gradient kernel for optimisers. [`compile_object`] writes the same code ahead of time as a relocatable object
-//! file with C entry points (see [`c_header`]); [`clif_text`] shows the Cranelift IR.
+//! [`JitFunction::new`] compiles a tape in two tiers. The **quick** tier is one batch kernel
+//! over structure-of-arrays inputs, one `f32x4` vector per loop iteration, compiled with
+//! Cranelift's single-pass register allocator: it is callable within a few milliseconds, and
+//! single points run through it too. The **optimised** tier, compiled at once on a background
+//! thread and swapped in when ready, is a single-point kernel and a batch kernel with four
+//! vectors in flight per iteration, register-allocated by the backtracking allocator (about
+//! 1.4x the quick kernel's throughput on small shapes, up to 2.5x on large ones). Both tiers
+//! emit the same operations per lane, so they return the same values: when the swap happens is
+//! unobservable. On first use come a forward-mode gradient over `f32x4` dual numbers (used for
+//! one point or many) and an `f64` value-and-gradient kernel for optimisers.
+//! [`compile_object`] writes the optimised code ahead of time as a relocatable object file
+//! with C entry points (see [`c_header`]); [`clif_text`] shows the Cranelift IR.
 //!
 //! ```
 //! use flock_compiler::ir::{Axis, BinaryOp, Graph, UnaryOp};
@@ -65,7 +72,8 @@ mod math;
 mod object;
 
 use std::mem::ManuallyDrop;
-use std::sync::OnceLock;
+use std::sync::mpsc::{self, Sender};
+use std::sync::{Arc, Condvar, Mutex, OnceLock, Weak};
 
 use cranelift_codegen::ir::UserFuncName;
 use cranelift_codegen::isa::OwnedTargetIsa;
@@ -79,10 +87,12 @@ use lower::{Kernel, Libm, Target};
 
 pub use object::{c_header, clif_text, compile_object};
 
-/// Vectors of four lanes evaluated per iteration of the batch loop.
+/// Vectors of four lanes evaluated per iteration of the optimised batch loop.
 const UNROLL: usize = 4;
-/// Points per iteration of the value batch kernel.
+/// Points per iteration of the optimised value batch kernel.
 const STEP: usize = 4 * UNROLL;
+/// Points per iteration of the quick batch kernel (one vector).
+const QUICK_STEP: usize = 4;
 /// Points per iteration of the gradient batch kernel (one vector of duals).
 const GRAD_STEP: usize = 4;
 
@@ -139,7 +149,8 @@ type GradF64Fn = unsafe extern "C" fn(f64, f64, f64, *mut f64) -> f64;
 /// A tape compiled to native code for this machine.
 ///
 /// All kernels are pure functions of their arguments, so one `JitFunction` can be shared by
-/// any number of threads. The code is freed when it is dropped.
+/// any number of threads. The code is freed when it is dropped. See the [module
+/// docs](self) for the two tiers: results never depend on which one runs.
 ///
 /// ```
 /// use flock_compiler::ir::{Axis, BinaryOp, Graph, UnaryOp};
@@ -159,15 +170,116 @@ type GradF64Fn = unsafe extern "C" fn(f64, f64, f64, *mut f64) -> f64;
 /// let mut out = vec![0.0; 37];
 /// f.eval_batch(&xs, &xs, &xs, &mut out);
 /// assert_eq!(out[36], 35.0);
+///
+/// // Benchmarks wait for the optimised tier; nothing else needs to.
+/// f.wait_optimized()?;
+/// assert!(f.is_optimized());
+/// assert_eq!(f.eval(-3.0, 7.0, 7.0), 2.0);
 /// # Ok::<(), flock_compiler::jit::JitError>(())
 /// ```
 pub struct JitFunction {
-    _value: CodeModule,
+    quick: Quick,
+    /// Filled in by the background compiler; `None` for [`Tiers::QuickOnly`].
+    optimized: Option<Arc<OptimizedSlot>>,
+    /// Kept for the gradient kernels, compiled on first use, and the fallback if they fail.
+    tape: Arc<Tape>,
+    gradients: OnceLock<Result<Gradients, JitError>>,
+}
+
+/// Which tiers [`JitFunction::with_tiers`] compiles, and when.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+#[non_exhaustive]
+pub enum Tiers {
+    /// The quick kernel now, the optimised kernels on a background thread (what
+    /// [`JitFunction::new`] does).
+    #[default]
+    Background,
+    /// Both now: returns once the optimised kernels are in place (or failed to compile).
+    Blocking,
+    /// The quick kernel only (to compare the tiers, or to measure the quick one).
+    QuickOnly,
+}
+
+/// The quick tier: one batch kernel, one vector per iteration.
+struct Quick {
+    _code: CodeModule,
+    batch: BatchFn,
+}
+
+/// The optimised tier.
+struct Optimized {
+    _code: CodeModule,
     scalar: ScalarFn,
     batch: BatchFn,
-    /// Kept for the gradient kernels, compiled on first use, and the fallback if they fail.
-    tape: Tape,
-    gradients: OnceLock<Result<Gradients, JitError>>,
+}
+
+/// Where the background compiler leaves the optimised kernels.
+struct OptimizedSlot {
+    kernels: OnceLock<Result<Optimized, JitError>>,
+    done: Mutex<bool>,
+    filled: Condvar,
+}
+
+impl OptimizedSlot {
+    fn new() -> Self {
+        OptimizedSlot {
+            kernels: OnceLock::new(),
+            done: Mutex::new(false),
+            filled: Condvar::new(),
+        }
+    }
+
+    fn fill(&self, kernels: Result<Optimized, JitError>) {
+        let _ = self.kernels.set(kernels);
+        let mut done = self.done.lock().unwrap_or_else(|e| e.into_inner());
+        *done = true;
+        self.filled.notify_all();
+    }
+
+    /// The kernels, if they are ready and compiled.
+    fn ready(&self) -> Option<&Optimized> {
+        self.kernels.get().and_then(|k| k.as_ref().ok())
+    }
+
+    fn wait(&self) -> &Result<Optimized, JitError> {
+        let mut done = self.done.lock().unwrap_or_else(|e| e.into_inner());
+        loop {
+            if let Some(kernels) = self.kernels.get() {
+                return kernels;
+            }
+            // Not yet filled (`done` is set only after `kernels`, under the lock).
+            debug_assert!(!*done);
+            done = self.filled.wait(done).unwrap_or_else(|e| e.into_inner());
+        }
+    }
+}
+
+/// A request to the background compiler. The slot is weak: a function dropped before its
+/// turn costs nothing (property tests compile thousands).
+struct Job {
+    tape: Arc<Tape>,
+    slot: Weak<OptimizedSlot>,
+}
+
+/// The one background compiler thread, started on first use; `None` if it could not be.
+fn background_compiler() -> Option<&'static Mutex<Sender<Job>>> {
+    static WORKER: OnceLock<Option<Mutex<Sender<Job>>>> = OnceLock::new();
+    WORKER
+        .get_or_init(|| {
+            let (tx, rx) = mpsc::channel::<Job>();
+            std::thread::Builder::new()
+                .name("flock-jit".into())
+                .spawn(move || {
+                    for job in rx {
+                        if let Some(slot) = job.slot.upgrade() {
+                            slot.fill(compile_optimized(&job.tape));
+                        }
+                    }
+                })
+                .ok()
+                .map(|_| Mutex::new(tx))
+        })
+        .as_ref()
 }
 
 /// The gradient kernels, compiled by [`JitFunction::compile_gradients`] or on first use.
@@ -190,14 +302,16 @@ unsafe impl Sync for CodeModule {}
 impl Drop for CodeModule {
     fn drop(&mut self) {
         // SAFETY: the module is taken exactly once, here; the function pointers into its code
-        // live only in the struct that owns this module (`JitFunction` or `Gradients`), which
-        // is being dropped, so no call is running and none can follow.
+        // live only in the struct that owns this module (`Quick`, `Optimized` or `Gradients`)
+        // and are copied out only for calls made through a borrow of it; it is being
+        // dropped, so no call is running and none can follow.
         unsafe { ManuallyDrop::take(&mut self.0).free_memory() }
     }
 }
 
-// SAFETY: the function pointers are to pure code in a `CodeModule` the struct owns (see
-// `CodeModule`'s `Send`/`Sync`); the tape and the `OnceLock` are `Send + Sync` themselves.
+// SAFETY: the function pointers are to pure code in `CodeModule`s the struct owns, directly or
+// through the shared slot (see `CodeModule`'s `Send`/`Sync`); the tape, the locks and the
+// `OnceLock`s are `Send + Sync` themselves.
 unsafe impl Send for JitFunction {}
 // SAFETY: as for `Send`.
 unsafe impl Sync for JitFunction {}
@@ -206,18 +320,47 @@ impl std::fmt::Debug for JitFunction {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("JitFunction")
             .field("tape_len", &self.tape.ops.len())
+            .field("optimized", &self.is_optimized())
             .field("gradients_compiled", &self.gradients.get().is_some())
             .finish_non_exhaustive()
     }
 }
 
-/// The host ISA with Flock's settings, built once per process.
-fn host_isa() -> Result<OwnedTargetIsa, JitError> {
-    static ISA: OnceLock<Result<OwnedTargetIsa, JitError>> = OnceLock::new();
-    ISA.get_or_init(|| {
+/// Which register allocator an ISA uses.
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum Regalloc {
+    /// Linear time, more spills: the quick tier.
+    SinglePass,
+    /// Better code, super-linear time: the optimised tier and the gradients.
+    Backtracking,
+}
+
+/// The host ISA with Flock's settings, built once per process and allocator.
+fn host_isa(regalloc: Regalloc) -> Result<OwnedTargetIsa, JitError> {
+    static ISAS: [OnceLock<Result<OwnedTargetIsa, JitError>>; 2] =
+        [OnceLock::new(), OnceLock::new()];
+    let (slot, algorithm) = match regalloc {
+        Regalloc::SinglePass => (&ISAS[0], "single_pass"),
+        Regalloc::Backtracking => (&ISAS[1], "backtracking"),
+    };
+    slot.get_or_init(|| {
         let host = |e: &dyn std::fmt::Display| JitError::UnsupportedHost(e.to_string());
         let mut flags = settings::builder();
-        for (name, value) in [("opt_level", "speed"), ("is_pic", "false")] {
+        // The quick tier skips Cranelift's e-graph optimiser (the tape is already optimised;
+        // measured: no slower) and, in release builds, its verifier (a third of the quick
+        // tier's compile time). Debug builds, and so every test, verify both tiers; the
+        // optimised tier, compiled from the same lowering, is always verified.
+        let (opt_level, verify) = match regalloc {
+            Regalloc::SinglePass => ("none", cfg!(debug_assertions)),
+            Regalloc::Backtracking => ("speed", true),
+        };
+        let verify = if verify { "true" } else { "false" };
+        for (name, value) in [
+            ("opt_level", opt_level),
+            ("enable_verifier", verify),
+            ("is_pic", "false"),
+            ("regalloc_algorithm", algorithm),
+        ] {
             flags.set(name, value).map_err(|e| host(&e))?;
         }
         let isa = cranelift_native::builder().map_err(|e| host(&e))?;
@@ -301,13 +444,18 @@ pub(crate) fn codegen_error(
 }
 
 /// Compiles `kernels` of a validated `tape` into one finalized module; returns it with the
-/// kernels' entry points in order.
+/// kernels' entry points in order. `unroll` is the vectors per iteration of value batch loops.
 fn compile_kernels(
     tape: &Tape,
     kernels: &[(&'static str, Kernel)],
+    regalloc: Regalloc,
+    unroll: usize,
 ) -> Result<(CodeModule, Vec<*const u8>), JitError> {
-    let isa = host_isa()?;
-    let target = target_for(&isa);
+    let isa = host_isa(regalloc)?;
+    let target = Target {
+        unroll,
+        ..target_for(&isa)
+    };
     let mut module = JITModule::new(JITBuilder::with_isa(
         isa,
         cranelift_module::default_libcall_names(),
@@ -343,37 +491,104 @@ fn compile_kernels(
     Ok((CodeModule(ManuallyDrop::new(module)), ptrs))
 }
 
+/// Compiles the quick tier: single-pass register allocation, falling back to backtracking if
+/// that allocator fails (it is the less travelled path in Cranelift).
+fn compile_quick(tape: &Tape) -> Result<Quick, JitError> {
+    let kernels = [("flock_sdf_batch_quick", Kernel::BatchSoa)];
+    let (code, ptrs) = compile_kernels(tape, &kernels, Regalloc::SinglePass, 1)
+        .or_else(|_| compile_kernels(tape, &kernels, Regalloc::Backtracking, 1))?;
+    // SAFETY: the pointer is the entry of a finalized (read-execute) function that was built
+    // with exactly the signature of the type it is cast to, in the ISA's default calling
+    // convention, which is `extern "C"` on every supported target.
+    let batch = unsafe { std::mem::transmute::<*const u8, BatchFn>(ptrs[0]) };
+    Ok(Quick { _code: code, batch })
+}
+
+/// Compiles the optimised tier.
+fn compile_optimized(tape: &Tape) -> Result<Optimized, JitError> {
+    let (code, ptrs) = compile_kernels(
+        tape,
+        &[
+            ("flock_sdf", Kernel::Scalar),
+            ("flock_sdf_batch", Kernel::BatchSoa),
+        ],
+        Regalloc::Backtracking,
+        UNROLL,
+    )?;
+    // SAFETY: as in `compile_quick`.
+    let (scalar, batch) = unsafe {
+        (
+            std::mem::transmute::<*const u8, ScalarFn>(ptrs[0]),
+            std::mem::transmute::<*const u8, BatchFn>(ptrs[1]),
+        )
+    };
+    Ok(Optimized {
+        _code: code,
+        scalar,
+        batch,
+    })
+}
+
 impl JitFunction {
-    /// Compiles `tape` for this machine: the value kernels now, the gradient kernels when
-    /// first needed (or at [`compile_gradients`](JitFunction::compile_gradients)), so that
-    /// value-only work (evaluating, meshing, rendering) never waits for them.
+    /// Compiles `tape` for this machine: the quick tier now, the optimised tier on a
+    /// background thread (swapped in when ready), the gradient kernels when first needed (or
+    /// at [`compile_gradients`](JitFunction::compile_gradients)), so that value-only work
+    /// (evaluating, meshing, rendering) never waits for them.
     ///
     /// An empty tape compiles to functions returning NaN, like [`Tape::eval`].
     pub fn new(tape: &Tape) -> Result<Self, JitError> {
+        Self::with_tiers(tape, Tiers::Background)
+    }
+
+    /// Compiles `tape` with the tiers `tiers` says (see [`Tiers`]).
+    pub fn with_tiers(tape: &Tape, tiers: Tiers) -> Result<Self, JitError> {
         validate(tape)?;
-        let (value, ptrs) = compile_kernels(
-            tape,
-            &[
-                ("flock_sdf", Kernel::Scalar),
-                ("flock_sdf_batch", Kernel::BatchSoa),
-            ],
-        )?;
-        // SAFETY: each pointer is the entry of a finalized (read-execute) function that was
-        // built with exactly the signature of the type it is cast to, in the ISA's default
-        // calling convention, which is `extern "C"` on every supported target.
-        let (scalar, batch) = unsafe {
-            (
-                std::mem::transmute::<*const u8, ScalarFn>(ptrs[0]),
-                std::mem::transmute::<*const u8, BatchFn>(ptrs[1]),
-            )
+        let quick = compile_quick(tape)?;
+        let tape = Arc::new(tape.clone());
+        let optimized = match tiers {
+            Tiers::QuickOnly => None,
+            Tiers::Background | Tiers::Blocking => {
+                let slot = Arc::new(OptimizedSlot::new());
+                let job = Job {
+                    tape: Arc::clone(&tape),
+                    slot: Arc::downgrade(&slot),
+                };
+                let queued = tiers == Tiers::Background
+                    && background_compiler().is_some_and(|worker| {
+                        let sender = worker.lock().unwrap_or_else(|e| e.into_inner());
+                        sender.send(job).is_ok()
+                    });
+                if !queued {
+                    slot.fill(compile_optimized(&tape));
+                }
+                Some(slot)
+            }
         };
         Ok(JitFunction {
-            _value: value,
-            scalar,
-            batch,
-            tape: tape.clone(),
+            quick,
+            optimized,
+            tape,
             gradients: OnceLock::new(),
         })
+    }
+
+    /// Blocks until the optimised tier is in place. Returns its compile error if it failed
+    /// (the quick tier then stays in use, with the same results); returns at once for
+    /// [`Tiers::QuickOnly`].
+    pub fn wait_optimized(&self) -> Result<(), JitError> {
+        match &self.optimized {
+            Some(slot) => slot.wait().as_ref().map(|_| ()).map_err(Clone::clone),
+            None => Ok(()),
+        }
+    }
+
+    /// Whether calls now run the optimised tier.
+    pub fn is_optimized(&self) -> bool {
+        self.optimized_kernels().is_some()
+    }
+
+    fn optimized_kernels(&self) -> Option<&Optimized> {
+        self.optimized.as_deref().and_then(OptimizedSlot::ready)
     }
 
     /// Compiles the gradient kernels now if they are not yet (they are otherwise compiled on
@@ -394,8 +609,10 @@ impl JitFunction {
                     ("flock_sdf_grad_batch", Kernel::GradBatchSoa),
                     ("flock_sdf_grad_f64", Kernel::GradF64),
                 ],
+                Regalloc::Backtracking,
+                UNROLL,
             )?;
-            // SAFETY: as in `new`.
+            // SAFETY: as in `compile_quick`.
             let (grad_batch, grad_f64) = unsafe {
                 (
                     std::mem::transmute::<*const u8, GradBatchFn>(ptrs[0]),
@@ -412,8 +629,25 @@ impl JitFunction {
 
     /// The value at one point.
     pub fn eval(&self, x: f32, y: f32, z: f32) -> f32 {
-        // SAFETY: the function takes three floats by value and touches no memory.
-        unsafe { (self.scalar)(x, y, z) }
+        if let Some(k) = self.optimized_kernels() {
+            // SAFETY: the function takes three floats by value and touches no memory.
+            return unsafe { (k.scalar)(x, y, z) };
+        }
+        // One vector with the point in every lane, like the optimised scalar kernel.
+        let (xs, ys, zs) = ([x; QUICK_STEP], [y; QUICK_STEP], [z; QUICK_STEP]);
+        let mut out = [0.0f32; QUICK_STEP];
+        // SAFETY: the kernel reads `QUICK_STEP` floats from each input array and writes as
+        // many to `out`.
+        unsafe {
+            (self.quick.batch)(
+                xs.as_ptr(),
+                ys.as_ptr(),
+                zs.as_ptr(),
+                out.as_mut_ptr(),
+                QUICK_STEP,
+            )
+        }
+        out[0]
     }
 
     /// `out[i] = f(xs[i], ys[i], zs[i])` for every `i`, four lanes at a time.
@@ -429,11 +663,15 @@ impl JitFunction {
             ys.len(),
             zs.len()
         );
-        let main = n - n % STEP;
+        let (kernel, step) = match self.optimized_kernels() {
+            Some(k) => (k.batch, STEP),
+            None => (self.quick.batch, QUICK_STEP),
+        };
+        let main = n - n % step;
         // SAFETY: the kernel reads `main <= n` floats from each input and writes as many to
         // `out`, all of which the slices own; `out` does not alias the inputs (`&mut`).
         unsafe {
-            (self.batch)(
+            kernel(
                 xs.as_ptr(),
                 ys.as_ptr(),
                 zs.as_ptr(),
@@ -442,15 +680,15 @@ impl JitFunction {
             )
         }
         if main < n {
-            // The last `n % STEP` points, padded to one step (the kernel has no tail loop).
+            // The last `n % step` points, padded to one step (the kernels have no tail loop).
             let rest = n - main;
             let mut buf = [[0.0f32; STEP]; 4];
             for (b, src) in buf.iter_mut().zip([xs, ys, zs]) {
                 b[..rest].copy_from_slice(&src[main..]);
             }
             let [bx, by, bz, bo] = &mut buf;
-            // SAFETY: as above, on four local arrays of exactly `STEP` floats.
-            unsafe { (self.batch)(bx.as_ptr(), by.as_ptr(), bz.as_ptr(), bo.as_mut_ptr(), STEP) }
+            // SAFETY: as above, on four local arrays of `STEP >= step` floats.
+            unsafe { kernel(bx.as_ptr(), by.as_ptr(), bz.as_ptr(), bo.as_mut_ptr(), step) }
             out[main..].copy_from_slice(&bo[..rest]);
         }
     }
@@ -550,7 +788,7 @@ impl JitFunction {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::ir::{Axis, TapeOp, UnaryOp};
+    use crate::ir::{Axis, BinaryOp, TapeOp, UnaryOp};
 
     #[test]
     fn gradient_kernels_are_compiled_on_first_use() {
@@ -572,18 +810,69 @@ mod tests {
         assert!((v - 0.5f64.sin()).abs() < 1e-15 && (g[0] - 0.5f64.cos()).abs() < 1e-15);
     }
 
-    /// W^X: the page holding the generated code is executable and not writable.
+    /// The tiers agree bit for bit, and the optimised one arrives.
     #[test]
-    #[cfg(target_os = "linux")]
-    fn code_pages_are_not_writable() {
+    fn tiers_agree() {
+        // sin(x) * y - min(z, 0.5): transcendental, select and arithmetic paths.
+        let tape = Tape {
+            ops: vec![
+                TapeOp::Input(Axis::X),
+                TapeOp::Unary(UnaryOp::Sin, 0),
+                TapeOp::Input(Axis::Y),
+                TapeOp::Binary(BinaryOp::Mul, 1, 2),
+                TapeOp::Input(Axis::Z),
+                TapeOp::Const(0.5),
+                TapeOp::Binary(BinaryOp::Min, 4, 5),
+                TapeOp::Binary(BinaryOp::Sub, 3, 6),
+            ],
+        };
+        let quick = JitFunction::with_tiers(&tape, Tiers::QuickOnly).expect("compiles");
+        let both = JitFunction::with_tiers(&tape, Tiers::Blocking).expect("compiles");
+        assert!(!quick.is_optimized());
+        assert!(both.is_optimized());
+        assert_eq!(quick.wait_optimized(), Ok(()));
+        let n = 103; // not a multiple of either step
+        let xs: Vec<f32> = (0..n).map(|i| i as f32 * 0.37 - 19.0).collect();
+        let ys: Vec<f32> = (0..n).map(|i| (i as f32 * 0.11).cos()).collect();
+        let zs: Vec<f32> = (0..n).map(|i| i as f32 * 0.013 - 0.6).collect();
+        let (mut a, mut b) = (vec![0.0; n], vec![0.0; n]);
+        quick.eval_batch(&xs, &ys, &zs, &mut a);
+        both.eval_batch(&xs, &ys, &zs, &mut b);
+        for i in 0..n {
+            assert_eq!(a[i].to_bits(), b[i].to_bits(), "point {i}");
+            let s = (
+                quick.eval(xs[i], ys[i], zs[i]),
+                both.eval(xs[i], ys[i], zs[i]),
+            );
+            assert_eq!(
+                (s.0.to_bits(), s.1.to_bits()),
+                (a[i].to_bits(), a[i].to_bits())
+            );
+        }
+        let background = JitFunction::new(&tape).expect("compiles");
+        assert_eq!(background.wait_optimized(), Ok(()));
+        assert!(background.is_optimized());
+        assert_eq!(background.eval(1.0, 2.0, 3.0), both.eval(1.0, 2.0, 3.0));
+    }
+
+    /// A function dropped before the background compiler reaches it does not hold it up.
+    #[test]
+    fn dropped_functions_are_skipped() {
         let tape = Tape {
             ops: vec![TapeOp::Input(Axis::X), TapeOp::Unary(UnaryOp::Sin, 0)],
         };
+        for _ in 0..50 {
+            drop(JitFunction::new(&tape).expect("compiles"));
+        }
         let f = JitFunction::new(&tape).expect("compiles");
-        let addr = f.scalar as usize;
+        assert_eq!(f.wait_optimized(), Ok(()));
+    }
+
+    /// Where the page holding `addr` is mapped, as `/proc/self/maps` says (`r-xp` ...).
+    #[cfg(target_os = "linux")]
+    fn page_permissions(addr: usize) -> String {
         let maps = std::fs::read_to_string("/proc/self/maps").expect("/proc/self/maps");
-        let perms = maps
-            .lines()
+        maps.lines()
             .find_map(|line| {
                 let (range, rest) = line.split_once(' ')?;
                 let (lo, hi) = range.split_once('-')?;
@@ -593,8 +882,27 @@ mod tests {
                 );
                 (lo <= addr && addr < hi).then(|| rest[..4].to_string())
             })
-            .expect("the code is mapped");
-        assert!(perms.starts_with("r-x"), "code mapped {perms}");
+            .expect("the code is mapped")
+    }
+
+    /// W^X: the pages holding the generated code of both tiers are executable and not
+    /// writable.
+    #[test]
+    #[cfg(target_os = "linux")]
+    fn code_pages_are_not_writable() {
+        let tape = Tape {
+            ops: vec![TapeOp::Input(Axis::X), TapeOp::Unary(UnaryOp::Sin, 0)],
+        };
+        let f = JitFunction::with_tiers(&tape, Tiers::Blocking).expect("compiles");
+        let optimized = f.optimized_kernels().expect("compiled");
+        for addr in [
+            f.quick.batch as usize,
+            optimized.scalar as usize,
+            optimized.batch as usize,
+        ] {
+            let perms = page_permissions(addr);
+            assert!(perms.starts_with("r-x"), "code mapped {perms}");
+        }
         assert!((f.eval(1.0, 0.0, 0.0) - 1f32.sin()).abs() < 1e-7);
     }
 }

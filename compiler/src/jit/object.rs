@@ -11,7 +11,7 @@ use cranelift_object::{ObjectBuilder, ObjectModule};
 use target_lexicon::{Architecture, Triple};
 
 use super::lower::{self, Kernel};
-use super::{JitError, codegen_error, host_isa, target_for, validate};
+use super::{JitError, Regalloc, codegen_error, host_isa, target_for, validate};
 use crate::ir::Tape;
 
 /// The exported functions, in the order of [`c_header`].
@@ -115,7 +115,9 @@ float flock_sdf_grad(float x, float y, float z, float *grad3);
 /// The Cranelift IR of the functions [`compile_object`] exports, for `--emit clif`: the
 /// functions as lowered from the tape, before Cranelift's optimisations.
 pub fn clif_text(tape: &Tape) -> String {
-    let isa = match host_isa().or_else(|_| object_isa("x86_64-unknown-linux-gnu")) {
+    let isa = match host_isa(Regalloc::Backtracking)
+        .or_else(|_| object_isa("x86_64-unknown-linux-gnu"))
+    {
         Ok(isa) => isa,
         Err(e) => return format!("; {e}\n"),
     };

@@ -3,7 +3,7 @@
 use std::time::Instant;
 
 use anyhow::Context as _;
-use flock_compiler::jit::JitFunction;
+use flock_compiler::jit::{JitFunction, Tiers};
 use serde::Serialize;
 
 use crate::Status;
@@ -25,7 +25,8 @@ pub struct Args {
     /// The box the points fill, `x0,y0,z0,x1,y1,z1` (default: the shape's bounds).
     #[arg(long, value_name = "BOX", allow_hyphen_values = true)]
     bounds: Option<String>,
-    /// `human` or `json` (keys `compile_ms`, `grad_compile_ms`, `scalar_mpts`, `batch_mpts`, `grad_mpts`, `interp_mpts`).
+    /// `human` or `json` (keys `compile_ms`, `optimized_ms`, `grad_compile_ms`, `scalar_mpts`,
+    /// `batch_mpts`, `quick_batch_mpts`, `grad_mpts`, `interp_mpts`).
     #[arg(long, value_enum, default_value_t = Format::Human)]
     format: Format,
 }
@@ -38,9 +39,11 @@ struct Results {
     tape_len: usize,
     compile_ms: f64,
     jit_ms: f64,
+    optimized_ms: f64,
     grad_compile_ms: f64,
     scalar_mpts: f64,
     batch_mpts: f64,
+    quick_batch_mpts: f64,
     grad_mpts: f64,
     interp_mpts: f64,
     checksum: f64,
@@ -53,8 +56,11 @@ fn mpts(n: usize, seconds: f64) -> f64 {
 /// Measures compile time and the throughput of each kernel, in one run.
 pub fn run(args: Args) -> anyhow::Result<Status> {
     let loaded = input::load(&args.file)?;
-    // Parse the standard library once first: the figure is the cost of one program.
-    let _ = flock_stdlib::compile("f = sphere(1)", "warm-up");
+    // Set up the standard library and Cranelift's ISA once first, as a long-running session
+    // (the REPL) has them: the figure is the cost of one program.
+    if let Ok(warm) = flock_stdlib::compile("f = sphere(1)", "warm-up") {
+        let _ = JitFunction::with_tiers(&warm.tape, Tiers::Blocking);
+    }
     let start = Instant::now();
     let shape = match flock_stdlib::compile(&loaded.source, &loaded.name) {
         Ok(s) => s,
@@ -70,6 +76,10 @@ pub fn run(args: Args) -> anyhow::Result<Status> {
     let jit_start = Instant::now();
     let jit = JitFunction::new(&shape.tape).context("compiling to native code")?;
     let jit_ms = jit_start.elapsed().as_secs_f64() * 1e3;
+    // The optimised tier compiles in the background; the kernels are timed once it is in.
+    jit.wait_optimized()
+        .context("compiling the optimised kernels")?;
+    let optimized_ms = jit_start.elapsed().as_secs_f64() * 1e3;
     // The gradient kernels are compiled on first use; time them on their own.
     let grad_start = Instant::now();
     jit.compile_gradients()
@@ -151,6 +161,18 @@ pub fn run(args: Args) -> anyhow::Result<Status> {
         }
     });
     let checksum: f64 = out.iter().map(|&v| f64::from(v)).sum();
+    // The quick tier on its own, for comparison (the same results).
+    let quick = JitFunction::with_tiers(&shape.tape, Tiers::QuickOnly)
+        .context("compiling the quick kernel")?;
+    let mut quick_out = vec![0f32; n];
+    let quick_s = median_time(|| quick.eval_batch(&xs, &ys, &zs, &mut quick_out));
+    if quick_out
+        .iter()
+        .zip(&out)
+        .any(|(a, b)| a != b && !(a.is_nan() && b.is_nan()))
+    {
+        anyhow::bail!("internal error: the quick and optimised kernels disagree");
+    }
     let (mut gv, mut gx, mut gy, mut gz) =
         (vec![0f32; n], vec![0f32; n], vec![0f32; n], vec![0f32; n]);
     let grad_s =
@@ -177,9 +199,11 @@ pub fn run(args: Args) -> anyhow::Result<Status> {
         tape_len: shape.tape.len(),
         compile_ms: front_ms + jit_ms,
         jit_ms,
+        optimized_ms: front_ms + optimized_ms,
         grad_compile_ms,
         scalar_mpts: mpts(n, scalar_s),
         batch_mpts: mpts(n, batch_s),
+        quick_batch_mpts: mpts(n, quick_s),
         grad_mpts: mpts(n, grad_s),
         interp_mpts: mpts(interp_n, interp_s),
         checksum,
@@ -192,8 +216,12 @@ pub fn run(args: Args) -> anyhow::Result<Status> {
                 r.file, r.tape_len, r.points, r.threads
             );
             println!(
-                "  compile      {:>10.3} ms  (parse + evaluate + optimise + JIT of the value kernels; JIT alone {:.3} ms)",
+                "  compile      {:>10.3} ms  (parse + evaluate + optimise + JIT of the quick kernel; JIT alone {:.3} ms)",
                 r.compile_ms, r.jit_ms
+            );
+            println!(
+                "  optimised    {:>10.3} ms  (until the optimised kernels, compiled in the background, are in)",
+                r.optimized_ms
             );
             println!(
                 "  + gradients  {:>10.3} ms  (JIT of the gradient kernels, on first use)",
@@ -201,6 +229,10 @@ pub fn run(args: Args) -> anyhow::Result<Status> {
             );
             println!("  scalar       {:>10.1} Mpts/s", r.scalar_mpts);
             println!("  batch (SIMD) {:>10.1} Mpts/s", r.batch_mpts);
+            println!(
+                "  quick batch  {:>10.1} Mpts/s  (the first tier)",
+                r.quick_batch_mpts
+            );
             println!("  gradient (SIMD batch) {:>5.1} Mpts/s", r.grad_mpts);
             println!("  interpreter  {:>10.1} Mpts/s", r.interp_mpts);
         }
