@@ -32,7 +32,7 @@ use std::sync::LazyLock;
 use divan::Bencher;
 use divan::counter::ItemsCount;
 use flock_compiler::ir::Tape;
-use flock_compiler::jit::JitFunction;
+use flock_compiler::jit::{JitFunction, Tiers};
 
 fn main() {
     divan::main();
@@ -51,15 +51,48 @@ fn tape(shape: &str) -> Tape {
     }
 }
 
+/// The optimised tier, in place (every kernel benchmark but `batch_quick` runs it).
 fn jit(shape: &str) -> JitFunction {
-    JitFunction::new(&tape(shape)).expect("the benchmark shapes compile")
+    JitFunction::with_tiers(&tape(shape), Tiers::Blocking).expect("the benchmark shapes compile")
 }
 
-/// Tape -> callable (all four kernels).
+/// Tape -> callable: the quick tier (what `JitFunction::new` waits for).
 #[divan::bench(args = SHAPES)]
-fn compile(bencher: Bencher, shape: &str) {
+fn compile_quick(bencher: Bencher, shape: &str) {
     let t = tape(shape);
-    bencher.bench_local(|| JitFunction::new(black_box(&t)).expect("compiles"));
+    bencher.bench_local(|| {
+        JitFunction::with_tiers(black_box(&t), Tiers::QuickOnly).expect("compiles")
+    });
+}
+
+/// Tape -> both tiers' kernels (the optimised ones are otherwise compiled in the background).
+#[divan::bench(args = SHAPES)]
+fn compile_both_tiers(bencher: Bencher, shape: &str) {
+    let t = tape(shape);
+    bencher
+        .bench_local(|| JitFunction::with_tiers(black_box(&t), Tiers::Blocking).expect("compiles"));
+}
+
+/// Tape -> gradient kernels (compiled on first use).
+#[divan::bench(args = SHAPES)]
+fn compile_gradients(bencher: Bencher, shape: &str) {
+    let t = tape(shape);
+    bencher.bench_local(|| {
+        let f = JitFunction::with_tiers(black_box(&t), Tiers::QuickOnly).expect("compiles");
+        f.compile_gradients().expect("compiles");
+        f
+    });
+}
+
+/// The quick tier's batch kernel over the whole grid in one call.
+#[divan::bench(args = SHAPES)]
+fn batch_quick(bencher: Bencher, shape: &str) {
+    let f = JitFunction::with_tiers(&tape(shape), Tiers::QuickOnly).expect("compiles");
+    let [xs, ys, zs] = &*GRID;
+    let mut out = vec![0.0f32; N];
+    bencher
+        .counter(ItemsCount::new(N))
+        .bench_local(|| f.eval_batch(xs, ys, zs, &mut out));
 }
 
 /// The SIMD batch kernel over the whole grid in one call (streams 16 MB through memory).

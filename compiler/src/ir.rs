@@ -463,38 +463,42 @@ impl Tape {
     /// Evaluates the value and its gradient `[d/dx, d/dy, d/dz]` at one point, by forward-mode
     /// differentiation. Where an operation is not differentiable (a kink of `abs`, `min`,
     /// `floor`...), the derivative of the branch taken is used.
+    ///
+    /// A partial derivative of a slot that structurally does not depend on a coordinate (a
+    /// constant, `y` with respect to `x`, `floor` of anything, a comparison...) is exactly 0
+    /// and takes no part in the arithmetic: `d(x * y)/dx` is `y`, even where `d(y)/dx = 0`
+    /// would meet an infinite `x`. The native kernels skip those terms, and so agree.
     pub fn eval_grad(&self, p: [f64; 3]) -> (f64, [f64; 3]) {
         let mut slots: Vec<Dual> = Vec::with_capacity(self.ops.len());
         for op in &self.ops {
             let v = match *op {
-                TapeOp::Input(Axis::X) => Dual {
-                    v: p[0],
-                    d: [1.0, 0.0, 0.0],
-                },
-                TapeOp::Input(Axis::Y) => Dual {
-                    v: p[1],
-                    d: [0.0, 1.0, 0.0],
-                },
-                TapeOp::Input(Axis::Z) => Dual {
-                    v: p[2],
-                    d: [0.0, 0.0, 1.0],
-                },
-                TapeOp::Const(c) => Dual { v: c, d: [0.0; 3] },
+                TapeOp::Input(axis) => {
+                    let i = match axis {
+                        Axis::X => 0,
+                        Axis::Y => 1,
+                        Axis::Z => 2,
+                    };
+                    let mut d = [None; 3];
+                    d[i] = Some(1.0);
+                    Dual { v: p[i], d }
+                }
+                TapeOp::Const(c) => Dual { v: c, d: [None; 3] },
                 TapeOp::Unary(op, a) => dual_unary(op, slots[a as usize]),
                 TapeOp::Binary(op, a, b) => dual_binary(op, slots[a as usize], slots[b as usize]),
                 TapeOp::Select(c, a, b) => {
-                    if slots[c as usize].v != 0.0 {
-                        slots[a as usize]
-                    } else {
-                        slots[b as usize]
+                    let (a, b) = (slots[a as usize], slots[b as usize]);
+                    let pick_a = slots[c as usize].v != 0.0;
+                    Dual {
+                        v: if pick_a { a.v } else { b.v },
+                        d: select(pick_a, a.d, b.d),
                     }
                 }
             };
             slots.push(v);
         }
-        slots
-            .last()
-            .map_or((f64::NAN, [f64::NAN; 3]), |d| (d.v, d.d))
+        slots.last().map_or((f64::NAN, [f64::NAN; 3]), |d| {
+            (d.v, d.d.map(|p| p.unwrap_or(0.0)))
+        })
     }
 
     /// Counts instructions by kind, for `--emit ir` summaries.
@@ -536,22 +540,32 @@ impl fmt::Display for Tape {
     }
 }
 
+/// A value and its partial derivatives; `None` is a structural zero (see [`Tape::eval_grad`]).
 #[derive(Clone, Copy)]
 struct Dual {
     v: f64,
-    d: [f64; 3],
+    d: [Option<f64>; 3],
 }
 
-fn scale(d: [f64; 3], k: f64) -> [f64; 3] {
-    [d[0] * k, d[1] * k, d[2] * k]
+fn scale(d: [Option<f64>; 3], k: f64) -> [Option<f64>; 3] {
+    d.map(|d| d.map(|d| d * k))
 }
 
-fn combine(a: [f64; 3], ka: f64, b: [f64; 3], kb: f64) -> [f64; 3] {
-    [
-        a[0] * ka + b[0] * kb,
-        a[1] * ka + b[1] * kb,
-        a[2] * ka + b[2] * kb,
-    ]
+fn combine(a: [Option<f64>; 3], ka: f64, b: [Option<f64>; 3], kb: f64) -> [Option<f64>; 3] {
+    [0, 1, 2].map(|i| match (a[i], b[i]) {
+        (Some(a), Some(b)) => Some(a * ka + b * kb),
+        (Some(a), None) => Some(a * ka),
+        (None, Some(b)) => Some(b * kb),
+        (None, None) => None,
+    })
+}
+
+/// The partials of the side taken; 0 where only the other side has one.
+fn select(pick_a: bool, a: [Option<f64>; 3], b: [Option<f64>; 3]) -> [Option<f64>; 3] {
+    [0, 1, 2].map(|i| match (a[i], b[i]) {
+        (None, None) => None,
+        (a, b) => Some(if pick_a { a } else { b }.unwrap_or(0.0)),
+    })
 }
 
 fn dual_unary(op: UnaryOp, a: Dual) -> Dual {
@@ -581,7 +595,9 @@ fn dual_unary(op: UnaryOp, a: Dual) -> Dual {
         UnaryOp::Atan => 1.0 / (1.0 + a.v * a.v),
         UnaryOp::Exp => v,
         UnaryOp::Ln => 1.0 / a.v,
-        UnaryOp::Floor | UnaryOp::Ceil | UnaryOp::Round | UnaryOp::Sign | UnaryOp::Not => 0.0,
+        UnaryOp::Floor | UnaryOp::Ceil | UnaryOp::Round | UnaryOp::Sign | UnaryOp::Not => {
+            return Dual { v, d: [None; 3] };
+        }
     };
     Dual {
         v,
@@ -596,28 +612,13 @@ fn dual_binary(op: BinaryOp, a: Dual, b: Dual) -> Dual {
         BinaryOp::Sub => combine(a.d, 1.0, b.d, -1.0),
         BinaryOp::Mul => combine(a.d, b.v, b.d, a.v),
         BinaryOp::Div => combine(a.d, 1.0 / b.v, b.d, -a.v / (b.v * b.v)),
-        BinaryOp::Min => {
-            if a.v <= b.v {
-                a.d
-            } else {
-                b.d
-            }
-        }
-        BinaryOp::Max => {
-            if a.v >= b.v {
-                a.d
-            } else {
-                b.d
-            }
-        }
+        BinaryOp::Min => select(a.v <= b.v, a.d, b.d),
+        BinaryOp::Max => select(a.v >= b.v, a.d, b.d),
         BinaryOp::Atan2 => {
             // d atan2(y, x) = (x dy - y dx) / (x^2 + y^2)
             let r2 = a.v * a.v + b.v * b.v;
-            if r2 > 0.0 {
-                combine(a.d, b.v / r2, b.d, -a.v / r2)
-            } else {
-                [0.0; 3]
-            }
+            let d = combine(a.d, b.v / r2, b.d, -a.v / r2);
+            select(r2 > 0.0, d, [None; 3])
         }
         BinaryOp::Pow => {
             let da = if a.v != 0.0 {
@@ -637,7 +638,7 @@ fn dual_binary(op: BinaryOp, a: Dual, b: Dual) -> Dual {
         | BinaryOp::Eq
         | BinaryOp::Ne
         | BinaryOp::And
-        | BinaryOp::Or => [0.0; 3],
+        | BinaryOp::Or => [None; 3],
     };
     Dual { v, d }
 }

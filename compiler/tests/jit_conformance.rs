@@ -744,3 +744,26 @@ proptest! {
         }
     }
 }
+
+/// Structural zeros take no part in the arithmetic (see `Tape::eval_grad`): `d(x y)/dz` is 0
+/// even where `y` is infinite (dense duals would give `0 * inf = NaN`), in the interpreter
+/// and in every gradient kernel alike.
+#[test]
+fn structural_zeros_stay_zero() {
+    let tape = Tape {
+        ops: vec![
+            TapeOp::Input(Axis::X),
+            TapeOp::Input(Axis::Y),
+            TapeOp::Binary(BinaryOp::Mul, 0, 1),
+        ],
+    };
+    let (v, g) = tape.eval_grad([2.0, f64::INFINITY, 0.0]);
+    assert_eq!((v, g), (f64::INFINITY, [f64::INFINITY, 2.0, 0.0]));
+    for f in both_tiers(&tape) {
+        assert_eq!(
+            f.eval_grad(2.0, f32::INFINITY, 0.0),
+            (f32::INFINITY, [f32::INFINITY, 2.0, 0.0])
+        );
+        assert_eq!(f.eval_grad_f64([2.0, f64::INFINITY, 0.0]), (v, g));
+    }
+}

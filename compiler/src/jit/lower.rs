@@ -59,11 +59,24 @@ fn mem() -> MemFlagsData {
 #[derive(Clone, Copy)]
 pub(crate) struct Mask(pub Value);
 
+/// One partial derivative, with the structurally known cases kept symbolic so that no code is
+/// emitted for them: most of a shape's early operations depend on one or two coordinates
+/// only. The rules for what is structurally zero are those of [`Tape::eval_grad`].
+#[derive(Clone, Copy)]
+pub(crate) enum Partial {
+    /// Exactly zero: the slot does not depend on this coordinate.
+    Zero,
+    /// Exactly one (an input's derivative with respect to itself).
+    One,
+    /// Computed.
+    Of(Value),
+}
+
 /// A value with its derivatives with respect to x, y and z.
 #[derive(Clone, Copy)]
 pub(crate) struct Dual {
     pub v: Value,
-    pub d: [Value; 3],
+    pub d: [Partial; 3],
 }
 
 /// Emits arithmetic on one lane type into a function under construction.
@@ -418,24 +431,91 @@ impl Emit<'_, '_> {
         self.sel(m, a, b)
     }
 
-    fn scale(&mut self, d: [Value; 3], k: Value) -> [Value; 3] {
-        d.map(|d| self.mul(d, k))
+    /// A partial as a value (materialising the known ones).
+    pub fn partial(&mut self, p: Partial) -> Value {
+        match p {
+            Partial::Zero => self.c(0.0),
+            Partial::One => self.c(1.0),
+            Partial::Of(v) => v,
+        }
     }
 
-    fn combine(&mut self, a: [Value; 3], ka: Value, b: [Value; 3], kb: Value) -> [Value; 3] {
+    fn mul_p(&mut self, p: Partial, k: Value) -> Partial {
+        match p {
+            Partial::Zero => Partial::Zero,
+            Partial::One => Partial::Of(k),
+            Partial::Of(v) => Partial::Of(self.mul(v, k)),
+        }
+    }
+
+    fn add_p(&mut self, a: Partial, b: Partial) -> Partial {
+        match (a, b) {
+            (Partial::Zero, p) | (p, Partial::Zero) => p,
+            (a, b) => {
+                let (a, b) = (self.partial(a), self.partial(b));
+                Partial::Of(self.add(a, b))
+            }
+        }
+    }
+
+    fn sub_p(&mut self, a: Partial, b: Partial) -> Partial {
+        match (a, b) {
+            (p, Partial::Zero) => p,
+            (Partial::Zero, p) => self.neg_p(p),
+            (a, b) => {
+                let (a, b) = (self.partial(a), self.partial(b));
+                Partial::Of(self.sub(a, b))
+            }
+        }
+    }
+
+    fn neg_p(&mut self, p: Partial) -> Partial {
+        match p {
+            Partial::Zero => Partial::Zero,
+            Partial::One => Partial::Of(self.c(-1.0)),
+            Partial::Of(v) => Partial::Of(self.neg(v)),
+        }
+    }
+
+    /// `m ? a : b`; against a structural zero, one bitwise `and` on vectors.
+    fn sel_p(&mut self, m: Mask, a: Partial, b: Partial) -> Partial {
+        match (a, b) {
+            (Partial::Zero, Partial::Zero) => Partial::Zero,
+            (a, Partial::Zero) if self.is_vector() => {
+                let a = self.partial(a);
+                let m = self.b.ins().bitcast(F32X4, mem(), m.0);
+                Partial::Of(self.b.ins().band(a, m))
+            }
+            (Partial::Zero, b) if self.is_vector() => {
+                let b = self.partial(b);
+                let m = self.b.ins().bitcast(F32X4, mem(), m.0);
+                Partial::Of(self.b.ins().band_not(b, m))
+            }
+            (a, b) => {
+                let (a, b) = (self.partial(a), self.partial(b));
+                Partial::Of(self.sel(m, a, b))
+            }
+        }
+    }
+
+    fn scale(&mut self, d: [Partial; 3], k: Value) -> [Partial; 3] {
+        d.map(|p| self.mul_p(p, k))
+    }
+
+    fn combine(&mut self, a: [Partial; 3], ka: Value, b: [Partial; 3], kb: Value) -> [Partial; 3] {
         let mut out = a;
         for i in 0..3 {
-            let x = self.mul(a[i], ka);
-            let y = self.mul(b[i], kb);
-            out[i] = self.add(x, y);
+            let x = self.mul_p(a[i], ka);
+            let y = self.mul_p(b[i], kb);
+            out[i] = self.add_p(x, y);
         }
         out
     }
 
-    fn sel_d(&mut self, m: Mask, a: [Value; 3], b: [Value; 3]) -> [Value; 3] {
+    fn sel_d(&mut self, m: Mask, a: [Partial; 3], b: [Partial; 3]) -> [Partial; 3] {
         let mut out = a;
         for i in 0..3 {
-            out[i] = self.sel(m, a[i], b[i]);
+            out[i] = self.sel_p(m, a[i], b[i]);
         }
         out
     }
@@ -449,7 +529,7 @@ impl Emit<'_, '_> {
                 let v = self.neg(a.v);
                 return Dual {
                     v,
-                    d: a.d.map(|d| self.neg(d)),
+                    d: a.d.map(|p| self.neg_p(p)),
                 };
             }
             UnaryOp::Abs => {
@@ -508,7 +588,10 @@ impl Emit<'_, '_> {
                 (v, self.div(one, a.v))
             }
             UnaryOp::Floor | UnaryOp::Ceil | UnaryOp::Round | UnaryOp::Sign | UnaryOp::Not => {
-                (self.unary(op, a.v), zero)
+                return Dual {
+                    v: self.unary(op, a.v),
+                    d: [Partial::Zero; 3],
+                };
             }
         };
         Dual {
@@ -524,7 +607,13 @@ impl Emit<'_, '_> {
         match op {
             BinaryOp::Add | BinaryOp::Sub => {
                 let v = self.binary(op, a.v, b.v);
-                let d = [0, 1, 2].map(|i| self.binary(op, a.d[i], b.d[i]));
+                let d = [0, 1, 2].map(|i| {
+                    if op == BinaryOp::Add {
+                        self.add_p(a.d[i], b.d[i])
+                    } else {
+                        self.sub_p(a.d[i], b.d[i])
+                    }
+                });
                 Dual { v, d }
             }
             BinaryOp::Mul => {
@@ -568,7 +657,7 @@ impl Emit<'_, '_> {
                 let kb = self.div(na, r2);
                 let d = self.combine(a.d, ka, b.d, kb);
                 let m = self.cmp(FloatCC::GreaterThan, r2, zero);
-                let d = self.sel_d(m, d, [zero; 3]);
+                let d = self.sel_d(m, d, [Partial::Zero; 3]);
                 Dual { v, d }
             }
             BinaryOp::Pow => {
@@ -618,7 +707,7 @@ impl Emit<'_, '_> {
             | BinaryOp::And
             | BinaryOp::Or => Dual {
                 v: self.binary(op, a.v, b.v),
-                d: [zero; 3],
+                d: [Partial::Zero; 3],
             },
         }
     }
@@ -689,20 +778,18 @@ impl Emit<'_, '_> {
 
     /// Emits the tape on dual numbers.
     pub fn tape_dual(&mut self, tape: &Tape, inputs: [Value; 3]) -> Dual {
-        let zero = self.c(0.0);
-        let one = self.c(1.0);
         let mut slots: Vec<Dual> = Vec::with_capacity(tape.ops.len());
         for op in &tape.ops {
             let v = match *op {
                 TapeOp::Input(axis) => {
                     let i = axis_index(axis);
-                    let mut d = [zero; 3];
-                    d[i] = one;
+                    let mut d = [Partial::Zero; 3];
+                    d[i] = Partial::One;
                     Dual { v: inputs[i], d }
                 }
                 TapeOp::Const(c) => Dual {
                     v: self.c(c),
-                    d: [zero; 3],
+                    d: [Partial::Zero; 3],
                 },
                 TapeOp::Unary(op, a) => self.dual_unary(op, slots[a as usize]),
                 TapeOp::Binary(op, a, b) => {
@@ -727,7 +814,7 @@ impl Emit<'_, '_> {
                 let nan = self.c(f64::NAN);
                 Dual {
                     v: nan,
-                    d: [nan; 3],
+                    d: [Partial::Of(nan); 3],
                 }
             }
         }
@@ -827,7 +914,8 @@ pub(crate) fn build(
                 ptr,
             };
             let d = e.tape_dual(tape, inputs);
-            for (i, &g) in d.d.iter().enumerate() {
+            let grad = d.d.map(|p| e.partial(p));
+            for (i, &g) in grad.iter().enumerate() {
                 let g = b.ins().extractlane(g, 0);
                 b.ins().store(mem(), g, params[3], 4 * i as i32);
             }
@@ -851,7 +939,8 @@ pub(crate) fn build(
                 ptr,
             };
             let d = e.tape_dual(tape, [params[0], params[1], params[2]]);
-            for (i, &g) in d.d.iter().enumerate() {
+            let grad = d.d.map(|p| e.partial(p));
+            for (i, &g) in grad.iter().enumerate() {
                 b.ins().store(mem(), g, params[3], 8 * i as i32);
             }
             b.ins().return_(&[d.v]);
@@ -990,7 +1079,8 @@ fn emit_points(
                 let d = e.tape_dual(tape, inputs[0]);
                 store(e, d.v, outs[0], 0);
                 for k in 0..3 {
-                    store(e, d.d[k], outs[k + 1], 0);
+                    let g = e.partial(d.d[k]);
+                    store(e, g, outs[k + 1], 0);
                 }
             }
         }
