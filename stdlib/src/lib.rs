@@ -98,6 +98,31 @@ mod tests {
         assert!(prelude().interp(Limits::default()).is_ok());
     }
 
+    /// A quarter turn is a permutation of coordinates: no multiplication is left in the tape.
+    #[test]
+    fn quarter_turns_are_exact() {
+        use flock_compiler::ir::{BinaryOp, TapeOp};
+        for src in [
+            "f = box((1, 2, 3)).rotate(pi / 2)",
+            "f = box((1, 2, 3)).orient(X)",
+            "f = box((1, 2, 3)).rotate(pi, Y)",
+            "f = rectangle((1, 2)).rotate(pi / 2).extrude(1)",
+        ] {
+            let shape = compile(src, "t.flock").unwrap();
+            let muls = shape
+                .tape
+                .ops
+                .iter()
+                .filter(|op| matches!(op, TapeOp::Binary(BinaryOp::Mul, ..)))
+                .count();
+            assert_eq!(muls, 0, "{src}:\n{}", shape.tape);
+        }
+        // A quarter turn about z swaps the box's x and y extents.
+        let s = compile("f = box((1, 2, 3)).rotate(pi / 2)", "t.flock").unwrap();
+        assert!((s.tape.eval([0.9, 0.0, 0.0]) - (-0.1)).abs() < 1e-12);
+        assert!((s.tape.eval([0.0, 0.6, 0.0]) - 0.1).abs() < 1e-12);
+    }
+
     #[test]
     fn readme_example() {
         let src = "from sdf import *\nf = sphere(1) & box(1.5)\nc = cylinder(0.5)\nf -= c.orient(X) | c.orient(Y) | c.orient(Z)\nf.save('out.stl')\n";
