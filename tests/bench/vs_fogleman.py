@@ -4,8 +4,8 @@
 Usage: python3 tests/bench/vs_fogleman.py [--flockc target/release/flockc]
 
 Creates (once) the venv of tests/golden/generate.py, then for each model measures in the same
-run: fogleman/sdf evaluating 1,000,000 points (median of 5) and Flock's `flockc bench`
-(batch kernel, one core); and meshing fogleman's README example at 2**22 samples with 2 workers
+run: fogleman/sdf evaluating 1,000,000 points and Flock's `flockc bench` (batch kernel, one
+core), alternating, five rounds each, fastest and median reported; and meshing fogleman's README example at 2**22 samples with 2 workers
 against `flockc mesh`. Prints the ratios and writes tests/bench/vs_fogleman.json.
 """
 import json
@@ -37,7 +37,8 @@ def in_venv():
     os.execv(vpy, [vpy, os.path.abspath(__file__)] + sys.argv[1:])
 
 
-def fogleman_eval(src, n=1_000_000, runs=5):
+def fogleman_eval(src, n=1_000_000):
+    """One timed evaluation of 1,000,000 points (after a warm-up); Mpts/s."""
     import numpy as np
     import sdf  # noqa: F401
     scope = {}
@@ -46,12 +47,10 @@ def fogleman_eval(src, n=1_000_000, runs=5):
     side = round(n ** (1 / 3))
     g = np.linspace(-1.5, 1.5, side)
     pts = np.stack(np.meshgrid(g, g, g), -1).reshape(-1, 3)
-    times = []
-    for _ in range(runs):
-        t = time.perf_counter()
-        f(pts)
-        times.append(time.perf_counter() - t)
-    return len(pts) / statistics.median(times) / 1e6
+    f(pts)
+    t = time.perf_counter()
+    f(pts)
+    return len(pts) / (time.perf_counter() - t) / 1e6
 
 
 def fogleman_mesh(src, workers=2):
@@ -92,13 +91,26 @@ def main():
     if '--flockc' in sys.argv:
         flockc = sys.argv[sys.argv.index('--flockc') + 1]
     results = {}
+    rounds = 5
     for name, src in MODELS.items():
-        fog = fogleman_eval(src)
-        fl = flock_bench(flockc, src)
-        results[name] = {'fogleman_mpts': fog, 'flock_batch_mpts': fl['batch_mpts'], 'flock_scalar_mpts': fl['scalar_mpts'],
-                         'flock_grad_mpts': fl['grad_mpts'], 'flock_interp_mpts': fl['interp_mpts'], 'flock_compile_ms': fl['compile_ms'],
-                         'batch_over_fogleman': fl['batch_mpts'] / fog}
-        print(f"{name:14} fogleman {fog:8.1f} Mpts/s | flock batch {fl['batch_mpts']:8.1f} scalar {fl['scalar_mpts']:7.1f} grad {fl['grad_mpts']:7.1f} interp {fl['interp_mpts']:6.1f} | batch/fogleman {fl['batch_mpts'] / fog:6.1f}x")
+        # Alternate the two so that load from elsewhere on the machine hits both alike; noise
+        # only ever slows a run down, so the fastest of each is compared (the medians too).
+        fogs, fls = [], []
+        for _ in range(rounds):
+            fogs.append(fogleman_eval(src))
+            fls.append(flock_bench(flockc, src))
+        fog, fog_med = max(fogs), statistics.median(fogs)
+        batch = [r['batch_mpts'] for r in fls]
+        best = max(fls, key=lambda r: r['batch_mpts'])
+        fl_med = statistics.median(batch)
+        results[name] = {'fogleman_mpts': fog, 'fogleman_median_mpts': fog_med, 'flock_batch_mpts': best['batch_mpts'],
+                         'flock_batch_median_mpts': fl_med, 'flock_quick_batch_mpts': best['quick_batch_mpts'],
+                         'flock_scalar_mpts': best['scalar_mpts'], 'flock_grad_mpts': best['grad_mpts'],
+                         'flock_interp_mpts': best['interp_mpts'], 'flock_compile_ms': min(r['compile_ms'] for r in fls),
+                         'batch_over_fogleman': best['batch_mpts'] / fog, 'median_over_median': fl_med / fog_med}
+        print(f"{name:14} fogleman {fog:8.1f} Mpts/s | flock batch {best['batch_mpts']:8.1f} scalar {best['scalar_mpts']:7.1f} "
+              f"grad {best['grad_mpts']:7.1f} interp {best['interp_mpts']:6.1f} | batch/fogleman {best['batch_mpts'] / fog:6.1f}x "
+              f"(fastest of {rounds}; medians {fl_med:.0f} / {fog_med:.1f} = {fl_med / fog_med:.1f}x)")
     fog_s, tris = fogleman_mesh(MODELS['readme_csg'])
     whole_s, fl_s = flock_mesh(flockc, MODELS['readme_csg'])
     results['mesh_readme_2pow22'] = {'fogleman_s': fog_s, 'fogleman_triangles': tris, 'flock_mesh_s': fl_s,

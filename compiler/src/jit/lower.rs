@@ -35,6 +35,11 @@ impl Target {
     }
 }
 
+/// Vectors of dual numbers in flight per iteration of the gradient batch loop. Measured: two
+/// are no faster than one on the benchmark shapes (a dual op is already four independent
+/// chains), and cost twice the code.
+pub(crate) const GRAD_UNROLL: usize = 1;
+
 /// Addresses of the `f64` math functions the `f64` kernel calls (JIT only).
 #[derive(Clone, Copy, Debug)]
 pub(crate) struct Libm {
@@ -778,44 +783,60 @@ impl Emit<'_, '_> {
 
     /// Emits the tape on dual numbers.
     pub fn tape_dual(&mut self, tape: &Tape, inputs: [Value; 3]) -> Dual {
-        let mut slots: Vec<Dual> = Vec::with_capacity(tape.ops.len());
+        let mut duals = self.tape_dual_interleaved(tape, &[inputs]);
+        duals.swap_remove(0)
+    }
+
+    /// Emits the tape on dual numbers several times, interleaved op by op.
+    pub fn tape_dual_interleaved(&mut self, tape: &Tape, inputs: &[[Value; 3]]) -> Vec<Dual> {
+        let n = inputs.len();
+        let mut slots: Vec<Vec<Dual>> = Vec::with_capacity(tape.ops.len());
         for op in &tape.ops {
-            let v = match *op {
-                TapeOp::Input(axis) => {
-                    let i = axis_index(axis);
-                    let mut d = [Partial::Zero; 3];
-                    d[i] = Partial::One;
-                    Dual { v: inputs[i], d }
-                }
-                TapeOp::Const(c) => Dual {
-                    v: self.c(c),
-                    d: [Partial::Zero; 3],
-                },
-                TapeOp::Unary(op, a) => self.dual_unary(op, slots[a as usize]),
-                TapeOp::Binary(op, a, b) => {
-                    self.dual_binary(op, slots[a as usize], slots[b as usize])
-                }
-                TapeOp::Select(c, a, b) => {
-                    let (c, a, b) = (slots[c as usize], slots[a as usize], slots[b as usize]);
-                    let z = self.c(0.0);
-                    let m = self.cmp(FloatCC::NotEqual, c.v, z);
-                    let v = self.sel(m, a.v, b.v);
-                    Dual {
-                        v,
-                        d: self.sel_d(m, a.d, b.d),
+            let duals = (0..n)
+                .map(|u| match *op {
+                    TapeOp::Input(axis) => {
+                        let i = axis_index(axis);
+                        let mut d = [Partial::Zero; 3];
+                        d[i] = Partial::One;
+                        Dual { v: inputs[u][i], d }
                     }
-                }
-            };
-            slots.push(v);
+                    TapeOp::Const(c) => Dual {
+                        v: self.c(c),
+                        d: [Partial::Zero; 3],
+                    },
+                    TapeOp::Unary(op, a) => self.dual_unary(op, slots[a as usize][u]),
+                    TapeOp::Binary(op, a, b) => {
+                        self.dual_binary(op, slots[a as usize][u], slots[b as usize][u])
+                    }
+                    TapeOp::Select(c, a, b) => {
+                        let (c, a, b) = (
+                            slots[c as usize][u],
+                            slots[a as usize][u],
+                            slots[b as usize][u],
+                        );
+                        let z = self.c(0.0);
+                        let m = self.cmp(FloatCC::NotEqual, c.v, z);
+                        let v = self.sel(m, a.v, b.v);
+                        Dual {
+                            v,
+                            d: self.sel_d(m, a.d, b.d),
+                        }
+                    }
+                })
+                .collect();
+            slots.push(duals);
         }
-        match slots.last() {
-            Some(&d) => d,
+        match slots.pop() {
+            Some(d) => d,
             None => {
                 let nan = self.c(f64::NAN);
-                Dual {
-                    v: nan,
-                    d: [Partial::Of(nan); 3],
-                }
+                vec![
+                    Dual {
+                        v: nan,
+                        d: [Partial::Of(nan); 3],
+                    };
+                    n
+                ]
             }
         }
     }
@@ -843,7 +864,7 @@ pub(crate) enum Kernel {
     /// points through [`Kernel::GradBatchSoa`])
     Grad,
     /// `fn(xs, ys, zs: *const f32, out, dx, dy, dz: *mut f32, n: usize)`; the first
-    /// `n - n % 4` points
+    /// `n - n % step` points (`step` = 4 x [`GRAD_UNROLL`])
     GradBatchSoa,
     /// `fn(x: f64, y: f64, z: f64, grad: *mut f64) -> f64`
     GradF64,
@@ -961,9 +982,9 @@ fn build_loop(b: &mut FunctionBuilder, tape: &Tape, kernel: Kernel, t: &Target, 
     let ptr = t.ptr();
     let n = *params.last().expect("loop kernels take n");
     // Interleaved inputs are gathered lane by lane; more than two vectors of them in flight
-    // only spill. Duals are four values per slot: one vector is enough pressure.
+    // only spill. Duals are up to four values per slot, independent chains of their own.
     let unroll = match kernel {
-        Kernel::GradBatchSoa => 1,
+        Kernel::GradBatchSoa => GRAD_UNROLL,
         Kernel::BatchInterleaved => t.unroll.clamp(1, 2),
         _ => t.unroll.max(1),
     };
@@ -1076,11 +1097,14 @@ fn emit_points(
                 }
             } else {
                 let outs = [params[3], params[4], params[5], params[6]].map(|p| addr(e, p));
-                let d = e.tape_dual(tape, inputs[0]);
-                store(e, d.v, outs[0], 0);
-                for k in 0..3 {
-                    let g = e.partial(d.d[k]);
-                    store(e, g, outs[k + 1], 0);
+                let duals = e.tape_dual_interleaved(tape, &inputs);
+                for (u, d) in duals.into_iter().enumerate() {
+                    let at = 16 * u as i32;
+                    store(e, d.v, outs[0], at);
+                    for k in 0..3 {
+                        let g = e.partial(d.d[k]);
+                        store(e, g, outs[k + 1], at);
+                    }
                 }
             }
         }

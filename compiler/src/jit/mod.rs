@@ -93,8 +93,8 @@ const UNROLL: usize = 4;
 const STEP: usize = 4 * UNROLL;
 /// Points per iteration of the quick batch kernel (one vector).
 const QUICK_STEP: usize = 4;
-/// Points per iteration of the gradient batch kernel (one vector of duals).
-const GRAD_STEP: usize = 4;
+/// Points per iteration of the gradient batch kernel.
+const GRAD_STEP: usize = 4 * lower::GRAD_UNROLL;
 
 /// Why a tape could not be compiled.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
@@ -743,31 +743,54 @@ impl JitFunction {
                 .all(|&l| l == n),
             "eval_grad_batch: all slices must have the length of `out` ({n})"
         );
-        let main = match self.gradients() {
-            Ok(_) => n - n % GRAD_STEP,
-            Err(_) => 0,
+        let Ok(g) = self.gradients() else {
+            for i in 0..n {
+                let (v, d) = self.tape.eval_grad([xs[i], ys[i], zs[i]].map(f64::from));
+                out[i] = v as f32;
+                [dx[i], dy[i], dz[i]] = d.map(|d| d as f32);
+            }
+            return;
         };
-        if let Ok(g) = self.gradients() {
-            // SAFETY: the kernel reads `main <= n` floats from each input and writes as many
-            // to each output; the outputs are distinct `&mut` slices, so nothing aliases.
+        let main = n - n % GRAD_STEP;
+        // SAFETY: the kernel reads `main <= n` floats from each input and writes as many to
+        // each output; the outputs are distinct `&mut` slices, so nothing aliases.
+        unsafe {
+            (g.grad_batch)(
+                xs.as_ptr(),
+                ys.as_ptr(),
+                zs.as_ptr(),
+                out.as_mut_ptr(),
+                dx.as_mut_ptr(),
+                dy.as_mut_ptr(),
+                dz.as_mut_ptr(),
+                main,
+            )
+        }
+        if main < n {
+            // The last `n % GRAD_STEP` points, padded to one step.
+            let rest = n - main;
+            let mut inp = [[0.0f32; GRAD_STEP]; 3];
+            for (b, src) in inp.iter_mut().zip([xs, ys, zs]) {
+                b[..rest].copy_from_slice(&src[main..]);
+            }
+            let mut o = [[0.0f32; GRAD_STEP]; 4];
+            let [ov, ox, oy, oz] = &mut o;
+            // SAFETY: as above, on local arrays of exactly `GRAD_STEP` floats.
             unsafe {
                 (g.grad_batch)(
-                    xs.as_ptr(),
-                    ys.as_ptr(),
-                    zs.as_ptr(),
-                    out.as_mut_ptr(),
-                    dx.as_mut_ptr(),
-                    dy.as_mut_ptr(),
-                    dz.as_mut_ptr(),
-                    main,
+                    inp[0].as_ptr(),
+                    inp[1].as_ptr(),
+                    inp[2].as_ptr(),
+                    ov.as_mut_ptr(),
+                    ox.as_mut_ptr(),
+                    oy.as_mut_ptr(),
+                    oz.as_mut_ptr(),
+                    GRAD_STEP,
                 )
             }
-        }
-        // The last `n % 4` points (or all of them, on the fallback), one at a time.
-        for i in main..n {
-            let (v, g) = self.eval_grad(xs[i], ys[i], zs[i]);
-            out[i] = v;
-            [dx[i], dy[i], dz[i]] = g;
+            for (dst, src) in [out, dx, dy, dz].into_iter().zip(&o) {
+                dst[main..].copy_from_slice(&src[..rest]);
+            }
         }
     }
 
