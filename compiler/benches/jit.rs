@@ -4,24 +4,26 @@
 //! `cargo bench -p flock-compiler --bench jit`; divan prints the time per call and the
 //! throughput in points ("item") per second.
 //!
-//! Measured on the 2-vCPU AVX2 Xeon (shared with other builds, so medians are noisy; fastest
-//! sample first, median second), Mpts/s:
+//! Measured on the 2-vCPU AVX2 Xeon (shared, so medians are noisy; fastest sample first,
+//! median second), Mpts/s, 2026-12-13:
 //!
-//! | kernel                         | sphere        | CSG         |
-//! |--------------------------------|---------------|-------------|
-//! | batch, whole grid in one call  | 2,098 / 1,946 | 557 / 505   |
-//! | batch, 4096-point chunks       | 2,594 / 2,498 | 556 / 498   |
-//! | batch, one chunk kept in cache | 4,972 / 4,832 | 583 / 544   |
-//! | scalar, one call per point     | 528 / 493     | 131 / 125   |
-//! | grad batch (f32x4 duals)       | 958 / 908     | 123 / 109   |
-//! | grad, one call per point       | 154 / 140     | 30 / 29     |
-//! | grad f64, one call per point   | 220 / 208     | 41 / 40     |
-//! | interpreter (`Tape::eval_into`)| 33 / 33       | 7.2 / 6.6   |
-//! | native Rust, default target    | 583 / 531     | 126 / 115   |
+//! | kernel                          | sphere        | CSG         |
+//! |---------------------------------|---------------|-------------|
+//! | batch, whole grid in one call   | 1,862 / 1,799 | 558 / 531   |
+//! | batch, 4096-point chunks        | 1,843 / 1,783 | 557 / 535   |
+//! | batch, one chunk kept in cache  | 4,346 / 4,297 | 567 / 554   |
+//! | batch, quick tier               | 1,669 / 1,631 | 515 / 483   |
+//! | scalar, one call per point      | 450 / 420     | 128 / 124   |
+//! | grad batch (f32x4 duals)        | 1,009 / 997   | 184 / 177   |
+//! | grad, one call per point        | 177 / 169     | 42 / 41     |
+//! | grad f64, one call per point    | 294 / 282     | 50 / 50     |
+//! | interpreter (`Tape::eval_into`) | 36 / 36       | 8.0 / 7.9   |
+//! | native Rust, default target     | 693 / 657     | 128 / 124   |
 //!
-//! Compile (tape -> all four kernels): 0.43 ms (sphere), 2.5 ms (CSG). fidget's raw JIT:
-//! 2,053 and 595 Mpts/s with 8-lane AVX2; Cranelift's x86 back end has 128-bit vectors only,
-//! so these kernels run 4 lanes (four vectors in flight per iteration).
+//! Compile, tape to callable: quick tier 0.030 ms (sphere), 0.059 ms (CSG); both tiers 0.22 /
+//! 0.90 ms; gradient kernels 0.24 / 1.26 ms. fidget's raw JIT: 2,053 and 595 Mpts/s with
+//! 8-lane AVX2; Cranelift's x86 back end has 128-bit vectors only, so these kernels run 4
+//! lanes (four vectors in flight per iteration).
 
 #[path = "../tests/jit_shapes.rs"]
 mod shapes;
