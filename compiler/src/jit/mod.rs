@@ -272,7 +272,16 @@ fn background_compiler() -> Option<&'static Mutex<Sender<Job>>> {
                 .spawn(move || {
                     for job in rx {
                         if let Some(slot) = job.slot.upgrade() {
-                            slot.fill(compile_optimized(&job.tape));
+                            // A panic inside Cranelift must not leave a waiter blocked, nor
+                            // end this thread.
+                            let result = std::panic::catch_unwind(|| compile_optimized(&job.tape))
+                                .unwrap_or_else(|_| {
+                                    Err(JitError::Codegen {
+                                        function: "flock_sdf_batch",
+                                        message: "the code generator panicked".into(),
+                                    })
+                                });
+                            slot.fill(result);
                         }
                     }
                 })
