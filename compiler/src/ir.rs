@@ -172,6 +172,8 @@ pub struct GraphTooLarge {
 #[derive(Clone, Default)]
 pub struct Graph {
     nodes: Vec<Node>,
+    /// How many nodes use each node as an operand, so far.
+    users: Vec<u32>,
     dedup: HashMap<Node, NodeId>,
     limit: Option<usize>,
     overflowed: bool,
@@ -249,7 +251,17 @@ impl Graph {
             return NodeId(0);
         }
         let id = NodeId(self.nodes.len() as u32);
+        let operands = match node {
+            Node::Input(_) | Node::Const(_) => [None; 3],
+            Node::Unary(_, a) => [Some(a), None, None],
+            Node::Binary(_, a, b) => [Some(a), Some(b), None],
+            Node::Select(c, a, b) => [Some(c), Some(a), Some(b)],
+        };
+        for operand in operands.into_iter().flatten() {
+            self.users[operand.index()] += 1;
+        }
         self.nodes.push(node);
+        self.users.push(0);
         self.dedup.insert(node, id);
         id
     }
@@ -290,6 +302,41 @@ impl Graph {
         self.insert(Node::Unary(op, a))
     }
 
+    /// `min(a - c, b - c) -> min(a, b) - c`, and the same for `max` and for `+ c`: subtracting
+    /// or adding one `c` is monotonic in IEEE arithmetic, so the same element wins and the
+    /// result is the same value (a union of shapes offset by one radius, such as the three
+    /// cylinders of fogleman/sdf's README example, saves two instructions). Only where nothing
+    /// else uses the two shifted operands yet: otherwise they stay alive and the rewrite would
+    /// add an instruction (the box's `max(qx, qy, qz)`, whose `q` also feeds `max(q, 0)`).
+    fn hoist_shift(&mut self, op: BinaryOp, a: NodeId, b: NodeId) -> Option<NodeId> {
+        if self.users[a.index()] > 0 || self.users[b.index()] > 0 {
+            return None;
+        }
+        let (Node::Binary(sa, a0, a1), Node::Binary(sb, b0, b1)) = (self.node(a), self.node(b))
+        else {
+            return None;
+        };
+        let (shift, x, y, c) = match (sa, sb) {
+            (BinaryOp::Sub, BinaryOp::Sub) if a1 == b1 => (BinaryOp::Sub, a0, b0, a1),
+            (BinaryOp::Add, BinaryOp::Add) => {
+                if a1 == b1 {
+                    (BinaryOp::Add, a0, b0, a1)
+                } else if a0 == b0 {
+                    (BinaryOp::Add, a1, b1, a0)
+                } else if a0 == b1 {
+                    (BinaryOp::Add, a1, b0, a0)
+                } else if a1 == b0 {
+                    (BinaryOp::Add, a0, b1, a1)
+                } else {
+                    return None;
+                }
+            }
+            _ => return None,
+        };
+        let inner = self.binary(op, x, y);
+        Some(self.binary(shift, inner, c))
+    }
+
     /// An operation of two operands, folded and simplified where exact.
     pub fn binary(&mut self, op: BinaryOp, a: NodeId, b: NodeId) -> NodeId {
         let (ca, cb) = (self.as_const(a), self.as_const(b));
@@ -313,6 +360,11 @@ impl Graph {
             BinaryOp::Div if is(cb, 1.0) => return a,
             BinaryOp::Div if is(cb, -1.0) => return self.unary(UnaryOp::Neg, a),
             BinaryOp::Min | BinaryOp::Max if a == b => return a,
+            BinaryOp::Min | BinaryOp::Max => {
+                if let Some(shifted) = self.hoist_shift(op, a, b) {
+                    return shifted;
+                }
+            }
             BinaryOp::Pow if is(cb, 1.0) => return a,
             BinaryOp::Pow if is(cb, 2.0) => return self.unary(UnaryOp::Square, a),
             BinaryOp::Pow if is(cb, 0.5) => return self.unary(UnaryOp::Sqrt, a),
@@ -737,6 +789,52 @@ mod tests {
         let n = g.unary(UnaryOp::Neg, a);
         assert_eq!(g.unary(UnaryOp::Neg, n), a);
         assert_eq!(g.binary(BinaryOp::Min, a, a), a);
+    }
+
+    /// `min(a - c, b - c)` becomes `min(a, b) - c` when the shifted values have no other
+    /// use, with the same values and gradients; with another use it is left alone.
+    #[test]
+    fn shared_shifts_are_hoisted_out_of_min_and_max() {
+        let build = |reuse: bool| {
+            let mut g = Graph::new();
+            let (x, y, z) = (g.input(Axis::X), g.input(Axis::Y), g.input(Axis::Z));
+            let (sx, sy) = (g.unary(UnaryOp::Sin, x), g.unary(UnaryOp::Square, y));
+            let c = g.binary(BinaryOp::Mul, z, z);
+            let a = g.binary(BinaryOp::Sub, sx, c);
+            let b = g.binary(BinaryOp::Sub, sy, c);
+            let other = reuse.then(|| g.unary(UnaryOp::Abs, a));
+            let m = g.binary(BinaryOp::Min, a, b);
+            let k = g.constant(0.25);
+            let (ka, kb) = (
+                g.binary(BinaryOp::Add, k, sx),
+                g.binary(BinaryOp::Add, sy, k),
+            );
+            let n = g.binary(BinaryOp::Max, ka, kb);
+            let root = g.binary(BinaryOp::Add, m, n);
+            let root = match other {
+                Some(o) => g.binary(BinaryOp::Add, root, o),
+                None => root,
+            };
+            g.tape(root)
+        };
+        let hoisted = build(false);
+        let counts = hoisted.op_counts();
+        // sin, square, square(z), min, sub, max, add, add: one sub and one add of 0.25 each.
+        assert_eq!(counts.get("sub"), Some(&1), "{hoisted}");
+        assert_eq!(counts.get("add"), Some(&2), "{hoisted}");
+        let kept = build(true);
+        assert_eq!(kept.op_counts().get("sub"), Some(&2), "{kept}");
+        for p in [
+            [0.3, -0.8, 0.5],
+            [2.0, 0.1, -1.0],
+            [-1.0, 1.0, 0.0],
+            [0.0, 0.0, 0.0],
+        ] {
+            let (x, y, z) = (p[0], p[1], p[2]);
+            let (sx, sy, c) = (libm::sin(x), y * y, z * z);
+            let want = (sx - c).min(sy - c) + (0.25 + sx).max(sy + 0.25);
+            assert_eq!(hoisted.eval(p), want, "at {p:?}");
+        }
     }
 
     #[test]
