@@ -216,7 +216,8 @@ struct Optimized {
 /// Where the background compiler leaves the optimised kernels.
 struct OptimizedSlot {
     kernels: OnceLock<Result<Optimized, JitError>>,
-    done: Mutex<bool>,
+    /// Held while filling and while checking before a wait, so no wake-up is missed.
+    lock: Mutex<()>,
     filled: Condvar,
 }
 
@@ -224,15 +225,14 @@ impl OptimizedSlot {
     fn new() -> Self {
         OptimizedSlot {
             kernels: OnceLock::new(),
-            done: Mutex::new(false),
+            lock: Mutex::new(()),
             filled: Condvar::new(),
         }
     }
 
     fn fill(&self, kernels: Result<Optimized, JitError>) {
+        let _guard = self.lock.lock().unwrap_or_else(|e| e.into_inner());
         let _ = self.kernels.set(kernels);
-        let mut done = self.done.lock().unwrap_or_else(|e| e.into_inner());
-        *done = true;
         self.filled.notify_all();
     }
 
@@ -242,14 +242,12 @@ impl OptimizedSlot {
     }
 
     fn wait(&self) -> &Result<Optimized, JitError> {
-        let mut done = self.done.lock().unwrap_or_else(|e| e.into_inner());
+        let mut guard = self.lock.lock().unwrap_or_else(|e| e.into_inner());
         loop {
             if let Some(kernels) = self.kernels.get() {
                 return kernels;
             }
-            // Not yet filled (`done` is set only after `kernels`, under the lock).
-            debug_assert!(!*done);
-            done = self.filled.wait(done).unwrap_or_else(|e| e.into_inner());
+            guard = self.filled.wait(guard).unwrap_or_else(|e| e.into_inner());
         }
     }
 }
