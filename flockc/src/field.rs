@@ -18,13 +18,18 @@ impl CompiledField {
             return (CompiledField { tape, jit: None }, None);
         }
         match JitFunction::new(&tape) {
-            Ok(jit) => (
-                CompiledField {
-                    tape,
-                    jit: Some(jit),
-                },
-                None,
-            ),
+            Ok(jit) => {
+                // Every query below but `distance_batch` runs the gradient kernels: have them
+                // compiled in the background while the caller computes bounds.
+                jit.prepare_gradients();
+                (
+                    CompiledField {
+                        tape,
+                        jit: Some(jit),
+                    },
+                    None,
+                )
+            }
             Err(e) => (
                 CompiledField { tape, jit: None },
                 Some(format!("the JIT failed ({e}); using the interpreter")),

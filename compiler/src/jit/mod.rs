@@ -183,7 +183,9 @@ pub struct JitFunction {
     optimized: Option<Arc<OptimizedSlot>>,
     /// Kept for the gradient kernels, compiled on first use, and the fallback if they fail.
     tape: Arc<Tape>,
-    gradients: OnceLock<Result<Gradients, JitError>>,
+    /// Shared with the background compiler when asked to prepare them
+    /// ([`JitFunction::prepare_gradients`]).
+    gradients: Arc<OnceLock<Result<Gradients, JitError>>>,
 }
 
 /// Which tiers [`JitFunction::with_tiers`] compiles, and when.
@@ -252,11 +254,39 @@ impl OptimizedSlot {
     }
 }
 
-/// A request to the background compiler. The slot is weak: a function dropped before its
-/// turn costs nothing (property tests compile thousands).
-struct Job {
-    tape: Arc<Tape>,
-    slot: Weak<OptimizedSlot>,
+/// A request to the background compiler. Slots are weak: a function dropped before its turn
+/// costs nothing (property tests compile thousands).
+enum Job {
+    Optimize {
+        tape: Arc<Tape>,
+        slot: Weak<OptimizedSlot>,
+    },
+    Gradients {
+        tape: Arc<Tape>,
+        slot: Weak<OnceLock<Result<Gradients, JitError>>>,
+    },
+}
+
+/// Runs `compile`, turning a panic inside Cranelift into an error: it must not leave a waiter
+/// blocked, nor end the background thread.
+fn unpanicked<T>(
+    function: &'static str,
+    compile: impl FnOnce() -> Result<T, JitError> + std::panic::UnwindSafe,
+) -> Result<T, JitError> {
+    std::panic::catch_unwind(compile).unwrap_or_else(|_| {
+        Err(JitError::Codegen {
+            function,
+            message: "the code generator panicked".into(),
+        })
+    })
+}
+
+/// Hands `job` to the background compiler; `false` if there is none.
+fn queue(job: Job) -> bool {
+    background_compiler().is_some_and(|worker| {
+        let sender = worker.lock().unwrap_or_else(|e| e.into_inner());
+        sender.send(job).is_ok()
+    })
 }
 
 /// The one background compiler thread, started on first use; `None` if it could not be.
@@ -269,17 +299,23 @@ fn background_compiler() -> Option<&'static Mutex<Sender<Job>>> {
                 .name("flock-jit".into())
                 .spawn(move || {
                     for job in rx {
-                        if let Some(slot) = job.slot.upgrade() {
-                            // A panic inside Cranelift must not leave a waiter blocked, nor
-                            // end this thread.
-                            let result = std::panic::catch_unwind(|| compile_optimized(&job.tape))
-                                .unwrap_or_else(|_| {
-                                    Err(JitError::Codegen {
-                                        function: "flock_sdf_batch",
-                                        message: "the code generator panicked".into(),
-                                    })
-                                });
-                            slot.fill(result);
+                        match job {
+                            Job::Optimize { tape, slot } => {
+                                if let Some(slot) = slot.upgrade() {
+                                    slot.fill(unpanicked("flock_sdf_batch", || {
+                                        compile_optimized(&tape)
+                                    }));
+                                }
+                            }
+                            Job::Gradients { tape, slot } => {
+                                if let Some(slot) = slot.upgrade() {
+                                    slot.get_or_init(|| {
+                                        unpanicked("flock_sdf_grad_batch", || {
+                                            compile_gradients(&tape)
+                                        })
+                                    });
+                                }
+                            }
                         }
                     }
                 })
@@ -536,6 +572,31 @@ fn compile_optimized(tape: &Tape) -> Result<Optimized, JitError> {
     })
 }
 
+/// Compiles the gradient kernels.
+fn compile_gradients(tape: &Tape) -> Result<Gradients, JitError> {
+    let (code, ptrs) = compile_kernels(
+        tape,
+        &[
+            ("flock_sdf_grad_batch", Kernel::GradBatchSoa),
+            ("flock_sdf_grad_f64", Kernel::GradF64),
+        ],
+        Regalloc::Backtracking,
+        UNROLL,
+    )?;
+    // SAFETY: as in `compile_quick`.
+    let (grad_batch, grad_f64) = unsafe {
+        (
+            std::mem::transmute::<*const u8, GradBatchFn>(ptrs[0]),
+            std::mem::transmute::<*const u8, GradF64Fn>(ptrs[1]),
+        )
+    };
+    Ok(Gradients {
+        _code: code,
+        grad_batch,
+        grad_f64,
+    })
+}
+
 impl JitFunction {
     /// Compiles `tape` for this machine: the quick tier now, the optimised tier on a
     /// background thread (swapped in when ready), the gradient kernels when first needed (or
@@ -556,14 +617,10 @@ impl JitFunction {
             Tiers::QuickOnly => None,
             Tiers::Background | Tiers::Blocking => {
                 let slot = Arc::new(OptimizedSlot::new());
-                let job = Job {
-                    tape: Arc::clone(&tape),
-                    slot: Arc::downgrade(&slot),
-                };
                 let queued = tiers == Tiers::Background
-                    && background_compiler().is_some_and(|worker| {
-                        let sender = worker.lock().unwrap_or_else(|e| e.into_inner());
-                        sender.send(job).is_ok()
+                    && queue(Job::Optimize {
+                        tape: Arc::clone(&tape),
+                        slot: Arc::downgrade(&slot),
                     });
                 if !queued {
                     slot.fill(compile_optimized(&tape));
@@ -575,7 +632,7 @@ impl JitFunction {
             quick,
             optimized,
             tape,
-            gradients: OnceLock::new(),
+            gradients: Arc::new(OnceLock::new()),
         })
     }
 
@@ -608,30 +665,21 @@ impl JitFunction {
         }
     }
 
+    /// Starts compiling the gradient kernels on the background thread, so that a caller who
+    /// will need them (the distributor, the flight) finds them ready after its other set-up
+    /// work. A gradient call made before they are done waits for them.
+    pub fn prepare_gradients(&self) {
+        if self.gradients.get().is_some() {
+            return;
+        }
+        let _ = queue(Job::Gradients {
+            tape: Arc::clone(&self.tape),
+            slot: Arc::downgrade(&self.gradients),
+        });
+    }
+
     fn gradients(&self) -> &Result<Gradients, JitError> {
-        self.gradients.get_or_init(|| {
-            let (code, ptrs) = compile_kernels(
-                &self.tape,
-                &[
-                    ("flock_sdf_grad_batch", Kernel::GradBatchSoa),
-                    ("flock_sdf_grad_f64", Kernel::GradF64),
-                ],
-                Regalloc::Backtracking,
-                UNROLL,
-            )?;
-            // SAFETY: as in `compile_quick`.
-            let (grad_batch, grad_f64) = unsafe {
-                (
-                    std::mem::transmute::<*const u8, GradBatchFn>(ptrs[0]),
-                    std::mem::transmute::<*const u8, GradF64Fn>(ptrs[1]),
-                )
-            };
-            Ok(Gradients {
-                _code: code,
-                grad_batch,
-                grad_f64,
-            })
-        })
+        self.gradients.get_or_init(|| compile_gradients(&self.tape))
     }
 
     /// The value at one point.
@@ -838,6 +886,23 @@ mod tests {
         assert_eq!(f.compile_gradients(), Ok(()));
         let (v, g) = f.eval_grad_f64([0.5, 0.0, 0.0]);
         assert!((v - 0.5f64.sin()).abs() < 1e-15 && (g[0] - 0.5f64.cos()).abs() < 1e-15);
+    }
+
+    /// Gradient kernels asked for ahead are compiled by the background thread.
+    #[test]
+    fn gradients_prepared_in_the_background() {
+        let tape = Tape {
+            ops: vec![TapeOp::Input(Axis::Y), TapeOp::Unary(UnaryOp::Square, 0)],
+        };
+        let f = JitFunction::new(&tape).expect("compiles");
+        f.prepare_gradients();
+        let start = std::time::Instant::now();
+        while f.gradients.get().is_none() && start.elapsed().as_secs() < 60 {
+            std::thread::sleep(std::time::Duration::from_millis(1));
+        }
+        assert!(f.gradients.get().is_some_and(|g| g.is_ok()), "not compiled");
+        assert_eq!(f.eval_grad(0.0, 3.0, 0.0), (9.0, [0.0, 6.0, 0.0]));
+        f.prepare_gradients(); // a second request is a no-op
     }
 
     /// The tiers agree bit for bit, and the optimised one arrives.
