@@ -68,18 +68,17 @@ pub fn paper(field: &dyn Field, bounds: &Aabb, n: usize, seed: u64) -> Vec<Point
     }
     let size = shape_size_m(bounds);
     let mut r = Rng::new(seed);
-    let starts: Vec<Point> = (0..CLOUD.max(n))
-        .map(|_| {
-            [
-                r.range(bounds.min[0], bounds.max[0]),
-                r.range(bounds.min[1], bounds.max[1]),
-                r.range(bounds.min[2], bounds.max[2]),
-            ]
-        })
-        .collect();
+    let starts = random_cloud(bounds, CLOUD.max(n), &mut r);
     let cloud = project_cloud(field, &starts);
     let centres = kmeans(&cloud, n, &mut r, 50);
     refine(field, &centres, size)
+}
+
+/// Step 1: `n` points uniformly at random in `bounds`.
+fn random_cloud(bounds: &Aabb, n: usize, r: &mut Rng) -> Vec<Point> {
+    (0..n)
+        .map(|_| std::array::from_fn(|a| r.range(bounds.min[a], bounds.max[a])))
+        .collect()
 }
 
 /// Step 2: every point of `starts` moved to (near) the surface by L-BFGS on `|f|`.
@@ -613,15 +612,7 @@ mod tests {
     fn paper_projection_reaches_the_surface() {
         let (s, b) = sphere();
         let mut r = Rng::new(1);
-        let starts: Vec<Point> = (0..200)
-            .map(|_| {
-                [
-                    r.range(b.min[0], b.max[0]),
-                    r.range(b.min[1], b.max[1]),
-                    r.range(b.min[2], b.max[2]),
-                ]
-            })
-            .collect();
+        let starts = random_cloud(&b, 200, &mut r);
         let cloud = project_cloud(&s, &starts);
         assert!(
             max_abs_sdf(&s, &cloud) < 1e-6,
@@ -635,15 +626,7 @@ mod tests {
         let (s, b) = sphere();
         let size = shape_size_m(&b);
         let mut r = Rng::new(5);
-        let starts: Vec<Point> = (0..CLOUD)
-            .map(|_| {
-                [
-                    r.range(b.min[0], b.max[0]),
-                    r.range(b.min[1], b.max[1]),
-                    r.range(b.min[2], b.max[2]),
-                ]
-            })
-            .collect();
+        let starts = random_cloud(&b, CLOUD, &mut r);
         let cloud = project_cloud(&s, &starts);
         let centres = kmeans(&cloud, 64, &mut r, 50);
         let objective = Combined { field: &s, size };
