@@ -9,7 +9,7 @@
 
 use std::f64::consts::{FRAC_PI_2, PI, TAU};
 
-use crate::ir::{Axis, BinaryOp, Tape, TapeOp, UnaryOp};
+use crate::ir::{Axis, BinaryOp, Graph, Node, NodeId, Tape, TapeOp, UnaryOp};
 
 /// A closed interval `[lo, hi]`; `lo > hi` never occurs. Unknown is `(-inf, inf)`.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -27,6 +27,7 @@ const EVERYTHING: Interval = Interval {
 
 impl Interval {
     /// `[lo, hi]`, widened to everything if either end is NaN.
+    #[inline]
     pub fn new(lo: f64, hi: f64) -> Self {
         if lo.is_nan() || hi.is_nan() {
             EVERYTHING
@@ -43,7 +44,8 @@ impl Interval {
         Interval::new(v, v)
     }
 
-    fn contains(self, v: f64) -> bool {
+    /// Whether `v` lies in the interval.
+    pub fn contains(self, v: f64) -> bool {
         self.lo <= v && v <= self.hi
     }
 
@@ -56,6 +58,7 @@ impl Interval {
     }
 }
 
+#[inline]
 fn mul(a: Interval, b: Interval) -> Interval {
     let c = [a.lo * b.lo, a.lo * b.hi, a.hi * b.lo, a.hi * b.hi];
     if c.iter().any(|v| v.is_nan()) {
@@ -84,6 +87,7 @@ fn sin_interval(a: Interval) -> Interval {
     Interval::new(lo, hi)
 }
 
+#[inline]
 fn unary(op: UnaryOp, a: Interval) -> Interval {
     match op {
         UnaryOp::Neg => Interval::new(-a.hi, -a.lo),
@@ -159,6 +163,7 @@ fn truth(v: bool) -> Interval {
     Interval::point(if v { 1.0 } else { 0.0 })
 }
 
+#[inline]
 fn binary(op: BinaryOp, a: Interval, b: Interval) -> Interval {
     let unknown_bool = Interval::new(0.0, 1.0);
     match op {
@@ -254,27 +259,232 @@ impl Tape {
     pub fn eval_interval(&self, p: [Interval; 3], slots: &mut Vec<Interval>) -> Interval {
         slots.clear();
         for op in &self.ops {
-            let v = match *op {
-                TapeOp::Input(Axis::X) => p[0],
-                TapeOp::Input(Axis::Y) => p[1],
-                TapeOp::Input(Axis::Z) => p[2],
-                TapeOp::Const(c) => Interval::point(c),
-                TapeOp::Unary(op, a) => unary(op, slots[a as usize]),
-                TapeOp::Binary(op, a, b) => binary(op, slots[a as usize], slots[b as usize]),
-                TapeOp::Select(c, a, b) => {
-                    let c = slots[c as usize];
-                    if !c.contains(0.0) {
-                        slots[a as usize]
-                    } else if c.lo == 0.0 && c.hi == 0.0 {
-                        slots[b as usize]
-                    } else {
-                        slots[a as usize].hull(slots[b as usize])
-                    }
-                }
-            };
+            let v = self.interval_of(*op, p, slots);
             slots.push(v);
         }
         slots.last().copied().unwrap_or(EVERYTHING)
+    }
+
+    /// The interval of one instruction, given those of the instructions before it.
+    #[inline]
+    fn interval_of(&self, op: TapeOp, p: [Interval; 3], slots: &[Interval]) -> Interval {
+        match op {
+            TapeOp::Input(Axis::X) => p[0],
+            TapeOp::Input(Axis::Y) => p[1],
+            TapeOp::Input(Axis::Z) => p[2],
+            TapeOp::Const(c) => Interval::point(c),
+            TapeOp::Unary(op, a) => unary(op, slots[a as usize]),
+            TapeOp::Binary(op, a, b) => binary(op, slots[a as usize], slots[b as usize]),
+            TapeOp::Select(c, a, b) => {
+                let c = slots[c as usize];
+                if !c.contains(0.0) {
+                    slots[a as usize]
+                } else if c.lo == 0.0 && c.hi == 0.0 {
+                    slots[b as usize]
+                } else {
+                    slots[a as usize].hull(slots[b as usize])
+                }
+            }
+        }
+    }
+}
+
+/// What interval evaluation over a box settled about one instruction of a tape: over the
+/// whole box, the instruction's result is one of its operands, or a constant. See
+/// [`Tape::choices`] and [`Tape::simplify`].
+#[derive(Clone, Copy, PartialEq, Eq, Hash, Debug)]
+pub enum Choice {
+    /// Nothing settled: the instruction stays.
+    Keep,
+    /// The result is the first operand (`min`/`max` whose first operand always wins, `abs` of
+    /// a non-negative value, `select` whose condition is never zero).
+    First,
+    /// The result is the second operand (`min`/`max`), or the third (`select` whose condition
+    /// is always zero).
+    Second,
+    /// `abs` of a non-positive value: the negated operand.
+    Negate,
+    /// The result is this constant (its bit pattern), e.g. a product with a factor that is
+    /// always zero.
+    Const(u64),
+    /// The result is the value of this earlier slot: `sqrt(x * x)` of a non-negative `x`.
+    Slot(u32),
+}
+
+impl Tape {
+    /// Evaluates the tape over the box `p` with interval arithmetic and records in `choices`
+    /// (one per instruction) which instructions the box settles: a `min` or `max` whose one
+    /// operand's interval lies wholly on the winning side of the other's, `abs` of a value of
+    /// one sign, `select` with a known condition, and finite results that are one value.
+    ///
+    /// [`Tape::simplify`] turns the choices into a shorter tape that gives, at every point of
+    /// the box, the value of this one, except where the two differ only by rounding (a branch
+    /// not taken that would win by a rounding error in `f32`; a smooth union whose one side
+    /// always wins, `x - (x - y)`, becomes `y`), by the sign of a zero, or where
+    /// this tape gives NaN in a branch that is cut away (interval arithmetic does not track
+    /// NaN: `sqrt` of a partly negative interval is `sqrt` of its non-negative part).
+    pub fn choices(&self, p: [Interval; 3], slots: &mut Vec<Interval>, choices: &mut Vec<Choice>) {
+        choices.clear();
+        choices.resize(self.ops.len(), Choice::Keep);
+        self.choices_with(p, slots, |i, c| choices[i] = c);
+    }
+
+    /// [`Tape::choices`] in one pass, calling `settled(index, choice)` for each instruction
+    /// that is not [`Choice::Keep`], in order.
+    pub fn choices_with(
+        &self,
+        p: [Interval; 3],
+        slots: &mut Vec<Interval>,
+        mut settled: impl FnMut(usize, Choice),
+    ) {
+        slots.clear();
+        for (i, op) in self.ops.iter().enumerate() {
+            let v = self.interval_of(*op, p, slots);
+            slots.push(v);
+            let c = self.settle(*op, slots);
+            if c != Choice::Keep {
+                settled(i, c);
+            }
+        }
+    }
+
+    /// What the intervals `slots` (up to and including `op`'s own, the last) settle about
+    /// `op`.
+    #[inline]
+    fn settle(&self, op: TapeOp, slots: &[Interval]) -> Choice {
+        let s = |a: u32| slots[a as usize];
+        let settled = match op {
+            TapeOp::Input(_) | TapeOp::Const(_) => return Choice::Keep,
+            TapeOp::Binary(BinaryOp::Min, a, b) => {
+                if s(a).hi <= s(b).lo {
+                    Choice::First
+                } else if s(b).hi <= s(a).lo {
+                    Choice::Second
+                } else {
+                    Choice::Keep
+                }
+            }
+            TapeOp::Binary(BinaryOp::Max, a, b) => {
+                if s(a).lo >= s(b).hi {
+                    Choice::First
+                } else if s(b).lo >= s(a).hi {
+                    Choice::Second
+                } else {
+                    Choice::Keep
+                }
+            }
+            TapeOp::Unary(UnaryOp::Abs, a) => {
+                if s(a).lo >= 0.0 {
+                    Choice::First
+                } else if s(a).hi <= 0.0 {
+                    Choice::Negate
+                } else {
+                    Choice::Keep
+                }
+            }
+            TapeOp::Select(c, _, _) => {
+                if !s(c).contains(0.0) {
+                    Choice::First
+                } else if s(c).lo == 0.0 && s(c).hi == 0.0 {
+                    Choice::Second
+                } else {
+                    Choice::Keep
+                }
+            }
+            TapeOp::Unary(UnaryOp::Sqrt, a) => match self.ops[a as usize] {
+                // sqrt(x * x) is x exactly for x >= 0, unless x * x overflows or is
+                // subnormal (then the two differ by less than 1e-19).
+                TapeOp::Unary(UnaryOp::Square, x) if s(x).lo >= 0.0 && s(x).hi < 1e18 => {
+                    Choice::Slot(x)
+                }
+                _ => Choice::Keep,
+            },
+            _ => Choice::Keep,
+        };
+        let v = slots[slots.len() - 1];
+        if settled == Choice::Keep && v.lo == v.hi && v.lo.is_finite() {
+            Choice::Const(v.lo.to_bits())
+        } else {
+            settled
+        }
+    }
+
+    /// The tape with the `choices` of [`Tape::choices`] applied, folded and with dead
+    /// instructions removed. Never longer than `self`.
+    ///
+    /// ```
+    /// use flock_compiler::interval::Interval;
+    /// use flock_compiler::ir::{Axis, BinaryOp, Graph, UnaryOp};
+    ///
+    /// // Two spheres of radius 1, at x = -2 and x = 2.
+    /// let mut g = Graph::new();
+    /// let (x, y, z) = (g.input(Axis::X), g.input(Axis::Y), g.input(Axis::Z));
+    /// let sphere = |g: &mut Graph, cx: f64| {
+    ///     let c = g.constant(cx);
+    ///     let dx = g.binary(BinaryOp::Sub, x, c);
+    ///     let (dx2, y2, z2) = (g.unary(UnaryOp::Square, dx), g.unary(UnaryOp::Square, y), g.unary(UnaryOp::Square, z));
+    ///     let s = g.binary(BinaryOp::Add, dx2, y2);
+    ///     let s = g.binary(BinaryOp::Add, s, z2);
+    ///     let r = g.unary(UnaryOp::Sqrt, s);
+    ///     let one = g.constant(1.0);
+    ///     g.binary(BinaryOp::Sub, r, one)
+    /// };
+    /// let (left, right) = (sphere(&mut g, -2.0), sphere(&mut g, 2.0));
+    /// let both = g.binary(BinaryOp::Min, left, right);
+    /// let tape = g.tape(both);
+    ///
+    /// // In the box around the left sphere only the left sphere counts.
+    /// let region = [Interval::new(-3.0, -1.0), Interval::new(-1.0, 1.0), Interval::new(-1.0, 1.0)];
+    /// let (mut slots, mut choices) = (Vec::new(), Vec::new());
+    /// tape.choices(region, &mut slots, &mut choices);
+    /// let pruned = tape.simplify(&choices);
+    /// assert!(pruned.len() < tape.len());
+    /// assert_eq!(pruned.eval([-2.5, 0.0, 0.0]), tape.eval([-2.5, 0.0, 0.0]));
+    /// ```
+    pub fn simplify(&self, choices: &[Choice]) -> Tape {
+        let mut g = Graph::new();
+        let mut node_of: Vec<NodeId> = Vec::with_capacity(self.ops.len());
+        for (i, op) in self.ops.iter().enumerate() {
+            let n = |a: u32| node_of[a as usize];
+            let choice = choices.get(i).copied().unwrap_or(Choice::Keep);
+            let id = match (choice, *op) {
+                (Choice::Const(bits), _) => g.constant(f64::from_bits(bits)),
+                (Choice::Slot(x), _) => n(x),
+                // `x + (y - x)` and `x - (x - y)` are `y` up to rounding, `x - (y + x)` is
+                // `-y`: a smooth union, intersection or difference whose one side always wins
+                // (blend factor 1) leaves these behind, and the other side need not be
+                // computed.
+                (_, TapeOp::Binary(op @ (BinaryOp::Add | BinaryOp::Sub), a, b)) => {
+                    let (na, nb) = (n(a), n(b));
+                    match (op, g.node(na), g.node(nb)) {
+                        (BinaryOp::Add, _, Node::Binary(BinaryOp::Sub, y, x)) if x == na => y,
+                        (BinaryOp::Add, Node::Binary(BinaryOp::Sub, y, x), _) if x == nb => y,
+                        (BinaryOp::Sub, _, Node::Binary(BinaryOp::Sub, x, y)) if x == na => y,
+                        (BinaryOp::Sub, _, Node::Binary(BinaryOp::Add, u, v)) if u == na => {
+                            g.unary(UnaryOp::Neg, v)
+                        }
+                        (BinaryOp::Sub, _, Node::Binary(BinaryOp::Add, u, v)) if v == na => {
+                            g.unary(UnaryOp::Neg, u)
+                        }
+                        _ => g.binary(op, na, nb),
+                    }
+                }
+                (Choice::First, TapeOp::Unary(_, a) | TapeOp::Binary(_, a, _)) => n(a),
+                (Choice::First, TapeOp::Select(_, a, _)) => n(a),
+                (Choice::Second, TapeOp::Binary(_, _, b) | TapeOp::Select(_, _, b)) => n(b),
+                (Choice::Negate, TapeOp::Unary(_, a)) => g.unary(UnaryOp::Neg, n(a)),
+                (_, TapeOp::Input(axis)) => g.input(axis),
+                (_, TapeOp::Const(c)) => g.constant(c),
+                (_, TapeOp::Unary(op, a)) => g.unary(op, n(a)),
+                (_, TapeOp::Binary(op, a, b)) => g.binary(op, n(a), n(b)),
+                (_, TapeOp::Select(c, a, b)) => g.select(n(c), n(a), n(b)),
+            };
+            node_of.push(id);
+        }
+        match node_of.last() {
+            Some(&root) => g.tape(root),
+            None => self.clone(),
+        }
     }
 }
 
@@ -472,7 +682,6 @@ pub fn find_non_finite(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::ir::Graph;
 
     #[test]
     fn intervals_contain_samples() {

@@ -24,6 +24,7 @@
 pub mod diag;
 mod error;
 pub mod eval;
+pub mod grid;
 pub mod interval;
 pub mod ir;
 pub mod jit;

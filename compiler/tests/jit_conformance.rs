@@ -7,11 +7,14 @@
 //! - transcendentals: within the ulp bounds documented in `jit/math.rs`
 //!   (`transcendental_error_bounds`);
 //! - the batch kernels equal the scalar ones bit for bit (same instructions, four lanes);
-//! - `eval_grad_f64` equals `Tape::eval_grad` to `1e-12` relative (it calls `libm` too).
+//! - `eval_grad_f64` equals `Tape::eval_grad` to `1e-12` relative (it calls `libm` too);
+//! - the box kernel equals the batch kernel bit for bit; pruned grid evaluation equals it up
+//!   to rounding (`1e-5` of the largest intermediate value), where the full tape is finite.
 
 #[path = "jit_shapes.rs"]
 mod shapes;
 
+use flock_compiler::grid::{Grid, PrunedEval};
 use flock_compiler::ir::{Axis, BinaryOp, Graph, Tape, TapeOp, UnaryOp, eval_binary, eval_unary};
 use flock_compiler::jit::{JitError, JitFunction, Tiers};
 use proptest::prelude::*;
@@ -741,6 +744,126 @@ proptest! {
                 prop_assert!(g64[k] == wg[k] || (g64[k].is_nan() && wg[k].is_nan()),
                     "f64 d{} at {:?}: {:?} vs {:?}\n{}", k, p, g64, wg, tape);
             }
+        }
+    }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(48))]
+
+    /// The box kernel (and the batch kernel's fallback for boxes) gives the batch kernel's
+    /// values bit for bit, writes every point of the box where the strides say, and nothing
+    /// else.
+    #[test]
+    fn proptest_boxes_match_the_batch_kernel(
+        tape in exact_tape(),
+        xs in prop::collection::vec(-3.0f32..3.0, 1..40),
+        ys in prop::collection::vec(-3.0f32..3.0, 1..4),
+        zs in prop::collection::vec(-3.0f32..3.0, 1..3),
+        gaps in (0usize..3, 0usize..5),
+    ) {
+        let stride_y = xs.len() + gaps.0;
+        let stride_z = ys.len() * stride_y + gaps.1;
+        let len = (zs.len() - 1) * stride_z + (ys.len() - 1) * stride_y + xs.len();
+        let [quick, f] = both_tiers(&tape);
+        // The quick tier's batch kernel does boxes until the box kernel is compiled.
+        f.compile_boxes().unwrap();
+        for f in [quick, f] {
+            let mut out = vec![f32::from_bits(0x7fc0_1234); len];
+            f.eval_box(&xs, &ys, &zs, &mut out, [stride_y, stride_z]);
+            let mut written = vec![false; len];
+            for (k, &z) in zs.iter().enumerate() {
+                for (j, &y) in ys.iter().enumerate() {
+                    let start = k * stride_z + j * stride_y;
+                    let mut want = vec![0.0; xs.len()];
+                    f.eval_batch(&xs, &vec![y; xs.len()], &vec![z; xs.len()], &mut want);
+                    for (i, w) in want.iter().enumerate() {
+                        let got = out[start + i];
+                        prop_assert!(same(got, *w), "point ({}, {}, {}): box {}, batch {}\n{}",
+                            xs[i], y, z, got, w, tape);
+                        written[start + i] = true;
+                    }
+                }
+            }
+            for (i, w) in written.iter().enumerate() {
+                prop_assert!(*w || out[i].to_bits() == 0x7fc0_1234, "index {} written outside the box", i);
+            }
+        }
+    }
+}
+
+/// A random union / intersection / difference of spheres and slabs: programs whose `min`s
+/// and `max`s interval arithmetic settles in most of space.
+fn csg_tape() -> impl Strategy<Value = Tape> {
+    let solid = (0..2usize, prop::array::uniform3(-2.0f64..2.0), 0.2f64..1.5);
+    let combine = (0..4usize, solid.clone());
+    (solid, prop::collection::vec(combine, 1..6)).prop_map(|(first, rest)| {
+        let mut g = Graph::new();
+        let p = [Axis::X, Axis::Y, Axis::Z].map(|a| g.input(a));
+        let make = |g: &mut Graph, (kind, c, r): (usize, [f64; 3], f64)| {
+            let d = [0, 1, 2].map(|a| {
+                let ca = g.constant(c[a]);
+                g.binary(BinaryOp::Sub, p[a], ca)
+            });
+            let r = g.constant(r);
+            if kind == 0 {
+                let sq = d.map(|v| g.unary(UnaryOp::Square, v));
+                let s = g.binary(BinaryOp::Add, sq[0], sq[1]);
+                let s = g.binary(BinaryOp::Add, s, sq[2]);
+                let len = g.unary(UnaryOp::Sqrt, s);
+                g.binary(BinaryOp::Sub, len, r)
+            } else {
+                let a = g.unary(UnaryOp::Abs, d[0]);
+                g.binary(BinaryOp::Sub, a, r)
+            }
+        };
+        let mut f = make(&mut g, first);
+        for (op, s) in rest {
+            let d = make(&mut g, s);
+            f = match op {
+                0 | 1 => g.binary(BinaryOp::Min, f, d),
+                2 => g.binary(BinaryOp::Max, f, d),
+                _ => {
+                    let n = g.unary(UnaryOp::Neg, d);
+                    g.binary(BinaryOp::Max, f, n)
+                }
+            };
+        }
+        g.tape(f)
+    })
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(48))]
+
+    /// Random programs on a small grid with tiny leaf boxes (so that many boxes are pruned):
+    /// every point within rounding of the full kernel, wherever the full tape is finite.
+    #[test]
+    fn proptest_pruned_grids_match_the_full_kernel(
+        tape in prop_oneof![exact_tape(), csg_tape(), csg_tape()],
+        lo in prop::array::uniform3(-3.0f64..1.0),
+        size in prop::array::uniform3(0.1f64..3.0),
+        dims in (1usize..80, 1usize..12, 1usize..12),
+    ) {
+        let hi = [lo[0] + size[0], lo[1] + size[1], lo[2] + size[2]];
+        let grid = Grid::new(lo, hi, [dims.0, dims.1, dims.2]);
+        let full = JitFunction::with_tiers(&tape, Tiers::QuickOnly).unwrap();
+        let mut pruned = PrunedEval::with_tiers(&tape, Tiers::QuickOnly).unwrap();
+        pruned.set_leaf_points(16);
+        let mut out = vec![0.0; grid.len()];
+        let stats = pruned.eval(&grid, &mut out);
+        prop_assert_eq!(stats.points, grid.len() as u64);
+        let mut slots = Vec::new();
+        for (i, &got) in out.iter().enumerate() {
+            let [x, y, z] = grid.point(i);
+            let want = full.eval(x, y, z);
+            tape.eval_into([x, y, z].map(f64::from), &mut slots);
+            if !want.is_finite() || slots.iter().any(|v| !v.is_finite()) {
+                continue;
+            }
+            let scale = slots.iter().fold(1.0f64, |m, v| m.max(v.abs()));
+            prop_assert!(f64::from((got - want).abs()) <= 1e-5 * scale,
+                "({}, {}, {}): pruned {}, full {}\n{}", x, y, z, got, want, tape);
         }
     }
 }

@@ -235,3 +235,58 @@ fn library_shapes_compile_to_code_that_matches_the_interpreter() {
         );
     }
 }
+
+/// Every library shape on a grid over its bounds, evaluated with the tape pruned per region
+/// and the box kernel: within rounding of the unpruned batch kernel at every point, and
+/// pruning does cut instructions.
+#[test]
+fn library_shapes_on_pruned_grids_match_the_batch_kernel() {
+    use flock_compiler::grid::{Grid, PrunedEval};
+    use flock_compiler::jit::{JitFunction, Tiers};
+    let mut pruned_somewhere = 0;
+    for (name, source) in flock_stdlib::SHAPES {
+        let shape = flock_stdlib::compile(source, name)
+            .unwrap_or_else(|d| panic!("{name} does not compile: {d:?}"));
+        let Bounds::Finite { min, max } =
+            shape_bounds(&shape.tape, [-40.0, -40.0, -10.0], [40.0, 40.0, 40.0])
+        else {
+            panic!("{name}: not bounded");
+        };
+        let grid = Grid::new(min, max, [50, 23, 24]);
+        let full = JitFunction::with_tiers(&shape.tape, Tiers::QuickOnly)
+            .unwrap_or_else(|e| panic!("{name}: {e}"));
+        let mut eval = PrunedEval::with_tiers(&shape.tape, Tiers::Blocking)
+            .unwrap_or_else(|e| panic!("{name}: {e}"));
+        eval.set_leaf_points(512);
+        let mut out = vec![f32::NAN; grid.len()];
+        let stats = eval.eval(&grid, &mut out);
+        let n = grid.len();
+        let (mut xs, mut ys, mut zs) = (Vec::new(), Vec::new(), Vec::new());
+        for i in 0..n {
+            let [x, y, z] = grid.point(i);
+            xs.push(x);
+            ys.push(y);
+            zs.push(z);
+        }
+        let mut want = vec![0.0; n];
+        full.eval_batch(&xs, &ys, &zs, &mut want);
+        for i in 0..n {
+            // Pruning changes results by rounding only: a cut branch that would have won by
+            // an f32 rounding error, a smooth blend whose one side always wins.
+            assert!(
+                (out[i] - want[i]).abs() <= 2e-6 * want[i].abs().max(1.0),
+                "{name} at {:?}: pruned {}, batch {}",
+                grid.point(i),
+                out[i],
+                want[i]
+            );
+        }
+        if stats.instructions_per_point() < 0.9 * shape.tape.len() as f64 {
+            pruned_somewhere += 1;
+        }
+    }
+    assert!(
+        pruned_somewhere * 2 >= flock_stdlib::SHAPES.len(),
+        "pruning cut 10 % of the instructions in only {pruned_somewhere} shapes"
+    );
+}

@@ -742,9 +742,75 @@ impl Emit<'_, '_> {
 
     /// Emits the tape several times, interleaved op by op (see the module docs).
     pub fn tape_interleaved(&mut self, tape: &Tape, inputs: &[[Value; 3]]) -> Vec<Value> {
+        self.tape_interleaved_with(tape, inputs, &[])
+    }
+
+    /// The instructions that can be computed from the given `inputs` (vectors; `None`: not
+    /// available here) and the slots already `known`, computed: what [`Kernel::Box`] hoists
+    /// out of its inner loops. Returns `known` with them added. Constants are left out
+    /// (`None`): they cost nothing where they are used and would only hold registers.
+    pub fn tape_hoisted(
+        &mut self,
+        tape: &Tape,
+        inputs: [Option<Value>; 3],
+        known: &[Option<Value>],
+    ) -> Vec<Option<Value>> {
+        let mut slots: Vec<Option<Value>> = Vec::with_capacity(tape.ops.len());
+        let mut consts: Vec<Option<Value>> = vec![None; tape.ops.len()];
+        for (i, op) in tape.ops.iter().enumerate() {
+            if let Some(&Some(v)) = known.get(i) {
+                slots.push(Some(v));
+                continue;
+            }
+            let mut get = |e: &mut Self, a: u32| -> Option<Value> {
+                let a = a as usize;
+                match tape.ops[a] {
+                    TapeOp::Const(c) => Some(*consts[a].get_or_insert_with(|| e.c(c))),
+                    _ => slots[a],
+                }
+            };
+            let v = match *op {
+                TapeOp::Const(_) => None,
+                TapeOp::Input(axis) => inputs[axis_index(axis)],
+                TapeOp::Unary(op, a) => get(self, a).map(|va| self.unary(op, va)),
+                TapeOp::Binary(op, a, b) => match (get(self, a), get(self, b)) {
+                    (Some(va), Some(vb)) => Some(self.binary_in(tape, op, (a, va), (b, vb))),
+                    _ => None,
+                },
+                TapeOp::Select(c, a, b) => match (get(self, c), get(self, a), get(self, b)) {
+                    (Some(vc), Some(va), Some(vb)) => Some(self.select(vc, va, vb)),
+                    _ => None,
+                },
+            };
+            slots.push(v);
+        }
+        slots
+    }
+
+    /// [`Emit::tape_interleaved`], with the slots `known` gives (`Some`) already computed.
+    ///
+    /// `known[u]` belongs to the `u`-th copy (missing: nothing known); a slot is taken as
+    /// known when the first copy knows it, and then every copy must.
+    pub fn tape_interleaved_with(
+        &mut self,
+        tape: &Tape,
+        inputs: &[[Value; 3]],
+        known: &[Vec<Option<Value>>],
+    ) -> Vec<Value> {
         let n = inputs.len();
         let mut slots: Vec<Vec<Value>> = Vec::with_capacity(tape.ops.len());
-        for op in &tape.ops {
+        for (i, op) in tape.ops.iter().enumerate() {
+            let first = known.first().and_then(|k| k.get(i).copied().flatten());
+            if first.is_some() {
+                let vals = (0..n)
+                    .map(|u| {
+                        known[u.min(known.len() - 1)][i]
+                            .expect("every copy knows the slots the first one knows")
+                    })
+                    .collect();
+                slots.push(vals);
+                continue;
+            }
             let vals: Vec<Value> = match *op {
                 TapeOp::Input(axis) => inputs.iter().map(|p| p[axis_index(axis)]).collect(),
                 TapeOp::Const(c) => {
@@ -850,6 +916,12 @@ fn axis_index(axis: Axis) -> usize {
     }
 }
 
+/// Vectors per iteration of [`Kernel::Box`]'s loop over x (when the target unrolls at all):
+/// more than the batch kernel's, because the work hoisted out of the loop leaves fewer
+/// values live in it (measured on the smooth-union + twist benchmark model: 6 vectors
+/// 1.1x faster than 4, 8 slower on rows of 48).
+pub const BOX_UNROLL: usize = 6;
+
 /// The kernels that can be generated from a tape.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub(crate) enum Kernel {
@@ -860,6 +932,11 @@ pub(crate) enum Kernel {
     BatchSoa,
     /// `fn(xyz: *const f32, out: *mut f32, n: usize)`, points interleaved
     BatchInterleaved,
+    /// `fn(xs, nx, ys, ny, zs, nz, out, stride_y, stride_z)`: a box of a grid,
+    /// `out[k stride_z + j stride_y + i] = f(xs[i], ys[j], zs[k])`. What depends on z alone is
+    /// computed once per layer, what depends on y and z once per row, the rest per point
+    /// ([`BOX_UNROLL`] vectors per iteration, see `build_row`).
+    Box,
     /// `fn(x: f32, y: f32, z: f32, grad: *mut f32) -> f32` (AOT only; the JIT runs single
     /// points through [`Kernel::GradBatchSoa`])
     Grad,
@@ -881,6 +958,7 @@ impl Kernel {
             Kernel::Scalar => (vec![f; 3], vec![f]),
             Kernel::BatchSoa => (vec![p; 5], vec![]),
             Kernel::BatchInterleaved => (vec![p; 3], vec![]),
+            Kernel::Box => (vec![p; 9], vec![]),
             Kernel::Grad => (vec![f, f, f, p], vec![f]),
             Kernel::GradBatchSoa => (vec![p; 8], vec![]),
             Kernel::GradF64 => (vec![d, d, d, p], vec![d]),
@@ -969,6 +1047,7 @@ pub(crate) fn build(
         Kernel::BatchSoa | Kernel::BatchInterleaved | Kernel::GradBatchSoa => {
             build_loop(&mut b, tape, kernel, t, &params);
         }
+        Kernel::Box => build_box(&mut b, tape, t, &params),
     }
     b.seal_all_blocks();
     b.finalize(t.frontend);
@@ -1050,6 +1129,176 @@ fn build_loop(b: &mut FunctionBuilder, tape: &Tape, kernel: Kernel, t: &Target, 
 
     b.switch_to_block(exit);
     b.ins().return_(&[]);
+}
+
+/// The body of [`Kernel::Box`]: loops over z, y and x, with the work hoisted to the
+/// outermost loop it does not depend on.
+fn build_box(b: &mut FunctionBuilder, tape: &Tape, t: &Target, params: &[Value]) {
+    let ptr = t.ptr();
+    let &[xs, nx, ys, ny, zs, nz, out, stride_y, stride_z] = params else {
+        unreachable!("the box kernel takes nine parameters")
+    };
+    let z_head = b.create_block();
+    let z_body = b.create_block();
+    let y_head = b.create_block();
+    let y_body = b.create_block();
+    let y_next = b.create_block();
+    let z_next = b.create_block();
+    let exit = b.create_block();
+    b.append_block_param(z_head, ptr);
+    b.append_block_param(y_head, ptr);
+    let zero = b.ins().iconst(ptr, 0);
+    b.ins().jump(z_head, &[BlockArg::Value(zero)]);
+
+    b.switch_to_block(z_head);
+    let k = b.block_params(z_head)[0];
+    let more = b.ins().icmp(IntCC::UnsignedLessThan, k, nz);
+    b.ins().brif(more, z_body, &[], exit, &[]);
+
+    b.switch_to_block(z_body);
+    let z = load_splat(b, zs, k);
+    let known_z = emitter(b, t).tape_hoisted(tape, [None, None, Some(z)], &[]);
+    let zero = b.ins().iconst(ptr, 0);
+    b.ins().jump(y_head, &[BlockArg::Value(zero)]);
+
+    b.switch_to_block(y_head);
+    let j = b.block_params(y_head)[0];
+    let more = b.ins().icmp(IntCC::UnsignedLessThan, j, ny);
+    b.ins().brif(more, y_body, &[], z_next, &[]);
+
+    b.switch_to_block(y_body);
+    let y = load_splat(b, ys, j);
+    let known = emitter(b, t).tape_hoisted(tape, [None, Some(y), Some(z)], &known_z);
+    let kz = b.ins().imul(k, stride_z);
+    let jy = b.ins().imul(j, stride_y);
+    let row = b.ins().iadd(kz, jy);
+    let row = b.ins().ishl_imm_s(row, 2);
+    let row_out = b.ins().iadd(out, row);
+    build_row(b, tape, t, [xs, row_out, nx], &known, y_next);
+
+    b.switch_to_block(y_next);
+    let j1 = b.ins().iadd_imm_s(j, 1);
+    b.ins().jump(y_head, &[BlockArg::Value(j1)]);
+
+    b.switch_to_block(z_next);
+    let k1 = b.ins().iadd_imm_s(k, 1);
+    b.ins().jump(z_head, &[BlockArg::Value(k1)]);
+
+    b.switch_to_block(exit);
+    b.ins().return_(&[]);
+}
+
+/// The loops over one row of a box, `out[i] = f(xs[i], ..)` for `i < n` (`[xs, out, n]`),
+/// with the slots `known` computed; jumps to `done` after. [`BOX_UNROLL`] vectors per
+/// iteration, then one vector at a time, then the last one to three points in one vector
+/// whose lanes past the row repeat its last point (so nothing past the row is read, and
+/// what those lanes store is the last point's value again).
+fn build_row(
+    b: &mut FunctionBuilder,
+    tape: &Tape,
+    t: &Target,
+    [xs, out, n]: [Value; 3],
+    known: &[Option<Value>],
+    done: cranelift_codegen::ir::Block,
+) {
+    let ptr = t.ptr();
+    let unroll = if t.unroll > 1 { BOX_UNROLL } else { 1 };
+    let step = 4 * unroll as i64;
+    let main_head = b.create_block();
+    let main_body = b.create_block();
+    let tail_head = b.create_block();
+    let tail_body = b.create_block();
+    let last_head = b.create_block();
+    let last_body = b.create_block();
+    b.append_block_param(main_head, ptr);
+    b.append_block_param(tail_head, ptr);
+    b.append_block_param(last_head, ptr);
+    let zero = b.ins().iconst(ptr, 0);
+    b.ins().jump(main_head, &[BlockArg::Value(zero)]);
+    let known = [known.to_vec()];
+
+    // `groups` vectors of points from i on. y and z are in `known` whenever the tape reads
+    // them, so the inputs' other entries are never used.
+    let vectors = |b: &mut FunctionBuilder, i: Value, groups: usize| {
+        let off = b.ins().ishl_imm_s(i, 2);
+        let (src, dst) = (b.ins().iadd(xs, off), b.ins().iadd(out, off));
+        let inputs: Vec<[Value; 3]> = (0..groups)
+            .map(|u| [b.ins().load(F32X4, mem(), src, 16 * u as i32); 3])
+            .collect();
+        let vals = emitter(b, t).tape_interleaved_with(tape, &inputs, &known);
+        for (u, v) in vals.into_iter().enumerate() {
+            b.ins().store(mem(), v, dst, 16 * u as i32);
+        }
+    };
+
+    b.switch_to_block(main_head);
+    let i = b.block_params(main_head)[0];
+    let end = b.ins().iadd_imm_s(i, step);
+    let fits = b.ins().icmp(IntCC::UnsignedLessThanOrEqual, end, n);
+    b.ins()
+        .brif(fits, main_body, &[], tail_head, &[BlockArg::Value(i)]);
+    b.switch_to_block(main_body);
+    vectors(b, i, unroll);
+    let next = b.ins().iadd_imm_s(i, step);
+    b.ins().jump(main_head, &[BlockArg::Value(next)]);
+
+    b.switch_to_block(tail_head);
+    let i = b.block_params(tail_head)[0];
+    let end = b.ins().iadd_imm_s(i, 4);
+    let fits = b.ins().icmp(IntCC::UnsignedLessThanOrEqual, end, n);
+    b.ins()
+        .brif(fits, tail_body, &[], last_head, &[BlockArg::Value(i)]);
+    b.switch_to_block(tail_body);
+    vectors(b, i, 1);
+    let next = b.ins().iadd_imm_s(i, 4);
+    b.ins().jump(tail_head, &[BlockArg::Value(next)]);
+
+    b.switch_to_block(last_head);
+    let i = b.block_params(last_head)[0];
+    let more = b.ins().icmp(IntCC::UnsignedLessThan, i, n);
+    b.ins().brif(more, last_body, &[], done, &[]);
+    b.switch_to_block(last_body);
+    let last = b.ins().iadd_imm_s(n, -1);
+    let offsets: Vec<Value> = (0..4)
+        .map(|l| {
+            let at = b.ins().iadd_imm_s(i, l);
+            let at = b.ins().umin(at, last);
+            b.ins().ishl_imm_s(at, 2)
+        })
+        .collect();
+    let addr = b.ins().iadd(xs, offsets[0]);
+    let first = b.ins().load(F32, mem(), addr, 0);
+    let mut x = b.ins().scalar_to_vector(F32X4, first);
+    for (l, &off) in offsets.iter().enumerate().skip(1) {
+        let addr = b.ins().iadd(xs, off);
+        let s = b.ins().load(F32, mem(), addr, 0);
+        x = b.ins().insertlane(x, s, l as u8);
+    }
+    let v = emitter(b, t).tape_interleaved_with(tape, &[[x; 3]], &known)[0];
+    for (l, &off) in offsets.iter().enumerate().rev() {
+        let addr = b.ins().iadd(out, off);
+        let s = b.ins().extractlane(v, l as u8);
+        b.ins().store(mem(), s, addr, 0);
+    }
+    b.ins().jump(done, &[]);
+}
+
+fn emitter<'a, 'b>(b: &'a mut FunctionBuilder<'b>, t: &Target) -> Emit<'a, 'b> {
+    Emit {
+        b,
+        ty: F32X4,
+        fma: t.fma,
+        libm: None,
+        ptr: t.ptr(),
+    }
+}
+
+/// `base[i]` (an `f32`) in every lane of a vector.
+fn load_splat(b: &mut FunctionBuilder, base: Value, i: Value) -> Value {
+    let off = b.ins().ishl_imm_s(i, 2);
+    let addr = b.ins().iadd(base, off);
+    let s = b.ins().load(F32, mem(), addr, 0);
+    b.ins().splat(F32X4, s)
 }
 
 /// Loads `unroll` vectors of four points starting at point `i` (or, for `unroll == 0`, the
@@ -1136,7 +1385,9 @@ fn emit_points(
                 store(e, v, out, 16 * u as i32);
             }
         }
-        Kernel::Scalar | Kernel::Grad | Kernel::GradF64 => unreachable!("not a loop kernel"),
+        Kernel::Scalar | Kernel::Grad | Kernel::GradF64 | Kernel::Box => {
+            unreachable!("not a loop over points")
+        }
     }
 }
 

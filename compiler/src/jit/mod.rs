@@ -83,6 +83,7 @@ use cranelift_jit::{JITBuilder, JITModule};
 use cranelift_module::{Linkage, Module};
 
 use crate::ir::Tape;
+pub use lower::BOX_UNROLL;
 use lower::{Kernel, Libm, Target};
 
 pub use object::{c_header, clif_text, compile_object};
@@ -134,6 +135,17 @@ pub enum JitError {
 
 type ScalarFn = unsafe extern "C" fn(f32, f32, f32) -> f32;
 type BatchFn = unsafe extern "C" fn(*const f32, *const f32, *const f32, *mut f32, usize);
+type BoxFn = unsafe extern "C" fn(
+    *const f32,
+    usize,
+    *const f32,
+    usize,
+    *const f32,
+    usize,
+    *mut f32,
+    usize,
+    usize,
+);
 type GradBatchFn = unsafe extern "C" fn(
     *const f32,
     *const f32,
@@ -186,6 +198,9 @@ pub struct JitFunction {
     /// Shared with the background compiler when asked to prepare them
     /// ([`JitFunction::prepare_gradients`]).
     gradients: Arc<OnceLock<Result<Gradients, JitError>>>,
+    /// The box kernel, compiled when asked ([`JitFunction::prepare_boxes`],
+    /// [`JitFunction::compile_boxes`]).
+    boxes: Arc<OnceLock<Result<Boxes, JitError>>>,
 }
 
 /// Which tiers [`JitFunction::with_tiers`] compiles, and when.
@@ -265,6 +280,10 @@ enum Job {
         tape: Arc<Tape>,
         slot: Weak<OnceLock<Result<Gradients, JitError>>>,
     },
+    Boxes {
+        tape: Arc<Tape>,
+        slot: Weak<OnceLock<Result<Boxes, JitError>>>,
+    },
 }
 
 /// Runs `compile`, turning a panic inside Cranelift into an error: it must not leave a waiter
@@ -316,6 +335,13 @@ fn background_compiler() -> Option<&'static Mutex<Sender<Job>>> {
                                     });
                                 }
                             }
+                            Job::Boxes { tape, slot } => {
+                                if let Some(slot) = slot.upgrade() {
+                                    slot.get_or_init(|| {
+                                        unpanicked("flock_sdf_box", || compile_boxes(&tape))
+                                    });
+                                }
+                            }
                         }
                     }
                 })
@@ -323,6 +349,12 @@ fn background_compiler() -> Option<&'static Mutex<Sender<Job>>> {
                 .map(|_| Mutex::new(tx))
         })
         .as_ref()
+}
+
+/// The box kernel ([`JitFunction::eval_box`]).
+struct Boxes {
+    _code: CodeModule,
+    grid_box: BoxFn,
 }
 
 /// The gradient kernels, compiled by [`JitFunction::compile_gradients`] or on first use.
@@ -365,6 +397,7 @@ impl std::fmt::Debug for JitFunction {
             .field("tape_len", &self.tape.ops.len())
             .field("optimized", &self.is_optimized())
             .field("gradients_compiled", &self.gradients.get().is_some())
+            .field("boxes_compiled", &self.boxes.get().is_some())
             .finish_non_exhaustive()
     }
 }
@@ -572,6 +605,22 @@ fn compile_optimized(tape: &Tape) -> Result<Optimized, JitError> {
     })
 }
 
+/// Compiles the box kernel.
+fn compile_boxes(tape: &Tape) -> Result<Boxes, JitError> {
+    let (code, ptrs) = compile_kernels(
+        tape,
+        &[("flock_sdf_box", Kernel::Box)],
+        Regalloc::Backtracking,
+        UNROLL,
+    )?;
+    // SAFETY: as in `compile_quick`.
+    let grid_box = unsafe { std::mem::transmute::<*const u8, BoxFn>(ptrs[0]) };
+    Ok(Boxes {
+        _code: code,
+        grid_box,
+    })
+}
+
 /// Compiles the gradient kernels.
 fn compile_gradients(tape: &Tape) -> Result<Gradients, JitError> {
     let (code, ptrs) = compile_kernels(
@@ -633,6 +682,7 @@ impl JitFunction {
             optimized,
             tape,
             gradients: Arc::new(OnceLock::new()),
+            boxes: Arc::new(OnceLock::new()),
         })
     }
 
@@ -676,6 +726,31 @@ impl JitFunction {
             tape: Arc::clone(&self.tape),
             slot: Arc::downgrade(&self.gradients),
         });
+    }
+
+    /// Starts compiling the box kernel of [`JitFunction::eval_box`] on the background
+    /// thread; boxes go through the batch kernels until it is in.
+    pub fn prepare_boxes(&self) {
+        if self.boxes.get().is_some() {
+            return;
+        }
+        let queued = queue(Job::Boxes {
+            tape: Arc::clone(&self.tape),
+            slot: Arc::downgrade(&self.boxes),
+        });
+        if !queued {
+            let _ = self.compile_boxes();
+        }
+    }
+
+    /// Compiles the box kernel now if it is not yet (waiting for the background thread if it
+    /// is at it). If code generation fails, boxes keep going through the batch kernels, and
+    /// this returns the error.
+    pub fn compile_boxes(&self) -> Result<(), JitError> {
+        match self.boxes.get_or_init(|| compile_boxes(&self.tape)) {
+            Ok(_) => Ok(()),
+            Err(e) => Err(e.clone()),
+        }
     }
 
     fn gradients(&self) -> &Result<Gradients, JitError> {
@@ -745,6 +820,116 @@ impl JitFunction {
             // SAFETY: as above, on four local arrays of `STEP >= step` floats.
             unsafe { kernel(bx.as_ptr(), by.as_ptr(), bz.as_ptr(), bo.as_mut_ptr(), step) }
             out[main..].copy_from_slice(&bo[..rest]);
+        }
+    }
+
+    /// `out[i] = f(xs[i], y, z)` for every `i`: one row of a grid (see
+    /// [`JitFunction::eval_box`]).
+    ///
+    /// # Panics
+    /// If `xs` and `out` do not have the same length.
+    pub fn eval_row(&self, xs: &[f32], y: f32, z: f32, out: &mut [f32]) {
+        assert_eq!(
+            xs.len(),
+            out.len(),
+            "eval_row: {} xs for {} outputs",
+            xs.len(),
+            out.len()
+        );
+        self.eval_box(xs, &[y], &[z], out, [xs.len(), xs.len()]);
+    }
+
+    /// A box of a grid: `out[k * strides[1] + j * strides[0] + i] = f(xs[i], ys[j], zs[k])`
+    /// for every `i`, `j`, `k`. The box kernel ([`JitFunction::prepare_boxes`],
+    /// [`JitFunction::compile_boxes`]) computes what depends on z alone once per layer (a
+    /// twist's sine and cosine of z), what depends on y and z once per row, and loops over x
+    /// for the rest; its values are those of [`JitFunction::eval_batch`], bit for bit. Until
+    /// it is compiled, rows go through the batch kernels.
+    ///
+    /// ```
+    /// use flock_compiler::ir::{Axis, BinaryOp, Graph};
+    /// use flock_compiler::jit::JitFunction;
+    ///
+    /// // x + 10 y + 100 z
+    /// let mut g = Graph::new();
+    /// let (x, y, z) = (g.input(Axis::X), g.input(Axis::Y), g.input(Axis::Z));
+    /// let (ten, hundred) = (g.constant(10.0), g.constant(100.0));
+    /// let y10 = g.binary(BinaryOp::Mul, y, ten);
+    /// let z100 = g.binary(BinaryOp::Mul, z, hundred);
+    /// let s = g.binary(BinaryOp::Add, x, y10);
+    /// let s = g.binary(BinaryOp::Add, s, z100);
+    /// let f = JitFunction::new(&g.tape(s))?;
+    /// f.compile_boxes()?;
+    ///
+    /// // A 3 x 2 x 2 box written into rows of 4 and layers of 8 floats.
+    /// let mut out = vec![-1.0; 16];
+    /// f.eval_box(&[1.0, 2.0, 3.0], &[0.0, 1.0], &[0.0, 1.0], &mut out, [4, 8]);
+    /// assert_eq!(&out[..8], &[1.0, 2.0, 3.0, -1.0, 11.0, 12.0, 13.0, -1.0]);
+    /// assert_eq!(out[12], 111.0);
+    /// # Ok::<(), flock_compiler::jit::JitError>(())
+    /// ```
+    ///
+    /// # Panics
+    /// If `out` is too short for the last point, `(zs.len() - 1) * strides[1] + (ys.len() -
+    /// 1) * strides[0] + xs.len()`.
+    pub fn eval_box(
+        &self,
+        xs: &[f32],
+        ys: &[f32],
+        zs: &[f32],
+        out: &mut [f32],
+        strides: [usize; 2],
+    ) {
+        let (nx, ny, nz) = (xs.len(), ys.len(), zs.len());
+        if nx == 0 || ny == 0 || nz == 0 {
+            return;
+        }
+        let needed = (nz - 1)
+            .checked_mul(strides[1])
+            .and_then(|a| {
+                (ny - 1)
+                    .checked_mul(strides[0])
+                    .and_then(|b| a.checked_add(b))
+            })
+            .and_then(|a| a.checked_add(nx));
+        assert!(
+            needed.is_some_and(|n| n <= out.len()),
+            "eval_box: {nx} x {ny} x {nz} points with strides {strides:?} do not fit in {} outputs",
+            out.len()
+        );
+        let Some(Ok(k)) = self.boxes.get() else {
+            const CHUNK: usize = 256;
+            let mut row_y = [0.0f32; CHUNK];
+            let mut row_z = [0.0f32; CHUNK];
+            for (kz, &z) in zs.iter().enumerate() {
+                for (jy, &y) in ys.iter().enumerate() {
+                    let start = kz * strides[1] + jy * strides[0];
+                    let row = &mut out[start..start + nx];
+                    for (x, o) in xs.chunks(CHUNK).zip(row.chunks_mut(CHUNK)) {
+                        let m = x.len();
+                        row_y[..m].fill(y);
+                        row_z[..m].fill(z);
+                        self.eval_batch(x, &row_y[..m], &row_z[..m], o);
+                    }
+                }
+            }
+            return;
+        };
+        // SAFETY: the kernel reads `nx`, `ny` and `nz` floats from the three input slices and
+        // writes only at `k * strides[1] + j * strides[0] + i` for `i < nx`, `j < ny`,
+        // `k < nz`, all below `out.len()` (checked above); `out` does not alias the inputs.
+        unsafe {
+            (k.grid_box)(
+                xs.as_ptr(),
+                nx,
+                ys.as_ptr(),
+                ny,
+                zs.as_ptr(),
+                nz,
+                out.as_mut_ptr(),
+                strides[0],
+                strides[1],
+            )
         }
     }
 
