@@ -375,3 +375,38 @@ fn dry_run_prints_what_a_back_end_would_send_and_sends_nothing() {
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("--uri"));
 }
+
+#[test]
+fn bench_reports_every_kernel_in_json() {
+    let out = flockc(
+        &["bench", "pawn", "--points", "20000", "--format", "json"],
+        None,
+    );
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let r: serde_json::Value = serde_json::from_slice(&out.stdout).expect("json");
+    let number = |key: &str| {
+        r[key]
+            .as_f64()
+            .unwrap_or_else(|| panic!("no number `{key}` in {r}"))
+    };
+    for key in [
+        "compile_ms",
+        "scalar_mpts",
+        "batch_mpts",
+        "quick_batch_mpts",
+        "grad_mpts",
+        "interp_mpts",
+        "grid_mpts",
+    ] {
+        assert!(number(key) > 0.0, "{key} = {}", number(key));
+    }
+    // 20,000 points round up to a 28^3 grid.
+    assert_eq!(number("points"), 21952.0);
+    assert!(number("grid_max_diff") < 1e-4, "{r}");
+    assert!(number("grid_tapes") >= 1.0);
+    assert!(number("grid_instructions_per_point") <= number("tape_len"));
+}

@@ -4,9 +4,13 @@
 Usage: python3 tests/bench/vs_fogleman.py [--flockc target/release/flockc]
 
 Creates (once) the venv of tests/golden/generate.py, then for each model measures in the same
-run: fogleman/sdf evaluating 1,000,000 points and Flock's `flockc bench` (batch kernel, one
-core), alternating, five rounds each, fastest and median reported; and meshing fogleman's README example at 2**22 samples with 2 workers
-against `flockc mesh`. Prints the ratios and writes tests/bench/vs_fogleman.json.
+run: fogleman/sdf evaluating the 1,000,000 points of a 100^3 grid over [-1.5, 1.5]^3 and
+Flock's `flockc bench` on the same grid (one core): the batch kernel on the points as an
+array, and the grid evaluator (`PrunedEval`: the tape pruned per region by interval
+arithmetic, the box kernel hoisting what does not depend on x), alternating, five rounds
+each, fastest and median reported; and meshing fogleman's README example at 2**22 samples
+with 2 workers against `flockc mesh`. Prints the ratios and writes
+tests/bench/vs_fogleman.json.
 """
 import json
 import os
@@ -103,14 +107,21 @@ def main():
         batch = [r['batch_mpts'] for r in fls]
         best = max(fls, key=lambda r: r['batch_mpts'])
         fl_med = statistics.median(batch)
+        grid = [r['grid_mpts'] for r in fls]
+        grid_best, grid_med = max(grid), statistics.median(grid)
         results[name] = {'fogleman_mpts': fog, 'fogleman_median_mpts': fog_med, 'flock_batch_mpts': best['batch_mpts'],
                          'flock_batch_median_mpts': fl_med, 'flock_quick_batch_mpts': best['quick_batch_mpts'],
                          'flock_scalar_mpts': best['scalar_mpts'], 'flock_grad_mpts': best['grad_mpts'],
                          'flock_interp_mpts': best['interp_mpts'], 'flock_compile_ms': min(r['compile_ms'] for r in fls),
-                         'batch_over_fogleman': best['batch_mpts'] / fog, 'median_over_median': fl_med / fog_med}
+                         'batch_over_fogleman': best['batch_mpts'] / fog, 'median_over_median': fl_med / fog_med,
+                         'flock_grid_mpts': grid_best, 'flock_grid_median_mpts': grid_med,
+                         'flock_grid_cold_ms': min(r['grid_cold_ms'] for r in fls), 'flock_grid_tapes': best['grid_tapes'],
+                         'grid_over_fogleman': grid_best / fog, 'grid_median_over_median': grid_med / fog_med}
         print(f"{name:14} fogleman {fog:8.1f} Mpts/s | flock batch {best['batch_mpts']:8.1f} scalar {best['scalar_mpts']:7.1f} "
               f"grad {best['grad_mpts']:7.1f} interp {best['interp_mpts']:6.1f} | batch/fogleman {best['batch_mpts'] / fog:6.1f}x "
               f"(fastest of {rounds}; medians {fl_med:.0f} / {fog_med:.1f} = {fl_med / fog_med:.1f}x)")
+        print(f"{'':14} flock grid (pruned, box kernel) {grid_best:8.1f} Mpts/s | grid/fogleman {grid_best / fog:6.1f}x "
+              f"(medians {grid_med:.0f} / {fog_med:.1f} = {grid_med / fog_med:.1f}x)")
     fog_s, tris = fogleman_mesh(MODELS['readme_csg'])
     whole_s, fl_s = flock_mesh(flockc, MODELS['readme_csg'])
     results['mesh_readme_2pow22'] = {'fogleman_s': fog_s, 'fogleman_triangles': tris, 'flock_mesh_s': fl_s,

@@ -3,6 +3,7 @@
 use std::time::Instant;
 
 use anyhow::Context as _;
+use flock_compiler::grid::{Grid, PrunedEval};
 use flock_compiler::jit::{JitFunction, Tiers};
 use serde::Serialize;
 
@@ -26,7 +27,9 @@ pub struct Args {
     #[arg(long, value_name = "BOX", allow_hyphen_values = true)]
     bounds: Option<String>,
     /// `human` or `json` (keys `compile_ms`, `optimized_ms`, `grad_compile_ms`, `scalar_mpts`,
-    /// `batch_mpts`, `quick_batch_mpts`, `grad_mpts`, `interp_mpts`).
+    /// `batch_mpts`, `quick_batch_mpts`, `grad_mpts`, `interp_mpts`, and for the grid
+    /// evaluation with region pruning `grid_mpts`, `grid_cold_ms`, `grid_tapes`,
+    /// `grid_instructions_per_point`, `grid_max_diff`).
     #[arg(long, value_enum, default_value_t = Format::Human)]
     format: Format,
 }
@@ -46,6 +49,16 @@ struct Results {
     quick_batch_mpts: f64,
     grad_mpts: f64,
     interp_mpts: f64,
+    /// The same grid evaluated by [`PrunedEval`], warm (its pruned tapes compiled).
+    grid_mpts: f64,
+    /// The first such evaluation, pruning and compiling included.
+    grid_cold_ms: f64,
+    /// Distinct tapes the pruning produced (the shape's own included).
+    grid_tapes: usize,
+    /// Mean length of the tapes the grid points were evaluated with.
+    grid_instructions_per_point: f64,
+    /// Largest difference between the pruned and the unpruned batch values.
+    grid_max_diff: f64,
     checksum: f64,
 }
 
@@ -104,21 +117,18 @@ pub fn run(args: Args) -> anyhow::Result<Status> {
         },
     };
     let side = (args.points as f64).cbrt().ceil().max(2.0) as usize;
-    let n = side * side * side;
+    let grid = Grid::new(lo, hi, [side; 3]);
+    let n = grid.len();
     let (mut xs, mut ys, mut zs) = (
         Vec::with_capacity(n),
         Vec::with_capacity(n),
         Vec::with_capacity(n),
     );
-    for i in 0..side {
-        for j in 0..side {
-            for k in 0..side {
-                let t = |v: usize, a: usize| lo[a] + (hi[a] - lo[a]) * v as f64 / (side - 1) as f64;
-                xs.push(t(i, 0) as f32);
-                ys.push(t(j, 1) as f32);
-                zs.push(t(k, 2) as f32);
-            }
-        }
+    for i in 0..n {
+        let [x, y, z] = grid.point(i);
+        xs.push(x);
+        ys.push(y);
+        zs.push(z);
     }
     let mut out = vec![0f32; n];
 
@@ -161,6 +171,41 @@ pub fn run(args: Args) -> anyhow::Result<Status> {
         }
     });
     let checksum: f64 = out.iter().map(|&v| f64::from(v)).sum();
+
+    // The grid again, with the tape pruned region by region: once cold, then warm.
+    let pruned = PrunedEval::new(&shape.tape).context("compiling for grid evaluation")?;
+    let mut grid_out = vec![0f32; n];
+    let cold = Instant::now();
+    let mut grid_stats = pruned.eval(&grid, &mut grid_out);
+    let grid_cold_ms = cold.elapsed().as_secs_f64() * 1e3;
+    pruned.wait_optimized();
+    let layers = side.div_ceil(threads);
+    let grid_s = median_time(|| {
+        if threads == 1 {
+            grid_stats = pruned.eval(&grid, &mut grid_out);
+        } else {
+            std::thread::scope(|s| {
+                for (t, part) in grid_out.chunks_mut(layers * side * side).enumerate() {
+                    let (pruned, grid) = (&pruned, &grid);
+                    let z = t * layers..(t * layers + layers).min(side);
+                    s.spawn(move || pruned.eval_z_range(grid, z, part));
+                }
+            });
+        }
+    });
+    let grid_max_diff = grid_out
+        .iter()
+        .zip(&out)
+        .map(|(a, b)| f64::from((a - b).abs()))
+        .fold(0.0, f64::max);
+    // Pruning changes values by rounding only (see `Tape::choices`).
+    if grid_out
+        .iter()
+        .zip(&out)
+        .any(|(a, b)| (a - b).abs() > 1e-5 * b.abs().max(1.0))
+    {
+        anyhow::bail!("internal error: the pruned grid and the batch kernel disagree");
+    }
     // The quick tier on its own, for comparison (the same results).
     let quick = JitFunction::with_tiers(&shape.tape, Tiers::QuickOnly)
         .context("compiling the quick kernel")?;
@@ -206,6 +251,11 @@ pub fn run(args: Args) -> anyhow::Result<Status> {
         quick_batch_mpts: mpts(n, quick_s),
         grad_mpts: mpts(n, grad_s),
         interp_mpts: mpts(interp_n, interp_s),
+        grid_mpts: mpts(n, grid_s),
+        grid_cold_ms,
+        grid_tapes: pruned.tapes(),
+        grid_instructions_per_point: grid_stats.instructions_per_point(),
+        grid_max_diff,
         checksum,
     };
     match args.format {
@@ -235,6 +285,14 @@ pub fn run(args: Args) -> anyhow::Result<Status> {
             );
             println!("  gradient (SIMD batch) {:>5.1} Mpts/s", r.grad_mpts);
             println!("  interpreter  {:>10.1} Mpts/s", r.interp_mpts);
+            println!(
+                "  grid, pruned {:>10.1} Mpts/s  ({} tapes, {:.1} instructions per point, first run {:.1} ms, values within {:.1e} of the batch kernel)",
+                r.grid_mpts,
+                r.grid_tapes,
+                r.grid_instructions_per_point,
+                r.grid_cold_ms,
+                r.grid_max_diff
+            );
         }
     }
     Ok(Status::Ok)
