@@ -19,9 +19,12 @@
 //! | grad f64, one call per point    | 294 / 282     | 50 / 50     |
 //! | interpreter (`Tape::eval_into`) | 36 / 36       | 8.0 / 7.9   |
 //! | native Rust, default target     | 693 / 657     | 128 / 124   |
+//! | grid, box kernel, unpruned      | 3,811 / 3,779 | 745 / 722   |
+//! | grid, pruned (`PrunedEval`)     | 3,560 / 3,529 | 1,335 / 1,316 |
 //!
+//! (The grid rows are from a later run whose batch kernel did 1,832 / 573.)
 //! Compile, tape to callable: quick tier 0.030 ms (sphere), 0.059 ms (CSG); both tiers 0.22 /
-//! 0.90 ms; gradient kernels 0.24 / 1.26 ms. fidget's raw JIT: 2,053 and 595 Mpts/s with
+//! 0.90 ms; gradient kernels 0.24 / 1.26 ms; box kernel 0.44 / 1.39 ms. fidget's raw JIT: 2,053 and 595 Mpts/s with
 //! 8-lane AVX2; Cranelift's x86 back end has 128-bit vectors only, so these kernels run 4
 //! lanes (four vectors in flight per iteration).
 
@@ -33,6 +36,7 @@ use std::sync::LazyLock;
 
 use divan::Bencher;
 use divan::counter::ItemsCount;
+use flock_compiler::grid::{Grid, PrunedEval};
 use flock_compiler::ir::Tape;
 use flock_compiler::jit::{JitFunction, Tiers};
 
@@ -209,6 +213,42 @@ fn interpreter(bencher: Bencher, shape: &str) {
         for i in 0..N {
             out[i] = t.eval_into([xs[i].into(), ys[i].into(), zs[i].into()], &mut slots);
         }
+    });
+}
+
+/// The same grid through [`PrunedEval`] (tape pruned per box, box kernel), warm: its pruned
+/// tapes compiled by a first evaluation.
+#[divan::bench(args = SHAPES)]
+fn grid_pruned(bencher: Bencher, shape: &str) {
+    grid_eval(bencher, shape, true);
+}
+
+/// The same grid through the box kernel with no pruning: what the grid's structure alone
+/// gives.
+#[divan::bench(args = SHAPES)]
+fn grid_unpruned(bencher: Bencher, shape: &str) {
+    grid_eval(bencher, shape, false);
+}
+
+fn grid_eval(bencher: Bencher, shape: &str, prune: bool) {
+    let grid = Grid::new([-1.5; 3], [1.5; 3], [100; 3]);
+    let mut eval = PrunedEval::with_tiers(&tape(shape), Tiers::Blocking).expect("compiles");
+    eval.set_pruning(prune);
+    let mut out = vec![0.0f32; grid.len()];
+    eval.eval(&grid, &mut out);
+    bencher
+        .counter(ItemsCount::new(grid.len()))
+        .bench_local(|| eval.eval(&grid, &mut out));
+}
+
+/// Tape -> box kernel (compiled in the background for grid evaluation).
+#[divan::bench(args = SHAPES)]
+fn compile_boxes(bencher: Bencher, shape: &str) {
+    let t = tape(shape);
+    bencher.bench_local(|| {
+        let f = JitFunction::with_tiers(black_box(&t), Tiers::QuickOnly).expect("compiles");
+        f.compile_boxes().expect("compiles");
+        f
     });
 }
 

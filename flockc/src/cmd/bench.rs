@@ -29,7 +29,7 @@ pub struct Args {
     /// `human` or `json` (keys `compile_ms`, `optimized_ms`, `grad_compile_ms`, `scalar_mpts`,
     /// `batch_mpts`, `quick_batch_mpts`, `grad_mpts`, `interp_mpts`, and for the grid
     /// evaluation with region pruning `grid_mpts`, `grid_cold_ms`, `grid_tapes`,
-    /// `grid_instructions_per_point`, `grid_max_diff`).
+    /// `grid_instructions_per_point`, `grid_max_diff`, and without `grid_unpruned_mpts`).
     #[arg(long, value_enum, default_value_t = Format::Human)]
     format: Format,
 }
@@ -53,6 +53,8 @@ struct Results {
     grid_mpts: f64,
     /// The first such evaluation, pruning and compiling included.
     grid_cold_ms: f64,
+    /// The same grid through the box kernel with no pruning.
+    grid_unpruned_mpts: f64,
     /// Distinct tapes the pruning produced (the shape's own included).
     grid_tapes: usize,
     /// Mean length of the tapes the grid points were evaluated with.
@@ -193,6 +195,22 @@ pub fn run(args: Args) -> anyhow::Result<Status> {
             });
         }
     });
+    // The box kernel alone, without pruning: what the grid's structure gives by itself.
+    let mut unpruned = PrunedEval::new(&shape.tape).context("compiling for grid evaluation")?;
+    unpruned.set_pruning(false);
+    let mut unpruned_out = vec![0f32; n];
+    unpruned.eval(&grid, &mut unpruned_out);
+    unpruned.wait_optimized();
+    let grid_unpruned_s = median_time(|| {
+        unpruned.eval(&grid, &mut unpruned_out);
+    });
+    if unpruned_out
+        .iter()
+        .zip(&out)
+        .any(|(a, b)| a != b && !(a.is_nan() && b.is_nan()))
+    {
+        anyhow::bail!("internal error: the box kernel and the batch kernel disagree");
+    }
     let grid_max_diff = grid_out
         .iter()
         .zip(&out)
@@ -253,6 +271,7 @@ pub fn run(args: Args) -> anyhow::Result<Status> {
         interp_mpts: mpts(interp_n, interp_s),
         grid_mpts: mpts(n, grid_s),
         grid_cold_ms,
+        grid_unpruned_mpts: mpts(n, grid_unpruned_s),
         grid_tapes: pruned.tapes(),
         grid_instructions_per_point: grid_stats.instructions_per_point(),
         grid_max_diff,
@@ -292,6 +311,10 @@ pub fn run(args: Args) -> anyhow::Result<Status> {
                 r.grid_instructions_per_point,
                 r.grid_cold_ms,
                 r.grid_max_diff
+            );
+            println!(
+                "  grid, box kernel, unpruned {:>4.1} Mpts/s",
+                r.grid_unpruned_mpts
             );
         }
     }
