@@ -123,6 +123,19 @@ impl Grid {
         [self.coords[0][i], self.coords[1][j], self.coords[2][k]]
     }
 
+    /// Every point's x, y and z, in index order: the grid as three arrays for
+    /// [`JitFunction::eval_batch`].
+    pub fn columns(&self) -> [Vec<f32>; 3] {
+        let n = self.len();
+        let mut columns: [Vec<f32>; 3] = std::array::from_fn(|_| Vec::with_capacity(n));
+        for i in 0..n {
+            for (column, v) in columns.iter_mut().zip(self.point(i)) {
+                column.push(v);
+            }
+        }
+        columns
+    }
+
     /// The coordinates along `axis` (0, 1, 2 for x, y, z).
     pub fn coords(&self, axis: usize) -> &[f32] {
         &self.coords[axis]

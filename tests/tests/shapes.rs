@@ -142,6 +142,21 @@ fn library_shapes() {
     }
 }
 
+/// A library shape compiled, and the bounds of its surface.
+fn compiled_and_bounded(
+    name: &str,
+    source: &str,
+) -> (flock_compiler::CompiledShape, [[f64; 3]; 2]) {
+    let shape = flock_stdlib::compile(source, name)
+        .unwrap_or_else(|d| panic!("{name} does not compile: {d:?}"));
+    let Bounds::Finite { min, max } =
+        shape_bounds(&shape.tape, [-40.0, -40.0, -10.0], [40.0, 40.0, 40.0])
+    else {
+        panic!("{name}: not bounded");
+    };
+    (shape, [min, max])
+}
+
 /// Every library shape compiled to native code (both tiers) agrees with the reference
 /// interpreter on a grid over its bounds and on random points. The native kernels compute in
 /// f32, so: the tiers agree exactly; values within 1e-5 m (plus 1e-6 relative) at 95 % of the
@@ -161,13 +176,7 @@ fn library_shapes_compile_to_code_that_matches_the_interpreter() {
         (rng >> 40) as f64 / (1u64 << 24) as f64
     };
     for (name, source) in flock_stdlib::SHAPES {
-        let shape = flock_stdlib::compile(source, name)
-            .unwrap_or_else(|d| panic!("{name} does not compile: {d:?}"));
-        let Bounds::Finite { min, max } =
-            shape_bounds(&shape.tape, [-40.0, -40.0, -10.0], [40.0, 40.0, 40.0])
-        else {
-            panic!("{name}: not bounded");
-        };
+        let (shape, [min, max]) = compiled_and_bounded(name, source);
         let mut points = Vec::new();
         let side = 7;
         for i in 0..side {
@@ -245,13 +254,7 @@ fn library_shapes_on_pruned_grids_match_the_batch_kernel() {
     use flock_compiler::jit::{JitFunction, Tiers};
     let mut pruned_somewhere = 0;
     for (name, source) in flock_stdlib::SHAPES {
-        let shape = flock_stdlib::compile(source, name)
-            .unwrap_or_else(|d| panic!("{name} does not compile: {d:?}"));
-        let Bounds::Finite { min, max } =
-            shape_bounds(&shape.tape, [-40.0, -40.0, -10.0], [40.0, 40.0, 40.0])
-        else {
-            panic!("{name}: not bounded");
-        };
+        let (shape, [min, max]) = compiled_and_bounded(name, source);
         let grid = Grid::new(min, max, [50, 23, 24]);
         let full = JitFunction::with_tiers(&shape.tape, Tiers::QuickOnly)
             .unwrap_or_else(|e| panic!("{name}: {e}"));
@@ -261,13 +264,7 @@ fn library_shapes_on_pruned_grids_match_the_batch_kernel() {
         let mut out = vec![f32::NAN; grid.len()];
         let stats = eval.eval(&grid, &mut out);
         let n = grid.len();
-        let (mut xs, mut ys, mut zs) = (Vec::new(), Vec::new(), Vec::new());
-        for i in 0..n {
-            let [x, y, z] = grid.point(i);
-            xs.push(x);
-            ys.push(y);
-            zs.push(z);
-        }
+        let [xs, ys, zs] = grid.columns();
         let mut want = vec![0.0; n];
         full.eval_batch(&xs, &ys, &zs, &mut want);
         for i in 0..n {

@@ -121,17 +121,7 @@ pub fn run(args: Args) -> anyhow::Result<Status> {
     let side = (args.points as f64).cbrt().ceil().max(2.0) as usize;
     let grid = Grid::new(lo, hi, [side; 3]);
     let n = grid.len();
-    let (mut xs, mut ys, mut zs) = (
-        Vec::with_capacity(n),
-        Vec::with_capacity(n),
-        Vec::with_capacity(n),
-    );
-    for i in 0..n {
-        let [x, y, z] = grid.point(i);
-        xs.push(x);
-        ys.push(y);
-        zs.push(z);
-    }
+    let [xs, ys, zs] = grid.columns();
     let mut out = vec![0f32; n];
 
     // Each kernel runs once to warm caches and pages, then the median of five timed runs counts.
