@@ -992,26 +992,14 @@ pub(crate) fn build(
         // scalar and batch results are then the same bit for bit.
         Kernel::Scalar => {
             let inputs = [0, 1, 2].map(|k| b.ins().splat(F32X4, params[k]));
-            let mut e = Emit {
-                b: &mut b,
-                ty: F32X4,
-                fma: t.fma,
-                libm: None,
-                ptr,
-            };
+            let mut e = emitter(&mut b, t);
             let v = e.tape(tape, inputs);
             let v = b.ins().extractlane(v, 0);
             b.ins().return_(&[v]);
         }
         Kernel::Grad => {
             let inputs = [0, 1, 2].map(|k| b.ins().splat(F32X4, params[k]));
-            let mut e = Emit {
-                b: &mut b,
-                ty: F32X4,
-                fma: t.fma,
-                libm: None,
-                ptr,
-            };
+            let mut e = emitter(&mut b, t);
             let d = e.tape_dual(tape, inputs);
             let grad = d.d.map(|p| e.partial(p));
             for (i, &g) in grad.iter().enumerate() {
@@ -1089,13 +1077,7 @@ fn build_loop(b: &mut FunctionBuilder, tape: &Tape, kernel: Kernel, t: &Target, 
 
     b.switch_to_block(vec_body);
     {
-        let mut e = Emit {
-            b,
-            ty: F32X4,
-            fma: t.fma,
-            libm: None,
-            ptr,
-        };
+        let mut e = emitter(b, t);
         emit_points(&mut e, tape, kernel, params, i, unroll);
     }
     let next = b.ins().iadd_imm_s(i, step);
@@ -1112,13 +1094,7 @@ fn build_loop(b: &mut FunctionBuilder, tape: &Tape, kernel: Kernel, t: &Target, 
         b.ins().brif(more, tail_body, &[], exit, &[]);
         b.switch_to_block(tail_body);
         {
-            let mut e = Emit {
-                b,
-                ty: F32X4,
-                fma: t.fma,
-                libm: None,
-                ptr,
-            };
+            let mut e = emitter(b, t);
             emit_points(&mut e, tape, kernel, params, i, 0);
         }
         let next = b.ins().iadd_imm_s(i, 1);
