@@ -1,5 +1,23 @@
 //! `flockc`: check, evaluate, format, compile, render and fly Flock shape programs.
 
+/// `println!` that returns the write's [`std::io::Error`] instead of panicking, so that a closed
+/// pipe (`flockc shapes | head`) ends the command through `?` and [`main`]'s broken-pipe rule,
+/// with every drop (a flight's landing, the REPL's history) run on the way out.
+macro_rules! outln {
+    ($($arg:tt)*) => {{
+        use std::io::Write as _;
+        writeln!(std::io::stdout().lock(), $($arg)*)
+    }};
+}
+
+/// `print!` that returns the write's error; see [`outln!`].
+macro_rules! out {
+    ($($arg:tt)*) => {{
+        use std::io::Write as _;
+        write!(std::io::stdout().lock(), $($arg)*)
+    }};
+}
+
 mod cmd;
 mod field;
 mod input;

@@ -152,6 +152,37 @@ fn library_shapes_are_listed_and_usable_by_name() {
     );
 }
 
+/// `flockc shapes | head` and the like: a reader that goes away ends the command quietly and
+/// successfully, as with other Unix tools, instead of a panic. The pipe's read end is closed
+/// before flockc starts, so every write it makes to standard output fails.
+#[test]
+fn a_closed_output_pipe_ends_quietly() {
+    for args in [
+        &["shapes"][..],
+        &["shapes", "--show", "pawn"],
+        &["prompt"],
+        &["compile", "pawn", "--emit", "ir"],
+        &["compile", "pawn", "--emit", "header"],
+        &["eval", "sphere", "--at", "0,0,2"],
+    ] {
+        let (reader, writer) = std::io::pipe().expect("a pipe");
+        drop(reader);
+        let out = Command::new(env!("CARGO_BIN_EXE_flockc"))
+            .args(args)
+            .env("NO_COLOR", "1")
+            .stdout(writer)
+            .stderr(std::process::Stdio::piped())
+            .output()
+            .expect("flockc runs");
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(0), "flockc {args:?}: {stderr}");
+        assert!(
+            stderr.is_empty(),
+            "flockc {args:?} wrote to stderr: {stderr}"
+        );
+    }
+}
+
 #[test]
 fn unbounded_shapes_are_refused_with_a_hint() {
     let out = flockc(

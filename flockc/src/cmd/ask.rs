@@ -149,7 +149,7 @@ pub fn run(args: Args) -> anyhow::Result<Status> {
     }
     if human {
         match (&outcome.program, outcome.ok) {
-            (Some(p), true) => print!("{p}"),
+            (Some(p), true) => out!("{p}")?,
             _ => eprintln!("no valid program after {} attempts", outcome.attempts.len()),
         }
     } else {
@@ -163,7 +163,7 @@ pub fn run(args: Args) -> anyhow::Result<Status> {
             "diagnostics": outcome.attempts.last().map(|a| a.diagnostics_json.clone()).unwrap_or_default(),
             "history": outcome.attempts,
         });
-        println!("{}", serde_json::to_string_pretty(&json)?);
+        outln!("{}", serde_json::to_string_pretty(&json)?)?;
     }
     std::io::stdout().flush()?;
     if !outcome.ok {

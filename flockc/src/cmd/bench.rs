@@ -268,44 +268,48 @@ pub fn run(args: Args) -> anyhow::Result<Status> {
         checksum,
     };
     match args.format {
-        Format::Json => println!("{}", serde_json::to_string_pretty(&r)?),
+        Format::Json => outln!("{}", serde_json::to_string_pretty(&r)?)?,
         Format::Human => {
-            println!(
+            outln!(
                 "{}: {} instructions, {} points, {} thread(s)",
-                r.file, r.tape_len, r.points, r.threads
-            );
-            println!(
+                r.file,
+                r.tape_len,
+                r.points,
+                r.threads
+            )?;
+            outln!(
                 "  compile      {:>10.3} ms  (parse + evaluate + optimise + JIT of the quick kernel; JIT alone {:.3} ms)",
-                r.compile_ms, r.jit_ms
-            );
-            println!(
+                r.compile_ms,
+                r.jit_ms
+            )?;
+            outln!(
                 "  optimised    {:>10.3} ms  (until the optimised kernels, compiled in the background, are in)",
                 r.optimized_ms
-            );
-            println!(
+            )?;
+            outln!(
                 "  + gradients  {:>10.3} ms  (JIT of the gradient kernels, on first use)",
                 r.grad_compile_ms
-            );
-            println!("  scalar       {:>10.1} Mpts/s", r.scalar_mpts);
-            println!("  batch (SIMD) {:>10.1} Mpts/s", r.batch_mpts);
-            println!(
+            )?;
+            outln!("  scalar       {:>10.1} Mpts/s", r.scalar_mpts)?;
+            outln!("  batch (SIMD) {:>10.1} Mpts/s", r.batch_mpts)?;
+            outln!(
                 "  quick batch  {:>10.1} Mpts/s  (the first tier)",
                 r.quick_batch_mpts
-            );
-            println!("  gradient (SIMD batch) {:>5.1} Mpts/s", r.grad_mpts);
-            println!("  interpreter  {:>10.1} Mpts/s", r.interp_mpts);
-            println!(
+            )?;
+            outln!("  gradient (SIMD batch) {:>5.1} Mpts/s", r.grad_mpts)?;
+            outln!("  interpreter  {:>10.1} Mpts/s", r.interp_mpts)?;
+            outln!(
                 "  grid, pruned {:>10.1} Mpts/s  ({} tapes, {:.1} instructions per point, first run {:.1} ms, values within {:.1e} of the batch kernel)",
                 r.grid_mpts,
                 r.grid_tapes,
                 r.grid_instructions_per_point,
                 r.grid_cold_ms,
                 r.grid_max_diff
-            );
-            println!(
+            )?;
+            outln!(
                 "  grid, box kernel, unpruned {:>4.1} Mpts/s",
                 r.grid_unpruned_mpts
-            );
+            )?;
         }
     }
     Ok(Status::Ok)

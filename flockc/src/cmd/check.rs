@@ -64,7 +64,7 @@ pub fn run(args: Args) -> anyhow::Result<Status> {
         }
     }
     if args.format == Format::Json {
-        println!("{}", serde_json::to_string_pretty(&all_json)?);
+        outln!("{}", serde_json::to_string_pretty(&all_json)?)?;
     } else if args.files.len() > 1 {
         eprintln!(
             "{} of {} programs compiled",

@@ -46,19 +46,19 @@ pub fn run(args: Args) -> anyhow::Result<Status> {
     };
     let tape = &loaded.shape.tape;
     match args.emit {
-        Emit::Header => print!("{}", flock_compiler::jit::c_header()),
-        Emit::Clif => print!("{}", flock_compiler::jit::clif_text(tape)),
+        Emit::Header => out!("{}", flock_compiler::jit::c_header())?,
+        Emit::Clif => out!("{}", flock_compiler::jit::clif_text(tape))?,
         Emit::Ir => {
-            println!(
+            outln!(
                 "# {}: {} graph nodes before dead-code elimination, {} instructions after",
                 loaded.file.name,
                 loaded.shape.graph_nodes,
                 tape.len()
-            );
+            )?;
             for (op, n) in tape.op_counts() {
-                println!("#   {op}: {n}");
+                outln!("#   {op}: {n}")?;
             }
-            print!("{tape}");
+            out!("{tape}")?;
         }
         Emit::Object => {
             let Some(out) = args.output else {

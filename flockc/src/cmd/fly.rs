@@ -298,11 +298,14 @@ pub fn run(args: Args) -> anyhow::Result<Status> {
     bar.finish_and_clear();
 
     let r = &flight.report;
-    println!(
+    outln!(
         "{} drones, {:.1} s simulated in {:.2} s ({:.0}x real time)",
-        r.drones, r.sim_time_s, r.wall_time_s, r.realtime_factor
-    );
-    println!(
+        r.drones,
+        r.sim_time_s,
+        r.wall_time_s,
+        r.realtime_factor
+    )?;
+    outln!(
         "{:<16} {:>10} {:>10} {:>9} {:>10} {:>9} {:>9} {:>10}",
         "shape",
         "formed_s",
@@ -312,14 +315,14 @@ pub fn run(args: Args) -> anyhow::Result<Status> {
         "vmax_mps",
         "amax_mps2",
         "max|sdf|_m"
-    );
+    )?;
     let mut any_unsafe = false;
     for s in &r.shapes {
         any_unsafe |= s.collisions > 0;
         let formed = s
             .time_to_form_s
             .map_or("never".to_string(), |t| format!("{t:.1}"));
-        println!(
+        outln!(
             "{:<16} {:>10} {:>10.3} {:>9} {:>10} {:>9.2} {:>9.2} {:>10.4}",
             s.shape,
             formed,
@@ -329,7 +332,7 @@ pub fn run(args: Args) -> anyhow::Result<Status> {
             s.max_speed_mps,
             s.max_accel_mps2,
             s.final_max_abs_sdf_m
-        );
+        )?;
     }
     if let Some(path) = &args.report {
         std::fs::write(path, serde_json::to_string_pretty(r)?)
@@ -432,20 +435,22 @@ pub fn run_distribute(args: DistributeArgs) -> anyhow::Result<Status> {
     let ms = start.elapsed().as_secs_f64() * 1e3;
     let m = distribute::metrics(&s.field, &s.bounds, &d.points)
         .context("measuring the distribution")?;
-    println!(
+    outln!(
         "{}: {} points in {ms:.1} ms ({:?})",
         s.name,
         d.points.len(),
         args.method
-    );
-    println!("  max|sdf|       {:.2e} m", m.max_abs_sdf_m);
-    println!(
+    )?;
+    outln!("  max|sdf|       {:.2e} m", m.max_abs_sdf_m)?;
+    outln!(
         "  nn_min/d_hex   {:.3}   (nn_min {:.3} m, d_hex {:.3} m)",
-        m.nn_min_over_d_hex, m.nn_min_m, m.d_hex_m
-    );
-    println!("  nn_mean/d_hex  {:.3}", m.nn_mean_over_d_hex);
-    println!("  covering       {:.3} m", m.covering_radius_m);
-    println!("  area           {:.2} m²", m.area_m2);
+        m.nn_min_over_d_hex,
+        m.nn_min_m,
+        m.d_hex_m
+    )?;
+    outln!("  nn_mean/d_hex  {:.3}", m.nn_mean_over_d_hex)?;
+    outln!("  covering       {:.3} m", m.covering_radius_m)?;
+    outln!("  area           {:.2} m²", m.area_m2)?;
     if let Some(path) = &args.output {
         let text = if path.ends_with(".json") {
             serde_json::to_string_pretty(&d.points)?

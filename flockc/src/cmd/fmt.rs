@@ -35,7 +35,7 @@ pub fn run(args: Args) -> anyhow::Result<Status> {
         };
         let formatted = flock_grammar::format_program(&program);
         if arg == "-" {
-            print!("{formatted}");
+            out!("{formatted}")?;
             continue;
         }
         if formatted == loaded.source {
@@ -49,7 +49,7 @@ pub fn run(args: Args) -> anyhow::Result<Status> {
             eprintln!("formatted: {arg}");
         } else {
             eprintln!("note: `{arg}` is a library shape; printing it formatted instead of writing");
-            print!("{formatted}");
+            out!("{formatted}")?;
         }
     }
     Ok(status)

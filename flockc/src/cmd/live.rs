@@ -367,7 +367,7 @@ pub fn fly(
     let result = fly_with(&mut *backend, shapes, &pilot, &*stop, &mut on_event);
     bar.finish_and_clear();
     let report = result.context("the flight failed")?;
-    print_report(&report);
+    print_report(&report)?;
     if let Some(path) = report_path {
         std::fs::write(path, serde_json::to_string_pretty(&report)?)
             .with_context(|| format!("writing {path}"))?;
@@ -385,8 +385,8 @@ pub fn fly(
     )
 }
 
-fn print_report(r: &PilotReport) {
-    println!(
+fn print_report(r: &PilotReport) -> std::io::Result<()> {
+    outln!(
         "{} drones through `{}`: {:.1} s, {} setpoints sent, {} link errors{}",
         r.drones,
         r.backend,
@@ -394,28 +394,42 @@ fn print_report(r: &PilotReport) {
         r.setpoints_sent,
         r.link_errors,
         if r.stopped { ", stopped early" } else { "" }
-    );
-    println!(
+    )?;
+    outln!(
         "{:<16} {:>8} {:>10} {:>8} {:>10} {:>7}",
-        "shape", "formed_s", "min_dist_m", "unsafe", "max|sdf|_m", "drones"
-    );
+        "shape",
+        "formed_s",
+        "min_dist_m",
+        "unsafe",
+        "max|sdf|_m",
+        "drones"
+    )?;
     for s in &r.shapes {
         let formed = s
             .time_to_form_s
             .map_or("never".to_string(), |t| format!("{t:.1}"));
-        println!(
+        outln!(
             "{:<16} {:>8} {:>10.3} {:>8} {:>10.4} {:>7}",
-            s.shape, formed, s.min_distance_m, s.safety_violations, s.final_max_abs_sdf_m, s.drones
-        );
+            s.shape,
+            formed,
+            s.min_distance_m,
+            s.safety_violations,
+            s.final_max_abs_sdf_m,
+            s.drones
+        )?;
     }
     for l in &r.lost {
-        println!("lost: `{}` at t={:.1}s ({:?})", l.name, l.t_s, l.reason);
+        outln!("lost: `{}` at t={:.1}s ({:?})", l.name, l.t_s, l.reason)?;
     }
     let s = &r.safety;
     if s.non_finite + s.speed_clamped + s.accel_clamped + s.fence_clamped > 0 {
-        println!(
+        outln!(
             "supervisor: {} non-finite commands replaced by hover, {} speed / {} acceleration / {} fence clamps",
-            s.non_finite, s.speed_clamped, s.accel_clamped, s.fence_clamped
-        );
+            s.non_finite,
+            s.speed_clamped,
+            s.accel_clamped,
+            s.fence_clamped
+        )?;
     }
+    Ok(())
 }

@@ -68,7 +68,7 @@ pub fn run(args: Args) -> anyhow::Result<Status> {
         _ => m.write_ply(path),
     }
     .with_context(|| format!("writing {}", args.output))?;
-    println!(
+    outln!(
         "{}: {} triangles, {} vertices, area {:.3} m², volume {:.3} m³, {} (meshed in {:.1} ms)",
         args.output,
         m.triangles.len(),
@@ -81,6 +81,6 @@ pub fn run(args: Args) -> anyhow::Result<Status> {
             "NOT watertight"
         },
         secs * 1e3
-    );
+    )?;
     Ok(Status::Ok)
 }

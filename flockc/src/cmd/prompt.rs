@@ -13,6 +13,6 @@ pub struct Args {
 
 /// Prints the prompt.
 pub fn run(args: Args) -> anyhow::Result<Status> {
-    print!("{}", system_prompt(args.n));
+    out!("{}", system_prompt(args.n))?;
     Ok(Status::Ok)
 }

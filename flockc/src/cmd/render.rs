@@ -104,7 +104,7 @@ pub fn run(args: Args) -> anyhow::Result<Status> {
     render::write_png(&img, Path::new(&args.output))
         .with_context(|| format!("writing {}", args.output))?;
     if args.ascii {
-        println!("{}", render::render_ascii(&s.field, s.bounds, 64, 28));
+        outln!("{}", render::render_ascii(&s.field, s.bounds, 64, 28))?;
     }
     let b = s.bounds;
     eprintln!(
@@ -156,10 +156,10 @@ pub fn run_slice(args: SliceArgs) -> anyhow::Result<Status> {
                 .with_context(|| format!("writing {out}"))?;
             eprintln!("wrote {out}");
         }
-        None => print!(
+        None => out!(
             "{}",
             render::slice_ascii(&s.field, bounds, axis, at, 72, 36)
-        ),
+        )?,
     }
     Ok(Status::Ok)
 }

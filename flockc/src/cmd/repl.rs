@@ -156,7 +156,7 @@ pub fn run(args: Args) -> anyhow::Result<Status> {
         if let Some(h) = &history {
             let _ = editor.load_history(h);
         }
-        println!("Flock REPL: {} drones. :help lists the commands.", args.n);
+        outln!("Flock REPL: {} drones. :help lists the commands.", args.n)?;
         repl.run(&mut Editor { editor, history })
     } else {
         repl.run(&mut Plain(std::io::stdin().lock()))
@@ -183,14 +183,14 @@ impl Repl {
             Ok(cfg) => {
                 let mut client = ChatClient::new(cfg)?;
                 client.cancel = Some(self.cancel.clone());
-                println!("model: {}", client.name());
+                outln!("model: {}", client.name())?;
                 self.client = Some(client);
             }
             Err(LlmError::NotConfigured) => {
                 self.client = None;
-                println!(
+                outln!(
                     "no language model is configured: Flock code typed here, :load and library shape names still work.\n{HOW_TO_CONFIGURE}"
-                );
+                )?;
             }
             Err(e) => return Err(e.into()),
         }
@@ -202,7 +202,7 @@ impl Repl {
             let line = match lines.read("flock> ") {
                 Read::Line(l) => l,
                 Read::Interrupted => {
-                    println!("(cancelled; :quit or Ctrl-D leaves)");
+                    outln!("(cancelled; :quit or Ctrl-D leaves)")?;
                     continue;
                 }
                 Read::Eof => break,
@@ -219,10 +219,10 @@ impl Repl {
                 match self.command(name, arg, lines) {
                     Ok(true) => {}
                     Ok(false) => break,
-                    Err(e) => println!("error: {e:#}"),
+                    Err(e) => outln!("error: {e:#}")?,
                 }
             } else if let Err(e) = self.input(line) {
-                println!("error: {e:#}");
+                outln!("error: {e:#}")?;
             }
             std::io::stdout().flush()?;
         }
@@ -238,29 +238,29 @@ impl Repl {
     ) -> anyhow::Result<bool> {
         match name {
             "help" | "h" | "?" => {
-                println!("{}", HELP.replace("{n}", &self.session.drones.to_string()))
+                outln!("{}", HELP.replace("{n}", &self.session.drones.to_string()))?
             }
             "quit" | "q" | "exit" => return Ok(false),
             "code" => match &self.session.current {
-                Some(g) => print!("# from {}\n{}", g.origin, g.source),
-                None => println!("no program yet"),
+                Some(g) => out!("# from {}\n{}", g.origin, g.source)?,
+                None => outln!("no program yet")?,
             },
             "undo" => {
                 if self.session.undo() {
                     match &self.session.current {
-                        Some(g) => print!("back to:\n{}", g.source),
-                        None => println!("back to no program"),
+                        Some(g) => out!("back to:\n{}", g.source)?,
+                        None => outln!("back to no program")?,
                     }
                 } else {
-                    println!("nothing to undo");
+                    outln!("nothing to undo")?;
                 }
             }
             "history" => {
                 for m in self.session.messages().iter().skip(1) {
-                    println!("[{}]\n{}\n", m.role, m.content.trim_end());
+                    outln!("[{}]\n{}\n", m.role, m.content.trim_end())?;
                 }
                 if self.session.messages().len() <= 1 {
-                    println!("no dialogue yet");
+                    outln!("no dialogue yet")?;
                 }
             }
             "save" => {
@@ -269,7 +269,7 @@ impl Repl {
                     anyhow::bail!("no program to save");
                 };
                 std::fs::write(arg, &g.source).with_context(|| format!("writing {arg}"))?;
-                println!("wrote {arg}");
+                outln!("wrote {arg}")?;
             }
             "load" => {
                 anyhow::ensure!(!arg.is_empty(), "usage: :load FILE|SHAPE");
@@ -281,7 +281,7 @@ impl Repl {
                     format!("usage: :drones N (a positive number), not `{arg}`")
                 })?;
                 self.session.set_drones(n);
-                println!("{n} drones");
+                outln!("{n} drones")?;
             }
             "fly" => {
                 let Some(g) = self.session.current.clone() else {
@@ -297,7 +297,7 @@ impl Repl {
                     match lines.read(&format!("fly {n} drones {target}? [y/N] ")) {
                         Read::Line(l) if matches!(l.trim(), "y" | "Y" | "yes") => {}
                         _ => {
-                            println!("not flying");
+                            outln!("not flying")?;
                             return Ok(true);
                         }
                     }
@@ -309,9 +309,9 @@ impl Repl {
                     self.backend = backend_flags(arg)?;
                 }
                 if self.backend.is_empty() {
-                    println!("backend: sim");
+                    outln!("backend: sim")?;
                 } else {
-                    println!("backend: {}", self.backend[1..].join(" "));
+                    outln!("backend: {}", self.backend[1..].join(" "))?;
                 }
             }
             "render" => {
@@ -326,12 +326,12 @@ impl Repl {
                     self.connect()?;
                 } else {
                     match &self.client {
-                        Some(c) => println!("model: {}", c.name()),
-                        None => println!("no model configured\n{HOW_TO_CONFIGURE}"),
+                        Some(c) => outln!("model: {}", c.name())?,
+                        None => outln!("no model configured\n{HOW_TO_CONFIGURE}")?,
                     }
                 }
             }
-            other => println!("unknown command `:{other}`; :help lists them"),
+            other => outln!("unknown command `:{other}`; :help lists them")?,
         }
         Ok(true)
     }
@@ -339,26 +339,27 @@ impl Repl {
     /// Compiles `source` and makes it current, or prints its errors.
     fn use_program(&mut self, source: &str, origin: &str) -> anyhow::Result<()> {
         let (ok, diagnostics, _) = check(source, origin);
-        print!("{diagnostics}");
+        out!("{diagnostics}")?;
         if !ok {
-            println!("the program has errors; the current shape is unchanged");
+            outln!("the program has errors; the current shape is unchanged")?;
             return Ok(());
         }
         self.session.set_program(source.to_string(), origin);
-        println!("ok: {origin}");
-        self.after_compile();
+        outln!("ok: {origin}")?;
+        self.after_compile()?;
         Ok(())
     }
 
-    fn after_compile(&self) {
+    fn after_compile(&self) -> std::io::Result<()> {
         if !self.preview {
-            return;
+            return Ok(());
         }
         if let Some(g) = &self.session.current
             && let Err(e) = preview(&g.source)
         {
-            println!("no preview: {e:#}");
+            outln!("no preview: {e:#}")?;
         }
+        Ok(())
     }
 
     /// A line that is not a command: code, a library shape, or a request for the model.
@@ -372,9 +373,9 @@ impl Repl {
             return self.use_program(&source, "typed");
         }
         let Some(client) = &self.client else {
-            println!(
+            outln!(
                 "no language model is configured, so only Flock code and library shapes work here.\n{HOW_TO_CONFIGURE}"
-            );
+            )?;
             return Ok(());
         };
         let mut out = std::io::stdout();
@@ -385,7 +386,8 @@ impl Repl {
         let mut k = 0;
         let mut on_attempt = |a: &Attempt| {
             k += 1;
-            println!();
+            // As with the deltas, a failed write here shows at the next line printed.
+            let _ = outln!();
             print_attempt(a, k);
         };
         self.cancel.store(false, Ordering::SeqCst);
@@ -397,20 +399,20 @@ impl Repl {
         let outcome = match result {
             Ok(o) => o,
             Err(LlmError::Cancelled) => {
-                println!("\n(request cancelled; the shape is unchanged)");
+                outln!("\n(request cancelled; the shape is unchanged)")?;
                 return Ok(());
             }
             Err(e) => return Err(e.into()),
         };
         if outcome.ok {
-            self.after_compile();
+            self.after_compile()?;
         } else {
             match &outcome.program {
-                Some(_) => println!(
+                Some(_) => outln!(
                     "no valid program after {} attempts; keeping the last good shape (:code shows it)",
                     outcome.attempts.len()
-                ),
-                None => println!("no valid program after {} attempts", outcome.attempts.len()),
+                )?,
+                None => outln!("no valid program after {} attempts", outcome.attempts.len())?,
             }
         }
         Ok(())
@@ -436,9 +438,9 @@ fn preview(source: &str) -> anyhow::Result<()> {
     let img = render::render(&s.field, s.bounds, &options);
     render::write_png(&img, Path::new(&png))
         .with_context(|| format!("writing {}", png.display()))?;
-    println!("{}", render::render_ascii(&s.field, s.bounds, 48, 20));
+    outln!("{}", render::render_ascii(&s.field, s.bounds, 48, 20))?;
     let b = s.bounds;
-    println!(
+    outln!(
         "preview: {} (bounds {:.2},{:.2},{:.2} to {:.2},{:.2},{:.2} m)",
         png.display(),
         b.min[0],
@@ -447,7 +449,7 @@ fn preview(source: &str) -> anyhow::Result<()> {
         b.max[0],
         b.max[1],
         b.max[2]
-    );
+    )?;
     Ok(())
 }
 

@@ -15,7 +15,7 @@ pub fn run(args: Args) -> anyhow::Result<Status> {
     if let Some(name) = args.show {
         return match flock_stdlib::shape_source(&name) {
             Some(src) => {
-                print!("{src}");
+                out!("{src}")?;
                 Ok(Status::Ok)
             }
             None => anyhow::bail!("no library shape `{name}`\nhint: `flockc shapes` lists them"),
@@ -27,7 +27,7 @@ pub fn run(args: Args) -> anyhow::Result<Status> {
         .max()
         .unwrap_or(4);
     for (name, src) in flock_stdlib::SHAPES {
-        println!("{name:width$}  {}", flock_stdlib::shape_description(src));
+        outln!("{name:width$}  {}", flock_stdlib::shape_description(src))?;
     }
     eprintln!(
         "{} shapes; use a name wherever a FILE is expected, e.g. `flockc render pawn`",

@@ -198,10 +198,15 @@ pub fn run(args: Args) -> anyhow::Result<Status> {
         suite.cases.len()
     );
     let mut results = Vec::new();
-    println!(
+    outln!(
         "{:<24} {:>4} {:>6} {:>8} {:>6} {:>9}",
-        "case", "turn", "valid", "attempts", "IoU", "geometry"
-    );
+        "case",
+        "turn",
+        "valid",
+        "attempts",
+        "IoU",
+        "geometry"
+    )?;
     for case in &suite.cases {
         let mut session = Session::new(args.n);
         for (i, turn) in case.turns.iter().enumerate() {
@@ -244,7 +249,7 @@ pub fn run(args: Args) -> anyhow::Result<Status> {
                     error: Some(format!("{e}")),
                 },
             };
-            println!(
+            outln!(
                 "{:<24} {:>4} {:>6} {:>8} {:>6.2} {:>9}",
                 r.case,
                 r.turn,
@@ -252,7 +257,7 @@ pub fn run(args: Args) -> anyhow::Result<Status> {
                 r.attempts,
                 r.iou,
                 if r.geometry_ok { "yes" } else { "no" }
-            );
+            )?;
             results.push(r);
         }
     }
@@ -262,14 +267,14 @@ pub fn run(args: Args) -> anyhow::Result<Status> {
     let geom = first.iter().filter(|r| r.geometry_ok).count();
     let first_try = first.iter().filter(|r| r.valid && r.attempts == 1).count();
     let applied = edits.iter().filter(|r| r.geometry_ok).count();
-    println!();
-    println!("valid program          {}", pct(valid, first.len()));
-    println!("valid on the 1st try   {}", pct(first_try, first.len()));
-    println!(
+    outln!()?;
+    outln!("valid program          {}", pct(valid, first.len()))?;
+    outln!("valid on the 1st try   {}", pct(first_try, first.len()))?;
+    outln!(
         "correct geometry       {} (IoU >= {IOU_THRESHOLD})",
         pct(geom, first.len())
-    );
-    println!("edits applied          {}", pct(applied, edits.len()));
+    )?;
+    outln!("edits applied          {}", pct(applied, edits.len()))?;
     if let Some(path) = &args.json {
         let j = serde_json::json!({
             "model": client.config.model,
