@@ -786,24 +786,34 @@ impl Mesh {
 
     /// Whether the mesh is closed and consistently oriented: every edge is used by exactly two
     /// triangles, once in each direction. An empty mesh is not watertight.
+    ///
+    /// The directed edges are sorted (in parallel): the mesh is watertight when no directed
+    /// edge repeats and the sorted edges, each turned around and sorted again, are the same
+    /// list. (Counting them in a hash map took most of `flockc mesh`'s time; see
+    /// docs/performance.md.)
     pub fn is_watertight(&self) -> bool {
         if self.triangles.is_empty() {
             return false;
         }
         let n = self.vertices.len() as u32;
-        let mut directed: HashMap<(u32, u32), u32> =
-            HashMap::with_capacity(3 * self.triangles.len());
-        for t in &self.triangles {
-            if t.iter().any(|&i| i >= n) || t[0] == t[1] || t[1] == t[2] || t[0] == t[2] {
-                return false;
-            }
-            for (a, b) in [(t[0], t[1]), (t[1], t[2]), (t[2], t[0])] {
-                *directed.entry((a, b)).or_insert(0) += 1;
-            }
+        let valid =
+            |t: &[u32; 3]| t.iter().all(|&i| i < n) && t[0] != t[1] && t[1] != t[2] && t[0] != t[2];
+        if !self.triangles.par_iter().all(valid) {
+            return false;
         }
-        directed
-            .iter()
-            .all(|(&(a, b), &count)| count == 1 && directed.get(&(b, a)) == Some(&1))
+        let edge = |a: u32, b: u32| (u64::from(a) << 32) | u64::from(b);
+        let mut forward: Vec<u64> = self
+            .triangles
+            .par_iter()
+            .flat_map_iter(|t| [edge(t[0], t[1]), edge(t[1], t[2]), edge(t[2], t[0])])
+            .collect();
+        forward.par_sort_unstable();
+        if forward.par_windows(2).any(|w| w[0] == w[1]) {
+            return false;
+        }
+        let mut backward: Vec<u64> = forward.par_iter().map(|e| e.rotate_left(32)).collect();
+        backward.par_sort_unstable();
+        forward == backward
     }
 
     /// Writes a binary STL file, atomically.
@@ -1177,6 +1187,46 @@ mod tests {
         assert!(m.is_watertight());
         let b = m.bounds().unwrap();
         assert!((b.max[0] - 1.0).abs() < 0.02 && (b.min[2] + 1.0).abs() < 0.02);
+    }
+
+    /// A tetrahedron with outward normals, and its four vertices.
+    fn tetrahedron() -> Mesh {
+        Mesh {
+            vertices: vec![[0.0; 3], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]],
+            triangles: vec![[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]],
+        }
+    }
+
+    #[test]
+    fn watertight_means_closed_and_consistently_oriented() {
+        let closed = tetrahedron();
+        assert!(closed.is_watertight());
+        assert!(closed.volume() > 0.0, "outward normals");
+
+        let mut open = tetrahedron();
+        open.triangles.pop();
+        assert!(!open.is_watertight(), "a missing face leaves a hole");
+
+        let mut flipped = tetrahedron();
+        flipped.triangles[3] = [1, 3, 2];
+        assert!(!flipped.is_watertight(), "one face turned inside out");
+
+        let mut doubled = tetrahedron();
+        doubled.triangles.extend(tetrahedron().triangles);
+        assert!(!doubled.is_watertight(), "every edge used four times");
+
+        let mut degenerate = tetrahedron();
+        degenerate.triangles.push([1, 1, 2]);
+        assert!(
+            !degenerate.is_watertight(),
+            "a triangle with a repeated corner"
+        );
+
+        let mut dangling = tetrahedron();
+        dangling.triangles[0] = [0, 2, 4];
+        assert!(!dangling.is_watertight(), "an index past the vertices");
+
+        assert!(!Mesh::default().is_watertight(), "an empty mesh");
     }
 
     #[test]
