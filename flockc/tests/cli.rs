@@ -440,4 +440,19 @@ fn bench_reports_every_kernel_in_json() {
     assert!(number("grid_max_diff") < 1e-4, "{r}");
     assert!(number("grid_tapes") >= 1.0);
     assert!(number("grid_instructions_per_point") <= number("tape_len"));
+
+    // The human table: one row per figure, numbers in one column, units after them.
+    let out = flockc(&["bench", "sphere", "--points", "1000"], None);
+    let text = String::from_utf8_lossy(&out.stdout);
+    let rows: Vec<&str> = text.lines().skip(1).collect();
+    assert_eq!(
+        rows.len(),
+        10,
+        "three compile times and seven speeds:\n{text}"
+    );
+    let unit_at = |row: &str| [" ms", " Mpts/s"].iter().filter_map(|u| row.find(u)).min();
+    let column = unit_at(rows[0]);
+    for row in &rows {
+        assert_eq!(unit_at(row), column, "figures out of line:\n{text}");
+    }
 }

@@ -277,39 +277,85 @@ pub fn run(args: Args) -> anyhow::Result<Status> {
                 r.points,
                 r.threads
             )?;
-            outln!(
-                "  compile      {:>10.3} ms  (parse + evaluate + optimise + JIT of the quick kernel; JIT alone {:.3} ms)",
-                r.compile_ms,
-                r.jit_ms
-            )?;
-            outln!(
-                "  optimised    {:>10.3} ms  (until the optimised kernels, compiled in the background, are in)",
-                r.optimized_ms
-            )?;
-            outln!(
-                "  + gradients  {:>10.3} ms  (JIT of the gradient kernels, on first use)",
-                r.grad_compile_ms
-            )?;
-            outln!("  scalar       {:>10.1} Mpts/s", r.scalar_mpts)?;
-            outln!("  batch (SIMD) {:>10.1} Mpts/s", r.batch_mpts)?;
-            outln!(
-                "  quick batch  {:>10.1} Mpts/s  (the first tier)",
-                r.quick_batch_mpts
-            )?;
-            outln!("  gradient (SIMD batch) {:>5.1} Mpts/s", r.grad_mpts)?;
-            outln!("  interpreter  {:>10.1} Mpts/s", r.interp_mpts)?;
-            outln!(
-                "  grid, pruned {:>10.1} Mpts/s  ({} tapes, {:.1} instructions per point, first run {:.1} ms, values within {:.1e} of the batch kernel)",
-                r.grid_mpts,
-                r.grid_tapes,
-                r.grid_instructions_per_point,
-                r.grid_cold_ms,
-                r.grid_max_diff
-            )?;
-            outln!(
-                "  grid, box kernel, unpruned {:>4.1} Mpts/s",
-                r.grid_unpruned_mpts
-            )?;
+            let rows = [
+                (
+                    "compile",
+                    format!("{:.3}", r.compile_ms),
+                    "ms",
+                    format!(
+                        "parse + evaluate + optimise + JIT of the quick kernel; JIT alone {:.3} ms",
+                        r.jit_ms
+                    ),
+                ),
+                (
+                    "optimised",
+                    format!("{:.3}", r.optimized_ms),
+                    "ms",
+                    "until the optimised kernels, compiled in the background, are in".into(),
+                ),
+                (
+                    "+ gradients",
+                    format!("{:.3}", r.grad_compile_ms),
+                    "ms",
+                    "JIT of the gradient kernels, on first use".into(),
+                ),
+                (
+                    "scalar",
+                    format!("{:.1}", r.scalar_mpts),
+                    "Mpts/s",
+                    String::new(),
+                ),
+                (
+                    "batch (SIMD)",
+                    format!("{:.1}", r.batch_mpts),
+                    "Mpts/s",
+                    String::new(),
+                ),
+                (
+                    "quick batch",
+                    format!("{:.1}", r.quick_batch_mpts),
+                    "Mpts/s",
+                    "the first tier".into(),
+                ),
+                (
+                    "gradient",
+                    format!("{:.1}", r.grad_mpts),
+                    "Mpts/s",
+                    "SIMD batch of value and gradient".into(),
+                ),
+                (
+                    "interpreter",
+                    format!("{:.1}", r.interp_mpts),
+                    "Mpts/s",
+                    String::new(),
+                ),
+                (
+                    "grid, pruned",
+                    format!("{:.1}", r.grid_mpts),
+                    "Mpts/s",
+                    format!(
+                        "{} tape{}, {:.1} instructions per point, first run {:.1} ms, values within {:.1e} of the batch kernel",
+                        r.grid_tapes,
+                        if r.grid_tapes == 1 { "" } else { "s" },
+                        r.grid_instructions_per_point,
+                        r.grid_cold_ms,
+                        r.grid_max_diff
+                    ),
+                ),
+                (
+                    "grid, unpruned",
+                    format!("{:.1}", r.grid_unpruned_mpts),
+                    "Mpts/s",
+                    "the box kernel on the whole tape".into(),
+                ),
+            ];
+            for (label, figure, unit, note) in rows {
+                if note.is_empty() {
+                    outln!("  {label:<15}{figure:>10} {unit}")?;
+                } else {
+                    outln!("  {label:<15}{figure:>10} {unit:<6}  ({note})")?;
+                }
+            }
         }
     }
     Ok(Status::Ok)
