@@ -59,7 +59,7 @@
 use std::ops::Range;
 use std::sync::{Arc, Mutex, OnceLock, PoisonError};
 
-use crate::interval::{Choice, Interval};
+use crate::interval::{Choice, ChoiceScratch, Interval};
 use crate::ir::{Tape, TapeOp};
 use crate::jit::{JitError, JitFunction, Tiers};
 use rustc_hash::FxHashMap;
@@ -168,6 +168,17 @@ pub const MIN_SAVING_PERCENT: usize = 10;
 /// Most tapes one [`PrunedEval`] keeps, its shape's own included.
 pub const MAX_TAPES: usize = 1024;
 
+/// How many boxes' choices one tape remembers (each maps to the tape they prune it to); past
+/// that, new choices are simplified again each time they occur.
+const MAX_CHILDREN: usize = 4096;
+
+/// Remembers that the choices `key` prune a tape to tape number `child`, if there is room.
+fn remember(children: &mut FxHashMap<Box<[u64]>, usize>, key: &[u64], child: usize) {
+    if children.len() < MAX_CHILDREN {
+        children.insert(key.into(), child);
+    }
+}
+
 /// Rows of leaf boxes are at least this long where the grid allows, and cut at multiples of
 /// it: one iteration of the box kernel's loop over x.
 const MIN_ROW: usize = 4 * crate::jit::BOX_UNROLL;
@@ -246,7 +257,7 @@ fn contents(tape: &Tape) -> Vec<u64> {
 /// Scratch space of one evaluation.
 #[derive(Default)]
 struct Scratch {
-    slots: Vec<Interval>,
+    slots: ChoiceScratch,
     choices: Vec<Choice>,
     key: Vec<u64>,
 }
@@ -425,8 +436,8 @@ impl PrunedEval {
     ) -> (usize, Arc<Pruned>) {
         let bounds = std::array::from_fn(|a| {
             let c = &grid.coords[a];
-            let (lo, hi) = (c[region.lo[a]], c[region.hi[a] - 1]);
-            Interval::new(f64::from(lo.min(hi)), f64::from(lo.max(hi)))
+            // `Interval::new` orders the ends, and widens a NaN end to everything.
+            Interval::new(f64::from(c[region.lo[a]]), f64::from(c[region.hi[a] - 1]))
         });
         let key = &mut scratch.key;
         key.clear();
@@ -450,7 +461,7 @@ impl PrunedEval {
         if pruned.len() * 100 > tape.tape.len() * (100 - MIN_SAVING_PERCENT)
             || cache.tapes.len() >= MAX_TAPES
         {
-            cache.children[id].insert(scratch.key.as_slice().into(), id);
+            remember(&mut cache.children[id], &scratch.key, id);
             return (id, Arc::clone(tape));
         }
         let key = contents(&pruned);
@@ -468,7 +479,7 @@ impl PrunedEval {
             }
         };
         let found = Arc::clone(&cache.tapes[child]);
-        cache.children[id].insert(scratch.key.as_slice().into(), child);
+        remember(&mut cache.children[id], &scratch.key, child);
         (child, found)
     }
 
@@ -560,7 +571,7 @@ impl Region {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::ir::{Axis, BinaryOp, Graph, UnaryOp};
+    use crate::ir::{Axis, BinaryOp, Graph, NodeId, UnaryOp};
 
     #[test]
     fn split_covers_the_box_once() {
@@ -647,6 +658,99 @@ mod tests {
                 assert!(eval.tapes() > 1);
             }
         }
+    }
+
+    /// `where(condition(x), A, B)` with A and B spheres far apart, so that taking the wrong
+    /// branch is a difference of metres, not of rounding.
+    fn switch(condition: impl Fn(&mut Graph, NodeId) -> NodeId) -> Tape {
+        let mut g = Graph::new();
+        let p = [Axis::X, Axis::Y, Axis::Z].map(|a| g.input(a));
+        let mut sphere = |cx: f64| {
+            let mut s = g.constant(0.0);
+            for (a, &axis) in p.iter().enumerate() {
+                let c = g.constant(if a == 0 { cx } else { 0.0 });
+                let d = g.binary(BinaryOp::Sub, axis, c);
+                let d2 = g.unary(UnaryOp::Square, d);
+                s = g.binary(BinaryOp::Add, s, d2);
+            }
+            let len = g.unary(UnaryOp::Sqrt, s);
+            let r = g.constant(0.5);
+            g.binary(BinaryOp::Sub, len, r)
+        };
+        let (a, b) = (sphere(3.0), sphere(-3.0));
+        let c = condition(&mut g, p[0]);
+        let root = g.select(c, a, b);
+        g.tape(root)
+    }
+
+    /// Every point of `grid` pruned as the full kernel computes it, to rounding.
+    fn assert_pruned_matches(tape: &Tape, grid: &Grid, what: &str) {
+        let full = JitFunction::with_tiers(tape, Tiers::QuickOnly).unwrap();
+        let mut eval = PrunedEval::with_tiers(tape, Tiers::QuickOnly).unwrap();
+        eval.set_leaf_points(64);
+        let mut out = vec![f32::NAN; grid.len()];
+        eval.eval(grid, &mut out);
+        for (i, &v) in out.iter().enumerate() {
+            let [x, y, z] = grid.point(i);
+            let want = full.eval(x, y, z);
+            assert!(
+                (v - want).abs() <= 1e-6 * want.abs().max(1.0),
+                "{what}, point {i} ({x}, {y}, {z}): pruned {v}, full {want}"
+            );
+        }
+    }
+
+    #[test]
+    fn decisions_hold_for_the_values_the_kernels_compute() {
+        // The last column of this grid is x = f32(0.7) = 0.69999999, below 0.7 exactly but
+        // not below f32(0.7): the kernel's `x < 0.7` is false there.
+        let below = switch(|g, x| {
+            let c = g.constant(0.7);
+            g.binary(BinaryOp::Lt, x, c)
+        });
+        let grid = Grid::new([0.0, -1.0, -1.0], [0.7, 1.0, 1.0], [50, 20, 20]);
+        assert_pruned_matches(&below, &grid, "x < 0.7");
+        // The same through arithmetic: 1000 x - 700 rounds to 0 at x = f32(0.7).
+        let scaled = switch(|g, x| {
+            let k = g.constant(1000.0);
+            let kx = g.binary(BinaryOp::Mul, x, k);
+            let c = g.constant(700.0);
+            let d = g.binary(BinaryOp::Sub, kx, c);
+            let zero = g.constant(0.0);
+            g.binary(BinaryOp::Lt, d, zero)
+        });
+        assert_pruned_matches(&scaled, &grid, "1000 x - 700 < 0");
+        // sqrt(x) is NaN for x < 0, and `NaN < 5` is false: interval arithmetic, which takes
+        // sqrt of the interval's non-negative part only, must not settle it as true.
+        let nan = switch(|g, x| {
+            let r = g.unary(UnaryOp::Sqrt, x);
+            let five = g.constant(5.0);
+            g.binary(BinaryOp::Lt, r, five)
+        });
+        let across = Grid::new([-1.0, -1.0, -1.0], [1.0, 1.0, 1.0], [50, 20, 20]);
+        assert_pruned_matches(&nan, &across, "sqrt(x) < 5");
+        // Away from the boundaries the condition is settled and the far sphere dropped.
+        let mut eval = PrunedEval::with_tiers(&below, Tiers::QuickOnly).unwrap();
+        eval.set_leaf_points(64);
+        let clear = Grid::new([0.0, -1.0, -1.0], [0.6, 1.0, 1.0], [50, 20, 20]);
+        let stats = eval.eval(&clear, &mut vec![0.0; clear.len()]);
+        assert!(
+            stats.instructions_per_point() < 0.6 * below.len() as f64,
+            "{} of {} instructions per point",
+            stats.instructions_per_point(),
+            below.len()
+        );
+    }
+
+    #[test]
+    fn thin_boxes_do_not_compile_a_tape_per_row() {
+        let tape = scene();
+        let mut eval = PrunedEval::with_tiers(&tape, Tiers::QuickOnly).unwrap();
+        // Leaves of 64 points on this grid are single rows along x.
+        eval.set_leaf_points(64);
+        let grid = Grid::new([-1.5, -1.5, -1.5], [3.2, 1.5, 1.5], [40, 30, 20]);
+        eval.eval(&grid, &mut vec![0.0; grid.len()]);
+        assert!(eval.tapes() < 32, "{} tapes", eval.tapes());
     }
 
     #[test]

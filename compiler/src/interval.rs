@@ -289,6 +289,71 @@ impl Tape {
     }
 }
 
+/// Scratch space for [`Tape::choices`], reused from box to box: each instruction's interval
+/// over the box, a bound on how far its `f32` value (what the native kernels compute) can be
+/// from its exact value, and its [facts](facts_of).
+#[derive(Clone, Debug, Default)]
+pub struct ChoiceScratch {
+    intervals: Vec<Interval>,
+    errors: Vec<f64>,
+    facts: Vec<u8>,
+}
+
+/// A fact about an instruction: its `f32` value is never negative, whatever the rounding (a
+/// square, an `abs`, a sum of such): its `sqrt` is never NaN.
+const NON_NEGATIVE: u8 = 1 << 3;
+
+/// The relative rounding error of one `f32` operation: half an ulp, 2^-24.
+const F32_ROUNDING: f64 = 1.0 / 16_777_216.0;
+
+/// The error of the kernels' inlined `sin`, `cos`, `atan` and `exp`, relative, with room to
+/// spare over the 2-3 ulp that `jit/math.rs` states.
+const APPROXIMATION: f64 = 8.0 * F32_ROUNDING;
+
+/// `sin` and `cos` reduce their argument exactly below about 2^15 x pi/2; past that their
+/// error is not tracked.
+const MAX_REDUCED_ARGUMENT: f64 = 5.0e4;
+
+/// The larger absolute value of an interval's ends.
+fn magnitude(i: Interval) -> f64 {
+    i.lo.abs().max(i.hi.abs())
+}
+
+/// `i` grown by `by` at both ends (everything if `by` is infinite).
+fn widen(i: Interval, by: f64) -> Interval {
+    if by == 0.0 {
+        i
+    } else {
+        Interval::new(i.lo - by, i.hi + by)
+    }
+}
+
+/// What holds of an instruction whatever the box, given its operands' facts: the coordinates
+/// it depends on (bits 0, 1, 2 for x, y, z) and whether it is [`NON_NEGATIVE`].
+fn facts_of(op: TapeOp, facts: &[u8]) -> u8 {
+    const AXES: u8 = 0b111;
+    let f = |i: u32| facts[i as usize];
+    let sure = |i: u32| f(i) & NON_NEGATIVE != 0;
+    let (axes, non_negative) = match op {
+        TapeOp::Input(axis) => (1 << axis as u8, false),
+        TapeOp::Const(c) => (0, c >= 0.0),
+        TapeOp::Unary(u, x) => (
+            f(x) & AXES,
+            matches!(u, UnaryOp::Abs | UnaryOp::Square) || (u == UnaryOp::Sqrt && sure(x)),
+        ),
+        TapeOp::Binary(b, x, y) => (
+            (f(x) | f(y)) & AXES,
+            match b {
+                BinaryOp::Add | BinaryOp::Mul | BinaryOp::Min => sure(x) && sure(y),
+                BinaryOp::Max => sure(x) || sure(y),
+                _ => false,
+            },
+        ),
+        TapeOp::Select(c, x, y) => ((f(c) | f(x) | f(y)) & AXES, sure(x) && sure(y)),
+    };
+    axes | if non_negative { NON_NEGATIVE } else { 0 }
+}
+
 /// What interval evaluation over a box settled about one instruction of a tape: over the
 /// whole box, the instruction's result is one of its operands, or a constant. See
 /// [`Tape::choices`] and [`Tape::simplify`].
@@ -315,18 +380,30 @@ impl Tape {
     /// Evaluates the tape over the box `p` with interval arithmetic and records in `choices`
     /// (one per instruction) which instructions the box settles: a `min` or `max` whose one
     /// operand's interval lies wholly on the winning side of the other's, `abs` of a value of
-    /// one sign, `select` with a known condition, and finite results that are one value.
+    /// one sign, `select` with a known condition, and finite results that are one value (unless
+    /// only because a coordinate is one value over the box).
+    ///
+    /// The native kernels compute in `f32`, so beside each interval the pass keeps a bound on
+    /// how far the `f32` value can be from the exact one (see [`ChoiceScratch`]). Decisions
+    /// that jump (a `select`, a comparison, `floor`, `sign`...) are settled only when they
+    /// hold for every value within that bound, so that a comparison of `x` with `0.7` at the
+    /// grid point `f32(0.7)` is not settled by the exact `0.7`; nor where a value may be NaN
+    /// (`sqrt` or `ln` of a partly negative interval, `0 * inf`).
     ///
     /// [`Tape::simplify`] turns the choices into a shorter tape that gives, at every point of
-    /// the box, the value of this one, except where the two differ only by rounding (a branch
-    /// not taken that would win by a rounding error in `f32`; a smooth union whose one side
-    /// always wins, `x - (x - y)`, becomes `y`), by the sign of a zero, or where
-    /// this tape gives NaN in a branch that is cut away (interval arithmetic does not track
-    /// NaN: `sqrt` of a partly negative interval is `sqrt` of its non-negative part).
-    pub fn choices(&self, p: [Interval; 3], slots: &mut Vec<Interval>, choices: &mut Vec<Choice>) {
+    /// the box, the value of this one, except for differences within this tape's own `f32`
+    /// error (a `min` or `max` whose losing side would win by a rounding error; a smooth union
+    /// whose one side always wins, where `x - (x - y)` becomes `y`), the sign of a zero (`abs`
+    /// of an interval `[0, hi]` is its operand), and NaN in a branch that is cut away.
+    pub fn choices(
+        &self,
+        p: [Interval; 3],
+        scratch: &mut ChoiceScratch,
+        choices: &mut Vec<Choice>,
+    ) {
         choices.clear();
         choices.resize(self.ops.len(), Choice::Keep);
-        self.choices_with(p, slots, |i, c| choices[i] = c);
+        self.choices_with(p, scratch, |i, c| choices[i] = c);
     }
 
     /// [`Tape::choices`] in one pass, calling `settled(index, choice)` for each instruction
@@ -334,25 +411,142 @@ impl Tape {
     pub fn choices_with(
         &self,
         p: [Interval; 3],
-        slots: &mut Vec<Interval>,
+        scratch: &mut ChoiceScratch,
         mut settled: impl FnMut(usize, Choice),
     ) {
-        slots.clear();
+        // A coordinate that is one value over the box makes whatever depends on it a
+        // constant; settling those would bake the coordinate into the tape (a new tape per
+        // row of a flat grid) and gain nothing the box kernel's hoisting does not.
+        let point_axes = (0..3)
+            .filter(|&a| p[a].lo == p[a].hi)
+            .fold(0u8, |m, a| m | 1 << a);
+        let ChoiceScratch {
+            intervals,
+            errors,
+            facts,
+        } = scratch;
+        intervals.clear();
+        errors.clear();
+        facts.clear();
         for (i, op) in self.ops.iter().enumerate() {
-            let v = self.interval_of(*op, p, slots);
-            slots.push(v);
-            let c = self.settle(*op, slots);
+            let (v, e) = self.interval_and_error_of(*op, p, intervals, errors, facts);
+            intervals.push(v);
+            errors.push(e);
+            facts.push(facts_of(*op, facts));
+            let c = self.settle(*op, intervals, errors, facts[i] & point_axes == 0);
             if c != Choice::Keep {
                 settled(i, c);
             }
         }
     }
 
-    /// What the intervals `slots` (up to and including `op`'s own, the last) settle about
-    /// `op`.
+    /// The interval of one instruction over the box, and a bound on how far its `f32` value
+    /// can be from its exact one, given those of the instructions before it. Operations that
+    /// `f32` computes exactly from its operands and that jump (comparisons, `floor`,
+    /// `select`...) are evaluated on their operands' intervals widened by their error bounds:
+    /// the result then holds both values, and its width bounds its error.
+    fn interval_and_error_of(
+        &self,
+        op: TapeOp,
+        p: [Interval; 3],
+        intervals: &[Interval],
+        errors: &[f64],
+        facts: &[u8],
+    ) -> (Interval, f64) {
+        let exact = self.interval_of(op, p, intervals);
+        let e = |a: u32| errors[a as usize];
+        let m = |a: u32| magnitude(intervals[a as usize]);
+        let widened = |a: u32| widen(intervals[a as usize], e(a));
+        let rounding = F32_ROUNDING * magnitude(exact);
+        let jumps = |v: Interval| (v, v.hi - v.lo);
+        let (v, error) = match op {
+            TapeOp::Input(_) => (exact, 0.0),
+            TapeOp::Const(c) => (exact, (c - f64::from(c as f32)).abs()),
+            TapeOp::Unary(UnaryOp::Neg | UnaryOp::Abs, a) => (exact, e(a)),
+            TapeOp::Unary(UnaryOp::Square, a) => (exact, (2.0 * m(a) + e(a)) * e(a) + rounding),
+            TapeOp::Unary(UnaryOp::Sqrt, a)
+                if intervals[a as usize].lo - e(a) >= 0.0
+                    || facts[a as usize] & NON_NEGATIVE != 0 =>
+            {
+                (exact, e(a).sqrt() + rounding)
+            }
+            TapeOp::Unary(UnaryOp::Sin | UnaryOp::Cos | UnaryOp::Atan, a)
+                if m(a) < MAX_REDUCED_ARGUMENT =>
+            {
+                (exact, e(a) + APPROXIMATION * m(a).max(1.0))
+            }
+            TapeOp::Unary(UnaryOp::Exp, a) => {
+                (exact, magnitude(exact) * (e(a).exp_m1() + APPROXIMATION))
+            }
+            TapeOp::Unary(
+                u
+                @ (UnaryOp::Floor | UnaryOp::Ceil | UnaryOp::Round | UnaryOp::Sign | UnaryOp::Not),
+                a,
+            ) => jumps(unary(u, widened(a))),
+            TapeOp::Binary(BinaryOp::Add | BinaryOp::Sub, a, b) => (exact, e(a) + e(b) + rounding),
+            TapeOp::Binary(BinaryOp::Mul, a, b) => {
+                (exact, e(a) * m(b) + e(b) * m(a) + e(a) * e(b) + rounding)
+            }
+            TapeOp::Binary(BinaryOp::Div, a, b) => {
+                let b_iv = intervals[b as usize];
+                let smallest = if b_iv.contains(0.0) {
+                    0.0
+                } else {
+                    b_iv.lo.abs().min(b_iv.hi.abs()) - e(b)
+                };
+                if smallest > 0.0 {
+                    (
+                        exact,
+                        (e(a) + magnitude(exact) * e(b)) / smallest + rounding,
+                    )
+                } else {
+                    (exact, f64::INFINITY)
+                }
+            }
+            TapeOp::Binary(BinaryOp::Min | BinaryOp::Max, a, b) => (exact, e(a).max(e(b))),
+            TapeOp::Binary(
+                o @ (BinaryOp::Lt
+                | BinaryOp::Le
+                | BinaryOp::Eq
+                | BinaryOp::Ne
+                | BinaryOp::And
+                | BinaryOp::Or),
+                a,
+                b,
+            ) => jumps(binary(o, widened(a), widened(b))),
+            TapeOp::Select(c, a, b) => {
+                let c = widened(c);
+                if !c.contains(0.0) {
+                    (intervals[a as usize], e(a))
+                } else if c.lo == 0.0 && c.hi == 0.0 {
+                    (intervals[b as usize], e(b))
+                } else {
+                    jumps(widened(a).hull(widened(b)))
+                }
+            }
+            // Out of their domain, past the range reduction, or not tracked (`tan`, `asin`,
+            // `acos`, `ln`, `atan2`, `pow`, `mod`): no bound.
+            _ => (exact, f64::INFINITY),
+        };
+        // A value past f32's range overflows; NaN anywhere means no bound.
+        if magnitude(v) > f64::from(f32::MAX) || error.is_nan() {
+            (v, f64::INFINITY)
+        } else {
+            (v, error)
+        }
+    }
+
+    /// What the intervals and error bounds (up to and including `op`'s own, the last) settle
+    /// about `op`; a constant result only if `may_be_constant` and its error is bounded.
     #[inline]
-    fn settle(&self, op: TapeOp, slots: &[Interval]) -> Choice {
-        let s = |a: u32| slots[a as usize];
+    fn settle(
+        &self,
+        op: TapeOp,
+        intervals: &[Interval],
+        errors: &[f64],
+        may_be_constant: bool,
+    ) -> Choice {
+        let s = |a: u32| intervals[a as usize];
         let settled = match op {
             TapeOp::Input(_) | TapeOp::Const(_) => return Choice::Keep,
             TapeOp::Binary(BinaryOp::Min, a, b) => {
@@ -373,19 +567,22 @@ impl Tape {
                     Choice::Keep
                 }
             }
+            // `-x` where x may be +0 would be -0 where `abs` gives +0 (and `1 / abs(x)` -inf
+            // instead of +inf), so a negation needs a negative interval.
             TapeOp::Unary(UnaryOp::Abs, a) => {
                 if s(a).lo >= 0.0 {
                     Choice::First
-                } else if s(a).hi <= 0.0 {
+                } else if s(a).hi < 0.0 {
                     Choice::Negate
                 } else {
                     Choice::Keep
                 }
             }
             TapeOp::Select(c, _, _) => {
-                if !s(c).contains(0.0) {
+                let c = widen(s(c), errors[c as usize]);
+                if !c.contains(0.0) {
                     Choice::First
-                } else if s(c).lo == 0.0 && s(c).hi == 0.0 {
+                } else if c.lo == 0.0 && c.hi == 0.0 {
                     Choice::Second
                 } else {
                     Choice::Keep
@@ -401,8 +598,17 @@ impl Tape {
             },
             _ => Choice::Keep,
         };
-        let v = slots[slots.len() - 1];
-        if settled == Choice::Keep && v.lo == v.hi && v.lo.is_finite() {
+        let last = intervals.len() - 1;
+        let (v, error) = (intervals[last], errors[last]);
+        // A finite bound: the constant is as far from the kernel's value as the kernel's
+        // value is from the exact one, no further. An infinite one: the kernel may give NaN,
+        // or jump (`mod`, `atan2`...).
+        if settled == Choice::Keep
+            && may_be_constant
+            && v.lo == v.hi
+            && v.lo.is_finite()
+            && error.is_finite()
+        {
             Choice::Const(v.lo.to_bits())
         } else {
             settled
@@ -413,7 +619,7 @@ impl Tape {
     /// instructions removed. Never longer than `self`.
     ///
     /// ```
-    /// use flock_compiler::interval::Interval;
+    /// use flock_compiler::interval::{ChoiceScratch, Interval};
     /// use flock_compiler::ir::{Axis, BinaryOp, Graph, UnaryOp};
     ///
     /// // Two spheres of radius 1, at x = -2 and x = 2.
@@ -435,8 +641,8 @@ impl Tape {
     ///
     /// // In the box around the left sphere only the left sphere counts.
     /// let region = [Interval::new(-3.0, -1.0), Interval::new(-1.0, 1.0), Interval::new(-1.0, 1.0)];
-    /// let (mut slots, mut choices) = (Vec::new(), Vec::new());
-    /// tape.choices(region, &mut slots, &mut choices);
+    /// let (mut scratch, mut choices) = (ChoiceScratch::default(), Vec::new());
+    /// tape.choices(region, &mut scratch, &mut choices);
     /// let pruned = tape.simplify(&choices);
     /// assert!(pruned.len() < tape.len());
     /// assert_eq!(pruned.eval([-2.5, 0.0, 0.0]), tape.eval([-2.5, 0.0, 0.0]));

@@ -792,11 +792,11 @@ proptest! {
     }
 }
 
-/// A random union / intersection / difference of spheres and slabs: programs whose `min`s
+/// A random union / intersection / difference / `where` of spheres and slabs: programs whose `min`s
 /// and `max`s interval arithmetic settles in most of space.
 fn csg_tape() -> impl Strategy<Value = Tape> {
     let solid = (0..2usize, prop::array::uniform3(-2.0f64..2.0), 0.2f64..1.5);
-    let combine = (0..4usize, solid.clone());
+    let combine = (0..5usize, solid.clone());
     (solid, prop::collection::vec(combine, 1..6)).prop_map(|(first, rest)| {
         let mut g = Graph::new();
         let p = [Axis::X, Axis::Y, Axis::Z].map(|a| g.input(a));
@@ -819,10 +819,17 @@ fn csg_tape() -> impl Strategy<Value = Tape> {
         };
         let mut f = make(&mut g, first);
         for (op, s) in rest {
+            let cut = s.1[0];
             let d = make(&mut g, s);
             f = match op {
                 0 | 1 => g.binary(BinaryOp::Min, f, d),
                 2 => g.binary(BinaryOp::Max, f, d),
+                // `where(x < cut, f, d)`: a decision that jumps.
+                3 => {
+                    let cut = g.constant(cut);
+                    let below = g.binary(BinaryOp::Lt, p[0], cut);
+                    g.select(below, f, d)
+                }
                 _ => {
                     let n = g.unary(UnaryOp::Neg, d);
                     g.binary(BinaryOp::Max, f, n)
