@@ -314,6 +314,11 @@ const APPROXIMATION: f64 = 8.0 * F32_ROUNDING;
 /// error is not tracked.
 const MAX_REDUCED_ARGUMENT: f64 = 5.0e4;
 
+/// A result that is one value over a box becomes that constant only if the kernel's value is
+/// within this much of it, relative to the result's and the operands' magnitudes (or 1):
+/// rounding passes, the error of a jump does not.
+const CONSTANT_TOLERANCE: f64 = 1e-4;
+
 /// The larger absolute value of an interval's ends.
 fn magnitude(i: Interval) -> f64 {
     i.lo.abs().max(i.hi.abs())
@@ -326,6 +331,31 @@ fn widen(i: Interval, by: f64) -> Interval {
     } else {
         Interval::new(i.lo - by, i.hi + by)
     }
+}
+
+/// How far the interval is from zero (0 if it holds zero).
+fn distance_to_zero(i: Interval) -> f64 {
+    if i.contains(0.0) {
+        0.0
+    } else {
+        i.lo.abs().min(i.hi.abs())
+    }
+}
+
+/// The smaller of an error bound `tracked` and the width `range` of the values an operation
+/// can take, if its operands' errors (`inputs`) are finite: an operand that may be NaN or
+/// infinite makes the result unbounded whatever its range.
+fn bounded(tracked: f64, inputs: f64, range: f64) -> f64 {
+    if inputs.is_finite() {
+        tracked.min(range)
+    } else {
+        f64::INFINITY
+    }
+}
+
+/// `i` grown by two `f32` roundings of its magnitude: the kernel's own quotient.
+fn widen_relative(i: Interval) -> Interval {
+    widen(i, 2.0 * F32_ROUNDING * magnitude(i))
 }
 
 /// What holds of an instruction whatever the box, given its operands' facts: the coordinates
@@ -443,8 +473,8 @@ impl Tape {
     /// The interval of one instruction over the box, and a bound on how far its `f32` value
     /// can be from its exact one, given those of the instructions before it. Operations that
     /// `f32` computes exactly from its operands and that jump (comparisons, `floor`,
-    /// `select`...) are evaluated on their operands' intervals widened by their error bounds:
-    /// the result then holds both values, and its width bounds its error.
+    /// `select`...) are evaluated again on their operands' intervals widened by their error
+    /// bounds: that result holds both values, and its width bounds the error.
     fn interval_and_error_of(
         &self,
         op: TapeOp,
@@ -458,7 +488,8 @@ impl Tape {
         let m = |a: u32| magnitude(intervals[a as usize]);
         let widened = |a: u32| widen(intervals[a as usize], e(a));
         let rounding = F32_ROUNDING * magnitude(exact);
-        let jumps = |v: Interval| (v, v.hi - v.lo);
+        // Both the exact and the kernel's value lie in `w`, the result on widened operands.
+        let jumps = |w: Interval| (exact, w.hi - w.lo);
         let (v, error) = match op {
             TapeOp::Input(_) => (exact, 0.0),
             TapeOp::Const(c) => (exact, (c - f64::from(c as f32)).abs()),
@@ -468,12 +499,21 @@ impl Tape {
                 if intervals[a as usize].lo - e(a) >= 0.0
                     || facts[a as usize] & NON_NEGATIVE != 0 =>
             {
-                (exact, e(a).sqrt() + rounding)
+                {
+                    // |sqrt(u) - sqrt(v)| <= sqrt(|u - v|), and <= |u - v| / (2 sqrt(lo)) away
+                    // from 0.
+                    let lo = (intervals[a as usize].lo - e(a)).max(0.0);
+                    (exact, e(a).sqrt().min(e(a) / (2.0 * lo.sqrt())) + rounding)
+                }
             }
-            TapeOp::Unary(UnaryOp::Sin | UnaryOp::Cos | UnaryOp::Atan, a)
-                if m(a) < MAX_REDUCED_ARGUMENT =>
-            {
-                (exact, e(a) + APPROXIMATION * m(a).max(1.0))
+            TapeOp::Unary(UnaryOp::Sin | UnaryOp::Cos | UnaryOp::Atan, a) => {
+                // Past the range reduction, only the range is known: [-1, 1] (atan: +-pi/2).
+                let tracked = if m(a) < MAX_REDUCED_ARGUMENT {
+                    e(a) + APPROXIMATION * m(a).max(1.0)
+                } else {
+                    f64::INFINITY
+                };
+                (exact, bounded(tracked, e(a), PI))
             }
             TapeOp::Unary(UnaryOp::Exp, a) => {
                 (exact, magnitude(exact) * (e(a).exp_m1() + APPROXIMATION))
@@ -517,15 +557,64 @@ impl Tape {
             TapeOp::Select(c, a, b) => {
                 let c = widened(c);
                 if !c.contains(0.0) {
-                    (intervals[a as usize], e(a))
+                    (exact, e(a))
                 } else if c.lo == 0.0 && c.hi == 0.0 {
-                    (intervals[b as usize], e(b))
+                    (exact, e(b))
                 } else {
                     jumps(widened(a).hull(widened(b)))
                 }
             }
-            // Out of their domain, past the range reduction, or not tracked (`tan`, `asin`,
-            // `acos`, `ln`, `atan2`, `pow`, `mod`): no bound.
+            TapeOp::Unary(UnaryOp::Ln, a) if intervals[a as usize].lo - e(a) > 0.0 => (
+                exact,
+                e(a) / (intervals[a as usize].lo - e(a))
+                    + APPROXIMATION * magnitude(exact).max(1.0),
+            ),
+            TapeOp::Unary(UnaryOp::Asin | UnaryOp::Acos, a) if m(a) + e(a) < 1.0 => (
+                exact,
+                e(a) / (1.0 - (m(a) + e(a)).powi(2)).sqrt()
+                    + APPROXIMATION * magnitude(exact).max(1.0),
+            ),
+            // atan2(y, x) jumps by 2 pi across its cut (x <= 0, y = 0) and has no limit at the
+            // origin; elsewhere it changes by at most 1 / r per unit of y or x.
+            TapeOp::Binary(BinaryOp::Atan2, y, x) => {
+                let (wy, wx) = (widened(y), widened(x));
+                let r_min = distance_to_zero(wy).hypot(distance_to_zero(wx));
+                let tracked = if (wx.lo <= 0.0 && wy.contains(0.0)) || r_min == 0.0 {
+                    f64::INFINITY
+                } else {
+                    (e(y) + e(x)) / r_min + APPROXIMATION * PI
+                };
+                (
+                    exact,
+                    bounded(tracked, e(y) + e(x), 2.0 * PI * (1.0 + APPROXIMATION)),
+                )
+            }
+            // a - b floor(a / b) jumps where a / b crosses a whole number; in a box where the
+            // kernel's quotient cannot, the floor is one number k and the rest is arithmetic.
+            TapeOp::Binary(BinaryOp::Mod, a, b) => {
+                let (wa, wb) = (widened(a), widened(b));
+                let quotient = if wb.contains(0.0) {
+                    EVERYTHING
+                } else {
+                    widen_relative(mul(wa, Interval::new(1.0 / wb.hi, 1.0 / wb.lo)))
+                };
+                let k = quotient.lo.floor();
+                let tracked = if quotient.lo.is_finite() && quotient.hi.floor() == k {
+                    e(a) + k.abs() * e(b)
+                        + 2.0 * F32_ROUNDING * (magnitude(wb) * k.abs() + magnitude(exact))
+                } else {
+                    f64::INFINITY
+                };
+                // Both results lie between 0 and b (the kernel's a rounding error past).
+                let range = if wb.contains(0.0) {
+                    f64::INFINITY
+                } else {
+                    2.0 * magnitude(wb)
+                };
+                (exact, bounded(tracked, e(a) + e(b), range))
+            }
+            // Out of their domain, past the range reduction, or not tracked (`tan`, `pow`): no
+            // bound.
             _ => (exact, f64::INFINITY),
         };
         // A value past f32's range overflows; NaN anywhere means no bound.
@@ -600,14 +689,22 @@ impl Tape {
         };
         let last = intervals.len() - 1;
         let (v, error) = (intervals[last], errors[last]);
-        // A finite bound: the constant is as far from the kernel's value as the kernel's
-        // value is from the exact one, no further. An infinite one: the kernel may give NaN,
-        // or jump (`mod`, `atan2`...).
+        // The constant is as far from the kernel's value as the kernel's value is from the
+        // exact one: only rounding, relative to the values that go in, is let through; an
+        // error of a jump (a comparison the kernel may decide the other way) or an unbounded
+        // one (NaN) is not.
+        let inputs = match op {
+            TapeOp::Unary(_, a) => magnitude(s(a)),
+            TapeOp::Binary(_, a, b) => magnitude(s(a)).max(magnitude(s(b))),
+            TapeOp::Select(c, a, b) => magnitude(s(c)).max(magnitude(s(a)).max(magnitude(s(b)))),
+            TapeOp::Input(_) | TapeOp::Const(_) => 0.0,
+        };
+        let rounding_only = error <= CONSTANT_TOLERANCE * inputs.max(v.lo.abs()).max(1.0);
         if settled == Choice::Keep
             && may_be_constant
             && v.lo == v.hi
             && v.lo.is_finite()
-            && error.is_finite()
+            && rounding_only
         {
             Choice::Const(v.lo.to_bits())
         } else {
