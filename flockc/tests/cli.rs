@@ -185,11 +185,16 @@ fn a_closed_output_pipe_ends_quietly() {
 
 #[test]
 fn unbounded_shapes_are_refused_with_a_hint() {
+    // Never name `/dev/null` as an output: the suite runs as root in CI, where a writer that
+    // replaces its target would turn the machine's null device into a regular file.
+    let dir = tempfile::tempdir().expect("tempdir");
+    let png = dir.path().join("never.png");
     let out = flockc(
-        &["render", "-", "-o", "/dev/null"],
+        &["render", "-", "-o", &png.display().to_string()],
         Some("f = cylinder(0.5)\n"),
     );
     assert_eq!(out.status.code(), Some(2));
+    assert!(!png.exists(), "a refused render wrote {}", png.display());
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(
         err.contains("unbounded") && err.contains("--bounds"),
