@@ -21,7 +21,9 @@ macro_rules! out {
 mod cmd;
 mod field;
 mod input;
+mod interrupt;
 mod llm;
+mod output;
 mod report;
 
 use std::process::ExitCode;
@@ -73,6 +75,7 @@ impl From<Status> for ExitCode {
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
+    interrupt::install();
     match cmd::run(cli.command) {
         Ok(status) => status.into(),
         Err(e) => {

@@ -10,7 +10,7 @@ use std::time::Instant;
 use flock_runtime::field::{Aabb, Field, FnField, Point, Sphere};
 use flock_runtime::mesh::{MeshResolution, mesh};
 use flock_runtime::render::{
-    Axis, RenderOptions, View, render, render_ascii, slice_ascii, slice_png, write_png,
+    Axis, RenderOptions, View, render, render_ascii, slice_ascii, slice_image, write_png,
 };
 
 fn length(p: Point) -> f64 {
@@ -104,7 +104,8 @@ fn bench_mesh(field: &dyn Field, sphere: &Sphere, out_dir: Option<&Path>) {
                 m.is_watertight()
             );
             if let Some(dir) = out_dir
-                && let Err(e) = m.write_stl(&dir.join("readme.stl"))
+                && let Err(e) = std::fs::File::create(dir.join("readme.stl"))
+                    .and_then(|f| m.write_stl(&mut std::io::BufWriter::new(f)))
             {
                 eprintln!("{e}");
             }
@@ -157,7 +158,7 @@ fn bench_render(field: &dyn Field, sphere: &Sphere, out_dir: Option<&Path>) {
                 evals as f64 / (1024.0 * 1024.0)
             );
             if let Some(dir) = out_dir
-                && let Err(e) = write_png(&img, &dir.join(format!("{name}-{view:?}.png")))
+                && let Err(e) = save_png(&img, &dir.join(format!("{name}-{view:?}.png")))
             {
                 eprintln!("{e}");
             }
@@ -185,15 +186,29 @@ fn bench_render(field: &dyn Field, sphere: &Sphere, out_dir: Option<&Path>) {
         secs * 1e3
     );
     if let Some(dir) = out_dir
-        && let Err(e) = write_png(&img, &dir.join("drones.png"))
+        && let Err(e) = save_png(&img, &dir.join("drones.png"))
     {
         eprintln!("{e}");
     }
     println!("{}", render_ascii(field, unit, 72, 32));
     println!("{}", slice_ascii(field, unit, Axis::Z, 0.3, 60, 24));
     if let Some(dir) = out_dir
-        && let Err(e) = slice_png(field, unit, Axis::Z, 0.3, 512, 512, &dir.join("slice.png"))
+        && let Err(e) = save_png(
+            &slice_image(field, unit, Axis::Z, 0.3, 512, 512),
+            &dir.join("slice.png"),
+        )
     {
         eprintln!("{e}");
     }
+}
+
+/// Writes a picture of the benchmark to a file in the output folder.
+fn save_png(
+    img: &image::RgbImage,
+    path: &std::path::Path,
+) -> Result<(), Box<dyn std::error::Error>> {
+    let mut file = std::io::BufWriter::new(std::fs::File::create(path)?);
+    write_png(img, &mut file)?;
+    std::io::Write::flush(&mut file)?;
+    Ok(())
 }

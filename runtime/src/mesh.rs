@@ -16,11 +16,8 @@
 //! [`bounds_from_samples`] finds a tight box around a solid that has no analytic bounds.
 
 use std::collections::{BinaryHeap, HashMap};
-use std::fs::File;
-use std::io::{self, BufWriter, Write};
-use std::path::{Path, PathBuf};
+use std::io::{self, Write};
 use std::sync::OnceLock;
-use std::sync::atomic::{AtomicU64, Ordering};
 
 use rayon::prelude::*;
 
@@ -69,15 +66,6 @@ pub enum MeshError {
     /// The resolution is zero, negative or not finite.
     #[error("invalid mesh resolution: {0}")]
     InvalidResolution(String),
-    /// Writing a mesh file failed; nothing was left at `path`.
-    #[error("cannot write {}: {source}", path.display())]
-    Io {
-        /// The file that was being written.
-        path: PathBuf,
-        /// The underlying error.
-        #[source]
-        source: io::Error,
-    },
 }
 
 /// An indexed triangle mesh, in metres. Triangles wind counter-clockwise seen from outside.
@@ -816,9 +804,10 @@ impl Mesh {
         forward == backward
     }
 
-    /// Writes a binary STL file, atomically.
-    pub fn write_stl(&self, path: &Path) -> Result<(), MeshError> {
-        write_atomic(path, |w| {
+    /// Writes the mesh as a binary STL file to `w` (the caller chooses where, and how to replace
+    /// a file: `flockc` replaces files atomically).
+    pub fn write_stl(&self, w: &mut dyn Write) -> io::Result<()> {
+        {
             let count = u32::try_from(self.triangles.len()).map_err(|_| {
                 io::Error::new(io::ErrorKind::InvalidData, "too many triangles for STL")
             })?;
@@ -847,12 +836,12 @@ impl Mesh {
                 w.write_all(&[0, 0])?;
             }
             Ok(())
-        })
+        }
     }
 
-    /// Writes a Wavefront OBJ file, atomically.
-    pub fn write_obj(&self, path: &Path) -> Result<(), MeshError> {
-        write_atomic(path, |w| {
+    /// Writes the mesh as a Wavefront OBJ file to `w`.
+    pub fn write_obj(&self, w: &mut dyn Write) -> io::Result<()> {
+        {
             writeln!(
                 w,
                 "# written by Flock: {} vertices, {} triangles",
@@ -872,12 +861,12 @@ impl Mesh {
                 )?;
             }
             Ok(())
-        })
+        }
     }
 
-    /// Writes a binary little-endian PLY file, atomically.
-    pub fn write_ply(&self, path: &Path) -> Result<(), MeshError> {
-        write_atomic(path, |w| {
+    /// Writes the mesh as a binary little-endian PLY file to `w`.
+    pub fn write_ply(&self, w: &mut dyn Write) -> io::Result<()> {
+        {
             if i32::try_from(self.vertices.len()).is_err() {
                 return Err(io::Error::new(
                     io::ErrorKind::InvalidData,
@@ -904,53 +893,12 @@ impl Mesh {
                 }
             }
             Ok(())
-        })
+        }
     }
 }
 
 fn sub(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
     [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
-}
-
-/// Writes `path` through a temporary file in the same directory and a rename, so a failed write
-/// leaves nothing (and an earlier file at `path` stays intact).
-pub(crate) fn write_atomic(
-    path: &Path,
-    body: impl FnOnce(&mut BufWriter<File>) -> io::Result<()>,
-) -> Result<(), MeshError> {
-    static COUNTER: AtomicU64 = AtomicU64::new(0);
-    let fail = |source| MeshError::Io {
-        path: path.to_path_buf(),
-        source,
-    };
-    let name = path.file_name().ok_or_else(|| {
-        fail(io::Error::new(
-            io::ErrorKind::InvalidInput,
-            "not a file name",
-        ))
-    })?;
-    let dir = match path.parent() {
-        Some(d) if !d.as_os_str().is_empty() => d,
-        _ => Path::new("."),
-    };
-    let tmp = dir.join(format!(
-        ".{}.{}-{}.tmp",
-        name.to_string_lossy(),
-        std::process::id(),
-        COUNTER.fetch_add(1, Ordering::Relaxed)
-    ));
-    let result = (|| {
-        let mut w = BufWriter::new(File::create(&tmp)?);
-        body(&mut w)?;
-        let file = w.into_inner().map_err(|e| e.into_error())?;
-        file.sync_all()?;
-        drop(file);
-        std::fs::rename(&tmp, path)
-    })();
-    result.map_err(|e| {
-        let _ = std::fs::remove_file(&tmp);
-        fail(e)
-    })
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -1388,7 +1336,8 @@ mod tests {
         let dir = std::env::temp_dir().join(format!("flock-mesh-test-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
         let stl = dir.join("s.stl");
-        m.write_stl(&stl).unwrap();
+        m.write_stl(&mut std::fs::File::create(&stl).unwrap())
+            .unwrap();
         let bytes = std::fs::read(&stl).unwrap();
         assert_eq!(bytes.len(), 84 + 50 * m.triangles.len());
         assert_eq!(
@@ -1396,7 +1345,8 @@ mod tests {
             m.triangles.len()
         );
         let obj = dir.join("s.obj");
-        m.write_obj(&obj).unwrap();
+        m.write_obj(&mut std::fs::File::create(&obj).unwrap())
+            .unwrap();
         let text = std::fs::read_to_string(&obj).unwrap();
         assert_eq!(
             text.lines().filter(|l| l.starts_with("v ")).count(),
@@ -1407,7 +1357,8 @@ mod tests {
             m.triangles.len()
         );
         let ply = dir.join("s.ply");
-        m.write_ply(&ply).unwrap();
+        m.write_ply(&mut std::fs::File::create(&ply).unwrap())
+            .unwrap();
         let bytes = std::fs::read(&ply).unwrap();
         let header_end = bytes
             .windows(11)
@@ -1418,15 +1369,9 @@ mod tests {
             bytes.len() - header_end,
             12 * m.vertices.len() + 13 * m.triangles.len()
         );
-        // A failed write leaves nothing behind.
-        let bad = dir.join("missing-dir").join("x.stl");
-        assert!(matches!(m.write_stl(&bad), Err(MeshError::Io { .. })));
-        let leftovers: Vec<_> = std::fs::read_dir(&dir)
-            .unwrap()
-            .filter_map(|e| e.ok())
-            .filter(|e| e.file_name().to_string_lossy().ends_with(".tmp"))
-            .collect();
-        assert!(leftovers.is_empty());
+        // A failing writer's error comes back.
+        let mut full = [0u8; 100];
+        assert!(m.write_stl(&mut &mut full[..]).is_err());
         std::fs::remove_dir_all(&dir).unwrap();
     }
 

@@ -12,10 +12,11 @@
 //! and a soft contact shadow. With drones given, the shape is drawn faintly under a night sky
 //! and every drone is an additive glow.
 
-use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 
-use image::{Rgb, RgbImage};
+use image::Rgb;
+/// The picture type every renderer returns (the `image` crate's RGB image).
+pub use image::RgbImage;
 use rayon::prelude::*;
 
 use crate::field::{Aabb, Field, Point};
@@ -98,15 +99,9 @@ pub enum RenderError {
     /// PNG encoding failed.
     #[error("cannot encode PNG: {0}")]
     Encode(#[from] image::ImageError),
-    /// Writing the file failed; nothing was left at `path`.
-    #[error("cannot write {}: {source}", path.display())]
-    Io {
-        /// The file that was being written.
-        path: PathBuf,
-        /// The underlying error.
-        #[source]
-        source: std::io::Error,
-    },
+    /// Writing the picture failed.
+    #[error("cannot write the picture: {0}")]
+    Io(#[from] std::io::Error),
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -1242,35 +1237,16 @@ pub fn slice_image(
     img
 }
 
-/// Writes [`slice_image`] to `path` as a PNG, atomically.
-#[allow(clippy::too_many_arguments)]
-pub fn slice_png(
-    field: &dyn Field,
-    bounds: Aabb,
-    axis: Axis,
-    at: f64,
-    width: u32,
-    height: u32,
-    path: &Path,
-) -> Result<(), RenderError> {
-    write_png(&slice_image(field, bounds, axis, at, width, height), path)
-}
-
-/// Writes a picture to `path` as a PNG through a temporary file and a rename, so a failed
-/// write leaves nothing behind.
-pub fn write_png(img: &RgbImage, path: &Path) -> Result<(), RenderError> {
+/// Encodes a picture as a PNG into `w` (the caller chooses where, and how to replace a file:
+/// `flockc` replaces files atomically).
+pub fn write_png(img: &RgbImage, w: &mut dyn std::io::Write) -> Result<(), RenderError> {
     let mut bytes = Vec::new();
     img.write_to(
         &mut std::io::Cursor::new(&mut bytes),
         image::ImageFormat::Png,
     )?;
-    crate::mesh::write_atomic(path, |w| std::io::Write::write_all(w, &bytes)).map_err(|e| match e {
-        crate::mesh::MeshError::Io { path, source } => RenderError::Io { path, source },
-        other => RenderError::Io {
-            path: path.to_path_buf(),
-            source: std::io::Error::other(other.to_string()),
-        },
-    })
+    w.write_all(&bytes)?;
+    Ok(())
 }
 
 #[cfg(test)]
@@ -1463,15 +1439,16 @@ mod tests {
     }
 
     #[test]
-    fn png_is_written_atomically() {
+    fn png_is_encoded_and_write_errors_come_back() {
         let (s, b) = sphere();
-        let dir = std::env::temp_dir().join(format!("flock-render-test-{}", std::process::id()));
-        std::fs::create_dir_all(&dir).unwrap();
-        let path = dir.join("slice.png");
-        slice_png(&s, b, Axis::Z, 0.0, 32, 32, &path).unwrap();
-        let img = image::open(&path).unwrap();
+        let mut bytes = Vec::new();
+        write_png(&slice_image(&s, b, Axis::Z, 0.0, 32, 32), &mut bytes).unwrap();
+        let img = image::load_from_memory(&bytes).unwrap();
         assert_eq!((img.width(), img.height()), (32, 32));
-        assert!(write_png(&RgbImage::new(2, 2), &dir.join("no").join("x.png")).is_err());
-        std::fs::remove_dir_all(&dir).unwrap();
+        let mut full = [0u8; 16];
+        assert!(matches!(
+            write_png(&RgbImage::new(2, 2), &mut &mut full[..]),
+            Err(RenderError::Io(_))
+        ));
     }
 }

@@ -10,6 +10,7 @@ use crate::Status;
 use crate::llm::client::{Chat as _, ChatClient};
 use crate::llm::config::{self, LlmFlags};
 use crate::llm::session::{Attempt, MAX_ATTEMPTS, Session};
+use crate::output::Output;
 use crate::report::Format;
 
 /// Arguments of `flockc ask`.
@@ -142,7 +143,7 @@ pub fn run(args: Args) -> anyhow::Result<Status> {
     };
     let outcome = session.request(&client, &args.request, &mut on_delta, &mut on_attempt)?;
     if let (true, Some(path), Some(program)) = (outcome.ok, &args.output, &outcome.program) {
-        std::fs::write(path, program).with_context(|| format!("writing {path}"))?;
+        Output::write_all_and_commit(path, program.as_bytes())?;
         if human {
             eprintln!("wrote {path}");
         }

@@ -1,12 +1,11 @@
 //! `flockc compile FILE -o OUT.o [--emit object|header|clif|ir] [--target TRIPLE]`
 
-use std::io::Write as _;
-
 use anyhow::{Context as _, bail};
 use clap::ValueEnum;
 
 use super::load_and_compile;
 use crate::Status;
+use crate::output::Output;
 
 /// What to emit.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
@@ -72,11 +71,7 @@ pub fn run(args: Args) -> anyhow::Result<Status> {
                 .unwrap_or_else(|| target_lexicon_host().to_string());
             let bytes = flock_compiler::jit::compile_object(tape, &triple)
                 .with_context(|| format!("compiling for {triple}"))?;
-            let tmp = format!("{out}.flock-tmp");
-            let mut f = std::fs::File::create(&tmp).with_context(|| format!("creating {tmp}"))?;
-            f.write_all(&bytes)?;
-            drop(f);
-            std::fs::rename(&tmp, &out).with_context(|| format!("writing {out}"))?;
+            Output::write_all_and_commit(&out, &bytes)?;
             eprintln!(
                 "wrote {out} ({} bytes, {triple}); C header: `flockc compile {} --emit header`",
                 bytes.len(),

@@ -1,7 +1,5 @@
 //! `flockc fly SHAPE [SHAPE ...] -n N` and `flockc distribute FILE -n N`
 
-use std::io::Write as _;
-
 use anyhow::{Context as _, bail};
 use clap::ValueEnum;
 use flock_runtime::control::ControllerKind;
@@ -13,6 +11,7 @@ use flock_runtime::{Aabb, Field, Placed, Point};
 
 use super::shape::{self, FieldShape};
 use crate::Status;
+use crate::output::Output;
 
 /// The flocking controller.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
@@ -196,6 +195,16 @@ fn moved_bounds(b: &Aabb, placed: &Placed<'_>) -> Aabb {
 
 /// Flies the swarm through the shapes in the simulator.
 pub fn run(args: Args) -> anyhow::Result<Status> {
+    crate::output::check_distinct(
+        [
+            ("--record", &args.record),
+            ("--report", &args.report),
+            ("--gif", &args.gif),
+            ("--png", &args.png),
+        ]
+        .into_iter()
+        .filter_map(|(flag, path)| Some((flag, std::path::Path::new(path.as_deref()?)))),
+    )?;
     let mut loaded = Vec::new();
     for arg in &args.shapes {
         match shape::load(arg, args.bounds.as_deref(), true)? {
@@ -335,44 +344,32 @@ pub fn run(args: Args) -> anyhow::Result<Status> {
         )?;
     }
     if let Some(path) = &args.report {
-        std::fs::write(path, serde_json::to_string_pretty(r)?)
-            .with_context(|| format!("writing {path}"))?;
+        Output::write_all_and_commit(path, serde_json::to_string_pretty(r)?.as_bytes())?;
         eprintln!("wrote {path}");
     }
     if let (Some(path), Some(rec)) = (&args.record, &flight.recording) {
-        let mut f = std::io::BufWriter::new(
-            std::fs::File::create(path).with_context(|| format!("creating {path}"))?,
-        );
-        rec.write_csv(&mut f)?;
-        f.flush()?;
+        let mut out = Output::create(path)?;
+        rec.write_csv(&mut out)
+            .with_context(|| format!("writing {path}"))?;
+        out.commit()?;
         eprintln!("wrote {path}");
     }
     if let (Some(path), Some(rec)) = (&args.gif, &flight.recording) {
-        let tmp = format!("{path}.flock-tmp");
-        let mut f = std::io::BufWriter::new(
-            std::fs::File::create(&tmp).with_context(|| format!("creating {tmp}"))?,
-        );
-        picture::write_gif(rec, &GifOptions::default(), &mut f).context("drawing the GIF")?;
-        f.flush()?;
-        drop(f);
-        std::fs::rename(&tmp, path).with_context(|| format!("writing {path}"))?;
+        let mut out = Output::create(path)?;
+        picture::write_gif(rec, &GifOptions::default(), &mut out).context("drawing the GIF")?;
+        out.commit()?;
         eprintln!("wrote {path}");
     }
     if let (Some(path), Some(last)) = (&args.png, flight.goals.last()) {
         let spec = specs.last().map(|s| (s.field, &s.bounds));
-        let tmp = format!("{path}.flock-tmp");
-        let mut f = std::io::BufWriter::new(
-            std::fs::File::create(&tmp).with_context(|| format!("creating {tmp}"))?,
-        );
+        let mut out = Output::create(path)?;
         let opts = PictureOptions {
             width: 800,
             height: 600,
             ..PictureOptions::default()
         };
-        picture::write_png(last, spec, &opts, &mut f).context("drawing the PNG")?;
-        f.flush()?;
-        drop(f);
-        std::fs::rename(&tmp, path).with_context(|| format!("writing {path}"))?;
+        picture::write_png(last, spec, &opts, &mut out).context("drawing the PNG")?;
+        out.commit()?;
         eprintln!("wrote {path}");
     }
     Ok(if any_unsafe {
@@ -460,7 +457,7 @@ pub fn run_distribute(args: DistributeArgs) -> anyhow::Result<Status> {
                 .map(|p| format!("{},{},{}\n", p[0], p[1], p[2]))
                 .collect()
         };
-        std::fs::write(path, text).with_context(|| format!("writing {path}"))?;
+        Output::write_all_and_commit(path, text.as_bytes())?;
         eprintln!("wrote {path}");
     }
     Ok(Status::Ok)

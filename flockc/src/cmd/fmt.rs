@@ -1,10 +1,10 @@
 //! `flockc fmt FILE... [--check]`
 
-use anyhow::Context as _;
 use flock_compiler::{Diagnostic, SourceFile};
 
 use crate::Status;
 use crate::input;
+use crate::output::Output;
 use crate::report;
 
 /// Arguments of `flockc fmt`.
@@ -55,9 +55,8 @@ pub fn run(args: Args) -> anyhow::Result<Status> {
     Ok(status)
 }
 
-/// Writes to a temporary file beside `path`, then renames it over `path`.
+/// Replaces `path` with `text` through [`Output`]: atomically, through a symbolic link to its
+/// target, keeping the file's permissions.
 pub fn write_atomically(path: &str, text: &str) -> anyhow::Result<()> {
-    let tmp = format!("{path}.flock-tmp");
-    std::fs::write(&tmp, text).with_context(|| format!("writing {tmp}"))?;
-    std::fs::rename(&tmp, path).with_context(|| format!("replacing {path}"))
+    Ok(Output::write_all_and_commit(path, text.as_bytes())?)
 }

@@ -48,6 +48,7 @@ impl Drop for ActiveFlight {
 
 use super::shape;
 use crate::Status;
+use crate::output::Output;
 
 /// Where a flight goes.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
@@ -319,13 +320,7 @@ pub fn fly(
     let mut backend = open(args, n, options, &mut stdout)?;
     let stop = Arc::new(StopSignal::default());
     let _active = ActiveFlight::register(&stop);
-    // Only one handler per process; if one is set already (the REPL's), it calls
-    // `stop_active_flight` itself.
-    let _ = ctrlc::set_handler(|| {
-        if !stop_active_flight() {
-            std::process::exit(130);
-        }
-    });
+    // Ctrl-C presses `stop` now (`crate::interrupt`).
     eprintln!(
         "flying {} drones through `{}`{} — Ctrl-C lands them all, a second Ctrl-C stops the motors",
         backend.drones().len(),
@@ -369,8 +364,7 @@ pub fn fly(
     let report = result.context("the flight failed")?;
     print_report(&report)?;
     if let Some(path) = report_path {
-        std::fs::write(path, serde_json::to_string_pretty(&report)?)
-            .with_context(|| format!("writing {path}"))?;
+        Output::write_all_and_commit(path, serde_json::to_string_pretty(&report)?.as_bytes())?;
         eprintln!("wrote {path}");
     }
     if stop.requested() != StopRequest::None {

@@ -7,6 +7,7 @@ use flock_runtime::mesh::{self, MeshResolution};
 
 use super::shape;
 use crate::Status;
+use crate::output::Output;
 
 /// Arguments of `flockc mesh`.
 #[derive(clap::Args)]
@@ -61,13 +62,14 @@ pub fn run(args: Args) -> anyhow::Result<Status> {
         .with_context(|| format!("meshing {}", s.loaded.file.name))?;
     bar.finish_and_clear();
     let secs = start.elapsed().as_secs_f64();
-    let path = Path::new(&args.output);
+    let mut out = Output::create(&args.output)?;
     match ext.as_deref() {
-        Some("stl") => m.write_stl(path),
-        Some("obj") => m.write_obj(path),
-        _ => m.write_ply(path),
+        Some("stl") => m.write_stl(&mut out),
+        Some("obj") => m.write_obj(&mut out),
+        _ => m.write_ply(&mut out),
     }
     .with_context(|| format!("writing {}", args.output))?;
+    out.commit()?;
     outln!(
         "{}: {} triangles, {} vertices, area {:.3} m², volume {:.3} m³, {} (meshed in {:.1} ms)",
         args.output,

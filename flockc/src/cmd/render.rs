@@ -1,12 +1,11 @@
 //! `flockc render FILE -o OUT.png` and `flockc slice FILE --axis z --at 0`
 
-use std::path::Path;
-
 use anyhow::Context as _;
 use flock_runtime::render::{self, Axis, RenderOptions, View};
 
 use super::shape;
 use crate::Status;
+use crate::output::Output;
 
 /// Arguments of `flockc render`.
 #[derive(clap::Args)]
@@ -101,8 +100,7 @@ pub fn run(args: Args) -> anyhow::Result<Status> {
     let start = std::time::Instant::now();
     let img = render::render(&s.field, s.bounds, &options);
     let ms = start.elapsed().as_secs_f64() * 1e3;
-    render::write_png(&img, Path::new(&args.output))
-        .with_context(|| format!("writing {}", args.output))?;
+    write_picture(&img, &args.output)?;
     if args.ascii {
         outln!("{}", render::render_ascii(&s.field, s.bounds, 64, 28))?;
     }
@@ -152,8 +150,10 @@ pub fn run_slice(args: SliceArgs) -> anyhow::Result<Status> {
     let bounds = s.bounds.expanded(0.1);
     match args.output {
         Some(out) => {
-            render::slice_png(&s.field, bounds, axis, at, 512, 512, Path::new(&out))
-                .with_context(|| format!("writing {out}"))?;
+            write_picture(
+                &render::slice_image(&s.field, bounds, axis, at, 512, 512),
+                &out,
+            )?;
             eprintln!("wrote {out}");
         }
         None => out!(
@@ -162,4 +162,12 @@ pub fn run_slice(args: SliceArgs) -> anyhow::Result<Status> {
         )?,
     }
     Ok(Status::Ok)
+}
+
+/// Writes a picture to `path` as a PNG, through [`Output`].
+pub(super) fn write_picture(img: &render::RgbImage, path: &str) -> anyhow::Result<()> {
+    let mut out = Output::create(path)?;
+    render::write_png(img, &mut out).with_context(|| format!("writing {path}"))?;
+    out.commit()?;
+    Ok(())
 }

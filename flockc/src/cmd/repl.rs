@@ -1,7 +1,7 @@
 //! `flockc repl`: say what the swarm should form; edit it in dialogue; preview; fly.
 
 use std::io::{IsTerminal as _, Write as _};
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -16,6 +16,7 @@ use crate::input;
 use crate::llm::client::{Chat as _, ChatClient, LlmError};
 use crate::llm::config::{self, HOW_TO_CONFIGURE, LlmFlags};
 use crate::llm::session::{Attempt, Session, check, looks_like_code};
+use crate::output::Output;
 
 const HELP: &str = "\
 Say what the swarm should form (\"a snowman\", \"make it taller\"), or type Flock code
@@ -140,16 +141,7 @@ pub fn run(args: Args) -> anyhow::Result<Status> {
     repl.connect()?;
     // Ctrl-C during a request cancels it; elsewhere (a flight) it stops flockc as usual. While the
     // line editor reads, Ctrl-C is a key it handles itself (it cancels the input line).
-    let (cancel, busy) = (repl.cancel.clone(), repl.busy.clone());
-    let _ = ctrlc::set_handler(move || {
-        if busy.load(Ordering::SeqCst) {
-            cancel.store(true, Ordering::SeqCst);
-        } else if !super::live::stop_active_flight() {
-            // A flight through a back end lands its drones instead (a second Ctrl-C stops
-            // their motors); anything else ends flockc.
-            std::process::exit(130);
-        }
-    });
+    crate::interrupt::cancel_requests_with(repl.busy.clone(), repl.cancel.clone());
     if std::io::stdin().is_terminal() {
         let mut editor = rustyline::DefaultEditor::new().context("starting the line editor")?;
         let history = history_path();
@@ -268,7 +260,7 @@ impl Repl {
                 let Some(g) = &self.session.current else {
                     anyhow::bail!("no program to save");
                 };
-                std::fs::write(arg, &g.source).with_context(|| format!("writing {arg}"))?;
+                Output::write_all_and_commit(arg, g.source.as_bytes())?;
                 outln!("wrote {arg}")?;
             }
             "load" => {
@@ -436,8 +428,7 @@ fn preview(source: &str) -> anyhow::Result<()> {
         ..RenderOptions::default()
     };
     let img = render::render(&s.field, s.bounds, &options);
-    render::write_png(&img, Path::new(&png))
-        .with_context(|| format!("writing {}", png.display()))?;
+    super::render::write_picture(&img, &png.display().to_string())?;
     outln!("{}", render::render_ascii(&s.field, s.bounds, 48, 20))?;
     let b = s.bounds;
     outln!(

@@ -1,8 +1,8 @@
 //! A small OpenAI-compatible chat client (`POST {base}/chat/completions`): blocking requests,
 //! streaming by reading the server-sent events line by line, retries with backoff.
 
-use std::io::{BufRead as _, BufReader, Read as _};
-use std::time::Duration;
+use std::io::{BufRead as _, BufReader, Read};
+use std::time::{Duration, Instant};
 
 use serde::{Deserialize, Serialize};
 
@@ -127,6 +127,16 @@ pub enum LlmError {
         /// The model.
         model: String,
     },
+    /// The reply is larger than any program could be.
+    #[error(
+        "{url} sent more than {limit_mib} MiB in one reply; the reply was cut off\nhint: a Flock program is a few kilobytes; check that the server is an OpenAI-compatible chat endpoint"
+    )]
+    TooLarge {
+        /// The endpoint.
+        url: String,
+        /// The limit, in MiB.
+        limit_mib: u64,
+    },
     /// The user pressed Ctrl-C.
     #[error("the request was cancelled")]
     Cancelled,
@@ -138,6 +148,45 @@ pub enum LlmError {
         /// The underlying error.
         detail: String,
     },
+}
+
+/// The most bytes one HTTP reply may have (a streamed reply's events together): a program is
+/// a few kilobytes, and the compiler refuses sources over 1 MiB anyway.
+pub const MAX_REPLY_BYTES: u64 = 4 << 20;
+
+/// A reader over an HTTP body that fails once `deadline` has passed or more than `limit` bytes
+/// were read, so that neither a slow endless stream nor a fast one can hold `flockc`.
+struct Bounded<R> {
+    inner: R,
+    deadline: Instant,
+    remaining: u64,
+}
+
+impl<R> Bounded<R> {
+    fn new(inner: R, deadline: Instant) -> Self {
+        Bounded {
+            inner,
+            deadline,
+            remaining: MAX_REPLY_BYTES,
+        }
+    }
+}
+
+impl<R: Read> Read for Bounded<R> {
+    fn read(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {
+        if Instant::now() >= self.deadline {
+            return Err(std::io::ErrorKind::TimedOut.into());
+        }
+        if self.remaining == 0 {
+            return Err(std::io::ErrorKind::FileTooLarge.into());
+        }
+        let at_most = buf
+            .len()
+            .min(usize::try_from(self.remaining).unwrap_or(usize::MAX));
+        let n = self.inner.read(&mut buf[..at_most])?;
+        self.remaining -= n as u64;
+        Ok(n)
+    }
 }
 
 /// Something that answers a dialogue: the HTTP client, or a script in tests.
@@ -255,6 +304,7 @@ impl ChatClient {
     fn read_stream(
         &self,
         response: reqwest::blocking::Response,
+        deadline: Instant,
         on_delta: &mut dyn FnMut(&str),
     ) -> Result<String, LlmError> {
         let url = self.url();
@@ -263,12 +313,9 @@ impl ChatClient {
             .get(reqwest::header::CONTENT_TYPE)
             .and_then(|v| v.to_str().ok())
             .is_some_and(|v| v.contains("event-stream"));
-        let mut reader = BufReader::new(response);
+        let mut reader = BufReader::new(Bounded::new(response, deadline));
         if !is_sse {
-            let mut body = String::new();
-            reader
-                .read_to_string(&mut body)
-                .map_err(|e| self.io_error(&e))?;
+            let body = self.read_body(reader, deadline)?;
             let text = parse_completion(&body).map_err(|detail| LlmError::Malformed {
                 url: url.clone(),
                 detail,
@@ -320,7 +367,28 @@ impl ChatClient {
         Ok(text)
     }
 
+    /// Reads a whole (non-streamed) body within the deadline and the size limit.
+    fn read_body(&self, reader: impl Read, deadline: Instant) -> Result<String, LlmError> {
+        let mut bytes = Vec::new();
+        Bounded::new(reader, deadline)
+            .read_to_end(&mut bytes)
+            .map_err(|e| self.io_error(&e))?;
+        String::from_utf8(bytes).map_err(|e| LlmError::Malformed {
+            url: self.url(),
+            detail: format!(
+                "the reply is not UTF-8 text (invalid byte at offset {})",
+                e.utf8_error().valid_up_to()
+            ),
+        })
+    }
+
     fn io_error(&self, e: &std::io::Error) -> LlmError {
+        if e.kind() == std::io::ErrorKind::FileTooLarge {
+            return LlmError::TooLarge {
+                url: self.url(),
+                limit_mib: MAX_REPLY_BYTES >> 20,
+            };
+        }
         let timed_out = e.kind() == std::io::ErrorKind::TimedOut
             || e.to_string().to_lowercase().contains("timed out");
         if timed_out {
@@ -371,6 +439,8 @@ impl Chat for ChatClient {
         let mut backoff = self.config.backoff;
         let mut last_err = None;
         for attempt in 1..=tries {
+            // `--timeout` bounds the whole reply, streamed or not, from the request on.
+            let deadline = Instant::now() + self.config.timeout;
             let mut req = self.http.post(&url).json(&body);
             if let Some(key) = &self.config.api_key {
                 req = req.bearer_auth(key);
@@ -386,9 +456,9 @@ impl Chat for ChatClient {
             let status = response.status().as_u16();
             if (200..300).contains(&status) {
                 let text = if self.config.stream {
-                    self.read_stream(response, on_delta)?
+                    self.read_stream(response, deadline, on_delta)?
                 } else {
-                    let body = response.text().map_err(|e| self.transport_error(&e))?;
+                    let body = self.read_body(response, deadline)?;
                     let text = parse_completion(&body).map_err(|detail| LlmError::Malformed {
                         url: url.clone(),
                         detail,
@@ -404,7 +474,7 @@ impl Chat for ChatClient {
                 return Ok(text);
             }
             let wait = retry_after(&response);
-            let detail = error_detail(&response.text().unwrap_or_default());
+            let detail = error_detail(&self.read_body(response, deadline).unwrap_or_default());
             let err = match status {
                 401 | 403 => return Err(LlmError::Unauthorized { url, status }),
                 404 => {

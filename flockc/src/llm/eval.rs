@@ -13,6 +13,7 @@ use super::session::Session;
 use crate::Status;
 use crate::cmd::shape::{SEARCH_MAX, SEARCH_MIN};
 use crate::field::CompiledField;
+use crate::output::Output;
 
 /// The IoU at or above which the geometry counts as right.
 pub const IOU_THRESHOLD: f64 = 0.5;
@@ -282,8 +283,7 @@ pub fn run(args: Args) -> anyhow::Result<Status> {
             "iou_threshold": IOU_THRESHOLD,
             "results": results,
         });
-        std::fs::write(path, serde_json::to_string_pretty(&j)?)
-            .with_context(|| format!("writing {path}"))?;
+        Output::write_all_and_commit(path, serde_json::to_string_pretty(&j)?.as_bytes())?;
         eprintln!("wrote {path}");
     }
     Ok(Status::Ok)
