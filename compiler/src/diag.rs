@@ -172,13 +172,184 @@ pub fn to_json(d: &Diagnostic, file: &SourceFile) -> JsonDiagnostic {
     }
 }
 
+/// The widest source line a diagnostic shows whole; a longer one is shown as a window of
+/// about this many characters around the span.
+pub const MAX_SHOWN_LINE_CHARS: usize = 160;
+
+/// The longest message, label or help text shown (they can quote a model's reply).
+const MAX_SHOWN_TEXT_CHARS: usize = 400;
+
+/// `text` with every control character but line breaks and tabs written as an escape (`\x1b`,
+/// `\u{9b}`), so that nothing a source or a model's reply holds can drive the terminal.
+///
+/// ```
+/// use flock_compiler::diag::escape_controls;
+/// assert_eq!(escape_controls("red\x1b[31m text\n"), "red\\x1b[31m text\n");
+/// ```
+pub fn escape_controls(text: &str) -> std::borrow::Cow<'_, str> {
+    if !text.chars().any(is_unsafe_control) {
+        return text.into();
+    }
+    let mut out = String::with_capacity(text.len() + 8);
+    for c in text.chars() {
+        if is_unsafe_control(c) {
+            out.push_str(&escaped_char(c));
+        } else {
+            out.push(c);
+        }
+    }
+    out.into()
+}
+
+fn is_unsafe_control(c: char) -> bool {
+    c.is_control() && c != '\n' && c != '\t'
+}
+
+fn escaped_char(c: char) -> String {
+    match u8::try_from(u32::from(c)) {
+        Ok(b) if b < 0x80 => format!("\\x{b:02x}"),
+        _ => format!("\\u{{{:x}}}", u32::from(c)),
+    }
+}
+
+/// A message for the terminal: controls escaped, at most [`MAX_SHOWN_TEXT_CHARS`] characters.
+fn shown_text(text: &str) -> String {
+    let text = escape_controls(text);
+    match text.char_indices().nth(MAX_SHOWN_TEXT_CHARS) {
+        Some((cut, _)) => format!("{}…", &text[..cut]),
+        None => text.into_owned(),
+    }
+}
+
+/// Whether a diagnostic's lines are safe and short enough for ariadne to show whole.
+fn shows_whole(d: &Diagnostic, file: &SourceFile) -> bool {
+    if d.span.is_detached() {
+        return true;
+    }
+    let text = file.text.as_str();
+    let start = floor_char_boundary(text, d.span.start as usize);
+    let end = floor_char_boundary(text, d.span.end as usize);
+    let line_start = text[..start].rfind('\n').map_or(0, |i| i + 1);
+    let line_end = text[end..].find('\n').map_or(text.len(), |i| end + i);
+    let lines = &text[line_start..line_end];
+    lines
+        .lines()
+        .all(|l| l.chars().count() <= MAX_SHOWN_LINE_CHARS)
+        && !lines.chars().any(|c| is_unsafe_control(c) && c != '\r')
+}
+
+fn floor_char_boundary(text: &str, mut at: usize) -> usize {
+    at = at.min(text.len());
+    while !text.is_char_boundary(at) {
+        at -= 1;
+    }
+    at
+}
+
+/// A diagnostic whose line is too long to show whole, or holds control characters: its first
+/// line, cut to a window around the span, with controls escaped.
+fn render_window(d: &Diagnostic, file: &SourceFile, out: &mut String) {
+    use std::fmt::Write as _;
+    let severity = match d.severity {
+        Severity::Error => "Error",
+        Severity::Warning => "Warning",
+        Severity::Note => "Advice",
+    };
+    let text = file.text.as_str();
+    let start = floor_char_boundary(text, d.span.start as usize);
+    let end = floor_char_boundary(text, d.span.end as usize).max(start);
+    let (line, column) = file.line_col(start);
+    let line_start = text[..start].rfind('\n').map_or(0, |i| i + 1);
+    let line_end = text[start..].find('\n').map_or(text.len(), |i| start + i);
+    let end = end.min(line_end);
+    // The window: up to a third of the width before the span, the rest after its start.
+    let before: Vec<char> = text[line_start..start].chars().collect();
+    let lead = before.len().min(MAX_SHOWN_LINE_CHARS / 3);
+    let mut shown = String::new();
+    if lead < before.len() {
+        shown.push('…');
+    }
+    for &c in &before[before.len() - lead..] {
+        shown.push_str(&shown_char(c));
+    }
+    let marker_at = shown.chars().count();
+    let room = MAX_SHOWN_LINE_CHARS.saturating_sub(marker_at);
+    let mut span_width = 0;
+    let mut used = 0;
+    let mut rest = text[start..line_end].char_indices().peekable();
+    while let Some((i, c)) = rest.next() {
+        let piece = shown_char(c);
+        let width = piece.chars().count();
+        if used + width > room {
+            shown.push('…');
+            break;
+        }
+        used += width;
+        if start + i < end {
+            span_width += width;
+        }
+        shown.push_str(&piece);
+    }
+    let _ = writeln!(out, "[{}] {severity}: {}", d.code, shown_text(&d.message));
+    let _ = writeln!(out, "   ╭─[ {}:{line}:{column} ]", shown_text(&file.name));
+    let gutter = line.to_string();
+    let pad = " ".repeat(gutter.len());
+    let _ = writeln!(out, " {pad} │");
+    let _ = writeln!(out, " {gutter} │ {shown}");
+    let label = if d.label.is_empty() {
+        &d.message
+    } else {
+        &d.label
+    };
+    let _ = writeln!(
+        out,
+        " {pad} │ {}{} {}",
+        " ".repeat(marker_at),
+        "^".repeat(span_width.max(1)),
+        shown_text(label)
+    );
+    if !d.help.is_empty() {
+        let _ = writeln!(out, " {pad} │ Help: {}", shown_text(&d.help));
+    }
+    for n in &d.notes {
+        let _ = writeln!(out, " {pad} │ Note: {}", shown_text(n));
+    }
+    let _ = writeln!(out, "───╯");
+}
+
+/// One character of a shown source line: controls escaped, a carriage return dropped.
+fn shown_char(c: char) -> String {
+    match c {
+        '\r' => String::new(),
+        '\t' => " ".into(),
+        c if is_unsafe_control(c) => escaped_char(c),
+        c => c.into(),
+    }
+}
+
 /// Renders diagnostics the way rustc does: a header, the source line with the span underlined
 /// and labelled, then `help:` and `note:` lines. `color` adds ANSI colours.
+///
+/// A line longer than [`MAX_SHOWN_LINE_CHARS`] is shown as a window around the span, and
+/// control characters (a model's reply can hold terminal escapes) are shown escaped.
 pub fn render(diagnostics: &[Diagnostic], file: &SourceFile, color: bool) -> String {
     use ariadne::{Config, Label, Report, ReportKind, Source};
     let mut out = Vec::new();
     let source = Source::from(file.text.as_str());
     for d in diagnostics {
+        if !shows_whole(d, file) {
+            let mut text = String::new();
+            render_window(d, file, &mut text);
+            out.extend_from_slice(text.as_bytes());
+            continue;
+        }
+        let d = &Diagnostic {
+            message: shown_text(&d.message),
+            label: shown_text(&d.label),
+            help: shown_text(&d.help),
+            notes: d.notes.iter().map(|n| shown_text(n)).collect(),
+            ..d.clone()
+        };
         let kind = match d.severity {
             Severity::Error => ReportKind::Error,
             Severity::Warning => ReportKind::Warning,
@@ -234,10 +405,14 @@ pub fn render_short(diagnostics: &[Diagnostic], file: &SourceFile) -> String {
         };
         out.push_str(&format!(
             "{}:{}:{}: {sev}[{}]: {}",
-            j.file, j.line, j.column, j.code, j.message
+            shown_text(&j.file),
+            j.line,
+            j.column,
+            j.code,
+            shown_text(&j.message)
         ));
         if !j.help.is_empty() {
-            out.push_str(&format!(" (help: {})", j.help));
+            out.push_str(&format!(" (help: {})", shown_text(&j.help)));
         }
         out.push('\n');
     }

@@ -44,6 +44,8 @@ pub struct Limits {
     pub max_source_bytes: usize,
     /// Deepest nesting of brackets within one line.
     pub max_nesting: usize,
+    /// Deepest syntax tree of one expression, counting each operator of a chain.
+    pub max_expression_depth: usize,
     /// Most items one loop, comprehension or `range` may produce.
     pub max_loop_iterations: usize,
     /// Most evaluation steps (expressions and statements) in one program.
@@ -59,6 +61,7 @@ impl Default for Limits {
         Limits {
             max_source_bytes: 1 << 20,
             max_nesting: 64,
+            max_expression_depth: 1_000,
             max_loop_iterations: 100_000,
             max_steps: 5_000_000,
             max_call_depth: 2_000,
@@ -151,6 +154,7 @@ pub fn compile_with_limits(
     let grammar_limits = flock_grammar::Limits {
         max_source_bytes: limits.max_source_bytes,
         max_nesting: limits.max_nesting,
+        max_depth: limits.max_expression_depth,
     };
     let program = flock_grammar::parse_with_limits(source, &grammar_limits)
         .map_err(|errs| errs.into_iter().map(Diagnostic::from).collect::<Vec<_>>())?;

@@ -31,6 +31,9 @@ pub struct Limits {
     pub max_source_bytes: usize,
     /// Deepest accepted nesting of brackets and unary operators within one line.
     pub max_nesting: usize,
+    /// Deepest accepted syntax tree of one expression, counting every operator of a chain
+    /// (`1 + 1 + 1` is two levels deep), so that no pass over the tree recurses deeper.
+    pub max_depth: usize,
 }
 
 impl Default for Limits {
@@ -38,6 +41,7 @@ impl Default for Limits {
         Limits {
             max_source_bytes: 1 << 20,
             max_nesting: 64,
+            max_depth: 1_000,
         }
     }
 }

@@ -66,6 +66,7 @@ pub fn parse_with_limits(source: &str, limits: &Limits) -> Result<Program, Vec<S
             base: line.span.start as usize,
             limits,
             depth: 0,
+            height: 0,
         };
         match check_nesting(text, limits.max_nesting) {
             Some(offset) => errors.push(SyntaxError {
@@ -348,10 +349,19 @@ fn header_block(
     }
 }
 
+/// Below this much free stack, a recursive step continues on a new segment ...
+const STACK_RED_ZONE: usize = 128 * 1024;
+/// ... of this size.
+const STACK_GROW: usize = 4 * 1024 * 1024;
+
 struct Builder<'a> {
     base: usize,
     limits: &'a Limits,
+    /// Nested expressions above the node being built (brackets, calls, prefix operators).
     depth: usize,
+    /// Levels of the syntax tree above the node being built: every operator of a chain counts,
+    /// so that `1 + 1 + ... + 1` cannot build a tree too deep for the passes that walk it.
+    height: usize,
 }
 
 type R<T> = Result<T, SyntaxError>;
@@ -716,24 +726,59 @@ impl Builder<'_> {
             });
         }
         Ok(Builder {
-            base: self.base,
-            limits: self.limits,
             depth: self.depth + 1,
+            ..self.below(1, span)?
         })
     }
 
+    /// A builder for a node `levels` below the one being built: the first operand of a chain
+    /// of `n` operators sits `n` levels below the chain's root.
+    fn below(&self, levels: usize, span: Span) -> R<Builder<'_>> {
+        let height = self.height.saturating_add(levels);
+        if height > self.limits.max_depth {
+            return Err(SyntaxError {
+                message: format!(
+                    "expression too deep: its syntax tree would be more than {} levels deep",
+                    self.limits.max_depth
+                ),
+                span,
+                label: "too long a chain".into(),
+                help: "split the expression into named parts, or build it in a `for` loop (`f = f | part`) or with `sum(...)`".into(),
+            });
+        }
+        Ok(Builder {
+            base: self.base,
+            limits: self.limits,
+            depth: self.depth,
+            height,
+        })
+    }
+
+    /// This builder, for a node at the same level.
+    fn same(&self) -> Builder<'_> {
+        Builder {
+            base: self.base,
+            limits: self.limits,
+            depth: self.depth,
+            height: self.height,
+        }
+    }
+
+    /// Builds an expression. The recursion follows pest's rules (a dozen per bracket level),
+    /// so it runs on a stack grown as needed: the tree's depth is bounded by `max_depth`, not by
+    /// the thread's stack.
     fn expr(&self, pair: Pair<'_, Rule>) -> R<Expr> {
+        stacker::maybe_grow(STACK_RED_ZONE, STACK_GROW, || self.expr_here(pair))
+    }
+
+    fn expr_here(&self, pair: Pair<'_, Rule>) -> R<Expr> {
         let span = self.span(&pair);
         let rule = pair.as_rule();
         // Depth counts nested expressions (each passes through `expr` once), not precedence levels.
         let b = if rule == Rule::expr {
             self.deeper(span)?
         } else {
-            Builder {
-                base: self.base,
-                limits: self.limits,
-                depth: self.depth,
-            }
+            self.same()
         };
         match rule {
             Rule::expr | Rule::slice_part | Rule::annotation => b.expr(first(pair)?),
@@ -783,12 +828,16 @@ impl Builder<'_> {
                 } else {
                     BoolOp::And
                 };
-                let mut it = pair
+                let operands: Vec<_> = pair
                     .into_inner()
-                    .filter(|p| !matches!(p.as_rule(), Rule::kw_or | Rule::kw_and));
-                let mut left = b.expr(it.next().ok_or_else(|| internal(span))?)?;
-                for p in it {
-                    let right = b.expr(p)?;
+                    .filter(|p| !matches!(p.as_rule(), Rule::kw_or | Rule::kw_and))
+                    .collect();
+                let n = operands.len();
+                let mut it = operands.into_iter().enumerate();
+                let (_, first_operand) = it.next().ok_or_else(|| internal(span))?;
+                let mut left = b.below(n - 1, span)?.expr(first_operand)?;
+                for (j, p) in it {
+                    let right = b.below(n - j, span)?.expr(p)?;
                     let s = left.span.join(right.span);
                     left = Expr {
                         kind: ExprKind::BoolOp {
@@ -802,20 +851,21 @@ impl Builder<'_> {
                 Ok(left)
             }
             Rule::not_expr => {
-                let mut it = pair.into_inner();
-                let p = it.next().ok_or_else(|| internal(span))?;
-                if p.as_rule() == Rule::not_op {
-                    let operand = b.expr(it.next().ok_or_else(|| internal(span))?)?;
-                    Ok(Expr {
+                let parts: Vec<_> = pair.into_inner().collect();
+                let (operand, nots) = parts.split_last().ok_or_else(|| internal(span))?;
+                let mut expr = b.below(nots.len(), span)?.expr(operand.clone())?;
+                // `not not x`: the innermost `not` is the last one written.
+                for not in nots.iter().rev() {
+                    let start = self.span(not).start as usize;
+                    expr = Expr {
+                        span: Span::new(start, expr.span.end as usize),
                         kind: ExprKind::Unary {
                             op: UnaryOp::Not,
-                            operand: Box::new(operand),
+                            operand: Box::new(expr),
                         },
-                        span,
-                    })
-                } else {
-                    b.expr(p)
+                    };
                 }
+                Ok(expr)
             }
             Rule::comparison => {
                 let mut it = pair.into_inner();
@@ -849,9 +899,16 @@ impl Builder<'_> {
                 })
             }
             Rule::bitor | Rule::bitxor | Rule::bitand | Rule::shift | Rule::arith | Rule::term => {
-                let mut it = pair.into_inner();
-                let mut left = b.expr(it.next().ok_or_else(|| internal(span))?)?;
+                let parts: Vec<_> = pair.into_inner().collect();
+                // Operands and operators alternate: n operands, n - 1 operators.
+                let n = parts.len().div_ceil(2);
+                let mut it = parts.into_iter();
+                let mut left = b
+                    .below(n - 1, span)?
+                    .expr(it.next().ok_or_else(|| internal(span))?)?;
+                let mut j = 0;
                 while let Some(op) = it.next() {
+                    j += 1;
                     let op = match op.as_rule() {
                         Rule::op_bitor => BinOp::BitOr,
                         Rule::op_bitxor => BinOp::BitXor,
@@ -866,7 +923,9 @@ impl Builder<'_> {
                         Rule::op_mod => BinOp::Mod,
                         _ => BinOp::MatMul,
                     };
-                    let right = b.expr(it.next().ok_or_else(|| internal(span))?)?;
+                    let right = b
+                        .below(n - j, span)?
+                        .expr(it.next().ok_or_else(|| internal(span))?)?;
                     let s = left.span.join(right.span);
                     left = Expr {
                         kind: ExprKind::Binary {
@@ -882,57 +941,62 @@ impl Builder<'_> {
             Rule::factor => {
                 let mut it = pair.into_inner();
                 let p = it.next().ok_or_else(|| internal(span))?;
-                let op = match p.as_rule() {
-                    Rule::op_neg => UnaryOp::Neg,
-                    Rule::op_pos => UnaryOp::Pos,
-                    Rule::op_invert => UnaryOp::Invert,
-                    _ => return b.expr(p),
+                let Some(op) = prefix_op(p.as_rule()) else {
+                    return b.expr(p);
                 };
-                let operand = b.expr(it.next().ok_or_else(|| internal(span))?)?;
-                // Fold `-5` into a literal so that `fmt` and constant tables see a number.
-                if let (
-                    UnaryOp::Neg,
-                    ExprKind::Number {
-                        value,
-                        is_int,
-                        text,
-                    },
-                ) = (op, &operand.kind)
-                {
-                    return Ok(Expr {
-                        kind: ExprKind::Number {
-                            value: -value,
-                            is_int: *is_int,
-                            text: format!("-{text}"),
-                        },
-                        span,
-                    });
+                let operand = b
+                    .below(1, span)?
+                    .expr(it.next().ok_or_else(|| internal(span))?)?;
+                Ok(prefixed(op, operand, span))
+            }
+            Rule::power => {
+                // `a ** b ** c` is `a ** (b ** c)`, and `a ** -b ** c` is `a ** -(b ** c)`:
+                // folded from the right, without recursion.
+                let parts: Vec<_> = pair
+                    .into_inner()
+                    .filter(|p| p.as_rule() != Rule::op_pow)
+                    .collect();
+                let (base, exponents) = parts.split_first().ok_or_else(|| internal(span))?;
+                if exponents.is_empty() {
+                    return b.postfix(base.clone());
                 }
+                let prefixes: usize = exponents
+                    .iter()
+                    .map(|e| e.clone().into_inner().count() - 1)
+                    .sum();
+                let inner = b.below(exponents.len() + prefixes, span)?;
+                let base = inner.postfix(base.clone())?;
+                let mut exponent: Option<Expr> = None;
+                for operand in exponents.iter().rev() {
+                    let mut pieces: Vec<_> = operand.clone().into_inner().collect();
+                    let value = pieces.pop().ok_or_else(|| internal(span))?;
+                    let mut value = inner.postfix(value)?;
+                    if let Some(right) = exponent.take() {
+                        value = Expr {
+                            span: value.span.join(right.span),
+                            kind: ExprKind::Binary {
+                                op: BinOp::Pow,
+                                left: Box::new(value),
+                                right: Box::new(right),
+                            },
+                        };
+                    }
+                    for prefix in pieces.iter().rev() {
+                        let op = prefix_op(prefix.as_rule()).ok_or_else(|| internal(span))?;
+                        let at = self.span(prefix).join(value.span);
+                        value = prefixed(op, value, at);
+                    }
+                    exponent = Some(value);
+                }
+                let exponent = exponent.ok_or_else(|| internal(span))?;
                 Ok(Expr {
-                    kind: ExprKind::Unary {
-                        op,
-                        operand: Box::new(operand),
+                    kind: ExprKind::Binary {
+                        op: BinOp::Pow,
+                        left: Box::new(base),
+                        right: Box::new(exponent),
                     },
                     span,
                 })
-            }
-            Rule::power => {
-                let mut it = pair.into_inner();
-                let base = b.postfix(it.next().ok_or_else(|| internal(span))?)?;
-                match it.nth(1) {
-                    Some(exp) => {
-                        let exp = b.expr(exp)?;
-                        Ok(Expr {
-                            kind: ExprKind::Binary {
-                                op: BinOp::Pow,
-                                left: Box::new(base),
-                                right: Box::new(exp),
-                            },
-                            span,
-                        })
-                    }
-                    None => Ok(base),
-                }
             }
             Rule::postfix => b.postfix(pair),
             _ => b.atom(pair),
@@ -940,17 +1004,17 @@ impl Builder<'_> {
     }
 
     fn postfix(&self, pair: Pair<'_, Rule>) -> R<Expr> {
+        let span_all = self.span(&pair);
         let mut it = pair.into_inner();
         let atom = it.next().ok_or_else(|| internal(Span::default()))?;
-        let mut expr = self.atom(atom)?;
-        for trailer in it {
+        let trailers: Vec<_> = it.collect();
+        // Each trailer (`.attr`, `(args)`, `[index]`) wraps what stands before it.
+        let mut expr = self.below(trailers.len(), span_all)?.atom(atom)?;
+        let n = trailers.len();
+        for (k, trailer) in trailers.into_iter().enumerate() {
             let tspan = self.span(&trailer);
             let span = expr.span.join(tspan);
-            let b = Builder {
-                base: self.base,
-                limits: self.limits,
-                depth: self.depth,
-            };
+            let b = self.below(n - k, span)?;
             expr = match trailer.as_rule() {
                 Rule::call => {
                     let args = trailer
@@ -1330,6 +1394,45 @@ fn internal(span: Span) -> SyntaxError {
 }
 
 /// Turns pest's error (a position and the rules it expected) into words people use.
+/// The prefix operator a rule stands for, if it is one.
+fn prefix_op(rule: Rule) -> Option<UnaryOp> {
+    match rule {
+        Rule::op_neg => Some(UnaryOp::Neg),
+        Rule::op_pos => Some(UnaryOp::Pos),
+        Rule::op_invert => Some(UnaryOp::Invert),
+        _ => None,
+    }
+}
+
+/// `op operand`; `-5` is folded into a literal so that `fmt` and constant tables see a number.
+fn prefixed(op: UnaryOp, operand: Expr, span: Span) -> Expr {
+    if let (
+        UnaryOp::Neg,
+        ExprKind::Number {
+            value,
+            is_int,
+            text,
+        },
+    ) = (op, &operand.kind)
+    {
+        return Expr {
+            kind: ExprKind::Number {
+                value: -value,
+                is_int: *is_int,
+                text: format!("-{text}"),
+            },
+            span,
+        };
+    }
+    Expr {
+        kind: ExprKind::Unary {
+            op,
+            operand: Box::new(operand),
+        },
+        span,
+    }
+}
+
 fn convert_pest_error(err: pest::error::Error<Rule>, base: usize, text: &str) -> SyntaxError {
     use pest::error::{ErrorVariant, InputLocation};
     let pos = match err.location {

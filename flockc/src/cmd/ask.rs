@@ -131,7 +131,8 @@ pub fn run(args: Args) -> anyhow::Result<Status> {
     let mut k = 0;
     let mut on_delta = |d: &str| {
         if human {
-            eprint!("{d}");
+            // A reply can hold terminal escapes: show them, do not obey them.
+            eprint!("{}", flock_compiler::diag::escape_controls(d));
         }
     };
     let mut on_attempt = |a: &Attempt| {

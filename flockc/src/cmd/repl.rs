@@ -372,7 +372,8 @@ impl Repl {
         };
         let mut out = std::io::stdout();
         let mut on_delta = |d: &str| {
-            let _ = write!(out, "{d}");
+            // A reply can hold terminal escapes: show them, do not obey them.
+            let _ = write!(out, "{}", flock_compiler::diag::escape_controls(d));
             let _ = out.flush();
         };
         let mut k = 0;
