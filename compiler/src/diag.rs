@@ -276,8 +276,7 @@ fn render_window(d: &Diagnostic, file: &SourceFile, out: &mut String) {
     let room = MAX_SHOWN_LINE_CHARS.saturating_sub(marker_at);
     let mut span_width = 0;
     let mut used = 0;
-    let mut rest = text[start..line_end].char_indices().peekable();
-    while let Some((i, c)) = rest.next() {
+    for (i, c) in text[start..line_end].char_indices() {
         let piece = shown_char(c);
         let width = piece.chars().count();
         if used + width > room {

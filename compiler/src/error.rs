@@ -127,6 +127,9 @@ pub mod codes {
     pub const BAD_DISTANCE: &str = "E0303";
     /// Arithmetic error at compile time (division by zero, overflow, NaN).
     pub const ARITH: &str = "E0304";
+    /// The program compiles, but its shape cannot be flown: unbounded, empty, or too costly
+    /// to bound.
+    pub const NOT_FLYABLE: &str = "E0305";
     /// A construct Flock does not support (while, class, f-strings, recursion...).
     pub const UNSUPPORTED: &str = "E0401";
     /// A resource limit was hit.

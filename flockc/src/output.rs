@@ -54,6 +54,25 @@ pub struct Output {
     sink: Option<Sink>,
 }
 
+/// What the new file keeps of the one it replaces.
+#[derive(Clone, Copy)]
+struct Kept {
+    mode: u32,
+    uid: u32,
+    gid: u32,
+}
+
+impl Kept {
+    fn of(m: &Metadata) -> Kept {
+        use std::os::unix::fs::MetadataExt as _;
+        Kept {
+            mode: m.mode() & 0o7777,
+            uid: m.uid(),
+            gid: m.gid(),
+        }
+    }
+}
+
 enum Sink {
     /// A temporary file beside `target`, renamed over it on commit.
     Replace {
@@ -61,7 +80,7 @@ enum Sink {
         /// The resolved path the temporary file replaces.
         target: PathBuf,
         /// The permissions and owner of the file it replaces, to keep.
-        existing: Option<Metadata>,
+        existing: Option<Kept>,
     },
     /// A device, FIFO or socket, written in place.
     Direct(BufWriter<File>),
@@ -109,7 +128,7 @@ impl Output {
                 Sink::Replace {
                     file: BufWriter::new(file),
                     target,
-                    existing,
+                    existing: existing.as_ref().map(Kept::of),
                 }
             }
         };
@@ -138,8 +157,8 @@ impl Output {
                 let temporary = file.path().to_path_buf();
                 let result = (|| {
                     file.as_file().sync_all()?;
-                    if let Some(m) = &existing {
-                        keep_owner_and_mode(file.as_file(), m)?;
+                    if let Some(kept) = existing {
+                        keep_owner_and_mode(file.as_file(), kept)?;
                     }
                     file.persist(&target).map_err(|e| e.error)?;
                     Ok(())
@@ -218,14 +237,14 @@ fn resolve(path: &Path) -> io::Result<(PathBuf, Option<Metadata>)> {
 
 /// Gives the new file the replaced file's permissions, and its owner where the process may
 /// (as root; otherwise the owner is the writer, as with any editor's atomic save).
-fn keep_owner_and_mode(file: &File, existing: &Metadata) -> io::Result<()> {
+fn keep_owner_and_mode(file: &File, kept: Kept) -> io::Result<()> {
     use std::os::unix::fs::{MetadataExt as _, PermissionsExt as _};
     let mine = file.metadata()?;
-    if (mine.uid(), mine.gid()) != (existing.uid(), existing.gid()) {
+    if (mine.uid(), mine.gid()) != (kept.uid, kept.gid) {
         // Only root may give a file away; anyone else keeps the file as theirs.
-        let _ = std::os::unix::fs::fchown(file, Some(existing.uid()), Some(existing.gid()));
+        let _ = std::os::unix::fs::fchown(file, Some(kept.uid), Some(kept.gid));
     }
-    file.set_permissions(Permissions::from_mode(existing.mode() & 0o7777))
+    file.set_permissions(Permissions::from_mode(kept.mode))
 }
 
 /// The temporary files being written, removed by [`remove_temporaries`] on Ctrl-C.

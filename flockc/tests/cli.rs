@@ -461,3 +461,94 @@ fn bench_reports_every_kernel_in_json() {
         assert_eq!(unit_at(row), column, "figures out of line:\n{text}");
     }
 }
+
+/// Every output goes through one writer: a device is written in place (never replaced by a
+/// regular file), a symbolic link is followed and keeps being a link, a file's mode is kept,
+/// and two outputs on one path are refused. The device is a node of our own in a temp folder.
+#[test]
+fn outputs_never_replace_what_flockc_does_not_own() {
+    use std::os::unix::fs::{FileTypeExt as _, PermissionsExt as _};
+    let dir = tempfile::tempdir().expect("tempdir");
+    let node = dir.path().join("null.png");
+    let made = Command::new("mknod")
+        .arg(&node)
+        .args(["c", "1", "3"])
+        .status()
+        .is_ok_and(|s| s.success());
+    if made {
+        let node_arg = node.display().to_string();
+        let out = flockc(
+            &["render", "sphere", "-o", &node_arg, "--size", "64x48"],
+            None,
+        );
+        assert_eq!(out.status.code(), Some(0), "{out:?}");
+        let kind = std::fs::symlink_metadata(&node).expect("node").file_type();
+        assert!(kind.is_char_device(), "render replaced the device node");
+    } else {
+        eprintln!("mknod needs root: the device case is covered where the suite runs as root");
+    }
+
+    // `fmt` through a link formats the real file, keeps the link and the file's mode.
+    let real = dir.path().join("real.flock");
+    std::fs::write(&real, "f=sphere( 1 )\n").expect("write");
+    std::fs::set_permissions(&real, std::fs::Permissions::from_mode(0o600)).expect("chmod");
+    let link = dir.path().join("link.flock");
+    std::os::unix::fs::symlink("real.flock", &link).expect("symlink");
+    let out = flockc(&["fmt", &link.display().to_string()], None);
+    assert_eq!(out.status.code(), Some(0), "{out:?}");
+    assert_eq!(
+        std::fs::read_to_string(&real).expect("read"),
+        "f = sphere(1)\n"
+    );
+    assert!(
+        std::fs::symlink_metadata(&link)
+            .expect("link")
+            .file_type()
+            .is_symlink()
+    );
+    let mode = std::fs::metadata(&real).expect("meta").permissions().mode() & 0o777;
+    assert_eq!(mode, 0o600);
+
+    // Two outputs of one flight on one path.
+    let same = dir.path().join("same.png").display().to_string();
+    let out = flockc(
+        &["fly", "sphere", "-n", "8", "--png", &same, "--gif", &same],
+        None,
+    );
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("name the same file"));
+    let leftovers: Vec<_> = std::fs::read_dir(dir.path())
+        .expect("dir")
+        .filter_map(|e| e.ok())
+        .filter(|e| e.file_name().to_string_lossy().ends_with(".flock-tmp"))
+        .collect();
+    assert!(leftovers.is_empty(), "{leftovers:?}");
+}
+
+/// `kill -9` during a flight that records leaves the earlier recording whole: the new one
+/// replaces it only once it is complete.
+#[test]
+fn a_killed_flight_leaves_the_old_recording_intact() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let csv = dir.path().join("r.csv");
+    for wait_ms in [300, 900, 1800] {
+        std::fs::write(&csv, "old\n").expect("write");
+        let mut child = Command::new(env!("CARGO_BIN_EXE_flockc"))
+            .args(["fly", "sphere", "-n", "64", "--record"])
+            .arg(&csv)
+            .stdout(std::process::Stdio::null())
+            .stderr(std::process::Stdio::null())
+            .spawn()
+            .expect("flockc runs");
+        std::thread::sleep(std::time::Duration::from_millis(wait_ms));
+        let _ = child.kill();
+        let _ = child.wait();
+        let text = std::fs::read_to_string(&csv).expect("the recording is there");
+        let whole = text == "old\n" || (text.starts_with("t,id,") && text.ends_with('\n'));
+        assert!(
+            whole,
+            "after a kill at {wait_ms} ms the recording is torn: {} bytes",
+            text.len()
+        );
+    }
+}

@@ -19,6 +19,10 @@ enum Reply {
     Slow(Duration, &'static str),
     /// A streamed reply: the first piece, a pause, then the second.
     StallingStream(&'static str, Duration, &'static str),
+    /// A stream that never ends: a piece every interval, for at most the given time.
+    Trickle(Duration, Duration),
+    /// A stream that never ends and never pauses: event after event, for at most the time.
+    Flood(Duration),
 }
 
 struct Mock {
@@ -63,6 +67,31 @@ fn sse(piece: &str) -> String {
 }
 
 fn respond(stream: &mut std::net::TcpStream, reply: &Reply) {
+    let endless = match reply {
+        Reply::Trickle(every, at_most) => Some((Some(*every), *at_most)),
+        Reply::Flood(at_most) => Some((None, *at_most)),
+        _ => None,
+    };
+    if let Some((every, at_most)) = endless {
+        let _ = write!(
+            stream,
+            "HTTP/1.1 200 OK\r\nContent-Type: text/event-stream\r\nConnection: close\r\n\r\n"
+        );
+        let piece = sse(&"x".repeat(if every.is_none() { 4096 } else { 1 }));
+        let start = std::time::Instant::now();
+        // Bounded, as every test loop here: it stops when the client hangs up, or after
+        // `at_most`.
+        while start.elapsed() < at_most {
+            if stream.write_all(piece.as_bytes()).is_err() {
+                return;
+            }
+            if let Some(every) = every {
+                let _ = stream.flush();
+                std::thread::sleep(every);
+            }
+        }
+        return;
+    }
     if let Reply::StallingStream(a, pause, b) = reply {
         let _ = write!(
             stream,
@@ -94,7 +123,7 @@ fn respond(stream: &mut std::net::TcpStream, reply: &Reply) {
             format!("Content-Type: application/json\r\n{h}"),
             b.to_string(),
         ),
-        Reply::StallingStream(..) => unreachable!(),
+        Reply::StallingStream(..) | Reply::Trickle(..) | Reply::Flood(_) => unreachable!(),
         Reply::Stream(parts) => {
             let mut body = String::new();
             for p in parts {
@@ -584,4 +613,28 @@ fn llm_config_file_is_read() {
     let req: serde_json::Value = serde_json::from_str(&m.bodies.lock().unwrap()[0]).unwrap();
     assert_eq!(req["model"], "from-file");
     assert_eq!(req["stream"], false);
+}
+
+/// A slow stream that never ends is cut off by `--timeout`, which covers the whole reply.
+#[test]
+fn an_endless_slow_stream_ends_at_the_timeout() {
+    let m = mock(vec![Reply::Trickle(
+        Duration::from_millis(200),
+        Duration::from_secs(60),
+    )]);
+    let out = ask(&m, &["--timeout", "2"]);
+    assert_eq!(out.status.code(), Some(2), "{}", text(&out.stderr));
+    let err = text(&out.stderr);
+    assert!(err.contains("did not answer within 2 s"), "{err}");
+}
+
+/// A fast stream that never ends is cut off at the reply size limit, long before memory runs
+/// out.
+#[test]
+fn an_endless_fast_stream_ends_at_the_size_limit() {
+    let m = mock(vec![Reply::Flood(Duration::from_secs(60))]);
+    let out = ask(&m, &["--timeout", "60"]);
+    assert_eq!(out.status.code(), Some(2), "{}", text(&out.stderr));
+    let err = text(&out.stderr);
+    assert!(err.contains("more than 4 MiB in one reply"), "{err}");
 }

@@ -60,6 +60,24 @@ pub struct SyntaxError {
     pub help: String,
 }
 
+/// Source text as the parser expects it: a leading byte-order mark dropped, and `\r\n` (and a
+/// lone `\r`) line ends turned into `\n`, as Python reads source files. Call it on text from
+/// files and model replies before parsing, and show diagnostics against the result.
+///
+/// ```
+/// assert_eq!(flock_grammar::normalize_source("\u{feff}x = 1\r\ny = 2\r".into()), "x = 1\ny = 2\n");
+/// ```
+pub fn normalize_source(text: String) -> String {
+    let text = match text.strip_prefix('\u{feff}') {
+        Some(rest) => rest.to_string(),
+        None => text,
+    };
+    if !text.contains('\r') {
+        return text;
+    }
+    text.replace("\r\n", "\n").replace('\r', "\n")
+}
+
 /// Formats source text canonically; `None` if it does not parse.
 ///
 /// ```

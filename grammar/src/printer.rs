@@ -124,18 +124,21 @@ impl Printer<'_> {
                 iter,
                 body,
             } => {
+                self.flush_comments_before(iter.span.end, depth);
                 self.push_indent(depth);
                 self.out
                     .push_str(&format!("for {} in {}:", target(t, false), expr_top(iter)));
                 self.body(body, depth, stmt.span.end, next_start);
             }
             StmtKind::While { cond, body } => {
+                self.flush_comments_before(cond.span.end, depth);
                 self.push_indent(depth);
                 self.out.push_str(&format!("while {}:", expr(cond)));
                 self.body(body, depth, stmt.span.end, next_start);
             }
             StmtKind::If { branches, orelse } => {
                 for (i, (cond, body)) in branches.iter().enumerate() {
+                    self.flush_comments_before(cond.span.end, depth);
                     self.push_indent(depth);
                     let kw = if i == 0 { "if" } else { "elif" };
                     self.out.push_str(&format!("{kw} {}:", expr(cond)));
@@ -162,6 +165,9 @@ impl Printer<'_> {
                 }
             }
             _ => {
+                // Comments inside the statement (between the lines of a bracketed or
+                // continued expression) stay with it, on lines of their own before it.
+                self.flush_comments_before(stmt.span.end, depth);
                 self.push_indent(depth);
                 let line = simple(stmt);
                 self.out.push_str(&line);
@@ -567,5 +573,14 @@ mod tests {
             p.comments,
             p.body
         );
+    }
+
+    #[test]
+    fn a_comment_inside_a_statement_stays_in_its_block() {
+        let source = "for i in range(2):\n    x = (1 +\n# c\n 2)\ny = 3\n";
+        let once = format_program(&crate::parse(source).expect("parses"));
+        assert_eq!(once, "for i in range(2):\n    # c\n    x = 1 + 2\ny = 3\n");
+        let twice = format_program(&crate::parse(&once).expect("parses again"));
+        assert_eq!(once, twice);
     }
 }

@@ -370,6 +370,26 @@ fn parse_args(interp: &Interp, args: &Args, name: &str) -> Result<TextArgs, Eval
     })
 }
 
+/// The largest font file read (large CJK fonts are about 20 MiB).
+const MAX_FONT_BYTES: u64 = 64 << 20;
+
+/// The bytes of a font file: only a regular file (a FIFO named `x.ttf` would block forever, a
+/// device never ends), and at most [`MAX_FONT_BYTES`].
+fn read_font_file(path: &str) -> Option<Vec<u8>> {
+    use std::io::Read as _;
+    // Looked at before opening: opening a FIFO blocks until something writes to it.
+    if !std::fs::metadata(path).ok()?.is_file() {
+        return None;
+    }
+    let file = std::fs::File::open(path).ok()?;
+    if !file.metadata().ok()?.is_file() {
+        return None;
+    }
+    let mut bytes = Vec::new();
+    file.take(MAX_FONT_BYTES + 1).read_to_end(&mut bytes).ok()?;
+    (bytes.len() as u64 <= MAX_FONT_BYTES).then_some(bytes)
+}
+
 /// Lays the text out, warning about fallbacks.
 fn layout_for(interp: &mut Interp, a: &TextArgs) -> (Layout, bool) {
     let mut unknown = Vec::new();
@@ -379,7 +399,7 @@ fn layout_for(interp: &mut Interp, a: &TextArgs) -> (Layout, bool) {
         .iter()
         .any(|ext| lower.ends_with(ext));
     let from_file = if is_font_path {
-        std::fs::read(&a.font).ok()
+        read_font_file(&a.font)
     } else {
         None
     };

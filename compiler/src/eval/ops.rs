@@ -281,9 +281,14 @@ pub fn binary_values(
         }
         (BinOp::Mul, Value::Str(a), Value::Num(Num::Int(n)))
         | (BinOp::Mul, Value::Num(Num::Int(n)), Value::Str(a)) => {
-            let n = (*n).clamp(0, 10_000) as usize;
+            let n = usize::try_from((*n).max(0)).unwrap_or(usize::MAX);
             if a.len().saturating_mul(n) > 1 << 20 {
-                bail!(codes::LIMIT, span, "the string would be too long");
+                bail!(
+                    codes::LIMIT,
+                    span,
+                    "the string would be longer than the limit of 1 MiB ({} bytes repeated {n} times)",
+                    a.len()
+                );
             }
             return Ok(Value::str(&a.repeat(n)));
         }
@@ -296,9 +301,16 @@ pub fn binary_values(
         (BinOp::Mul, Value::List(items), Value::Num(Num::Int(n)))
         | (BinOp::Mul, Value::Num(Num::Int(n)), Value::List(items)) => {
             let items = items.borrow().clone();
-            let n = (*n).clamp(0, 100_000) as usize;
-            if items.len().saturating_mul(n) > interp.limits.max_loop_iterations {
-                bail!(codes::LIMIT, span, "the list would be too long");
+            let n = usize::try_from((*n).max(0)).unwrap_or(usize::MAX);
+            let limit = interp.limits.max_loop_iterations;
+            if items.len().saturating_mul(n) > limit {
+                bail!(
+                    codes::LIMIT,
+                    span,
+                    "the list would have {} items, over the limit of {limit}",
+                    items.len() as u128 * n as u128;
+                    help = "build long lists with a loop or `range`, which share the same limit"
+                );
             }
             let mut out = Vec::with_capacity(items.len() * n);
             for _ in 0..n {

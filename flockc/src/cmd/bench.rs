@@ -17,8 +17,9 @@ pub struct Args {
     /// The program (a path, `-`, or a library shape name).
     #[arg(value_name = "FILE")]
     file: String,
-    /// Number of points, laid on a cubic grid over the shape's bounds (the grid is rounded up).
-    #[arg(long, default_value_t = 1_000_000)]
+    /// Number of points, laid on a cubic grid over the shape's bounds (the grid is rounded up;
+    /// at most 50,000,000: 16 bytes each).
+    #[arg(long, default_value_t = 1_000_000, value_parser = parse_points)]
     points: usize,
     /// Threads for the batch kernel (1 = one core, as the published comparisons use).
     #[arg(long, default_value_t = 1)]
@@ -359,4 +360,17 @@ pub fn run(args: Args) -> anyhow::Result<Status> {
         }
     }
     Ok(Status::Ok)
+}
+
+/// The most points `flockc bench` lays out (800 MB of coordinates and results).
+const MAX_POINTS: usize = 50_000_000;
+
+fn parse_points(text: &str) -> Result<usize, String> {
+    let n: usize = text
+        .parse()
+        .map_err(|_| format!("`{text}` is not a whole number of points"))?;
+    if !(1..=MAX_POINTS).contains(&n) {
+        return Err(format!("{n} points: the benchmark takes 1 to {MAX_POINTS}"));
+    }
+    Ok(n)
 }

@@ -222,7 +222,8 @@ pub fn run(args: Args) -> anyhow::Result<Status> {
         Some(preset) if preset == "crazyflie" => FlyOptions::default(),
         Some(preset) if preset == "show" => FlyOptions::show_scale(),
         Some(path) => {
-            let text = std::fs::read_to_string(path).with_context(|| format!("reading {path}"))?;
+            let text =
+                crate::input::read_text(std::path::Path::new(path), crate::input::MAX_DATA_BYTES)?;
             toml::from_str::<FlyOptions>(&text).map_err(|e| anyhow::anyhow!("{path}: {e}\nhint: the file holds `FlyOptions` fields, e.g. `[control]\nsafety_distance_m = 0.4`"))?
         }
         None => FlyOptions::default(),

@@ -55,7 +55,7 @@ pub fn parse_size(text: &str) -> anyhow::Result<(u32, u32)> {
 /// Reads a points file: one `x,y,z` per line; blank lines and `#` comments are ignored; a header
 /// line that is not numbers is skipped.
 pub fn read_points(path: &str) -> anyhow::Result<Vec<[f64; 3]>> {
-    let text = std::fs::read_to_string(path).with_context(|| format!("reading {path}"))?;
+    let text = crate::input::read_text(std::path::Path::new(path), crate::input::MAX_DATA_BYTES)?;
     let mut out = Vec::new();
     for (i, line) in text.lines().enumerate() {
         let t = line.split('#').next().unwrap_or("").trim();

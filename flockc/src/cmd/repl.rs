@@ -58,9 +58,15 @@ pub enum Read {
     Line(String),
     /// Ctrl-C: the input was cancelled.
     Interrupted,
+    /// A line that could not be read as text (not UTF-8, or too long); the REPL says so and
+    /// reads on.
+    Invalid(String),
     /// Ctrl-D or the end of the input.
     Eof,
 }
+
+/// The longest line read; longer lines are reported and skipped.
+const MAX_LINE_BYTES: u64 = 1 << 20;
 
 /// Where lines come from: the line editor on a terminal, plain standard input otherwise.
 pub trait LineSource {
@@ -87,6 +93,9 @@ impl LineSource for Editor {
                 Read::Line(line)
             }
             Err(ReadlineError::Interrupted) => Read::Interrupted,
+            Err(ReadlineError::Io(e)) if e.kind() == std::io::ErrorKind::InvalidData => {
+                Read::Invalid(format!("the line is not UTF-8 text ({e})"))
+            }
             Err(_) => Read::Eof,
         }
     }
@@ -96,10 +105,30 @@ struct Plain<R>(R);
 
 impl<R: std::io::BufRead> LineSource for Plain<R> {
     fn read(&mut self, _prompt: &str) -> Read {
-        let mut line = String::new();
-        match self.0.read_line(&mut line) {
-            Ok(0) | Err(_) => Read::Eof,
-            Ok(_) => Read::Line(line.trim_end_matches(['\n', '\r']).to_string()),
+        use std::io::{BufRead as _, Read as _};
+        let mut bytes = Vec::new();
+        match (&mut self.0)
+            .take(MAX_LINE_BYTES)
+            .read_until(b'\n', &mut bytes)
+        {
+            Ok(0) | Err(_) => return Read::Eof,
+            Ok(_) => {}
+        }
+        if bytes.last() != Some(&b'\n') && bytes.len() as u64 >= MAX_LINE_BYTES {
+            // Skip the rest of the over-long line.
+            let mut rest = Vec::new();
+            let _ = self.0.read_until(b'\n', &mut rest);
+            return Read::Invalid(format!(
+                "the line is longer than {} MiB",
+                MAX_LINE_BYTES >> 20
+            ));
+        }
+        match String::from_utf8(bytes) {
+            Ok(line) => Read::Line(line.trim_end_matches(['\n', '\r']).to_string()),
+            Err(e) => Read::Invalid(format!(
+                "the line is not UTF-8 text (invalid byte at offset {})",
+                e.utf8_error().valid_up_to()
+            )),
         }
     }
 }
@@ -195,6 +224,10 @@ impl Repl {
                 Read::Line(l) => l,
                 Read::Interrupted => {
                     outln!("(cancelled; :quit or Ctrl-D leaves)")?;
+                    continue;
+                }
+                Read::Invalid(why) => {
+                    outln!("error: {why}; the line was skipped")?;
                     continue;
                 }
                 Read::Eof => break,
@@ -455,6 +488,22 @@ mod tests {
         assert!(matches!(src.read(">"), Read::Line(l) if l == "a"));
         assert!(matches!(src.read(">"), Read::Line(l) if l == ":quit"));
         assert!(matches!(src.read(">"), Read::Eof));
+    }
+
+    #[test]
+    fn a_line_that_is_not_text_is_reported_and_reading_goes_on() {
+        let mut src = Plain(std::io::Cursor::new(b"ok\n\xff\xfe bad\nnext\n".to_vec()));
+        assert!(matches!(src.read(">"), Read::Line(l) if l == "ok"));
+        assert!(matches!(src.read(">"), Read::Invalid(why) if why.contains("UTF-8")));
+        assert!(matches!(src.read(">"), Read::Line(l) if l == "next"));
+        let long = [
+            vec![b'x'; MAX_LINE_BYTES as usize + 10],
+            b"\nafter\n".to_vec(),
+        ]
+        .concat();
+        let mut src = Plain(std::io::Cursor::new(long));
+        assert!(matches!(src.read(">"), Read::Invalid(why) if why.contains("longer")));
+        assert!(matches!(src.read(">"), Read::Line(l) if l == "after"));
     }
 
     #[test]

@@ -77,6 +77,13 @@ pub fn load(
                 "`{}` has no inside within the flight volume: every distance is positive\nhint: check signs (`a - b` removes b from a) and sizes, or pass `--bounds`",
                 loaded.file.name
             ),
+            Bounds::TooCostly {
+                work_limit,
+                tape_len,
+            } => bail!(
+                "`{}`: finding its bounds would take more than {work_limit} instruction evaluations (its distance function has {tape_len} instructions)\nhint: simplify the shape (each term of a `sum` inside a shape function adds instructions), or give the bounds yourself with `--bounds x0,y0,z0,x1,y1,z1`, which skips the search",
+                loaded.file.name
+            ),
         },
     };
     let (field, warning) = CompiledField::new(loaded.shape.tape.clone(), use_jit);

@@ -110,13 +110,16 @@ pub fn read_file() -> Result<FileConfig, LlmError> {
     let Some(path) = config_path() else {
         return Ok(FileConfig::default());
     };
-    match std::fs::read_to_string(&path) {
-        Ok(text) => toml::from_str(&text).map_err(|e| LlmError::Config {
-            path: path.display().to_string(),
-            detail: e.to_string(),
-        }),
-        Err(_) => Ok(FileConfig::default()),
+    if !path.exists() {
+        return Ok(FileConfig::default());
     }
+    let fail = |detail: String| LlmError::Config {
+        path: path.display().to_string(),
+        detail,
+    };
+    let text = crate::input::read_text(&path, crate::input::MAX_DATA_BYTES)
+        .map_err(|e| fail(format!("{e:#}")))?;
+    toml::from_str(&text).map_err(|e| fail(e.to_string()))
 }
 
 /// Resolves the configuration; `Err(LlmError::NotConfigured)` when there is neither a URL nor an

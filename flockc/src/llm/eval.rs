@@ -186,7 +186,7 @@ fn pct(k: usize, n: usize) -> String {
 pub fn run(args: Args) -> anyhow::Result<Status> {
     let (text, name) = match &args.suite {
         Some(p) => (
-            std::fs::read_to_string(p).with_context(|| format!("reading {p}"))?,
+            crate::input::read_text(std::path::Path::new(p), crate::input::MAX_DATA_BYTES)?,
             p.clone(),
         ),
         None => (DEFAULT_SUITE.to_string(), "<shipped suite>".to_string()),

@@ -22,6 +22,8 @@ pub enum Extracted {
 /// Takes the last fenced code block (```python, ```flock, ``` or another tag when there is
 /// nothing better), else the whole reply if it parses as a program, else the reply is text.
 pub fn extract(reply: &str) -> Extracted {
+    let reply = flock_grammar::normalize_source(reply.to_string());
+    let reply = reply.as_str();
     let mut blocks: Vec<(String, String)> = Vec::new();
     let mut open: Option<(String, Vec<&str>)> = None;
     for line in reply.lines() {
@@ -120,18 +122,52 @@ pub struct Good {
 pub fn check(source: &str, name: &str) -> (bool, String, Vec<diag::JsonDiagnostic>) {
     let file = SourceFile::new(name.to_string(), source.to_string());
     let (ok, diags): (bool, Vec<Diagnostic>) = match flock_stdlib::compile(source, name) {
-        Ok(shape) => (
-            true,
-            shape
+        Ok(shape) => {
+            let mut diags: Vec<Diagnostic> = shape
                 .diagnostics
                 .into_iter()
                 .filter(|d| d.severity != Severity::Note)
-                .collect(),
-        ),
+                .collect();
+            // A program is good only if it can be flown: the repair loop hears why not.
+            let unflyable = not_flyable(&shape.tape);
+            let ok = unflyable.is_none();
+            diags.extend(unflyable);
+            (ok, diags)
+        }
         Err(d) => (false, d),
     };
     let json = diags.iter().map(|d| diag::to_json(d, &file)).collect();
     (ok, diag::render_short(&diags, &file), json)
+}
+
+/// Why a compiled shape cannot be flown (`E0305`), or `None` if it can: it must be bounded
+/// and have an inside within the flight volume.
+fn not_flyable(tape: &flock_compiler::ir::Tape) -> Option<Diagnostic> {
+    use crate::cmd::shape::{SEARCH_MAX, SEARCH_MIN};
+    use flock_compiler::interval::{Bounds, shape_bounds};
+    let (message, help) = match shape_bounds(tape, SEARCH_MIN, SEARCH_MAX) {
+        Bounds::Finite { .. } => return None,
+        Bounds::Unbounded { .. } => (
+            "the shape is unbounded: it reaches beyond the flight volume".to_string(),
+            "intersect infinite parts (`plane`, `slab`, `cylinder`) with a box, or use capped versions such as `capped_cylinder`",
+        ),
+        Bounds::Empty => (
+            "the shape is empty: no point of the flight volume is inside it".to_string(),
+            "check signs (`a - b` removes b from a) and sizes",
+        ),
+        Bounds::TooCostly { tape_len, .. } => (
+            format!("the shape is too complex to bound ({tape_len} instructions)"),
+            "build it from fewer parts; a `sum` over a long range inside a shape function adds an instruction per term",
+        ),
+    };
+    Some(
+        Diagnostic::error(
+            flock_compiler::codes::NOT_FLYABLE,
+            message,
+            flock_grammar::Span::detached(),
+        )
+        .with_help(help),
+    )
 }
 
 /// The dialogue and the current program.

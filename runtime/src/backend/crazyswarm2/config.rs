@@ -188,10 +188,26 @@ pub fn resolve_domain_id(flag: Option<u32>, env: Option<&str>) -> Result<u16, Ba
 /// Reads `crazyflies.yaml` and returns its enabled robots, sorted by name.
 pub fn read_crazyflies_yaml(path: &Path) -> Result<Vec<String>, BackendError> {
     let source_name = path.display().to_string();
-    let text = std::fs::read_to_string(path).map_err(|e| BackendError::Config {
+    // A robot list is a few kilobytes; reading stops past the limit (a FIFO or /dev/zero named
+    // by mistake cannot exhaust memory).
+    const MAX_BYTES: u64 = 4 << 20;
+    let fail = |reason: String| BackendError::Config {
         source_name: source_name.clone(),
-        reason: format!("cannot read the Crazyswarm2 robot list: {e}"),
-    })?;
+        reason,
+    };
+    let file = std::fs::File::open(path)
+        .map_err(|e| fail(format!("cannot read the Crazyswarm2 robot list: {e}")))?;
+    let mut bytes = Vec::new();
+    std::io::Read::read_to_end(&mut std::io::Read::take(file, MAX_BYTES + 1), &mut bytes)
+        .map_err(|e| fail(format!("cannot read the Crazyswarm2 robot list: {e}")))?;
+    if bytes.len() as u64 > MAX_BYTES {
+        return Err(fail(format!(
+            "the robot list is larger than {} MiB; is it the right file?",
+            MAX_BYTES >> 20
+        )));
+    }
+    let text = String::from_utf8(bytes)
+        .map_err(|_| fail("the robot list is not UTF-8 text".to_string()))?;
     parse_crazyflies_yaml(&text, &source_name)
 }
 
