@@ -434,6 +434,11 @@ impl CrazyflieBackend {
     /// command task. Fails if any drone cannot be reached within the connect timeout.
     pub fn connect(config: &CrazyflieConfig) -> Result<Self, BackendError> {
         config.validate()?;
+        if config.uris.iter().any(|u| u.starts_with("radio://")) {
+            // crazyflie-link panics in its radio threads when USB cannot be used; find out
+            // first, and say how to fix it.
+            probe_crazyradio()?;
+        }
         let runtime = tokio::runtime::Builder::new_multi_thread()
             .worker_threads(2)
             .thread_name("flock-crazyflie")
@@ -508,7 +513,7 @@ impl CrazyflieBackend {
                     .map(|(uri, r)| {
                         r.map_err(|reason| BackendError::Connect {
                             target: uri.clone(),
-                            reason,
+                            reason: with_link_hint(uri, reason),
                         })
                     })
                     .collect::<Result<Vec<_>, _>>()
@@ -809,5 +814,57 @@ impl Drop for CrazyflieBackend {
         if let Some(rt) = self.runtime.take() {
             rt.shutdown_timeout(Duration::from_millis(500));
         }
+    }
+}
+
+/// Nordic's vendor id and the Crazyradio (PA and 2.0) product id.
+const CRAZYRADIO_USB_ID: (u16, u16) = (0x1915, 0x7777);
+
+/// Checks that USB can be used and a Crazyradio is plugged in and may be opened, so that a
+/// missing dongle or missing permissions are one plain error with the fix, not panics from
+/// the radio threads.
+fn probe_crazyradio() -> Result<(), BackendError> {
+    use rusb::UsbContext as _;
+    let fail = |reason: String| BackendError::Connect {
+        target: "the Crazyradio".into(),
+        reason,
+    };
+    let context = rusb::Context::new().map_err(|e| {
+        fail(format!(
+            "USB cannot be used here ({e})\nhint: run on the machine the Crazyradio is plugged into (in a container, pass the USB device through), or fly CrazySim with `--uri udp://127.0.0.1:19850`"
+        ))
+    })?;
+    let devices = context
+        .devices()
+        .map_err(|e| fail(format!("cannot list USB devices ({e})")))?;
+    let radio = devices.iter().find(|d| {
+        d.device_descriptor()
+            .is_ok_and(|desc| (desc.vendor_id(), desc.product_id()) == CRAZYRADIO_USB_ID)
+    });
+    let Some(radio) = radio else {
+        return Err(fail(
+            "no Crazyradio is plugged in\nhint: plug in the Crazyradio dongle (USB id 1915:7777); `lsusb` should list it".into(),
+        ));
+    };
+    match radio.open() {
+        Ok(_) => Ok(()),
+        Err(rusb::Error::Access) => Err(fail(
+            "no permission to use the Crazyradio\nhint: install Bitcraze's udev rules (docs/backends/crazyflie.md), then unplug and replug the dongle".into(),
+        )),
+        Err(rusb::Error::Busy) => Err(fail(
+            "the Crazyradio is in use by another program (cfclient, a Crazyswarm2 server?)\nhint: close it, or fly through that program's back end".into(),
+        )),
+        Err(e) => Err(fail(format!("cannot open the Crazyradio ({e})"))),
+    }
+}
+
+/// A link error with what to check: nothing answers a UDP link when CrazySim is not running.
+fn with_link_hint(uri: &str, reason: String) -> String {
+    if uri.starts_with("udp://") && reason.to_lowercase().contains("disconnect") {
+        format!(
+            "{reason}: nothing answered at {uri}\nhint: start CrazySim's firmware (SITL) first, one instance per drone, and check the port"
+        )
+    } else {
+        reason
     }
 }
