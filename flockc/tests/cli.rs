@@ -552,3 +552,30 @@ fn a_killed_flight_leaves_the_old_recording_intact() {
         );
     }
 }
+
+/// The README's dry-run command works as written, from the repository root of a fresh clone:
+/// the example `crazyflies.yaml` it names ships with the project.
+#[test]
+fn the_readmes_dry_run_command_works() {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    let readme = std::fs::read_to_string(root.join("README.md")).expect("README.md");
+    let line = readme
+        .lines()
+        .find(|l| l.starts_with("flockc fly") && l.contains("--dry-run"))
+        .expect("the README shows a dry run");
+    let command = line.split('#').next().unwrap_or(line);
+    let args: Vec<&str> = command.split_whitespace().skip(1).collect();
+    let out = Command::new(env!("CARGO_BIN_EXE_flockc"))
+        .args(&args)
+        .current_dir(&root)
+        .env("NO_COLOR", "1")
+        .output()
+        .expect("flockc runs");
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(0), "{line}\n{stdout}\n{stderr}");
+    assert!(
+        stdout.contains("cf8") || stderr.contains("cf8"),
+        "{stdout}\n{stderr}"
+    );
+}
