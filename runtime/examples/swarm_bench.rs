@@ -145,7 +145,7 @@ fn main() {
             field: &s,
             bounds: b,
         };
-        match fly(&[shape], n, &FlyOptions::default(), &mut |_| {}) {
+        match fly(&[shape], n, &FlyOptions::default(), &mut []) {
             Ok(f) => println!(
                 "N={n} r={r:.2}: {}",
                 serde_json::to_string(&f.report).unwrap_or_default()

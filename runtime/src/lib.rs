@@ -2,9 +2,11 @@
 //!
 //! A shape arrives as a [`Field`] (a signed distance function) with its [`Aabb`]. The runtime
 //! spreads N goal points evenly over its surface ([`distribute`]), assigns drones to them
-//! ([`assign`]), flies them there with a collision-avoiding controller ([`control`]) through a
-//! safety supervisor ([`safety`]) on a simulator ([`sim`]), and reports the flight
-//! ([`mission::fly`]) or draws it ([`picture`]).
+//! ([`assign`]), and the flight [`engine`] flies them there with a collision-avoiding
+//! controller ([`control`]) through a safety supervisor ([`safety`]) on any [`backend`] — the
+//! simulator ([`sim`]) or real drones — publishing events that report the flight
+//! ([`engine::FlightReport`]) or draw it ([`picture`]). [`mission::fly`] is a simulator flight
+//! in one call.
 //!
 //! Coordinates are metres, z up, with the origin at the floor's centre; shapes stand above the
 //! floor. Every random choice is seeded, so a run is reproducible.
@@ -24,7 +26,7 @@
 //!
 //! // Fly 32 simulated Crazyflies there and back.
 //! let shape = ShapeSpec { name: "ball", field: &ball, bounds };
-//! let flight = fly(&[shape], 32, &FlyOptions::default(), &mut |_progress| {}).unwrap();
+//! let flight = fly(&[shape], 32, &FlyOptions::default(), &mut []).unwrap();
 //! assert_eq!(flight.report.shapes[0].collisions, 0);
 //! assert!(flight.report.shapes[0].time_to_form_s.is_some());
 //! ```
@@ -34,6 +36,7 @@ pub mod assign;
 pub mod backend;
 pub mod control;
 pub mod distribute;
+pub mod engine;
 pub mod field;
 pub mod grid;
 pub mod mesh;

@@ -1,21 +1,23 @@
-//! A whole flight: take off, form each shape in turn, hold, land — and a report of how it went.
+//! What a flight needs before it flies: the shapes, the options, the start positions, the
+//! goals on each shape and the arena — and [`fly`], a simulator flight in one call.
 //!
-//! [`fly`] takes off from a grid on the floor, and for each shape distributes goals on its
-//! surface, assigns drones to them from where they are, and runs controller → supervisor →
-//! simulator until the shape is formed (95 % of the drones within 5 cm of their goals and all
-//! within 15 cm) or a timeout, then holds. Finally the drones return to their grid and land.
-//! Take-off counts toward the first shape's figures and landing toward the last's.
+//! The flight itself is the [engine](crate::engine)'s: [`fly`] puts the drones on a
+//! [`SimBackend`] at their start positions and hands it to [`engine::fly`], the same loop that
+//! flies real drones. Take-off counts toward the first shape's figures and landing toward the
+//! last's.
 
-use crate::assign::{AssignError, AssignMethod, assign};
-use crate::control::{ControlParams, Controller};
+use crate::assign::{AssignError, AssignMethod};
+use crate::backend::sim::SimBackend;
+use crate::control::ControlParams;
 use crate::distribute::{DistributeError, DistributeOptions, distribute};
+use crate::engine::events::{Recorder, Recording};
+use crate::engine::{self, EngineOptions, FlightError, FlightReport, Observer};
 use crate::field::{Aabb, Field, Point};
-use crate::grid::{Grid, dist2};
-use crate::safety::{SafetyLimits, SafetyStats, Supervisor};
-use crate::sim::{Sim, SimParams};
+use crate::grid::dist2;
+use crate::safety::SafetyLimits;
+use crate::sim::SimParams;
 use serde::{Deserialize, Serialize};
-use std::collections::HashSet;
-use std::io::Write;
+use std::sync::atomic::AtomicBool;
 
 /// A shape to form: its name (for the report), its field and its bounds.
 #[derive(Clone, Copy)]
@@ -60,9 +62,10 @@ pub struct FlyOptions {
     pub start_positions_m: Option<Vec<Point>>,
     /// Record trajectories (default false).
     pub record: bool,
-    /// Record every this many simulator steps (default 5: 10 Hz at 50 Hz).
+    /// Record every this many ticks of a simulator flight, one per simulator step (default
+    /// 5: 10 Hz at 50 Hz).
     pub record_every_steps: usize,
-    /// Call the progress callback every this many steps (default 25).
+    /// Update a progress display every this many ticks (default 25).
     pub progress_every_steps: usize,
 }
 
@@ -124,112 +127,15 @@ impl Default for FlyOptions {
     }
 }
 
-/// Figures for one shape of a flight.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct ShapeReport {
-    /// The shape's name.
-    pub shape: String,
-    /// Seconds from the start of the transition until formed; `None` (JSON null) if it never
-    /// formed before the timeout.
-    pub time_to_form_s: Option<f64>,
-    /// The smallest distance between two drones during this shape.
-    pub min_distance_m: f64,
-    /// The safety distance the violations are counted against.
-    pub safety_distance_m: f64,
-    /// Times a pair of drones came closer than the safety distance (each approach counts once).
-    pub safety_violations: u64,
-    /// Times a pair came closer than the collision distance (each approach counts once).
-    pub collisions: u64,
-    /// The highest speed of any working drone.
-    pub max_speed_mps: f64,
-    /// The highest acceleration of any working drone.
-    pub max_accel_mps2: f64,
-    /// The largest |f| over the drones at the end of the hold.
-    pub final_max_abs_sdf_m: f64,
-}
-
-/// The report of a whole flight; serialises to JSON with exactly these keys.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct FlightReport {
-    /// The number of drones.
-    pub drones: usize,
-    /// Simulated seconds, take-off to landing.
-    pub sim_time_s: f64,
-    /// Wall-clock seconds the simulation took.
-    pub wall_time_s: f64,
-    /// Simulated seconds per wall-clock second.
-    pub realtime_factor: f64,
-    /// One entry per shape, in flight order.
-    pub shapes: Vec<ShapeReport>,
-}
-
-impl FlightReport {
-    /// The report as pretty-printed JSON.
-    pub fn to_json(&self) -> String {
-        serde_json::to_string_pretty(self).unwrap_or_else(|e| format!("{{\"error\": \"{e}\"}}"))
-    }
-}
-
-/// One recorded drone state.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-pub struct Sample {
-    /// Simulated time.
-    pub t_s: f64,
-    /// The drone.
-    pub id: u32,
-    /// Position.
-    pub position: Point,
-    /// Velocity.
-    pub velocity: Point,
-}
-
-/// Recorded trajectories, grouped into frames of equal time.
-#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
-pub struct Recording {
-    /// Frames in time order; each holds every drone once.
-    pub frames: Vec<Vec<Sample>>,
-}
-
-impl Recording {
-    /// Writes CSV with the header `t,id,x,y,z,vx,vy,vz`.
-    pub fn write_csv(&self, w: &mut dyn Write) -> std::io::Result<()> {
-        writeln!(w, "t,id,x,y,z,vx,vy,vz")?;
-        for frame in &self.frames {
-            for s in frame {
-                let (p, v) = (s.position, s.velocity);
-                writeln!(
-                    w,
-                    "{:.3},{},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4}",
-                    s.t_s, s.id, p[0], p[1], p[2], v[0], v[1], v[2]
-                )?;
-            }
-        }
-        Ok(())
-    }
-}
-
-/// What [`fly`] tells its progress callback.
-#[derive(Clone, Debug, PartialEq)]
-pub struct Progress {
-    /// The phase: `takeoff`, `form <shape>`, `hold <shape>`, `return` or `land`.
-    pub phase: String,
-    /// Simulated time.
-    pub t_s: f64,
-    /// The share of working drones within 5 cm of their goals.
-    pub at_goal_fraction: f64,
-}
-
 /// The outcome of [`fly`].
 #[derive(Clone, Debug)]
 pub struct Flight {
     /// The report.
     pub report: FlightReport,
-    /// The trajectories, if asked for.
+    /// The trajectories, if asked for ([`FlyOptions::record`]).
     pub recording: Option<Recording>,
-    /// The goals of each shape, in drone order.
+    /// The goals of each shape at the end of its hold, in the order of the flying drones.
     pub goals: Vec<Vec<Point>>,
-    /// What the safety supervisor changed.
-    pub safety: SafetyStats,
 }
 
 /// Why a flight could not be planned.
@@ -417,182 +323,6 @@ pub fn takeoff_grid(n: usize, spacing_m: f64) -> Vec<Point> {
         .collect()
 }
 
-struct PhaseStats {
-    min_distance_m: f64,
-    safety_violations: u64,
-    collisions: u64,
-    max_speed_mps: f64,
-    max_accel_mps2: f64,
-}
-
-impl PhaseStats {
-    fn new() -> Self {
-        PhaseStats {
-            min_distance_m: f64::INFINITY,
-            safety_violations: 0,
-            collisions: 0,
-            max_speed_mps: 0.0,
-            max_accel_mps2: 0.0,
-        }
-    }
-}
-
-struct Runner<'p> {
-    sim: Sim,
-    controller: Controller,
-    supervisor: Supervisor,
-    options: FlyOptions,
-    recording: Option<Recording>,
-    step: u64,
-    close_pairs: HashSet<(u32, u32)>,
-    colliding_pairs: HashSet<(u32, u32)>,
-    cmd: Vec<Point>,
-    progress: &'p mut dyn FnMut(&Progress),
-}
-
-impl Runner<'_> {
-    fn at_goal(&self) -> (f64, bool) {
-        let goals = self.controller.goals();
-        let (mut near, mut working, mut all_close) = (0usize, 0usize, true);
-        for (i, g) in goals.iter().enumerate() {
-            if self.sim.failed[i] {
-                continue;
-            }
-            working += 1;
-            let d2 = dist2(self.sim.positions[i], *g);
-            if d2 <= 0.05 * 0.05 {
-                near += 1;
-            }
-            if d2.is_nan() || d2 > 0.15 * 0.15 {
-                all_close = false;
-            }
-        }
-        let frac = if working == 0 {
-            1.0
-        } else {
-            near as f64 / working as f64
-        };
-        (frac, all_close && frac >= 0.95)
-    }
-
-    /// Runs until formed (if `until_formed`) or `duration_s` passes; returns the formation time.
-    fn run(
-        &mut self,
-        phase: &str,
-        duration_s: f64,
-        until_formed: bool,
-        stats: &mut PhaseStats,
-    ) -> Option<f64> {
-        let dt = self.sim.params.dt_s;
-        let start = self.sim.t_s;
-        let steps = (duration_s / dt).ceil().max(0.0) as u64;
-        let safety = self.controller.params.safety_distance_m;
-        let collision = self.options.collision_distance_m;
-        for _ in 0..steps {
-            if until_formed {
-                let (_, formed) = self.at_goal();
-                if formed {
-                    return Some(self.sim.t_s - start);
-                }
-            }
-            let t = self.sim.t_s;
-            let obs = self.sim.observed_positions();
-            let vel = self.sim.velocities.clone();
-            self.controller.command(t, &obs, &vel, &mut self.cmd);
-            self.supervisor.filter(t, &obs, &mut self.cmd, dt);
-            self.sim.step(&self.cmd);
-            self.step += 1;
-            self.measure(safety, collision, stats);
-            if self.options.record
-                && self
-                    .step
-                    .is_multiple_of(self.options.record_every_steps.max(1) as u64)
-                && let Some(rec) = self.recording.as_mut()
-            {
-                let frame = (0..self.sim.positions.len())
-                    .map(|i| Sample {
-                        t_s: self.sim.t_s,
-                        id: i as u32,
-                        position: self.sim.positions[i],
-                        velocity: self.sim.velocities[i],
-                    })
-                    .collect();
-                rec.frames.push(frame);
-            }
-            if self
-                .step
-                .is_multiple_of(self.options.progress_every_steps.max(1) as u64)
-            {
-                let (frac, _) = self.at_goal();
-                (self.progress)(&Progress {
-                    phase: phase.to_string(),
-                    t_s: self.sim.t_s,
-                    at_goal_fraction: frac,
-                });
-            }
-        }
-        if until_formed && self.at_goal().1 {
-            Some(self.sim.t_s - start)
-        } else {
-            None
-        }
-    }
-
-    fn measure(&mut self, safety: f64, collision: f64, stats: &mut PhaseStats) {
-        let pos = &self.sim.positions;
-        // One fixed-radius pass finds close pairs and the step's minimum distance; only if no
-        // pair is within the radius is a nearest-neighbour pass needed for the minimum.
-        let reach = safety.max(collision).max(1.0);
-        let grid = Grid::new(pos, reach);
-        let mut close = HashSet::new();
-        let mut colliding = HashSet::new();
-        let mut min_d2 = f64::INFINITY;
-        for (i, p) in pos.iter().enumerate() {
-            grid.for_each_within(pos, *p, reach, |j, d2| {
-                if j > i {
-                    min_d2 = min_d2.min(d2);
-                    let key = (i as u32, j as u32);
-                    if d2 < safety * safety {
-                        close.insert(key);
-                    }
-                    if d2 < collision * collision {
-                        colliding.insert(key);
-                    }
-                }
-            });
-        }
-        if min_d2.is_infinite() && pos.len() > 1 {
-            min_d2 = crate::grid::min_pair_distance(pos, reach).0.powi(2);
-        }
-        stats.min_distance_m = stats.min_distance_m.min(min_d2.sqrt());
-        stats.safety_violations += close.difference(&self.close_pairs).count() as u64;
-        stats.collisions += colliding.difference(&self.colliding_pairs).count() as u64;
-        self.close_pairs = close;
-        self.colliding_pairs = colliding;
-        for i in 0..pos.len() {
-            if self.sim.failed[i] {
-                continue;
-            }
-            let v = self.sim.velocities[i];
-            let a = self.sim.accelerations[i];
-            stats.max_speed_mps = stats.max_speed_mps.max(dist2(v, [0.0; 3]).sqrt());
-            stats.max_accel_mps2 = stats.max_accel_mps2.max(dist2(a, [0.0; 3]).sqrt());
-        }
-    }
-
-    fn retarget(
-        &mut self,
-        targets: &[Point],
-        method: AssignMethod,
-    ) -> Result<Vec<Point>, FlyError> {
-        let a = assign(&self.sim.positions, targets, method)?;
-        let goals: Vec<Point> = a.goal_of.iter().map(|&j| targets[j]).collect();
-        self.controller
-            .retarget(goals.clone(), &self.sim.positions, self.sim.t_s);
-        Ok(goals)
-    }
-}
-
 /// `n` goals spread on `shape` at the options' goal spacing; fails for a shape below the floor
 /// or one that cannot hold `n` goals that far apart.
 pub(crate) fn plan_shape(
@@ -661,127 +391,63 @@ pub(crate) fn arena_and_limits(
     (control, limits)
 }
 
-/// Flies `n` simulated drones through `shapes` and reports; `progress` is called every
-/// [`FlyOptions::progress_every_steps`] steps (the CLI draws a bar from it).
+/// Flies `n` simulated drones through `shapes` and reports: the drones start at
+/// [`FlyOptions::start_positions_m`] (or the take-off grid) on a [`SimBackend`] without a
+/// high-level commander (they climb and land under velocity control, supervised), and
+/// [`engine::fly`] flies them at the simulator's step rate, publishing to `observers`.
 pub fn fly(
     shapes: &[ShapeSpec<'_>],
     n: usize,
     options: &FlyOptions,
-    progress: &mut dyn FnMut(&Progress),
-) -> Result<Flight, FlyError> {
+    observers: &mut [&mut dyn Observer],
+) -> Result<Flight, FlightError> {
     if n == 0 {
-        return Err(FlyError::NoDrones);
+        return Err(FlyError::NoDrones.into());
     }
     check_options(options)?;
-    let wall = std::time::Instant::now();
+    let ground = start_positions(n, options)?;
+    let mut backend = SimBackend::new(options.sim.clone(), ground).with_high_level_commander(false);
+    let mut recorder = if options.record {
+        Recorder::new(options.record_every_steps)
+    } else {
+        Recorder::goals_only()
+    };
+    let report = {
+        let mut all: Vec<&mut dyn Observer> = Vec::with_capacity(observers.len() + 1);
+        all.push(&mut recorder);
+        all.extend(observers.iter_mut().map(|o| &mut **o as &mut dyn Observer));
+        engine::fly(
+            &mut backend,
+            shapes,
+            &EngineOptions::for_simulator(options.clone()),
+            &AtomicBool::new(false),
+            &mut all,
+        )?
+    };
+    let (recording, goals) = recorder.finish();
+    Ok(Flight {
+        report,
+        recording: options.record.then_some(recording),
+        goals,
+    })
+}
+
+/// Where `n` drones stand before take-off: [`FlyOptions::start_positions_m`], checked, or the
+/// take-off grid at the take-off spacing.
+pub fn start_positions(n: usize, options: &FlyOptions) -> Result<Vec<Point>, FlyError> {
     let cp = &options.control;
-    let spacing = options
-        .takeoff_spacing_m
-        .unwrap_or(2.0 * cp.safety_distance_m);
-    // Plan every shape first so a bad one fails before anything flies.
-    let targets = shapes
-        .iter()
-        .map(|s| plan_shape(s, n, options))
-        .collect::<Result<Vec<_>, _>>()?;
-    let ground = match &options.start_positions_m {
+    match &options.start_positions_m {
         Some(points) => {
             check_start(points, n, cp.safety_distance_m)?;
-            points.clone()
+            Ok(points.clone())
         }
-        None => takeoff_grid(n, spacing),
-    };
-    let (control, limits) = arena_and_limits(cp, &ground, shapes, options.takeoff_altitude_m);
-    let mut runner = Runner {
-        sim: Sim::new(options.sim.clone(), ground.clone()),
-        controller: Controller::new(control),
-        supervisor: Supervisor::new(limits),
-        options: options.clone(),
-        recording: options.record.then(Recording::default),
-        step: 0,
-        close_pairs: HashSet::new(),
-        colliding_pairs: HashSet::new(),
-        cmd: Vec::new(),
-        progress,
-    };
-    let timeout = options.form_timeout_s;
-    let mut reports = Vec::new();
-    let mut all_goals = Vec::new();
-    // Take off straight up: the grid itself at altitude.
-    let mut stats = PhaseStats::new();
-    let lifted: Vec<Point> = ground
-        .iter()
-        .map(|p| [p[0], p[1], options.takeoff_altitude_m])
-        .collect();
-    runner.controller.retarget(lifted, &ground, 0.0);
-    runner.run("takeoff", timeout, true, &mut stats);
-    for (k, s) in shapes.iter().enumerate() {
-        let goals = runner.retarget(&targets[k], options.assign)?;
-        let formed = runner.run(&format!("form {}", s.name), timeout, true, &mut stats);
-        runner.run(
-            &format!("hold {}", s.name),
-            options.hold_s,
-            false,
-            &mut stats,
-        );
-        let final_max_abs_sdf_m = runner
-            .sim
-            .positions
-            .iter()
-            .zip(&runner.sim.failed)
-            .filter(|(_, f)| !**f)
-            .map(|(p, _)| s.field.distance(*p).abs())
-            .fold(0.0, f64::max);
-        if k + 1 == shapes.len() {
-            // Return above the grid (any drone to any slot), then descend.
-            let above: Vec<Point> = ground
-                .iter()
-                .map(|p| [p[0], p[1], options.takeoff_altitude_m])
-                .collect();
-            let back = runner.retarget(&above, options.assign)?;
-            runner.run("return", timeout, true, &mut stats);
-            let down: Vec<Point> = back.iter().map(|p| [p[0], p[1], 0.0]).collect();
-            // The floor is the landing target, so its shill wall must not push back.
-            let reach = runner.controller.params.shill_reach_m();
-            if let Some(a) = runner.controller.params.arena.as_mut() {
-                a.min[2] = -(reach + 0.5);
-            }
-            runner
-                .controller
-                .retarget(down, &runner.sim.positions.clone(), runner.sim.t_s);
-            runner.run("land", timeout, true, &mut stats);
-        }
-        reports.push(ShapeReport {
-            shape: s.name.to_string(),
-            time_to_form_s: formed,
-            min_distance_m: stats.min_distance_m,
-            safety_distance_m: cp.safety_distance_m,
-            safety_violations: stats.safety_violations,
-            collisions: stats.collisions,
-            max_speed_mps: stats.max_speed_mps,
-            max_accel_mps2: stats.max_accel_mps2,
-            final_max_abs_sdf_m,
-        });
-        all_goals.push(goals);
-        stats = PhaseStats::new();
+        None => Ok(takeoff_grid(
+            n,
+            options
+                .takeoff_spacing_m
+                .unwrap_or(2.0 * cp.safety_distance_m),
+        )),
     }
-    let wall_time_s = wall.elapsed().as_secs_f64();
-    let sim_time_s = runner.sim.t_s;
-    Ok(Flight {
-        report: FlightReport {
-            drones: n,
-            sim_time_s,
-            wall_time_s,
-            realtime_factor: if wall_time_s > 0.0 {
-                sim_time_s / wall_time_s
-            } else {
-                f64::INFINITY
-            },
-            shapes: reports,
-        },
-        recording: runner.recording,
-        goals: all_goals,
-        safety: runner.supervisor.stats,
-    })
 }
 
 #[cfg(test)]
@@ -803,9 +469,14 @@ mod tests {
             record: true,
             ..Default::default()
         };
-        let mut calls = 0;
-        let flight = fly(&[shape], n, &options, &mut |_| calls += 1).unwrap();
-        assert!(calls > 0);
+        let mut ticks = 0;
+        let mut count = |e: &crate::engine::FlightEvent<'_>| {
+            if let crate::engine::FlightEvent::Tick(_) = e {
+                ticks += 1;
+            }
+        };
+        let flight = fly(&[shape], n, &options, &mut [&mut count]).unwrap();
+        assert!(ticks > 0);
         flight
     }
 
@@ -826,7 +497,7 @@ mod tests {
             hold_s: 1.0,
             ..FlyOptions::show_scale()
         };
-        let f = fly(&[shape], 64, &options, &mut |_| {}).unwrap();
+        let f = fly(&[shape], 64, &options, &mut []).unwrap();
         let s = &f.report.shapes[0];
         assert!(s.time_to_form_s.is_some(), "{:?}", f.report);
         assert_eq!(s.collisions, 0, "{:?}", f.report);
@@ -844,7 +515,7 @@ mod tests {
         assert!(s.min_distance_m >= 0.3, "{:?}", f.report);
         assert!(s.max_speed_mps <= 0.8 + 1e-9, "{:?}", f.report);
         assert!(s.final_max_abs_sdf_m < 0.15, "{:?}", f.report);
-        assert_eq!(f.safety.non_finite, 0);
+        assert_eq!(f.report.safety.non_finite, 0);
     }
 
     #[test]
@@ -910,7 +581,7 @@ mod tests {
         options.sim.position_noise_m = 0.005;
         options.sim.latency_steps = 2;
         options.sim.gust_mps2 = 0.2;
-        let f = fly(&[shape], 32, &options, &mut |_| {}).unwrap();
+        let f = fly(&[shape], 32, &options, &mut []).unwrap();
         let r = &f.report.shapes[0];
         assert_eq!(r.collisions, 0, "{r:?}");
         assert!(r.time_to_form_s.is_some(), "{r:?}");
@@ -950,7 +621,7 @@ mod tests {
             ..Default::default()
         };
         options.control.kind = kind;
-        fly(&shapes, 64, &options, &mut |_| {}).unwrap().report
+        fly(&shapes, 64, &options, &mut []).unwrap().report
     }
 
     #[test]
@@ -1008,28 +679,28 @@ mod tests {
         let mut o = FlyOptions::default();
         o.sim.dt_s = 0.0;
         assert!(matches!(
-            fly(&[shape], 8, &o, &mut |_| {}),
-            Err(FlyError::BadOption { .. })
+            fly(&[shape], 8, &o, &mut []),
+            Err(FlightError::Plan(FlyError::BadOption { .. }))
         ));
         let o = FlyOptions {
             form_timeout_s: f64::NAN,
             ..Default::default()
         };
         assert!(matches!(
-            fly(&[shape], 8, &o, &mut |_| {}),
-            Err(FlyError::BadOption { .. })
+            fly(&[shape], 8, &o, &mut []),
+            Err(FlightError::Plan(FlyError::BadOption { .. }))
         ));
         assert!(matches!(
-            fly(&[shape], 0, &FlyOptions::default(), &mut |_| {}),
-            Err(FlyError::NoDrones)
+            fly(&[shape], 0, &FlyOptions::default(), &mut []),
+            Err(FlightError::Plan(FlyError::NoDrones))
         ));
         let low = ShapeSpec {
             bounds: Aabb::new([-1.0, -1.0, -0.5], [1.0, 1.0, 1.5]),
             ..shape
         };
         assert!(matches!(
-            fly(&[low], 8, &FlyOptions::default(), &mut |_| {}),
-            Err(FlyError::BelowFloor { .. })
+            fly(&[low], 8, &FlyOptions::default(), &mut []),
+            Err(FlightError::Plan(FlyError::BelowFloor { .. }))
         ));
     }
 
@@ -1044,13 +715,13 @@ mod tests {
             field: &s,
             bounds: Aabb::new([-0.3, -0.3, 1.7], [0.3, 0.3, 2.3]),
         };
-        let err = fly(&[shape], 64, &FlyOptions::default(), &mut |_| {}).unwrap_err();
+        let err = fly(&[shape], 64, &FlyOptions::default(), &mut []).unwrap_err();
         assert!(matches!(
             err,
-            FlyError::Distribute {
+            FlightError::Plan(FlyError::Distribute {
                 source: DistributeError::TooSmall { .. },
                 ..
-            }
+            })
         ));
         assert!(err.to_string().contains("scale it by"), "{err}");
     }

@@ -5,8 +5,8 @@
 //! and a shape's surface can be shown as faint dust from surface samples.
 
 use crate::distribute::surface_samples;
+use crate::engine::events::Recording;
 use crate::field::{Aabb, Field, Point};
-use crate::mission::Recording;
 use crate::rng::Rng;
 use image::codecs::gif::{GifEncoder, Repeat};
 use image::{Delay, Frame, ImageEncoder, RgbImage, RgbaImage};
@@ -351,8 +351,8 @@ pub fn write_gif(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::engine::events::Sample;
     use crate::field::Sphere;
-    use crate::mission::Sample;
 
     fn ring(n: usize, z: f64) -> Vec<Point> {
         (0..n)

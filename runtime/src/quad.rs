@@ -8,8 +8,10 @@
 //! turns thrust and torques into motor thrusts within their limits.
 
 use crate::field::Point;
-use crate::sim::GRAVITY_MPS2;
 use serde::{Deserialize, Serialize};
+
+/// The standard gravity, m/s².
+pub const GRAVITY_MPS2: f64 = 9.81;
 
 /// Physical and controller parameters. Defaults are a Crazyflie 2.1 (Förster 2015 system
 /// identification; Bitcraze data sheet).

@@ -12,8 +12,7 @@ use crate::rng::Rng;
 use serde::{Deserialize, Serialize};
 use std::collections::VecDeque;
 
-/// The standard gravity, m/s².
-pub const GRAVITY_MPS2: f64 = 9.81;
+pub use crate::quad::GRAVITY_MPS2;
 
 /// A drone that stops responding mid-flight.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]

@@ -14,6 +14,8 @@ use flock_runtime::backend::crazyflie::udp::UdpConnection;
 use flock_runtime::backend::crazyflie::{CrazyflieBackend, CrazyflieConfig, dry_run_line};
 use flock_runtime::backend::{Backend, BackendError, Setpoint};
 
+mod common;
+
 /// The firmware's `velocityPacket_s { float vx, vy, vz, yawrate } packed`, laid out by hand.
 fn firmware_velocity_struct(v: [f32; 4]) -> Vec<u8> {
     let mut out = Vec::new();
@@ -640,10 +642,8 @@ fn high_level_commands_keep_their_order_with_setpoints() {
 }
 
 #[test]
-fn the_pilot_forms_a_sphere_with_four_fake_crazyflies() {
-    use flock_runtime::backend::pilot::{PilotEvent, PilotOptions, fly_with};
-    use flock_runtime::field::{Aabb, Sphere};
-    use flock_runtime::mission::ShapeSpec;
+fn the_engine_forms_a_sphere_with_four_fake_crazyflies() {
+    use common::{ball, ball_shape, log_phases, quick_options};
 
     let fakes: Vec<FakeCrazyflie> = [[-0.6, -0.6], [0.6, -0.6], [-0.6, 0.6], [0.6, 0.6]]
         .iter()
@@ -651,30 +651,16 @@ fn the_pilot_forms_a_sphere_with_four_fake_crazyflies() {
         .collect();
     let refs: Vec<&FakeCrazyflie> = fakes.iter().collect();
     let mut backend = connect(&refs, 100.0);
-    let ball = Sphere {
-        center: [0.0, 0.0, 1.2],
-        radius_m: 0.6,
-    };
-    let shape = ShapeSpec {
-        name: "ball",
-        field: &ball,
-        bounds: Aabb::new([-0.6, -0.6, 0.6], [0.6, 0.6, 1.8]),
-    };
-    let mut options = PilotOptions::default();
-    options.fly.hold_s = 0.5;
-    options.fly.form_timeout_s = 20.0;
+    let ball = ball(1.2, 0.6);
+    let mut options = quick_options(0.5, 20.0);
     options.takeoff_duration_s = 1.0;
     options.land_duration_s = 1.0;
-    let report = fly_with(
+    let report = flock_runtime::engine::fly(
         &mut backend,
-        &[shape],
+        &[ball_shape(&ball)],
         &options,
         &AtomicBool::new(false),
-        &mut |event| {
-            if let PilotEvent::Phase { name, t_s } = event {
-                eprintln!("t = {t_s:5.2} s: {name}");
-            }
-        },
+        &mut [&mut log_phases],
     )
     .expect("the flight over UDP");
     eprintln!("{report:?}");

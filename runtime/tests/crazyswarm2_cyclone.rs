@@ -17,9 +17,8 @@ use std::time::{Duration, Instant};
 
 use flock_runtime::backend::Backend;
 use flock_runtime::backend::crazyswarm2::{Crazyswarm2Backend, Crazyswarm2Config};
-use flock_runtime::backend::pilot::{PilotEvent, PilotOptions, fly_with};
-use flock_runtime::field::{Aabb, Sphere};
-use flock_runtime::mission::ShapeSpec;
+
+mod common;
 
 /// A domain of its own, so other DDS tests and programs on this machine do not interfere.
 const DOMAIN: u16 = 57;
@@ -209,29 +208,16 @@ fn pilot_forms_a_sphere_through_cyclone_dds() {
         );
     }
 
-    let ball = Sphere {
-        center: [0.0, 0.0, 1.6],
-        radius_m: 0.8,
-    };
-    let shape = ShapeSpec {
-        name: "ball",
-        field: &ball,
-        bounds: Aabb::new([-0.8, -0.8, 0.8], [0.8, 0.8, 2.4]),
-    };
-    let mut options = PilotOptions::default();
-    options.fly.hold_s = 1.0;
-    options.fly.form_timeout_s = 25.0;
+    let ball = common::ball(1.6, 0.8);
+    let shape = common::ball_shape(&ball);
+    let options = common::quick_options(1.0, 25.0);
     let t0 = Instant::now();
-    let report = fly_with(
+    let report = flock_runtime::engine::fly(
         &mut backend,
         &[shape],
         &options,
         &AtomicBool::new(false),
-        &mut |event| {
-            if let PilotEvent::Phase { name, t_s } = event {
-                eprintln!("t = {t_s:5.2} s: {name}");
-            }
-        },
+        &mut [&mut common::log_phases],
     )
     .expect("the flight through Cyclone DDS");
     eprintln!(

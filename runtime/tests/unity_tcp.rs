@@ -20,6 +20,8 @@ use flock_runtime::backend::unity::{
 };
 use flock_runtime::backend::{Backend, BackendError, Setpoint};
 
+mod common;
+
 // ---- The wire, as Unity writes and reads it (deliberately not the crate's own framing). ----
 
 /// Unity in ROS 2 mode: the destination carries a trailing NUL counted in its length.
@@ -489,36 +491,32 @@ fn discovered_drones_fly_in_unity_coordinates_with_twist_and_pose_arrays() {
 }
 
 #[test]
-fn the_pilot_forms_a_sphere_through_the_unity_protocol() {
-    use flock_runtime::backend::pilot::{PilotOptions, fly_with};
-    use flock_runtime::field::{Aabb, Sphere};
-    use flock_runtime::mission::ShapeSpec;
+fn the_engine_forms_a_sphere_through_the_unity_protocol() {
+    use common::{ball, ball_shape, quick_options};
+    use flock_runtime::engine::FlightEvent;
 
     let server = UnityServer::bind(&local(UnityConfig::with_count(6))).unwrap();
     let unity = FakeUnity::start(server.local_addr(), Scene::new(6, 0.6));
     let mut backend = server.accept_swarm().unwrap();
     assert_eq!(backend.drones().len(), 6);
 
-    let ball = Sphere {
-        center: [0.0, 0.0, 1.4],
-        radius_m: 0.8,
-    };
-    let shape = ShapeSpec {
-        name: "ball",
-        field: &ball,
-        bounds: Aabb::new([-0.8, -0.8, 0.6], [0.8, 0.8, 2.2]),
-    };
-    let mut options = PilotOptions::default();
-    options.fly.hold_s = 0.5;
-    options.fly.form_timeout_s = 15.0;
+    let ball = ball(1.4, 0.8);
+    let mut options = quick_options(0.5, 15.0);
     options.fly.takeoff_altitude_m = 0.4;
     let stop = AtomicBool::new(false);
     let mut link_errors = Vec::new();
-    let report = fly_with(&mut backend, &[shape], &options, &stop, &mut |e| {
-        if let flock_runtime::backend::pilot::PilotEvent::LinkError { message, .. } = e {
-            link_errors.push(message.clone());
+    let mut watch = |e: &FlightEvent<'_>| {
+        if let FlightEvent::LinkError { message, .. } = e {
+            link_errors.push(message.to_string());
         }
-    })
+    };
+    let report = flock_runtime::engine::fly(
+        &mut backend,
+        &[ball_shape(&ball)],
+        &options,
+        &stop,
+        &mut [&mut watch],
+    )
     .unwrap();
     assert!(link_errors.is_empty(), "{link_errors:?}");
     assert!(report.lost.is_empty(), "{:?}", report.lost);

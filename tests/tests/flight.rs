@@ -35,7 +35,7 @@ fn check(names: &[&str], n: usize) {
             bounds: Aabb::new(f.place(b.min), f.place(b.max)),
         })
         .collect();
-    let flight = fly(&specs, n, &FlyOptions::default(), &mut |_| {})
+    let flight = fly(&specs, n, &FlyOptions::default(), &mut [])
         .unwrap_or_else(|e| panic!("{names:?} with {n} drones: {e}"));
     for s in &flight.report.shapes {
         assert_eq!(

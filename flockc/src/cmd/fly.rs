@@ -1,13 +1,10 @@
 //! `flockc fly SHAPE [SHAPE ...] -n N` and `flockc distribute FILE -n N`
 
-use std::io::Write as _;
-
 use anyhow::{Context as _, bail};
 use clap::ValueEnum;
 use flock_runtime::control::ControllerKind;
 use flock_runtime::distribute::{self, DistributeError, DistributeOptions, Method};
 use flock_runtime::mission::{self, FlyOptions, ShapeSpec};
-use flock_runtime::picture::{self, GifOptions, PictureOptions};
 use flock_runtime::sim::VehicleModel;
 use flock_runtime::{Aabb, Field, Placed, Point};
 
@@ -254,7 +251,6 @@ pub fn run(args: Args) -> anyhow::Result<Status> {
         )),
         _ => from_file,
     };
-    options.record = args.record.is_some() || args.gif.is_some();
     let spacing = options.goal_spacing_m();
     let placements: Vec<Placement> = loaded
         .iter()
@@ -280,106 +276,13 @@ pub fn run(args: Args) -> anyhow::Result<Status> {
         })
         .collect();
 
-    if !args.backend.is_sim() {
-        return super::live::fly(&args.backend, &specs, n, &options, args.report.as_deref());
-    }
-    let bar = shape::progress_bar(1000, "flying");
-    let mut progress = |p: &mission::Progress| {
-        bar.set_message(format!(
-            "{} t={:.1}s {:.0}% at goal",
-            p.phase,
-            p.t_s,
-            100.0 * p.at_goal_fraction
-        ));
-        bar.set_position((p.at_goal_fraction * 1000.0) as u64);
+    let outputs = super::live::Outputs {
+        report: args.report.clone(),
+        record: args.record.clone(),
+        gif: args.gif.clone(),
+        png: args.png.clone(),
     };
-    let flight = mission::fly(&specs, n, &options, &mut progress)
-        .context("the flight could not be planned")?;
-    bar.finish_and_clear();
-
-    let r = &flight.report;
-    outln!(
-        "{} drones, {:.1} s simulated in {:.2} s ({:.0}x real time)",
-        r.drones,
-        r.sim_time_s,
-        r.wall_time_s,
-        r.realtime_factor
-    )?;
-    outln!(
-        "{:<16} {:>10} {:>10} {:>9} {:>10} {:>9} {:>9} {:>10}",
-        "shape",
-        "formed_s",
-        "min_dist_m",
-        "unsafe",
-        "collisions",
-        "vmax_mps",
-        "amax_mps2",
-        "max|sdf|_m"
-    )?;
-    let mut any_unsafe = false;
-    for s in &r.shapes {
-        any_unsafe |= s.collisions > 0;
-        let formed = s
-            .time_to_form_s
-            .map_or("never".to_string(), |t| format!("{t:.1}"));
-        outln!(
-            "{:<16} {:>10} {:>10.3} {:>9} {:>10} {:>9.2} {:>9.2} {:>10.4}",
-            s.shape,
-            formed,
-            s.min_distance_m,
-            s.safety_violations,
-            s.collisions,
-            s.max_speed_mps,
-            s.max_accel_mps2,
-            s.final_max_abs_sdf_m
-        )?;
-    }
-    if let Some(path) = &args.report {
-        std::fs::write(path, serde_json::to_string_pretty(r)?)
-            .with_context(|| format!("writing {path}"))?;
-        eprintln!("wrote {path}");
-    }
-    if let (Some(path), Some(rec)) = (&args.record, &flight.recording) {
-        let mut f = std::io::BufWriter::new(
-            std::fs::File::create(path).with_context(|| format!("creating {path}"))?,
-        );
-        rec.write_csv(&mut f)?;
-        f.flush()?;
-        eprintln!("wrote {path}");
-    }
-    if let (Some(path), Some(rec)) = (&args.gif, &flight.recording) {
-        let tmp = format!("{path}.flock-tmp");
-        let mut f = std::io::BufWriter::new(
-            std::fs::File::create(&tmp).with_context(|| format!("creating {tmp}"))?,
-        );
-        picture::write_gif(rec, &GifOptions::default(), &mut f).context("drawing the GIF")?;
-        f.flush()?;
-        drop(f);
-        std::fs::rename(&tmp, path).with_context(|| format!("writing {path}"))?;
-        eprintln!("wrote {path}");
-    }
-    if let (Some(path), Some(last)) = (&args.png, flight.goals.last()) {
-        let spec = specs.last().map(|s| (s.field, &s.bounds));
-        let tmp = format!("{path}.flock-tmp");
-        let mut f = std::io::BufWriter::new(
-            std::fs::File::create(&tmp).with_context(|| format!("creating {tmp}"))?,
-        );
-        let opts = PictureOptions {
-            width: 800,
-            height: 600,
-            ..PictureOptions::default()
-        };
-        picture::write_png(last, spec, &opts, &mut f).context("drawing the PNG")?;
-        f.flush()?;
-        drop(f);
-        std::fs::rename(&tmp, path).with_context(|| format!("writing {path}"))?;
-        eprintln!("wrote {path}");
-    }
-    Ok(if any_unsafe {
-        Status::Errors
-    } else {
-        Status::Ok
-    })
+    super::live::fly(&args.backend, &specs, n, &options, &outputs)
 }
 
 /// Arguments of `flockc distribute`.

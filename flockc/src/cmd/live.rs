@@ -1,15 +1,20 @@
 //! `flockc fly --backend crazyswarm2|crazyflie|unity`: the flight through a real back end, or a
 //! dry run of it on the simulator.
 
+use std::io::Write as _;
+
 use anyhow::{Context as _, bail};
 use clap::ValueEnum;
+use flock_runtime::Point;
 use flock_runtime::backend::Backend;
 use flock_runtime::backend::dry_run::{Describe, DryRun};
-use flock_runtime::backend::pilot::{
-    PilotEvent, PilotOptions, PilotReport, StopRequest, StopSignal, StopSource, fly_with,
-};
 use flock_runtime::backend::sim::SimBackend;
-use flock_runtime::mission::{FlyOptions, ShapeSpec, takeoff_grid};
+use flock_runtime::engine::events::{Recorder, Recording};
+use flock_runtime::engine::{
+    self, EngineOptions, FlightEvent, FlightReport, Observer, StopRequest, StopSignal, StopSource,
+};
+use flock_runtime::mission::{self, FlyOptions, ShapeSpec};
+use flock_runtime::picture::{self, GifOptions, PictureOptions};
 use std::sync::{Arc, Mutex};
 
 /// The stop button of the flight in progress, if any: Ctrl-C presses it (see
@@ -113,9 +118,9 @@ pub struct BackendArgs {
     /// `unity` (x right, y up, z forward; Flock converts).
     #[arg(long, value_name = "ros|unity", default_value = "ros")]
     unity_frame: String,
-    /// The control loop rate in Hz.
-    #[arg(long, value_name = "HZ", default_value_t = 20.0)]
-    rate: f64,
+    /// The control loop rate in Hz (default 20; the simulator runs once per step, 50 Hz).
+    #[arg(long, value_name = "HZ")]
+    rate: Option<f64>,
 }
 
 impl BackendArgs {
@@ -132,11 +137,19 @@ fn open<'a>(
     options: &FlyOptions,
     out: &'a mut dyn std::io::Write,
 ) -> anyhow::Result<Box<dyn Backend + 'a>> {
+    if args.is_sim() && !args.dry_run {
+        // The simulator flies like any vehicle without an on-board commander: the engine
+        // climbs and lands it with supervised velocity setpoints.
+        let start = mission::start_positions(n, options)?;
+        return Ok(Box::new(
+            SimBackend::new(options.sim.clone(), start).with_high_level_commander(false),
+        ));
+    }
     if args.dry_run {
         let names = names(args, n)?;
         let start = match &options.start_positions_m {
             Some(p) if p.len() == names.len() => p.clone(),
-            _ => takeoff_grid(
+            _ => mission::takeoff_grid(
                 names.len(),
                 options
                     .takeoff_spacing_m
@@ -152,7 +165,7 @@ fn open<'a>(
         ));
     }
     match args.backend {
-        BackendKind::Sim => bail!("the simulator runs without the pilot"),
+        BackendKind::Sim => bail!("the simulator is opened without a configuration"),
         BackendKind::Crazyswarm2 => open_crazyswarm2(args),
         BackendKind::Crazyflie => open_crazyflie(args),
         BackendKind::Unity => open_unity(args, n),
@@ -301,20 +314,90 @@ fn open_unity(_: &BackendArgs, _: usize) -> anyhow::Result<Box<dyn Backend>> {
     not_built("unity")
 }
 
-/// Flies `shapes` through the back end the flags name; Ctrl-C lands everyone, a second
-/// Ctrl-C stops the motors.
+/// Where `flockc fly` writes what the flight produced.
+#[derive(Clone, Debug, Default)]
+pub struct Outputs {
+    /// The report as JSON.
+    pub report: Option<String>,
+    /// The trajectories as CSV.
+    pub record: Option<String>,
+    /// The flight as an animated GIF.
+    pub gif: Option<String>,
+    /// A picture of the last formation.
+    pub png: Option<String>,
+}
+
+impl Outputs {
+    fn records(&self) -> bool {
+        self.record.is_some() || self.gif.is_some()
+    }
+}
+
+/// The progress bar and the warnings, as a subscriber of the flight's events.
+struct ProgressView {
+    bar: indicatif::ProgressBar,
+    every_ticks: u64,
+    ticks: u64,
+}
+
+impl Observer for ProgressView {
+    fn on_event(&mut self, e: &FlightEvent<'_>) {
+        let bar = &self.bar;
+        match e {
+            FlightEvent::Tick(t) => {
+                self.ticks += 1;
+                if self.ticks.is_multiple_of(self.every_ticks) {
+                    bar.set_message(format!(
+                        "{} t={:.1}s {:.0}% at goal",
+                        t.phase.label(t.shape),
+                        t.t_s,
+                        100.0 * t.at_goal_fraction
+                    ));
+                    bar.set_position((t.at_goal_fraction * 1000.0) as u64);
+                }
+            }
+            FlightEvent::Phase { t_s, phase, shape } => {
+                bar.set_message(format!("{} t={t_s:.1}s", phase.label(*shape)))
+            }
+            FlightEvent::DroneLost(l) => bar.println(format!(
+                "warning: t={:.1}s drone `{}` lost ({:?}): landing it; the others re-form",
+                l.t_s, l.name, l.reason
+            )),
+            FlightEvent::Reassigned { drones, t_s } => {
+                bar.println(format!("t={t_s:.1}s re-assigned {drones} drones"))
+            }
+            FlightEvent::LinkError { t_s, message } => {
+                bar.println(format!("warning: t={t_s:.1}s {message}"))
+            }
+            FlightEvent::Stopping { t_s } => {
+                bar.println(format!("t={t_s:.1}s stop requested: landing every drone"))
+            }
+            FlightEvent::End(_) => bar.finish_and_clear(),
+            _ => {}
+        }
+    }
+}
+
+/// Flies `shapes` through the back end the flags name — the simulator by default, through
+/// the same engine as real drones; Ctrl-C lands everyone, a second Ctrl-C stops the motors.
 pub fn fly(
     args: &BackendArgs,
     shapes: &[ShapeSpec<'_>],
     n: usize,
     options: &FlyOptions,
-    report_path: Option<&str>,
+    outputs: &Outputs,
 ) -> anyhow::Result<Status> {
-    let pilot = PilotOptions {
-        fly: options.clone(),
-        rate_hz: args.rate,
-        ..PilotOptions::default()
+    let mut engine_options = if args.is_sim() && !args.dry_run {
+        EngineOptions::for_simulator(options.clone())
+    } else {
+        EngineOptions {
+            fly: options.clone(),
+            ..EngineOptions::default()
+        }
     };
+    if let Some(rate) = args.rate {
+        engine_options.rate_hz = rate;
+    }
     let mut stdout = std::io::stdout();
     let mut backend = open(args, n, options, &mut stdout)?;
     let stop = Arc::new(StopSignal::default());
@@ -326,81 +409,124 @@ pub fn fly(
             std::process::exit(130);
         }
     });
-    eprintln!(
-        "flying {} drones through `{}`{} — Ctrl-C lands them all, a second Ctrl-C stops the motors",
-        backend.drones().len(),
-        backend.name(),
-        if args.dry_run {
-            " (dry run: nothing is sent)"
-        } else {
-            ""
-        }
-    );
-    let bar = shape::progress_bar(1000, "flying");
-    let mut on_event = |e: &PilotEvent| match e {
-        PilotEvent::Progress {
-            phase,
-            t_s,
-            at_goal_fraction,
-        } => {
-            bar.set_message(format!(
-                "{phase} t={t_s:.1}s {:.0}% at goal",
-                100.0 * at_goal_fraction
-            ));
-            bar.set_position((at_goal_fraction * 1000.0) as u64);
-        }
-        PilotEvent::Phase { name, t_s } => bar.set_message(format!("{name} t={t_s:.1}s")),
-        PilotEvent::DroneLost(l) => bar.println(format!(
-            "warning: t={:.1}s drone `{}` lost ({:?}): landing it; the others re-form",
-            l.t_s, l.name, l.reason
-        )),
-        PilotEvent::Reassigned { drones, t_s } => {
-            bar.println(format!("t={t_s:.1}s re-assigned {drones} drones"))
-        }
-        PilotEvent::LinkError { t_s, message } => {
-            bar.println(format!("warning: t={t_s:.1}s {message}"))
-        }
-        PilotEvent::Stopping { t_s } => {
-            bar.println(format!("t={t_s:.1}s stop requested: landing every drone"))
-        }
-    };
-    let result = fly_with(&mut *backend, shapes, &pilot, &*stop, &mut on_event);
-    bar.finish_and_clear();
-    let report = result.context("the flight failed")?;
-    print_report(&report)?;
-    if let Some(path) = report_path {
-        std::fs::write(path, serde_json::to_string_pretty(&report)?)
-            .with_context(|| format!("writing {path}"))?;
-        eprintln!("wrote {path}");
+    if !args.is_sim() || args.dry_run {
+        eprintln!(
+            "flying {} drones through `{}`{} — Ctrl-C lands them all, a second Ctrl-C stops the motors",
+            backend.drones().len(),
+            backend.name(),
+            if args.dry_run {
+                " (dry run: nothing is sent)"
+            } else {
+                ""
+            }
+        );
     }
+    let mut progress = ProgressView {
+        bar: shape::progress_bar(1000, "flying"),
+        every_ticks: options.progress_every_steps.max(1) as u64,
+        ticks: 0,
+    };
+    let mut recorder = if outputs.records() {
+        Recorder::new(options.record_every_steps)
+    } else {
+        Recorder::goals_only()
+    };
+    let result = engine::fly(
+        &mut *backend,
+        shapes,
+        &engine_options,
+        &*stop,
+        &mut [&mut progress, &mut recorder],
+    );
+    progress.bar.finish_and_clear();
+    let report = result.context("the flight failed")?;
+    drop(backend);
+    print_report(&report)?;
+    let (recording, goals) = recorder.finish();
+    write_outputs(outputs, &report, &recording, goals.last(), shapes.last())?;
     if stop.requested() != StopRequest::None {
         return Ok(Status::Errors);
     }
-    Ok(
-        if report.lost.is_empty() && report.shapes.iter().all(|s| s.time_to_form_s.is_some()) {
-            Status::Ok
-        } else {
-            Status::Errors
-        },
-    )
+    Ok(if report.succeeded() {
+        Status::Ok
+    } else {
+        Status::Errors
+    })
 }
 
-fn print_report(r: &PilotReport) -> std::io::Result<()> {
+/// Writes the report, the trajectories, the GIF and the PNG that `outputs` asks for.
+fn write_outputs(
+    outputs: &Outputs,
+    report: &FlightReport,
+    recording: &Recording,
+    last_goals: Option<&Vec<Point>>,
+    last_shape: Option<&ShapeSpec<'_>>,
+) -> anyhow::Result<()> {
+    if let Some(path) = &outputs.report {
+        std::fs::write(path, report.to_json()).with_context(|| format!("writing {path}"))?;
+        eprintln!("wrote {path}");
+    }
+    if let Some(path) = &outputs.record {
+        let mut f = std::io::BufWriter::new(
+            std::fs::File::create(path).with_context(|| format!("creating {path}"))?,
+        );
+        recording.write_csv(&mut f)?;
+        f.flush()?;
+        eprintln!("wrote {path}");
+    }
+    if let Some(path) = &outputs.gif {
+        let tmp = format!("{path}.flock-tmp");
+        let mut f = std::io::BufWriter::new(
+            std::fs::File::create(&tmp).with_context(|| format!("creating {tmp}"))?,
+        );
+        picture::write_gif(recording, &GifOptions::default(), &mut f).context("drawing the GIF")?;
+        f.flush()?;
+        drop(f);
+        std::fs::rename(&tmp, path).with_context(|| format!("writing {path}"))?;
+        eprintln!("wrote {path}");
+    }
+    if let (Some(path), Some(last)) = (&outputs.png, last_goals) {
+        let spec = last_shape.map(|s| (s.field, &s.bounds));
+        let tmp = format!("{path}.flock-tmp");
+        let mut f = std::io::BufWriter::new(
+            std::fs::File::create(&tmp).with_context(|| format!("creating {tmp}"))?,
+        );
+        let opts = PictureOptions {
+            width: 800,
+            height: 600,
+            ..PictureOptions::default()
+        };
+        picture::write_png(last, spec, &opts, &mut f).context("drawing the PNG")?;
+        f.flush()?;
+        drop(f);
+        std::fs::rename(&tmp, path).with_context(|| format!("writing {path}"))?;
+        eprintln!("wrote {path}");
+    }
+    Ok(())
+}
+
+/// The terminal summary of a flight.
+fn print_report(r: &FlightReport) -> std::io::Result<()> {
     outln!(
-        "{} drones through `{}`: {:.1} s, {} setpoints sent, {} link errors{}",
+        "{} drones through `{}`: {:.1} s in {:.2} s ({:.0}x real time), {} setpoints sent, {} link errors{}",
         r.drones,
         r.backend,
         r.duration_s,
+        r.wall_time_s,
+        r.realtime_factor,
         r.setpoints_sent,
         r.link_errors,
         if r.stopped { ", stopped early" } else { "" }
     )?;
     outln!(
-        "{:<16} {:>8} {:>10} {:>8} {:>10} {:>7}",
+        "{:<16} {:>8} {:>10} {:>7} {:>10} {:>8} {:>9} {:>10} {:>7}",
         "shape",
         "formed_s",
         "min_dist_m",
         "unsafe",
+        "collisions",
+        "vmax_mps",
+        "amax_mps2",
         "max|sdf|_m",
         "drones"
     )?;
@@ -409,11 +535,14 @@ fn print_report(r: &PilotReport) -> std::io::Result<()> {
             .time_to_form_s
             .map_or("never".to_string(), |t| format!("{t:.1}"));
         outln!(
-            "{:<16} {:>8} {:>10.3} {:>8} {:>10.4} {:>7}",
+            "{:<16} {:>8} {:>10.3} {:>7} {:>10} {:>8.2} {:>9.2} {:>10.4} {:>7}",
             s.shape,
             formed,
             s.min_distance_m,
             s.safety_violations,
+            s.collisions,
+            s.max_speed_mps,
+            s.max_accel_mps2,
             s.final_max_abs_sdf_m,
             s.drones
         )?;

@@ -13,8 +13,10 @@ use super::ask::{fly_program, print_attempt, temp_path};
 use super::shape;
 use crate::Status;
 use crate::input;
-use crate::llm::client::{Chat as _, ChatClient, LlmError};
-use crate::llm::config::{self, HOW_TO_CONFIGURE, LlmFlags};
+use crate::llm::client::{Chat as _, ChatClient};
+use crate::llm::config::{self, LlmFlags};
+use crate::llm::error::HOW_TO_CONFIGURE;
+use crate::llm::error::LlmError;
 use crate::llm::session::{Attempt, Session, check, looks_like_code};
 
 const HELP: &str = "\

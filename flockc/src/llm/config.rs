@@ -4,26 +4,12 @@ use std::path::PathBuf;
 
 use serde::Deserialize;
 
-use super::client::LlmError;
+use super::error::LlmError;
 
 /// OpenAI's endpoint, used when only an API key is configured.
 pub const OPENAI_URL: &str = "https://api.openai.com/v1";
 /// The model used when none is configured.
 pub const DEFAULT_MODEL: &str = "gpt-4o-mini";
-
-/// How to configure a model, shown whenever none is configured or it cannot be reached.
-pub const HOW_TO_CONFIGURE: &str = "\
-configure an OpenAI-compatible model in one of these ways:
-  OpenAI:     export OPENAI_API_KEY=sk-...   (optionally FLOCK_MODEL=gpt-4o)
-  Ollama:     ollama serve; ollama pull qwen2.5-coder
-              flockc repl --llm-url http://localhost:11434/v1 --model qwen2.5-coder
-  llama.cpp:  llama-server -m model.gguf --port 8080
-              flockc repl --llm-url http://localhost:8080/v1
-  vLLM:       flockc repl --llm-url http://localhost:8000/v1 --model NAME
-or write ~/.config/flock/config.toml:
-  base_url = \"http://localhost:11434/v1\"
-  model = \"qwen2.5-coder\"
-  # api_key = \"sk-...\"   (or the OPENAI_API_KEY environment variable)";
 
 /// The file `~/.config/flock/config.toml` (other keys and tables are left to other tools).
 #[derive(Debug, Default, Deserialize)]

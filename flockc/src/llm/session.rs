@@ -4,7 +4,8 @@
 use flock_compiler::{Diagnostic, Severity, SourceFile, diag};
 use serde::Serialize;
 
-use super::client::{Chat, LlmError, Message};
+use super::client::{Chat, Message};
+use super::error::LlmError;
 use super::prompt::system_prompt;
 
 /// Attempts per request, the first included.

@@ -175,8 +175,8 @@ impl<B: Backend> Backend for DryRun<'_, B> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::backend::pilot::{PilotOptions, fly_with};
     use crate::backend::sim::SimBackend;
+    use crate::engine::{self, EngineOptions};
     use crate::field::{Aabb, Sphere};
     use crate::mission::{ShapeSpec, takeoff_grid};
     use crate::sim::SimParams;
@@ -202,14 +202,14 @@ mod tests {
             Box::new(|n: &str, v: Point| format!("{n} <- v=({:.2},{:.2},{:.2})", v[0], v[1], v[2])),
             &mut out,
         );
-        let mut options = PilotOptions::default();
+        let mut options = EngineOptions::default();
         options.fly.hold_s = 1.0;
-        let r = fly_with(
+        let r = engine::fly(
             &mut dry,
             &[shape],
             &options,
             &AtomicBool::new(false),
-            &mut |_| {},
+            &mut [],
         )
         .unwrap();
         assert!(r.shapes[0].time_to_form_s.is_some());

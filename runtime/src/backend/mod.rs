@@ -2,9 +2,10 @@
 //!
 //! Every way of flying a swarm — the built-in simulator, Crazyswarm2 over ROS 2, the Crazyflie
 //! radio, the seed paper's Unity scene — is one [`Backend`]: positions in, world-frame
-//! velocity setpoints out, plus take-off, landing and an emergency stop. The [`pilot`] runs
-//! the flocking loop on top of any of them at a fixed rate, with the safety supervisor, a
-//! watchdog on every drone's pose, and re-assignment when a drone drops out.
+//! velocity setpoints out, plus take-off, landing and an emergency stop. The flight
+//! [`engine`](crate::engine) runs the flocking loop on top of any of them at a fixed rate, with
+//! the safety supervisor, a watchdog on every drone's pose, and re-assignment when a drone
+//! drops out.
 //!
 //! Heavy back ends sit behind cargo features so the default build stays lean:
 //! `crazyswarm2` (ros2-client, pure-Rust DDS), `crazyflie` (crazyflie-lib on tokio) and
@@ -12,7 +13,6 @@
 //! there.
 
 pub mod dry_run;
-pub mod pilot;
 pub mod sim;
 
 #[cfg(feature = "crazyflie")]
@@ -33,12 +33,26 @@ pub struct PoseSample {
     pub position_m: Point,
     /// When the position was measured, in seconds on [`Backend::now_s`]'s clock.
     pub stamp_s: f64,
+    /// The velocity in m/s, if the back end knows it (a simulator does); otherwise the engine
+    /// estimates it from consecutive positions.
+    pub velocity_mps: Option<Point>,
+}
+
+impl PoseSample {
+    /// A position measured at `stamp_s`, with no velocity.
+    pub fn at(position_m: Point, stamp_s: f64) -> Self {
+        PoseSample {
+            position_m,
+            stamp_s,
+            velocity_mps: None,
+        }
+    }
 }
 
 /// What one drone is told in one tick of the loop.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Setpoint {
-    /// Fly at this world-frame velocity in m/s, yaw rate zero. The pilot only ever sends
+    /// Fly at this world-frame velocity in m/s, yaw rate zero. The engine only ever sends
     /// finite velocities within the safety limits.
     Velocity(Point),
     /// Send nothing to this drone: it is on the ground, landing under its own high-level
@@ -84,8 +98,8 @@ pub enum BackendError {
 ///
 /// Drones are identified by their index in [`drones`](Backend::drones), which never changes
 /// during a back end's life. All calls are non-blocking except
-/// [`sleep_until`](Backend::sleep_until); the [`pilot`] calls [`poses`](Backend::poses) and
-/// [`send`](Backend::send) once per tick and must keep doing so (a Crazyflie cuts its motors
+/// [`sleep_until`](Backend::sleep_until); the [engine](crate::engine) calls
+/// [`poses`](Backend::poses) and [`send`](Backend::send) once per tick and must keep doing so (a Crazyflie cuts its motors
 /// after 2 s without a setpoint).
 pub trait Backend {
     /// A short name for messages, e.g. `sim` or `crazyswarm2`.
@@ -98,14 +112,15 @@ pub trait Backend {
     fn now_s(&self) -> f64;
 
     /// The newest pose of every drone, `None` for a drone never seen. Poses that stop
-    /// changing their stamp are what the pilot's watchdog looks for.
+    /// changing their stamp are what the engine's watchdog looks for.
     fn poses(&mut self) -> Result<Vec<Option<PoseSample>>, BackendError>;
 
-    /// Sends one setpoint per drone (`setpoints.len() == drones().len()`).
+    /// Sends one setpoint per drone. The engine checks that `setpoints.len() ==
+    /// drones().len()` before every call, so a back end need not.
     fn send(&mut self, setpoints: &[Setpoint]) -> Result<(), BackendError>;
 
     /// Whether the drones have an on-board high-level commander for take-off and landing
-    /// (Crazyflies do). If not, the pilot climbs and descends with velocity setpoints and
+    /// (Crazyflies do). If not, the engine climbs and descends with velocity setpoints and
     /// [`takeoff`](Backend::takeoff) and [`land`](Backend::land) are never called.
     fn has_high_level_commander(&self) -> bool {
         false

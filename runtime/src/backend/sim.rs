@@ -1,10 +1,10 @@
 //! The built-in simulator as a [`Backend`], with a Crazyflie's high-level commander and
-//! setpoint timeout, and injectable faults for testing the pilot.
+//! setpoint timeout, and injectable faults for testing the engine.
 //!
 //! Time is simulated: [`Backend::sleep_until`] steps the simulator. Like the Crazyflie
 //! firmware, a flying drone that gets no setpoint for [`SETPOINT_TIMEOUT_S`] while its
-//! high-level commander is idle cuts its motors and falls, so a pilot that stops streaming is
-//! caught in simulation.
+//! high-level commander is idle cuts its motors and falls, so an engine that stops streaming
+//! is caught in simulation. Poses carry the simulator's true velocities.
 
 use super::{Backend, BackendError, PoseSample, Setpoint};
 use crate::field::Point;
@@ -51,6 +51,7 @@ pub struct SimBackend {
     /// Every setpoint received, if recording is on: (time, drone, setpoint).
     log: Option<Vec<(f64, usize, Setpoint)>>,
     emergency: bool,
+    high_level_commander: bool,
 }
 
 impl SimBackend {
@@ -69,7 +70,15 @@ impl SimBackend {
             cut: vec![false; n],
             log: None,
             emergency: false,
+            high_level_commander: true,
         }
+    }
+
+    /// The same swarm without a high-level commander: the engine climbs and lands it with
+    /// velocity setpoints, as a point-mass simulation of any vehicle.
+    pub fn with_high_level_commander(mut self, has: bool) -> Self {
+        self.high_level_commander = has;
+        self
     }
 
     /// The same, with faults injected.
@@ -162,10 +171,15 @@ impl Backend for SimBackend {
         let observed = self.sim.observed_positions();
         let mut out: Vec<Option<PoseSample>> = observed
             .into_iter()
-            .map(|position_m| {
-                Some(PoseSample {
+            .zip(&self.sim.velocities)
+            .zip(&self.sim.failed)
+            .map(|((position_m, v), failed)| {
+                // A failed drone is no longer tracked: its pose goes stale and the engine's
+                // watchdog drops it.
+                (!failed).then_some(PoseSample {
                     position_m,
                     stamp_s: t,
+                    velocity_mps: Some(*v),
                 })
             })
             .collect();
@@ -173,10 +187,9 @@ impl Backend for SimBackend {
             && t >= from_s
             && let Some(slot) = out.get_mut(drone)
         {
-            let frozen = *self.frozen.get_or_insert(slot.unwrap_or(PoseSample {
-                position_m: [0.0; 3],
-                stamp_s: t,
-            }));
+            let frozen = *self
+                .frozen
+                .get_or_insert(slot.unwrap_or(PoseSample::at([0.0; 3], t)));
             *slot = Some(frozen);
         }
         Ok(out)
@@ -189,13 +202,8 @@ impl Backend for SimBackend {
         {
             return Err(BackendError::Link("simulated link outage".into()));
         }
-        if setpoints.len() != self.names.len() {
-            return Err(BackendError::Link(format!(
-                "{} setpoints for {} drones",
-                setpoints.len(),
-                self.names.len()
-            )));
-        }
+        // The engine sends exactly one setpoint per drone; extra ones are ignored.
+        let setpoints = &setpoints[..setpoints.len().min(self.names.len())];
         for (i, s) in setpoints.iter().enumerate() {
             if let Some(log) = self.log.as_mut() {
                 log.push((t, i, *s));
@@ -221,7 +229,7 @@ impl Backend for SimBackend {
     }
 
     fn has_high_level_commander(&self) -> bool {
-        true
+        self.high_level_commander
     }
 
     fn takeoff(

@@ -13,9 +13,9 @@
 //! * a **pose task** that reads the on-board state estimate (`stateEstimate.x/y/z`) from a log
 //!   block and stamps each sample with the back end's [`WallClock`] when it arrives.
 //!
-//! The [`Backend`] methods only queue and read, so they never block the pilot's loop; a drone
+//! The [`Backend`] methods only queue and read, so they never block the engine's loop; a drone
 //! whose link fails is reported as [`BackendError::Drone`] while the others fly on. Nothing is
-//! ever re-sent on the pilot's behalf: if the pilot stops sending, the firmware's own 2 s
+//! ever re-sent on the engine's behalf: if the engine stops sending, the firmware's own 2 s
 //! setpoint timeout takes over, as it should. [`packets`] builds every packet byte for byte,
 //! [`udp`] is the UDP link, and [`dry_run_line`] shows what a setpoint looks like on the wire.
 //!
@@ -78,7 +78,7 @@ pub struct CrazyflieConfig {
     /// `udp://127.0.0.1:19850`. The URIs are also the drones' names.
     pub uris: Vec<String>,
     /// At most this many velocity setpoints per second go to one drone (1-500 Hz); when the
-    /// pilot sends faster, the newest setpoint wins.
+    /// engine sends faster, the newest setpoint wins.
     pub max_setpoint_rate_hz: f64,
     /// Where positions come from.
     pub position_source: PositionSource,
@@ -312,12 +312,9 @@ async fn pose_task(stream: LogStream, shared: Arc<Shared>, clock: WallClock) {
                     }
                 }
                 // A sample with a missing or non-finite coordinate is skipped: the stamp
-                // then stops advancing and the pilot's watchdog sees a stale pose.
+                // then stops advancing and the engine's watchdog sees a stale pose.
                 if ok && let Ok(mut s) = shared.state.lock() {
-                    s.pose = Some(PoseSample {
-                        position_m: p,
-                        stamp_s: clock.now_s(),
-                    });
+                    s.pose = Some(PoseSample::at(p, clock.now_s()));
                 }
             }
             Err(e) => {
@@ -362,7 +359,7 @@ async fn high_level_command(cf: &Crazyflie, command: Command, arm: bool) -> Resu
 }
 
 /// Sends what the back end asks for, in order. High-level commands come through `commands`;
-/// the newest velocity setpoint waits in `setpoint` (a queue of one, so a pilot faster than
+/// the newest velocity setpoint waits in `setpoint` (a queue of one, so an engine faster than
 /// the rate limit never fills anything up). Queuing a high-level command clears `setpoint`
 /// first, so a velocity commanded before it is never sent after it.
 async fn command_task(
@@ -694,13 +691,8 @@ impl Backend for CrazyflieBackend {
     }
 
     fn send(&mut self, setpoints: &[Setpoint]) -> Result<(), BackendError> {
-        if setpoints.len() != self.drones.len() {
-            return Err(BackendError::Link(format!(
-                "{} setpoints for {} drones",
-                setpoints.len(),
-                self.drones.len()
-            )));
-        }
+        // The engine sends exactly one setpoint per drone; extra ones are ignored.
+        let setpoints = &setpoints[..setpoints.len().min(self.drones.len())];
         let mut first = None;
         for (i, s) in setpoints.iter().enumerate() {
             let Setpoint::Velocity(v) = *s else { continue };

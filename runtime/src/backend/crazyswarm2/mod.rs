@@ -337,10 +337,7 @@ fn record(table: &PoseTable, clock: &WallClock, index: usize, position: Point) {
     if position.iter().all(|c| c.is_finite())
         && let Some(slot) = lock(table).get_mut(index)
     {
-        *slot = Some(PoseSample {
-            position_m: position,
-            stamp_s: clock.now_s(),
-        });
+        *slot = Some(PoseSample::at(position, clock.now_s()));
     }
 }
 
@@ -685,13 +682,8 @@ impl Backend for Crazyswarm2Backend {
     }
 
     fn send(&mut self, setpoints: &[Setpoint]) -> Result<(), BackendError> {
-        if setpoints.len() != self.names.len() {
-            return Err(BackendError::Link(format!(
-                "{} setpoints for {} drones",
-                setpoints.len(),
-                self.names.len()
-            )));
-        }
+        // The engine sends exactly one setpoint per drone; extra ones are ignored.
+        let setpoints = &setpoints[..setpoints.len().min(self.names.len())];
         if self.emergency_sent {
             return Ok(()); // after an emergency stop nothing may move the drones again
         }

@@ -32,7 +32,7 @@ const WRITE_TIMEOUT: Duration = Duration::from_secs(2);
 const READ_POLL: Duration = Duration::from_millis(100);
 
 /// Locks a mutex, carrying on with the data if another thread panicked while holding it (the
-/// state stays consistent between statements, and a dead link must not take the pilot down).
+/// state stays consistent between statements, and a dead link must not take the engine down).
 pub(super) fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
     m.lock().unwrap_or_else(|e| e.into_inner())
 }
@@ -771,13 +771,7 @@ fn topic_message(frame: &Frame, conn: &Connection, shared: &Shared) {
                 if !p.iter().all(|x| x.is_finite()) {
                     trouble = Some(format!("Flock: non-finite position for `{name}` dropped"));
                 } else if state.admit(&name) {
-                    state.poses.insert(
-                        name,
-                        PoseSample {
-                            position_m: p,
-                            stamp_s: now,
-                        },
-                    );
+                    state.poses.insert(name, PoseSample::at(p, now));
                 }
             }
             trouble

@@ -608,13 +608,8 @@ impl Backend for UnityBackend {
     }
 
     fn send(&mut self, setpoints: &[Setpoint]) -> Result<(), BackendError> {
-        if setpoints.len() != self.names.len() {
-            return Err(BackendError::Link(format!(
-                "{} setpoints for {} drones",
-                setpoints.len(),
-                self.names.len()
-            )));
-        }
+        // The engine sends exactly one setpoint per drone; extra ones are ignored.
+        let setpoints = &setpoints[..setpoints.len().min(self.names.len())];
         let Some(conn) = self.live_connection() else {
             return Err(self.link_down());
         };

@@ -1,24 +1,30 @@
-//! The fixed-rate flocking loop over any [`Backend`].
+//! The flight engine: one loop that flies any [`Backend`], the simulator included.
 //!
-//! [`fly_with`] takes the swarm from wherever the back end says it stands, forms each shape in
-//! turn, holds it, returns above the start positions and lands — the same flight as
-//! [`crate::mission::fly`], but through the [`Backend`] trait, on the back end's clock, with
-//! what real drones need:
+//! [`fly`] takes the swarm from wherever the back end says it stands, takes off, forms each
+//! shape in turn, holds it, re-forms after a loss, returns above the start positions and
+//! lands. One state machine drives it (the [`Phase`]s, with one formation criterion:
+//! [`formation`]), and every tick runs guidance → [`Supervisor`] → back end. What real drones
+//! need is always there, simulated or not:
 //!
-//! - a fixed control rate, streaming a setpoint to every flying drone on every tick (a
-//!   Crazyflie cuts its motors after 2 s without one);
-//! - the [`Supervisor`] between controller and back end, and a last check that no setpoint is
-//!   ever non-finite;
+//! - a fixed control rate ([`EngineOptions::rate_hz`]), streaming a setpoint to every flying
+//!   drone on every tick (a Crazyflie cuts its motors after 2 s without one); the engine
+//!   checks once that there is one setpoint per drone, so back ends need not;
+//! - the supervisor between guidance and back end, and a last check that no setpoint is ever
+//!   non-finite;
 //! - a watchdog per drone: a drone whose pose stops updating for
-//!   [`PilotOptions::pose_timeout_s`], or whose link keeps failing, is landed and dropped; the
+//!   [`EngineOptions::pose_timeout_s`], or whose link keeps failing, is landed and dropped; the
 //!   others re-distribute the current shape among themselves and hold it;
-//! - a link that fails for longer than [`PilotOptions::link_timeout_s`] lands everyone the
-//!   back end can still reach and ends the flight with [`PilotError::LinkLost`];
-//! - a stop flag (Ctrl-C): every drone lands where it is, then the flight ends.
+//! - a link that fails for longer than [`EngineOptions::link_timeout_s`] lands everyone the
+//!   back end can still reach and ends the flight with [`FlightError::LinkLost`];
+//! - a stop button (Ctrl-C): every drone lands where it is, then the flight ends.
+//!
+//! The engine publishes what happens as typed [`events`]; the [`FlightReport`] is built by one
+//! of their subscribers ([`ReportBuilder`]), as are recordings ([`events::Recorder`]) and the
+//! command line's progress bar and summary.
 //!
 //! ```
-//! use flock_runtime::backend::pilot::{fly_with, PilotOptions};
 //! use flock_runtime::backend::sim::SimBackend;
+//! use flock_runtime::engine::{self, events::Phase, EngineOptions, FlightEvent};
 //! use flock_runtime::field::{Aabb, Sphere};
 //! use flock_runtime::mission::{takeoff_grid, ShapeSpec};
 //! use flock_runtime::sim::SimParams;
@@ -31,26 +37,75 @@
 //!     bounds: Aabb::new([-0.8, -0.8, 1.2], [0.8, 0.8, 2.8]),
 //! };
 //! let mut swarm = SimBackend::new(SimParams::default(), takeoff_grid(8, 0.6));
-//! let mut options = PilotOptions::default();
+//! let mut options = EngineOptions::default();
 //! options.fly.hold_s = 1.0;
-//! let report = fly_with(&mut swarm, &[shape], &options, &AtomicBool::new(false), &mut |_| {})
-//!     .unwrap();
+//! let mut phases = Vec::new();
+//! let mut watch = |e: &FlightEvent<'_>| {
+//!     if let FlightEvent::Phase { phase, .. } = e {
+//!         phases.push(*phase);
+//!     }
+//! };
+//! let report =
+//!     engine::fly(&mut swarm, &[shape], &options, &AtomicBool::new(false), &mut [&mut watch])
+//!         .unwrap();
 //! assert!(report.shapes[0].time_to_form_s.is_some());
 //! assert!(report.lost.is_empty() && !report.stopped);
+//! assert!(phases.contains(&Phase::Formed));
 //! ```
 
-use super::{Backend, BackendError, PoseSample, Setpoint};
-use crate::assign::{AssignError, assign};
+pub mod events;
+pub mod report;
+
+pub use events::{FlightEvent, Observer, Phase, Tick};
+pub use report::{FlightReport, LossReason, LostDrone, ReportBuilder, ShapeReport};
+
+use crate::assign::assign;
+use crate::backend::{Backend, BackendError, PoseSample, Setpoint};
 use crate::control::{ControlParams, Controller};
 use crate::field::Point;
-use crate::grid::{Grid, dist2};
+use crate::grid::dist2;
 use crate::mission::{
     FlyError, FlyOptions, ShapeSpec, arena_and_limits, check_options, plan_shape,
 };
 use crate::safety::{SafetyStats, Supervisor};
+use report::Closing;
 use serde::{Deserialize, Serialize};
-use std::collections::HashSet;
 use std::sync::atomic::{AtomicBool, AtomicU8, Ordering};
+
+/// A drone is at its goal within this distance (5 cm).
+pub const AT_GOAL_M: f64 = 0.05;
+/// A shape is formed when this share of the flying drones is at its goals ...
+pub const FORMED_FRACTION: f64 = 0.95;
+/// ... and every one is within this distance of its goal (15 cm).
+pub const FORMED_WITHIN_M: f64 = 0.15;
+
+/// The formation criterion, the one used everywhere: the share of drones at `positions`
+/// within [`AT_GOAL_M`] of their `goals`, and whether the formation is complete (at least
+/// [`FORMED_FRACTION`] at their goals and all within [`FORMED_WITHIN_M`]). No drones, or
+/// goals that do not match the drones, are never formed.
+///
+/// ```
+/// use flock_runtime::engine::formation;
+/// let (fraction, formed) = formation(&[[0.0; 3], [1.0, 0.0, 0.0]], &[[0.01, 0.0, 0.0], [1.0; 3]]);
+/// assert_eq!((fraction, formed), (0.5, false));
+/// ```
+pub fn formation(positions: &[Point], goals: &[Point]) -> (f64, bool) {
+    if goals.len() != positions.len() || positions.is_empty() {
+        return (0.0, false);
+    }
+    let (mut near, mut all_close) = (0usize, true);
+    for (p, g) in positions.iter().zip(goals) {
+        let d2 = dist2(*p, *g);
+        if d2 <= AT_GOAL_M * AT_GOAL_M {
+            near += 1;
+        }
+        if d2.is_nan() || d2 > FORMED_WITHIN_M * FORMED_WITHIN_M {
+            all_close = false;
+        }
+    }
+    let frac = near as f64 / positions.len() as f64;
+    (frac, all_close && frac >= FORMED_FRACTION)
+}
 
 /// What the operator asked for, checked on every tick.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -83,7 +138,7 @@ impl StopSource for AtomicBool {
 /// emergency stop (what `flockc` wires to Ctrl-C).
 ///
 /// ```
-/// use flock_runtime::backend::pilot::{StopRequest, StopSignal, StopSource};
+/// use flock_runtime::engine::{StopRequest, StopSignal, StopSource};
 /// let stop = StopSignal::default();
 /// assert_eq!(stop.requested(), StopRequest::None);
 /// stop.press();
@@ -117,14 +172,15 @@ impl StopSource for StopSignal {
 /// ignored.
 pub const POSE_GLITCH_MARGIN_M: f64 = 10.0;
 
-/// Settings of a flight through a back end.
+/// Settings of a flight.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default)]
-pub struct PilotOptions {
+pub struct EngineOptions {
     /// The flight itself: controller, distribution, assignment, timeouts, hold and take-off
-    /// height (`sim` is not used here).
+    /// height (`sim` configures the simulator back end only).
     pub fly: FlyOptions,
-    /// Control loop rate (default 20 Hz; Crazyswarm2 and the radio take 10–100 Hz).
+    /// Control loop rate (default 20 Hz; Crazyswarm2 and the radio take 10–100 Hz; a
+    /// simulator flight runs at its own step rate, 50 Hz by default).
     pub rate_hz: f64,
     /// A drone whose pose is older than this is landed and dropped (default 0.5 s).
     pub pose_timeout_s: f64,
@@ -138,9 +194,9 @@ pub struct PilotOptions {
     pub land_duration_s: f64,
 }
 
-impl Default for PilotOptions {
+impl Default for EngineOptions {
     fn default() -> Self {
-        PilotOptions {
+        EngineOptions {
             fly: FlyOptions::default(),
             rate_hz: 20.0,
             pose_timeout_s: 0.5,
@@ -152,116 +208,21 @@ impl Default for PilotOptions {
     }
 }
 
-/// Why a drone was dropped from the flight.
-#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum LossReason {
-    /// Its pose stopped updating.
-    StalePose,
-    /// Its link kept failing.
-    LinkFailure,
+impl EngineOptions {
+    /// Options for a simulator flight: the control loop runs once per simulator step.
+    pub fn for_simulator(fly: FlyOptions) -> Self {
+        let rate_hz = 1.0 / fly.sim.dt_s;
+        EngineOptions {
+            fly,
+            rate_hz,
+            ..EngineOptions::default()
+        }
+    }
 }
 
-/// A drone that dropped out.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct LostDrone {
-    /// Its index.
-    pub drone: usize,
-    /// Its name.
-    pub name: String,
-    /// When it was dropped, on the back end's clock.
-    pub t_s: f64,
-    /// Why.
-    pub reason: LossReason,
-}
-
-/// What the pilot tells its caller as the flight goes.
-#[derive(Clone, Debug, PartialEq)]
-pub enum PilotEvent {
-    /// A phase began: `wait for poses`, `takeoff`, `form <shape>`, `hold <shape>`, `return`,
-    /// `land`.
-    Phase {
-        /// The phase.
-        name: String,
-        /// When.
-        t_s: f64,
-    },
-    /// Periodic progress.
-    Progress {
-        /// The phase.
-        phase: String,
-        /// When.
-        t_s: f64,
-        /// The share of flying drones within 5 cm of their goals.
-        at_goal_fraction: f64,
-    },
-    /// A drone was landed and dropped; the rest re-assign.
-    DroneLost(LostDrone),
-    /// The remaining drones were given new goals on the current shape.
-    Reassigned {
-        /// How many drones fly on.
-        drones: usize,
-        /// When.
-        t_s: f64,
-    },
-    /// The back end reported an error; the loop goes on until the link timeout.
-    LinkError {
-        /// When.
-        t_s: f64,
-        /// The error.
-        message: String,
-    },
-    /// The stop flag was seen; everyone lands.
-    Stopping {
-        /// When.
-        t_s: f64,
-    },
-}
-
-/// Figures for one shape, from the positions the back end reported.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct LiveShapeReport {
-    /// The shape's name.
-    pub shape: String,
-    /// Seconds from the start of the transition until formed (95 % of flying drones within
-    /// 5 cm of their goals, all within 15 cm); `None` if not formed before the timeout.
-    pub time_to_form_s: Option<f64>,
-    /// The smallest observed distance between two flying drones.
-    pub min_distance_m: f64,
-    /// Approaches of two flying drones closer than the safety distance.
-    pub safety_violations: u64,
-    /// The largest |f| over the flying drones at the end of the hold.
-    pub final_max_abs_sdf_m: f64,
-    /// Drones flying at the end of the hold.
-    pub drones: usize,
-}
-
-/// The outcome of [`fly_with`].
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct PilotReport {
-    /// The back end's name.
-    pub backend: String,
-    /// Drones at the start.
-    pub drones: usize,
-    /// Seconds on the back end's clock, first pose to touchdown.
-    pub duration_s: f64,
-    /// One entry per shape formed (fewer if the flight was stopped).
-    pub shapes: Vec<LiveShapeReport>,
-    /// Drones dropped during the flight.
-    pub lost: Vec<LostDrone>,
-    /// What the supervisor changed.
-    pub safety: SafetyStats,
-    /// Velocity setpoints sent.
-    pub setpoints_sent: u64,
-    /// Back-end errors seen.
-    pub link_errors: u64,
-    /// Whether the stop flag ended the flight early.
-    pub stopped: bool,
-}
-
-/// Why a flight through a back end failed.
+/// Why a flight failed.
 #[derive(Debug, thiserror::Error)]
-pub enum PilotError {
+pub enum FlightError {
     /// The options or the plan are wrong.
     #[error(transparent)]
     Plan(#[from] FlyError),
@@ -275,15 +236,15 @@ pub enum PilotError {
     MissingPoses {
         /// The drones not seen.
         missing: Vec<String>,
-        /// How long the pilot waited.
+        /// How long the engine waited.
         waited_s: f64,
     },
-    /// The link failed for longer than the link timeout; the pilot asked every drone to land.
+    /// The link failed for longer than the link timeout; the engine asked every drone to land.
     #[error(
         "link lost for {down_s:.1} s at t = {t_s:.1} s ({last}); landing was requested for every drone"
     )]
     LinkLost {
-        /// When the pilot gave up.
+        /// When the engine gave up.
         t_s: f64,
         /// How long the link had been failing.
         down_s: f64,
@@ -308,7 +269,7 @@ pub enum PilotError {
 pub trait Guidance {
     /// The controller parameters (safety distance, limits, arena).
     fn params(&self) -> &ControlParams;
-    /// The same, to change (the pilot lowers the arena's floor for landing).
+    /// The same, to change (the engine lowers the arena's floor for landing).
     fn params_mut(&mut self) -> &mut ControlParams;
     /// The current goals, one per flying drone.
     fn goals(&self) -> &[Point];
@@ -348,38 +309,38 @@ impl Guidance for Controller {
     }
 }
 
-/// Flies the back end's drones through `shapes` with the flocking controller; see the
-/// [module docs](self).
-pub fn fly_with(
+/// Flies the back end's drones through `shapes` with the flocking controller, publishing
+/// every event to `observers`; see the [module docs](self).
+pub fn fly(
     backend: &mut dyn Backend,
     shapes: &[ShapeSpec<'_>],
-    options: &PilotOptions,
+    options: &EngineOptions,
     stop: &dyn StopSource,
-    events: &mut dyn FnMut(&PilotEvent),
-) -> Result<PilotReport, PilotError> {
+    observers: &mut [&mut dyn Observer],
+) -> Result<FlightReport, FlightError> {
     let mut make =
         |control: ControlParams| -> Box<dyn Guidance> { Box::new(Controller::new(control)) };
-    fly_with_guidance(backend, shapes, options, &mut make, stop, events)
+    fly_with_guidance(backend, shapes, options, &mut make, stop, observers)
 }
 
-/// [`fly_with`] with another [`Guidance`], built by `make` from the controller parameters the
+/// [`fly`] with another [`Guidance`], built by `make` from the controller parameters the
 /// flight needs (with its arena filled in).
 pub fn fly_with_guidance(
     backend: &mut dyn Backend,
     shapes: &[ShapeSpec<'_>],
-    options: &PilotOptions,
+    options: &EngineOptions,
     make: &mut dyn FnMut(ControlParams) -> Box<dyn Guidance>,
     stop: &dyn StopSource,
-    events: &mut dyn FnMut(&PilotEvent),
-) -> Result<PilotReport, PilotError> {
+    observers: &mut [&mut dyn Observer],
+) -> Result<FlightReport, FlightError> {
     check_options(&options.fly)?;
-    check_pilot_options(options)?;
+    check_engine_options(options)?;
     let n = backend.drones().len();
     if n == 0 {
-        return Err(PilotError::NoDrones(backend.name().to_string()));
+        return Err(FlightError::NoDrones(backend.name().to_string()));
     }
-    let mut pilot = Pilot::new(backend, options, events);
-    let start = pilot.wait_for_poses()?;
+    let mut engine = Engine::new(backend, shapes, options, observers);
+    let start = engine.wait_for_poses()?;
     // Plan every shape before anything flies, so a bad one fails on the ground.
     let targets = shapes
         .iter()
@@ -387,21 +348,18 @@ pub fn fly_with_guidance(
         .collect::<Result<Vec<_>, _>>()?;
     let altitude = options.fly.takeoff_altitude_m;
     let (control, limits) = arena_and_limits(&options.fly.control, &start, shapes, altitude);
-    pilot.supervisor = Some(Supervisor::new(limits));
-    pilot.guidance = Some(make(control));
-    let result = pilot.flight(shapes, &targets, &start, stop);
-    let report = pilot.report();
-    match result {
-        Ok(()) => Ok(report),
-        Err(e) => Err(e),
-    }
+    engine.supervisor = Some(Supervisor::new(limits));
+    engine.guidance = Some(make(control));
+    let result = engine.flight(&targets, &start, stop);
+    let report = engine.finish();
+    result.map(|()| report)
 }
 
-fn check_pilot_options(o: &PilotOptions) -> Result<(), FlyError> {
+fn check_engine_options(o: &EngineOptions) -> Result<(), FlyError> {
     let bad = |name, expected| Err(FlyError::BadOption { name, expected });
     let in_range = |x: f64, lo: f64, hi: f64| x.is_finite() && x >= lo && x <= hi;
-    if !in_range(o.rate_hz, 1.0, 500.0) {
-        return bad("rate_hz", "between 1 and 500 Hz");
+    if !in_range(o.rate_hz, 1.0, 1000.0) {
+        return bad("rate_hz", "between 1 and 1000 Hz");
     }
     if !in_range(o.pose_timeout_s, 0.05, 60.0) {
         return bad("pose_timeout_s", "between 0.05 and 60 seconds");
@@ -420,23 +378,39 @@ fn check_pilot_options(o: &PilotOptions) -> Result<(), FlyError> {
 
 /// What a phase's goals are, so they can be rebuilt when a drone drops out.
 #[derive(Clone, Copy)]
-enum Goals<'s> {
+enum Goals {
     /// Each drone keeps its own goal (take-off, return, landing): drop the lost one's.
     PerDrone,
-    /// Goals spread on a shape: re-distribute for the drones left.
-    Shape(&'s ShapeSpec<'s>),
+    /// Goals spread on shape `k`: re-distribute for the drones left.
+    Shape(usize),
 }
 
-struct Pilot<'b, 'e> {
+/// The report and the subscribers: every event goes to both, the report first.
+struct Bus<'o, 'a> {
+    report: ReportBuilder,
+    observers: &'o mut [&'a mut dyn Observer],
+}
+
+impl Bus<'_, '_> {
+    fn publish(&mut self, event: &FlightEvent<'_>) {
+        self.report.on_event(event);
+        for o in self.observers.iter_mut() {
+            o.on_event(event);
+        }
+    }
+}
+
+struct Engine<'b, 's, 'o, 'a> {
     backend: &'b mut dyn Backend,
-    options: PilotOptions,
-    events: &'e mut dyn FnMut(&PilotEvent),
+    shapes: &'s [ShapeSpec<'s>],
+    options: EngineOptions,
+    bus: Bus<'o, 'a>,
     guidance: Option<Box<dyn Guidance>>,
     supervisor: Option<Supervisor>,
     names: Vec<String>,
-    /// Indices of the drones still flying (or on the ground, waiting to), in order.
+    /// Indices of the drones still flying (or on the ground, waiting to), ascending.
     active: Vec<usize>,
-    /// Latest position and estimated velocity per drone (full index).
+    /// Latest position and velocity per drone (full index).
     position: Vec<Point>,
     velocity: Vec<Point>,
     stamp_s: Vec<f64>,
@@ -446,36 +420,44 @@ struct Pilot<'b, 'e> {
     /// Drones that stream setpoints (full index); the others are sent `Idle`.
     streaming: Vec<bool>,
     lost: Vec<LostDrone>,
-    shapes: Vec<LiveShapeReport>,
-    close_pairs: HashSet<(usize, usize)>,
     setpoints_sent: u64,
     link_errors: u64,
     ticks: u64,
     t0_s: f64,
     next_tick_s: f64,
     stopped: bool,
+    phase: Phase,
+    shape: Option<usize>,
+    wall: std::time::Instant,
+    // Scratch buffers, reused every tick.
+    compact_pos: Vec<Point>,
+    compact_vel: Vec<Point>,
     compact_cmd: Vec<Point>,
+    full_cmd: Vec<Point>,
+    setpoints: Vec<Setpoint>,
 }
 
-/// Per-phase observed figures.
-struct Watch {
-    min_distance_m: f64,
-    safety_violations: u64,
-}
-
-impl<'b, 'e> Pilot<'b, 'e> {
+impl<'b, 's, 'o, 'a> Engine<'b, 's, 'o, 'a> {
     fn new(
         backend: &'b mut dyn Backend,
-        options: &PilotOptions,
-        events: &'e mut dyn FnMut(&PilotEvent),
+        shapes: &'s [ShapeSpec<'s>],
+        options: &EngineOptions,
+        observers: &'o mut [&'a mut dyn Observer],
     ) -> Self {
         let names = backend.drones().to_vec();
         let n = names.len();
         let t0 = backend.now_s();
-        Pilot {
+        Engine {
             backend,
+            shapes,
             options: options.clone(),
-            events,
+            bus: Bus {
+                report: ReportBuilder::new(
+                    options.fly.control.safety_distance_m,
+                    options.fly.collision_distance_m,
+                ),
+                observers,
+            },
             guidance: None,
             supervisor: None,
             names,
@@ -487,15 +469,20 @@ impl<'b, 'e> Pilot<'b, 'e> {
             link_down_since: None,
             streaming: vec![false; n],
             lost: Vec::new(),
-            shapes: Vec::new(),
-            close_pairs: HashSet::new(),
             setpoints_sent: 0,
             link_errors: 0,
             ticks: 0,
             t0_s: t0,
             next_tick_s: t0,
             stopped: false,
+            phase: Phase::WaitForPoses,
+            shape: None,
+            wall: std::time::Instant::now(),
+            compact_pos: Vec::new(),
+            compact_vel: Vec::new(),
             compact_cmd: Vec::new(),
+            full_cmd: Vec::new(),
+            setpoints: Vec::new(),
         }
     }
 
@@ -503,16 +490,18 @@ impl<'b, 'e> Pilot<'b, 'e> {
         1.0 / self.options.rate_hz
     }
 
-    fn event(&mut self, e: PilotEvent) {
-        (self.events)(&e);
+    fn shape_name(&self) -> Option<&'s str> {
+        let shapes = self.shapes;
+        self.shape.and_then(|k| shapes.get(k)).map(|s| s.name)
     }
 
-    fn report(&self) -> PilotReport {
-        PilotReport {
+    /// The report so far, also published as the last event.
+    fn finish(&mut self) -> FlightReport {
+        let report = self.bus.report.finish(Closing {
             backend: self.backend.name().to_string(),
             drones: self.names.len(),
             duration_s: self.backend.now_s() - self.t0_s,
-            shapes: self.shapes.clone(),
+            wall_time_s: self.wall.elapsed().as_secs_f64(),
             lost: self.lost.clone(),
             safety: self
                 .supervisor
@@ -522,10 +511,12 @@ impl<'b, 'e> Pilot<'b, 'e> {
             setpoints_sent: self.setpoints_sent,
             link_errors: self.link_errors,
             stopped: self.stopped,
-        }
+        });
+        self.bus.publish(&FlightEvent::End(&report));
+        report
     }
 
-    /// Takes in new poses; updates velocity estimates.
+    /// Takes in new poses; takes the back end's velocities or estimates them.
     fn absorb(&mut self, poses: &[Option<PoseSample>]) {
         for (i, p) in poses.iter().enumerate().take(self.position.len()) {
             let Some(p) = p else { continue };
@@ -544,12 +535,17 @@ impl<'b, 'e> Pilot<'b, 'e> {
             if dt <= 1e-4 {
                 continue;
             }
-            if self.stamp_s[i].is_finite() && dt < 1.0 {
-                // A first-order filter of the finite difference (the back ends give positions).
-                let alpha = 0.5;
-                for a in 0..3 {
-                    let v = (p.position_m[a] - self.position[i][a]) / dt;
-                    self.velocity[i][a] = alpha * v + (1.0 - alpha) * self.velocity[i][a];
+            match p.velocity_mps {
+                Some(v) if v.iter().all(|x| x.is_finite()) => self.velocity[i] = v,
+                _ => {
+                    if self.stamp_s[i].is_finite() && dt < 1.0 {
+                        // A first-order filter of the finite difference of the positions.
+                        let alpha = 0.5;
+                        for a in 0..3 {
+                            let v = (p.position_m[a] - self.position[i][a]) / dt;
+                            self.velocity[i][a] = alpha * v + (1.0 - alpha) * self.velocity[i][a];
+                        }
+                    }
                 }
             }
             self.position[i] = p.position_m;
@@ -557,19 +553,19 @@ impl<'b, 'e> Pilot<'b, 'e> {
         }
     }
 
-    fn wait_for_poses(&mut self) -> Result<Vec<Point>, PilotError> {
+    fn wait_for_poses(&mut self) -> Result<Vec<Point>, FlightError> {
         let t_start = self.backend.now_s();
-        self.event(PilotEvent::Phase {
-            name: "wait for poses".into(),
-            t_s: t_start,
-        });
+        self.set_phase(Phase::WaitForPoses, None);
         loop {
             match self.backend.poses() {
                 Ok(p) => self.absorb(&p),
-                Err(e) => self.event(PilotEvent::LinkError {
-                    t_s: self.backend.now_s(),
-                    message: e.to_string(),
-                }),
+                Err(e) => {
+                    let message = e.to_string();
+                    self.bus.publish(&FlightEvent::LinkError {
+                        t_s: self.backend.now_s(),
+                        message: &message,
+                    })
+                }
             }
             let missing: Vec<String> = (0..self.names.len())
                 .filter(|&i| !self.stamp_s[i].is_finite())
@@ -582,30 +578,33 @@ impl<'b, 'e> Pilot<'b, 'e> {
                 return Ok(self.position.clone());
             }
             if now - t_start >= self.options.wait_for_poses_s {
-                return Err(PilotError::MissingPoses {
+                return Err(FlightError::MissingPoses {
                     missing,
                     waited_s: now - t_start,
                 });
             }
-            let _ = self.backend.send(&vec![Setpoint::Idle; self.names.len()]);
+            let idle = vec![Setpoint::Idle; self.names.len()];
+            let _ = self.backend.send(&idle);
             self.backend.sleep_until(now + self.dt_s());
         }
     }
 
     fn flight(
         &mut self,
-        shapes: &[ShapeSpec<'_>],
         targets: &[Vec<Point>],
         start: &[Point],
         stop: &dyn StopSource,
-    ) -> Result<(), PilotError> {
+    ) -> Result<(), FlightError> {
         let altitude = self.options.fly.takeoff_altitude_m;
         let timeout = self.options.fly.form_timeout_s;
         let above_start: Vec<Point> = start.iter().map(|p| [p[0], p[1], altitude]).collect();
-        // Take off.
-        let mut watch = Watch::new();
+        self.bus.publish(&FlightEvent::TakeOff {
+            t_s: self.backend.now_s(),
+            drones: self.active.len(),
+            height_m: altitude,
+        });
         if self.backend.has_high_level_commander() {
-            self.phase("takeoff");
+            self.set_phase(Phase::TakeOff, None);
             let all: Vec<usize> = self.active.clone();
             let d = self.options.takeoff_duration_s;
             if let Err(e) = self.backend.takeoff(&all, altitude, d) {
@@ -613,7 +612,7 @@ impl<'b, 'e> Pilot<'b, 'e> {
             }
             let until = self.backend.now_s() + d + 0.5;
             while self.backend.now_s() < until {
-                if self.tick(None, &mut watch, stop)? {
+                if self.tick(None, stop)? {
                     return self.stop_flight(stop);
                 }
             }
@@ -626,62 +625,63 @@ impl<'b, 'e> Pilot<'b, 'e> {
         let lifted: Vec<Point> = self.active.iter().map(|&i| above_start[i]).collect();
         self.set_goals(lifted);
         if self
-            .run("takeoff", Goals::PerDrone, timeout, true, &mut watch, stop)?
+            .run(Phase::TakeOff, Goals::PerDrone, timeout, true, stop)?
             .1
         {
             return self.stop_flight(stop);
         }
-        for (k, shape) in shapes.iter().enumerate() {
-            let mut watch = Watch::new();
-            let goals = self.assign_shape(shape, &targets[k])?;
+        for (k, target) in targets.iter().enumerate() {
+            self.shape = Some(k);
+            let goals = self.assign_shape(k, target)?;
             self.set_goals(goals);
-            let name = format!("form {}", shape.name);
             let (formed, stopped) =
-                self.run(&name, Goals::Shape(shape), timeout, true, &mut watch, stop)?;
+                self.run(Phase::Forming, Goals::Shape(k), timeout, true, stop)?;
             if stopped {
                 return self.stop_flight(stop);
             }
-            let hold = format!("hold {}", shape.name);
             let hold_s = self.options.fly.hold_s;
             if self
-                .run(&hold, Goals::Shape(shape), hold_s, false, &mut watch, stop)?
+                .run(Phase::Holding, Goals::Shape(k), hold_s, false, stop)?
                 .1
             {
                 return self.stop_flight(stop);
             }
+            let field = self.shapes[k].field;
             let final_max_abs_sdf_m = self
                 .active
                 .iter()
-                .map(|&i| shape.field.distance(self.position[i]).abs())
+                .map(|&i| field.distance(self.position[i]).abs())
                 .fold(0.0, f64::max);
-            self.shapes.push(LiveShapeReport {
-                shape: shape.name.to_string(),
+            let goals = self.guidance().goals().to_vec();
+            self.bus.publish(&FlightEvent::ShapeDone {
+                t_s: self.backend.now_s(),
+                shape: self.shapes[k].name,
                 time_to_form_s: formed,
-                min_distance_m: watch.min_distance_m,
-                safety_violations: watch.safety_violations,
                 final_max_abs_sdf_m,
-                drones: self.active.len(),
+                drones: &self.active,
+                goals_m: &goals,
             });
         }
+        self.shape = None;
         // Return above the start positions (any drone to any free slot), then land.
         let slots: Vec<Point> = self.active.iter().map(|&i| above_start[i]).collect();
         let goals = self.assign_to(&slots)?;
         self.set_goals(goals);
-        let mut watch = Watch::new();
         if self
-            .run("return", Goals::PerDrone, timeout, true, &mut watch, stop)?
+            .run(Phase::Returning, Goals::PerDrone, timeout, true, stop)?
             .1
         {
             return self.stop_flight(stop);
         }
-        self.land_all(&mut watch, stop)
+        self.land_all(stop)
     }
 
-    fn phase(&mut self, name: &str) {
-        let t_s = self.backend.now_s();
-        self.event(PilotEvent::Phase {
-            name: name.to_string(),
-            t_s,
+    fn set_phase(&mut self, phase: Phase, shape: Option<&str>) {
+        self.phase = phase;
+        self.bus.publish(&FlightEvent::Phase {
+            t_s: self.backend.now_s(),
+            phase,
+            shape,
         });
     }
 
@@ -691,42 +691,42 @@ impl<'b, 'e> Pilot<'b, 'e> {
             .as_mut()
     }
 
-    fn compact_positions(&self) -> Vec<Point> {
-        self.active.iter().map(|&i| self.position[i]).collect()
+    fn fill_compact(&mut self) {
+        self.compact_pos.clear();
+        self.compact_pos
+            .extend(self.active.iter().map(|&i| self.position[i]));
     }
 
     fn set_goals(&mut self, goals: Vec<Point>) {
-        let pos = self.compact_positions();
+        self.fill_compact();
         let t = self.backend.now_s();
+        let pos = std::mem::take(&mut self.compact_pos);
         self.guidance().retarget(goals, &pos, t);
+        self.compact_pos = pos;
     }
 
-    fn assign_to(&mut self, targets: &[Point]) -> Result<Vec<Point>, PilotError> {
-        let pos = self.compact_positions();
-        let a = assign(&pos, targets, self.options.fly.assign)
-            .map_err(|e: AssignError| PilotError::Plan(e.into()))?;
+    fn assign_to(&mut self, targets: &[Point]) -> Result<Vec<Point>, FlightError> {
+        self.fill_compact();
+        let a = assign(&self.compact_pos, targets, self.options.fly.assign)
+            .map_err(|e| FlightError::Plan(e.into()))?;
         Ok(a.goal_of.iter().map(|&j| targets[j]).collect())
     }
 
-    /// Goals on `shape` for the flying drones: its plan, or a new one if drones were lost
+    /// Goals on shape `k` for the flying drones: its plan, or a new one if drones were lost
     /// since it was made.
-    fn assign_shape(
-        &mut self,
-        shape: &ShapeSpec<'_>,
-        targets: &[Point],
-    ) -> Result<Vec<Point>, PilotError> {
+    fn assign_shape(&mut self, k: usize, targets: &[Point]) -> Result<Vec<Point>, FlightError> {
         if targets.len() == self.active.len() {
             self.assign_to(targets)
         } else {
-            let fresh = plan_shape(shape, self.active.len(), &self.options.fly)?;
+            let fresh = plan_shape(&self.shapes[k], self.active.len(), &self.options.fly)?;
             self.assign_to(&fresh)
         }
     }
 
     /// Re-plans the current phase for the drones left after a loss.
-    fn reassign(&mut self, goals: Goals<'_>, lost: &[usize]) -> Result<(), PilotError> {
+    fn reassign(&mut self, goals: Goals, lost: &[usize]) -> Result<(), FlightError> {
         if self.active.is_empty() {
-            return Err(PilotError::AllLost);
+            return Err(FlightError::AllLost);
         }
         match goals {
             Goals::PerDrone => {
@@ -745,86 +745,71 @@ impl<'b, 'e> Pilot<'b, 'e> {
                     .collect();
                 self.set_goals(kept);
             }
-            Goals::Shape(shape) => {
-                let targets = plan_shape(shape, self.active.len(), &self.options.fly)?;
+            Goals::Shape(k) => {
+                let targets = plan_shape(&self.shapes[k], self.active.len(), &self.options.fly)?;
                 let goals = self.assign_to(&targets)?;
                 self.set_goals(goals);
             }
         }
         let t_s = self.backend.now_s();
         let drones = self.active.len();
-        self.event(PilotEvent::Reassigned { drones, t_s });
+        self.bus.publish(&FlightEvent::Reassigned { drones, t_s });
         Ok(())
     }
 
     /// Runs ticks until formed (if asked) or `duration_s`; returns (time to form, stopped).
     fn run(
         &mut self,
-        phase: &str,
-        goals: Goals<'_>,
+        phase: Phase,
+        goals: Goals,
         duration_s: f64,
         until_formed: bool,
-        watch: &mut Watch,
         stop: &dyn StopSource,
-    ) -> Result<(Option<f64>, bool), PilotError> {
-        self.phase(phase);
+    ) -> Result<(Option<f64>, bool), FlightError> {
+        let shape = self
+            .shape_name()
+            .filter(|_| matches!(goals, Goals::Shape(_)));
+        self.set_phase(phase, shape);
         let start = self.backend.now_s();
         let end = start + duration_s;
         loop {
             let now = self.backend.now_s();
-            let (frac, formed) = self.at_goal();
-            if until_formed && formed {
+            if until_formed && self.at_goal().1 {
+                if let Goals::Shape(_) = goals {
+                    self.set_phase(Phase::Formed, shape);
+                }
                 return Ok((Some(now - start), false));
             }
             if now >= end {
                 return Ok((None, false));
             }
-            if self.tick(Some(goals), watch, stop)? {
+            if self.tick(Some(goals), stop)? {
                 return Ok((None, true));
-            }
-            if self.ticks.is_multiple_of(10) {
-                let t_s = self.backend.now_s();
-                self.event(PilotEvent::Progress {
-                    phase: phase.to_string(),
-                    t_s,
-                    at_goal_fraction: frac,
-                });
             }
         }
     }
 
     fn at_goal(&mut self) -> (f64, bool) {
-        let pos = self.compact_positions();
-        let goals = self.guidance().goals();
-        if goals.len() != pos.len() || pos.is_empty() {
-            return (0.0, false);
-        }
-        let (mut near, mut all_close) = (0usize, true);
-        for (p, g) in pos.iter().zip(goals) {
-            let d2 = dist2(*p, *g);
-            if d2 <= 0.05 * 0.05 {
-                near += 1;
-            }
-            if d2.is_nan() || d2 > 0.15 * 0.15 {
-                all_close = false;
-            }
-        }
-        let frac = near as f64 / pos.len() as f64;
-        (frac, all_close && frac >= 0.95)
+        self.fill_compact();
+        let pos = std::mem::take(&mut self.compact_pos);
+        let r = formation(&pos, self.guidance().goals());
+        self.compact_pos = pos;
+        r
     }
 
-    fn link_error(&mut self, e: BackendError) -> Result<(), PilotError> {
+    fn link_error(&mut self, e: BackendError) -> Result<(), FlightError> {
         self.link_errors += 1;
         let t_s = self.backend.now_s();
-        self.event(PilotEvent::LinkError {
+        let message = e.to_string();
+        self.bus.publish(&FlightEvent::LinkError {
             t_s,
-            message: e.to_string(),
+            message: &message,
         });
         let since = *self.link_down_since.get_or_insert(t_s);
         if t_s - since > self.options.link_timeout_s {
             let all = self.active.clone();
             let _ = self.backend.land(&all, self.options.land_duration_s);
-            return Err(PilotError::LinkLost {
+            return Err(FlightError::LinkLost {
                 t_s,
                 down_s: t_s - since,
                 last: e,
@@ -833,21 +818,16 @@ impl<'b, 'e> Pilot<'b, 'e> {
         Ok(())
     }
 
-    /// One control tick: poses, watchdog, guidance, supervisor, send, wait. Returns whether
-    /// the stop flag was seen.
-    fn tick(
-        &mut self,
-        goals: Option<Goals<'_>>,
-        watch: &mut Watch,
-        stop: &dyn StopSource,
-    ) -> Result<bool, PilotError> {
+    /// One control tick: poses, watchdog, guidance, supervisor, send, publish, wait. Returns
+    /// whether the stop button was seen.
+    fn tick(&mut self, goals: Option<Goals>, stop: &dyn StopSource) -> Result<bool, FlightError> {
         match stop.requested() {
             StopRequest::None => {}
             StopRequest::Land => return Ok(true),
             StopRequest::Emergency => {
                 let t_s = self.backend.now_s();
                 let result = self.backend.emergency_stop();
-                return Err(PilotError::EmergencyStop {
+                return Err(FlightError::EmergencyStop {
                     t_s,
                     error: result.err(),
                 });
@@ -885,13 +865,22 @@ impl<'b, 'e> Pilot<'b, 'e> {
             }
         }
         if self.active.is_empty() {
-            return Err(PilotError::AllLost);
+            return Err(FlightError::AllLost);
         }
-        // Guidance and supervisor.
-        let setpoints = self.setpoints(t);
-        match self.backend.send(&setpoints) {
+        let before = self.supervisor.as_ref().map(|s| s.stats);
+        self.compute_setpoints(t);
+        if let (Some(before), Some(after)) = (before, self.supervisor.as_ref().map(|s| s.stats))
+            && before != after
+        {
+            self.bus.publish(&FlightEvent::Clamped {
+                t_s: t,
+                changes: stats_since(&before, &after),
+            });
+        }
+        match self.send() {
             Ok(()) => {
-                self.setpoints_sent += setpoints
+                self.setpoints_sent += self
+                    .setpoints
                     .iter()
                     .filter(|s| matches!(s, Setpoint::Velocity(_)))
                     .count() as u64;
@@ -907,9 +896,10 @@ impl<'b, 'e> Pilot<'b, 'e> {
                 if let Some(slot) = self.drone_errors_since.get_mut(index) {
                     slot.get_or_insert(t);
                 }
-                self.event(PilotEvent::LinkError {
+                let message = format!("drone `{name}`: {reason}");
+                self.bus.publish(&FlightEvent::LinkError {
                     t_s: t,
-                    message: format!("drone `{name}`: {reason}"),
+                    message: &message,
                 });
             }
             Err(e) => {
@@ -920,7 +910,7 @@ impl<'b, 'e> Pilot<'b, 'e> {
         if link_ok {
             self.link_down_since = None;
         }
-        self.observe(watch);
+        self.publish_tick(t, goals.is_some());
         self.ticks += 1;
         self.next_tick_s = (self.next_tick_s + self.dt_s()).max(t);
         let next = self.next_tick_s;
@@ -928,13 +918,45 @@ impl<'b, 'e> Pilot<'b, 'e> {
         Ok(false)
     }
 
+    /// Sends this tick's setpoints; the one place that holds them to one per drone.
+    fn send(&mut self) -> Result<(), BackendError> {
+        if self.setpoints.len() != self.names.len() {
+            return Err(BackendError::Link(format!(
+                "{} setpoints for {} drones",
+                self.setpoints.len(),
+                self.names.len()
+            )));
+        }
+        self.backend.send(&self.setpoints)
+    }
+
+    fn publish_tick(&mut self, t_s: f64, guided: bool) {
+        let at_goal_fraction = if guided { self.at_goal().0 } else { 0.0 };
+        let shape = self.shape_name();
+        let goals: &[Point] = match (&self.guidance, guided) {
+            (Some(g), true) => g.goals(),
+            _ => &[],
+        };
+        self.bus.publish(&FlightEvent::Tick(Tick {
+            t_s,
+            phase: self.phase,
+            shape,
+            drones: &self.active,
+            positions_m: &self.position,
+            velocities_mps: &self.velocity,
+            goals_m: goals,
+            at_goal_fraction,
+        }));
+    }
+
     fn drop_drones(&mut self, lost: &[(usize, LossReason)], t_s: f64) {
         let ids: Vec<usize> = lost.iter().map(|(i, _)| *i).collect();
         if let Err(e) = self.backend.land(&ids, self.options.land_duration_s) {
             self.link_errors += 1;
-            self.event(PilotEvent::LinkError {
+            let message = e.to_string();
+            self.bus.publish(&FlightEvent::LinkError {
                 t_s,
-                message: e.to_string(),
+                message: &message,
             });
         }
         for (i, reason) in lost {
@@ -949,84 +971,64 @@ impl<'b, 'e> Pilot<'b, 'e> {
                 t_s,
                 reason: reason.clone(),
             };
-            self.lost.push(l.clone());
-            self.event(PilotEvent::DroneLost(l));
+            self.bus.publish(&FlightEvent::DroneLost(&l));
+            self.lost.push(l);
         }
     }
 
-    fn setpoints(&mut self, t: f64) -> Vec<Setpoint> {
+    /// Guidance and supervisor: fills `self.setpoints`, one per drone, never non-finite.
+    fn compute_setpoints(&mut self, t: f64) {
         let n = self.names.len();
-        let pos = self.compact_positions();
-        let vel: Vec<Point> = self.active.iter().map(|&i| self.velocity[i]).collect();
+        self.fill_compact();
+        self.compact_vel.clear();
+        self.compact_vel
+            .extend(self.active.iter().map(|&i| self.velocity[i]));
         let mut out = std::mem::take(&mut self.compact_cmd);
-        let streaming_any = self.active.iter().any(|&i| self.streaming[i]);
-        if streaming_any {
+        let (pos, vel) = (
+            std::mem::take(&mut self.compact_pos),
+            std::mem::take(&mut self.compact_vel),
+        );
+        if self.active.iter().any(|&i| self.streaming[i]) {
             self.guidance().command(t, &pos, &vel, &mut out);
         } else {
             out.clear();
         }
-        let mut full = vec![[0.0; 3]; n];
+        (self.compact_pos, self.compact_vel) = (pos, vel);
+        self.full_cmd.clear();
+        self.full_cmd.resize(n, [0.0; 3]);
         for (k, &i) in self.active.iter().enumerate() {
-            full[i] = out.get(k).copied().unwrap_or([0.0; 3]);
+            self.full_cmd[i] = out.get(k).copied().unwrap_or([0.0; 3]);
         }
         self.compact_cmd = out;
         let dt = self.dt_s();
         if let Some(s) = self.supervisor.as_mut() {
-            s.filter(t, &self.position, &mut full, dt);
+            s.filter(t, &self.position, &mut self.full_cmd, dt);
         }
-        (0..n)
-            .map(|i| {
-                if self.streaming[i] {
-                    let v = full[i];
-                    // The supervisor already guarantees this; a setpoint is never non-finite.
-                    Setpoint::Velocity(if v.iter().all(|x| x.is_finite()) {
-                        v
-                    } else {
-                        [0.0; 3]
-                    })
+        self.setpoints.clear();
+        self.setpoints.extend((0..n).map(|i| {
+            if self.streaming[i] {
+                let v = self.full_cmd[i];
+                // The supervisor already guarantees this; a setpoint is never non-finite.
+                Setpoint::Velocity(if v.iter().all(|x| x.is_finite()) {
+                    v
                 } else {
-                    Setpoint::Idle
-                }
-            })
-            .collect()
-    }
-
-    fn observe(&mut self, watch: &mut Watch) {
-        let pos = self.compact_positions();
-        if pos.len() < 2 {
-            return;
-        }
-        let safety = self.guidance().params().safety_distance_m;
-        let reach = safety.max(0.5);
-        let grid = Grid::new(&pos, reach);
-        let mut close = HashSet::new();
-        let mut min_d2 = f64::INFINITY;
-        for (k, p) in pos.iter().enumerate() {
-            grid.for_each_within(&pos, *p, reach, |j, d2| {
-                if j > k {
-                    min_d2 = min_d2.min(d2);
-                    if d2 < safety * safety {
-                        close.insert((self.active[k], self.active[j]));
-                    }
-                }
-            });
-        }
-        if min_d2.is_infinite() {
-            min_d2 = crate::grid::min_pair_distance(&pos, reach).0.powi(2);
-        }
-        watch.min_distance_m = watch.min_distance_m.min(min_d2.sqrt());
-        watch.safety_violations += close.difference(&self.close_pairs).count() as u64;
-        self.close_pairs = close;
+                    [0.0; 3]
+                })
+            } else {
+                Setpoint::Idle
+            }
+        }));
     }
 
     /// Lands every flying drone: with the high-level commander where the back end has one,
     /// else by descending with velocity setpoints; then stops streaming.
-    fn land_all(&mut self, watch: &mut Watch, stop: &dyn StopSource) -> Result<(), PilotError> {
+    fn land_all(&mut self, stop: &dyn StopSource) -> Result<(), FlightError> {
         // A landing request is being carried out; only an emergency stop interrupts it.
         let emergency_only = EmergencyOnly(stop);
         let never = &emergency_only;
+        self.shape = None;
         if self.backend.has_high_level_commander() {
-            self.phase("land");
+            self.set_phase(Phase::Landing, None);
             let all = self.active.clone();
             let d = self.options.land_duration_s;
             self.streaming.iter_mut().for_each(|s| *s = false);
@@ -1035,7 +1037,7 @@ impl<'b, 'e> Pilot<'b, 'e> {
             }
             let until = self.backend.now_s() + d + 0.5;
             while self.backend.now_s() < until {
-                self.tick(None, watch, never)?;
+                self.tick(None, never)?;
             }
         } else {
             let down: Vec<Point> = self
@@ -1050,41 +1052,39 @@ impl<'b, 'e> Pilot<'b, 'e> {
                 a.min[2] = a.min[2].min(-(reach + 0.5));
             }
             self.set_goals(down);
-            let timeout = self.options.fly.form_timeout_s;
-            self.run_landing(timeout, watch, never)?;
+            self.set_phase(Phase::Landing, None);
+            let end = self.backend.now_s() + self.options.fly.form_timeout_s;
+            while self.backend.now_s() < end {
+                let landed = self.active.iter().all(|&i| self.position[i][2] < AT_GOAL_M);
+                if landed {
+                    break;
+                }
+                self.tick(Some(Goals::PerDrone), never)?;
+            }
             self.streaming.iter_mut().for_each(|s| *s = false);
-            let n = self.names.len();
-            if let Err(e) = self.backend.send(&vec![Setpoint::Idle; n]) {
+            let idle = vec![Setpoint::Idle; self.names.len()];
+            if let Err(e) = self.backend.send(&idle) {
                 self.link_error(e)?;
             }
         }
         Ok(())
     }
 
-    fn run_landing(
-        &mut self,
-        timeout_s: f64,
-        watch: &mut Watch,
-        stop: &dyn StopSource,
-    ) -> Result<(), PilotError> {
-        self.phase("land");
-        let end = self.backend.now_s() + timeout_s;
-        while self.backend.now_s() < end {
-            let landed = self.active.iter().all(|&i| self.position[i][2] < 0.05);
-            if landed {
-                break;
-            }
-            self.tick(Some(Goals::PerDrone), watch, stop)?;
-        }
-        Ok(())
-    }
-
-    fn stop_flight(&mut self, stop: &dyn StopSource) -> Result<(), PilotError> {
+    fn stop_flight(&mut self, stop: &dyn StopSource) -> Result<(), FlightError> {
         self.stopped = true;
         let t_s = self.backend.now_s();
-        self.event(PilotEvent::Stopping { t_s });
-        let mut watch = Watch::new();
-        self.land_all(&mut watch, stop)
+        self.bus.publish(&FlightEvent::Stopping { t_s });
+        self.land_all(stop)
+    }
+}
+
+/// What the supervisor changed between two readings of its counters.
+fn stats_since(before: &SafetyStats, after: &SafetyStats) -> SafetyStats {
+    SafetyStats {
+        non_finite: after.non_finite - before.non_finite,
+        speed_clamped: after.speed_clamped - before.speed_clamped,
+        accel_clamped: after.accel_clamped - before.accel_clamped,
+        fence_clamped: after.fence_clamped - before.fence_clamped,
     }
 }
 
@@ -1096,15 +1096,6 @@ impl StopSource for EmergencyOnly<'_> {
         match self.0.requested() {
             StopRequest::Emergency => StopRequest::Emergency,
             _ => StopRequest::None,
-        }
-    }
-}
-
-impl Watch {
-    fn new() -> Self {
-        Watch {
-            min_distance_m: f64::INFINITY,
-            safety_violations: 0,
         }
     }
 }

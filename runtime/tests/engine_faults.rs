@@ -1,42 +1,33 @@
-//! The pilot over the simulator back end, with every fault injected: stale poses, a drone
+//! The flight engine over the simulator back end, with every fault injected: stale poses, a drone
 //! that never reports, NaN from the guidance, a flaky link, a dead link, Ctrl-C, and a back
 //! end without a high-level commander.
 
 use flock_runtime::Point;
-use flock_runtime::backend::pilot::{
-    Guidance, LossReason, PilotError, PilotEvent, PilotOptions, PilotReport, fly_with,
-    fly_with_guidance,
-};
 use flock_runtime::backend::sim::{Faults, SimBackend};
 use flock_runtime::backend::{Backend, BackendError, PoseSample, Setpoint};
 use flock_runtime::control::{ControlParams, Controller};
-use flock_runtime::field::{Aabb, Sphere};
-use flock_runtime::mission::{ShapeSpec, takeoff_grid};
+use flock_runtime::engine::events::Event;
+use flock_runtime::engine::{
+    self, EngineOptions, FlightError, FlightEvent, FlightReport, Guidance, LossReason, Phase,
+    fly_with_guidance,
+};
+use flock_runtime::field::Sphere;
+use flock_runtime::mission::takeoff_grid;
 use flock_runtime::sim::SimParams;
 use std::sync::atomic::{AtomicBool, Ordering};
+
+mod common;
 
 const N: usize = 8;
 
 fn ball() -> Sphere {
-    Sphere {
-        center: [0.0, 0.0, 2.0],
-        radius_m: 0.9,
-    }
+    common::ball(2.0, 0.9)
 }
 
-fn shape(ball: &Sphere) -> ShapeSpec<'_> {
-    ShapeSpec {
-        name: "ball",
-        field: ball,
-        bounds: Aabb::new([-0.9, -0.9, 1.1], [0.9, 0.9, 2.9]),
-    }
-}
+use common::ball_shape as shape;
 
-fn options() -> PilotOptions {
-    let mut o = PilotOptions::default();
-    o.fly.hold_s = 2.0;
-    o.fly.form_timeout_s = 60.0;
-    o
+fn options() -> EngineOptions {
+    common::quick_options(2.0, 60.0)
 }
 
 fn swarm(faults: Faults) -> SimBackend {
@@ -47,7 +38,7 @@ fn swarm(faults: Faults) -> SimBackend {
 
 /// Every setpoint the back end got was finite and within the speed limit, and no drone cut
 /// its motors for want of setpoints.
-fn assert_safe(b: &SimBackend, report: &PilotReport) {
+fn assert_safe(b: &SimBackend, report: &FlightReport) {
     let vmax = ControlParams::default().max_speed_mps;
     assert!(!b.setpoint_log().is_empty());
     for (t, i, s) in b.setpoint_log() {
@@ -71,19 +62,22 @@ fn landed(b: &SimBackend) -> bool {
 fn fly(
     b: &mut dyn Backend,
     stop: &AtomicBool,
-    events: &mut Vec<PilotEvent>,
-) -> Result<PilotReport, PilotError> {
+    events: &mut Vec<Event>,
+) -> Result<FlightReport, FlightError> {
     let ball = ball();
-    fly_with(b, &[shape(&ball)], &options(), stop, &mut |e| {
-        events.push(e.clone())
-    })
+    let mut keep = |e: &FlightEvent<'_>| {
+        if !matches!(e, FlightEvent::Tick(_)) {
+            events.push(Event::from(e))
+        }
+    };
+    engine::fly(b, &[shape(&ball)], &options(), stop, &mut [&mut keep])
 }
 
-fn phases(events: &[PilotEvent]) -> Vec<&str> {
+fn phases(events: &[Event]) -> Vec<String> {
     events
         .iter()
         .filter_map(|e| match e {
-            PilotEvent::Phase { name, .. } => Some(name.as_str()),
+            Event::Phase { phase, shape, .. } => Some(phase.label(shape.as_deref())),
             _ => None,
         })
         .collect()
@@ -109,6 +103,7 @@ fn a_clean_flight_forms_the_shape_and_lands() {
             "takeoff",
             "takeoff",
             "form ball",
+            "formed ball",
             "hold ball",
             "return",
             "land"
@@ -131,7 +126,7 @@ fn a_drone_whose_pose_goes_stale_is_landed_and_the_rest_reform() {
     assert!(
         events
             .iter()
-            .any(|e| matches!(e, PilotEvent::Reassigned { drones, .. } if *drones == N - 1))
+            .any(|e| matches!(e, Event::Reassigned { drones, .. } if *drones == N - 1))
     );
     let s = &r.shapes[0];
     assert_eq!(s.drones, N - 1);
@@ -213,16 +208,16 @@ fn a_drone_that_never_reports_keeps_the_swarm_on_the_ground() {
     let ball = ball();
     let mut o = options();
     o.wait_for_poses_s = 2.0;
-    let err = fly_with(
+    let err = engine::fly(
         &mut b,
         &[shape(&ball)],
         &o,
         &AtomicBool::new(false),
-        &mut |_| {},
+        &mut [],
     )
     .unwrap_err();
     match &err {
-        PilotError::MissingPoses { missing, .. } => assert_eq!(missing, &["sim2"]),
+        FlightError::MissingPoses { missing, .. } => assert_eq!(missing, &["sim2"]),
         e => panic!("{e}"),
     }
     assert!(err.to_string().contains("sim2"), "{err}");
@@ -230,7 +225,7 @@ fn a_drone_that_never_reports_keeps_the_swarm_on_the_ground() {
 }
 
 #[test]
-fn without_a_high_level_commander_the_pilot_climbs_and_lands_by_velocity() {
+fn without_a_high_level_commander_the_engine_climbs_and_lands_by_velocity() {
     let mut b = Wrapped {
         inner: swarm(Faults::default()),
         blind: None,
@@ -246,6 +241,7 @@ fn without_a_high_level_commander_the_pilot_climbs_and_lands_by_velocity() {
             "wait for poses",
             "takeoff",
             "form ball",
+            "formed ball",
             "hold ball",
             "return",
             "land"
@@ -320,7 +316,7 @@ fn nan_from_the_guidance_never_reaches_a_drone() {
         &options(),
         &mut make,
         &AtomicBool::new(false),
-        &mut |_| {},
+        &mut [],
     )
     .unwrap();
     assert!(r.safety.non_finite > 10, "{r:?}");
@@ -338,11 +334,7 @@ fn a_short_link_outage_is_ridden_out() {
     let mut events = Vec::new();
     let r = fly(&mut b, &AtomicBool::new(false), &mut events).unwrap();
     assert!(r.link_errors >= 5, "{r:?}");
-    assert!(
-        events
-            .iter()
-            .any(|e| matches!(e, PilotEvent::LinkError { .. }))
-    );
+    assert!(events.iter().any(|e| matches!(e, Event::LinkError { .. })));
     assert!(r.shapes[0].time_to_form_s.is_some(), "{r:?}");
     assert!(r.lost.is_empty());
     assert!(landed(&b));
@@ -358,10 +350,10 @@ fn a_dead_link_lands_everyone_and_fails() {
     let mut events = Vec::new();
     let err = fly(&mut b, &AtomicBool::new(false), &mut events).unwrap_err();
     match &err {
-        PilotError::LinkLost { down_s, .. } => assert!(*down_s > 1.0 && *down_s < 1.5, "{err}"),
+        FlightError::LinkLost { down_s, .. } => assert!(*down_s > 1.0 && *down_s < 1.5, "{err}"),
         e => panic!("{e}"),
     }
-    // The pilot asked for a landing; the simulated drones' high-level commanders obey it.
+    // The engine asked for a landing; the simulated drones' high-level commanders obey it.
     b.sleep_until(b.now_s() + 5.0);
     assert!(landed(&b), "{:?}", b.sim().positions);
     assert!(!b.motors_cut().iter().any(|c| *c));
@@ -373,18 +365,17 @@ fn the_stop_flag_lands_everyone_where_they_are() {
     let stop = AtomicBool::new(false);
     let ball = ball();
     let mut stopped_at = None;
-    let r = fly_with(
+    let mut press = |e: &FlightEvent<'_>| match e {
+        FlightEvent::Tick(t) if t.phase == Phase::Forming => stop.store(true, Ordering::Relaxed),
+        FlightEvent::Stopping { t_s } => stopped_at = Some(*t_s),
+        _ => {}
+    };
+    let r = engine::fly(
         &mut b,
         &[shape(&ball)],
         &options(),
         &stop,
-        &mut |e| match e {
-            PilotEvent::Progress { phase, .. } if phase == "form ball" => {
-                stop.store(true, Ordering::Relaxed)
-            }
-            PilotEvent::Stopping { t_s } => stopped_at = Some(*t_s),
-            _ => {}
-        },
+        &mut [&mut press],
     )
     .unwrap();
     assert!(r.stopped && r.shapes.is_empty(), "{r:?}");
@@ -397,29 +388,33 @@ fn the_stop_flag_lands_everyone_where_they_are() {
 
 #[test]
 fn a_second_press_is_an_emergency_stop() {
-    use flock_runtime::backend::pilot::StopSignal;
+    use flock_runtime::engine::StopSignal;
     let mut b = swarm(Faults::default());
     let stop = StopSignal::default();
     let ball = ball();
     let mut presses = 0;
-    let err = fly_with(
+    let mut press = |e: &FlightEvent<'_>| match e {
+        FlightEvent::Tick(t) if t.phase == Phase::Forming && presses == 0 => {
+            presses += 1;
+            stop.press();
+        }
+        // Pressed again while landing.
+        FlightEvent::Phase {
+            phase: Phase::Landing,
+            ..
+        } => stop.press(),
+        _ => {}
+    };
+    let err = engine::fly(
         &mut b,
         &[shape(&ball)],
         &options(),
         &stop,
-        &mut |e| match e {
-            PilotEvent::Progress { phase, .. } if phase == "form ball" && presses == 0 => {
-                presses += 1;
-                stop.press();
-            }
-            // Pressed again while landing.
-            PilotEvent::Phase { name, .. } if name == "land" => stop.press(),
-            _ => {}
-        },
+        &mut [&mut press],
     )
     .unwrap_err();
     assert!(
-        matches!(err, PilotError::EmergencyStop { error: None, .. }),
+        matches!(err, FlightError::EmergencyStop { error: None, .. }),
         "{err}"
     );
     assert!(b.emergency_stopped());

@@ -1,0 +1,249 @@
+//! The engine's event stream: a subscriber sees every phase in order, a stalled subscriber
+//! changes nothing about the flight, and a simulator flight and a dry run report the same keys.
+
+use flock_runtime::backend::dry_run::DryRun;
+use flock_runtime::backend::sim::SimBackend;
+use flock_runtime::engine::events::{Event, channel};
+use flock_runtime::engine::{self, EngineOptions, FlightEvent, FlightReport, Phase};
+use flock_runtime::field::Sphere;
+use flock_runtime::mission::{self, FlyOptions, ShapeSpec, takeoff_grid};
+use std::collections::BTreeSet;
+use std::sync::atomic::AtomicBool;
+
+mod common;
+
+const N: usize = 8;
+
+fn options() -> EngineOptions {
+    EngineOptions::for_simulator(FlyOptions {
+        hold_s: 1.0,
+        form_timeout_s: 60.0,
+        ..FlyOptions::default()
+    })
+}
+
+fn swarm() -> SimBackend {
+    SimBackend::new(options().fly.sim, takeoff_grid(N, 0.6))
+}
+
+/// A small ball and a larger one, in turn.
+fn balls() -> (Sphere, Sphere) {
+    (common::ball(2.0, 0.9), common::ball(2.2, 1.1))
+}
+
+fn shapes<'a>(small: &'a Sphere, large: &'a Sphere) -> [ShapeSpec<'a>; 2] {
+    let mut large = common::ball_shape(large);
+    large.name = "large";
+    [common::ball_shape(small), large]
+}
+
+#[test]
+fn a_subscriber_sees_every_phase_in_order() {
+    let (small, large) = balls();
+    let mut seen: Vec<String> = Vec::new();
+    let mut ticks_per_phase = 0usize;
+    let mut last_tick_s = f64::NEG_INFINITY;
+    let mut ended = false;
+    let mut watch = |e: &FlightEvent<'_>| {
+        assert!(!ended, "an event after the end: {e:?}");
+        match e {
+            FlightEvent::TakeOff { drones, .. } => seen.push(format!("take-off of {drones}")),
+            FlightEvent::Phase { phase, shape, .. } => {
+                seen.push(phase.label(*shape));
+                ticks_per_phase = 0;
+            }
+            FlightEvent::Tick(t) => {
+                assert!(t.t_s > last_tick_s, "ticks go forward in time");
+                last_tick_s = t.t_s;
+                assert_eq!(t.positions_m.len(), N);
+                assert_eq!(t.velocities_mps.len(), N);
+                assert!(t.goals_m.is_empty() || t.goals_m.len() == t.drones.len());
+                if ticks_per_phase == 0 {
+                    seen.push(format!("ticks of {}", t.phase.label(t.shape)));
+                }
+                ticks_per_phase += 1;
+            }
+            FlightEvent::ShapeDone { shape, goals_m, .. } => {
+                assert_eq!(goals_m.len(), N);
+                seen.push(format!("done {shape}"));
+            }
+            FlightEvent::End(r) => {
+                assert_eq!(r.shapes.len(), 2);
+                seen.push("end".into());
+                ended = true;
+            }
+            _ => {}
+        }
+    };
+    let mut b = swarm();
+    let report = engine::fly(
+        &mut b,
+        &shapes(&small, &large),
+        &options(),
+        &AtomicBool::new(false),
+        &mut [&mut watch],
+    )
+    .unwrap();
+    assert!(report.succeeded(), "{report:?}");
+    assert_eq!(
+        seen,
+        [
+            "wait for poses",
+            "take-off of 8",
+            "takeoff",
+            "ticks of takeoff",
+            "takeoff",
+            "ticks of takeoff",
+            "form ball",
+            "ticks of form ball",
+            "formed ball",
+            "hold ball",
+            "ticks of hold ball",
+            "done ball",
+            "form large",
+            "ticks of form large",
+            "formed large",
+            "hold large",
+            "ticks of hold large",
+            "done large",
+            "return",
+            "ticks of return",
+            "land",
+            "ticks of land",
+            "end",
+        ]
+    );
+}
+
+/// A reader that takes nothing until the flight is over: the slowest subscriber there is.
+#[test]
+fn a_stalled_subscriber_changes_nothing_and_misses_only_ticks() {
+    let (small, large) = balls();
+    let shapes = shapes(&small, &large);
+    let alone = engine::fly(
+        &mut swarm(),
+        &shapes,
+        &options(),
+        &AtomicBool::new(false),
+        &mut [],
+    )
+    .unwrap();
+
+    const CAPACITY: usize = 16;
+    let (mut publisher, subscription) = channel(CAPACITY);
+    let mut ticks = 0u64;
+    let mut count = |e: &FlightEvent<'_>| {
+        if let FlightEvent::Tick(_) = e {
+            ticks += 1;
+        }
+    };
+    let watched = engine::fly(
+        &mut swarm(),
+        &shapes,
+        &options(),
+        &AtomicBool::new(false),
+        &mut [&mut publisher, &mut count],
+    )
+    .unwrap();
+    drop(publisher);
+
+    // The same flight, to the tick: the back end's clock and every figure agree.
+    let same = |r: &FlightReport| {
+        let mut r = r.clone();
+        r.wall_time_s = 0.0;
+        r.realtime_factor = 0.0;
+        r
+    };
+    assert_eq!(same(&alone), same(&watched));
+
+    let events: Vec<Event> = subscription.iter().collect();
+    let received = events
+        .iter()
+        .filter(|e| matches!(e, Event::Tick(_)))
+        .count();
+    assert_eq!(received, CAPACITY, "only the ticks that fitted the queue");
+    assert_eq!(subscription.dropped_ticks(), ticks - CAPACITY as u64);
+    // Nothing but ticks was dropped: every phase arrived, in order, and the end came last.
+    let phases: Vec<Phase> = events
+        .iter()
+        .filter_map(|e| match e {
+            Event::Phase { phase, .. } => Some(*phase),
+            _ => None,
+        })
+        .collect();
+    assert_eq!(phases.len(), 11, "{phases:?}");
+    assert_eq!(phases.last(), Some(&Phase::Landing));
+    assert!(matches!(events.last(), Some(Event::End(r)) if **r == watched));
+}
+
+/// Every key of a JSON value's objects, as paths (`shapes.0.collisions`).
+fn keys(v: &serde_json::Value, prefix: &str, out: &mut BTreeSet<String>) {
+    match v {
+        serde_json::Value::Object(m) => {
+            for (k, v) in m {
+                let path = format!("{prefix}{k}");
+                out.insert(path.clone());
+                keys(v, &format!("{path}."), out);
+            }
+        }
+        serde_json::Value::Array(a) => {
+            for (i, v) in a.iter().enumerate().take(1) {
+                keys(v, &format!("{prefix}{i}."), out);
+            }
+        }
+        _ => {}
+    }
+}
+
+#[test]
+fn a_simulator_flight_and_a_dry_run_report_the_same_keys() {
+    let ball = common::ball(2.0, 0.9);
+    let shape = common::ball_shape(&ball);
+    let o = options();
+    let sim = mission::fly(&[shape], N, &o.fly, &mut []).unwrap().report;
+
+    let mut out = Vec::new();
+    let mut dry = DryRun::new(
+        swarm(),
+        (1..=N).map(|i| format!("cf{i}")).collect(),
+        Box::new(|name: &str, v: [f64; 3]| format!("{name} <- {v:?}")),
+        &mut out,
+    );
+    let dry = engine::fly(&mut dry, &[shape], &o, &AtomicBool::new(false), &mut []).unwrap();
+    assert_eq!(
+        (sim.backend.as_str(), dry.backend.as_str()),
+        ("sim", "dry-run")
+    );
+
+    let (mut a, mut b) = (BTreeSet::new(), BTreeSet::new());
+    keys(&serde_json::from_str(&sim.to_json()).unwrap(), "", &mut a);
+    keys(&serde_json::from_str(&dry.to_json()).unwrap(), "", &mut b);
+    assert_eq!(a, b);
+    // What `flockc fly --report` has always written is there.
+    for key in [
+        "drones",
+        "sim_time_s",
+        "wall_time_s",
+        "realtime_factor",
+        "shapes",
+        "shapes.0.shape",
+        "shapes.0.time_to_form_s",
+        "shapes.0.min_distance_m",
+        "shapes.0.safety_distance_m",
+        "shapes.0.safety_violations",
+        "shapes.0.collisions",
+        "shapes.0.max_speed_mps",
+        "shapes.0.max_accel_mps2",
+        "shapes.0.final_max_abs_sdf_m",
+        "backend",
+        "duration_s",
+        "lost",
+        "safety",
+        "setpoints_sent",
+        "link_errors",
+        "stopped",
+        "shapes.0.drones",
+    ] {
+        assert!(a.contains(key), "{key} missing from {a:?}");
+    }
+}
