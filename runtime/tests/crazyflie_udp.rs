@@ -506,7 +506,7 @@ fn the_backend_flies_fake_firmware_over_udp() {
     // Bad arguments are refused before anything is sent.
     assert!(backend.takeoff(&[0], f64::NAN, 1.0).is_err());
     assert!(backend.land(&[1], 0.0).is_err());
-    assert!(backend.send(&[Setpoint::Idle]).is_err());
+    // One setpoint per drone is the engine's check, made once for every back end.
 
     // Emergency stop reaches every drone through the supervisor.
     backend.emergency_stop().unwrap();
