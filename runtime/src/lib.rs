@@ -42,6 +42,7 @@ pub mod grid;
 pub mod mesh;
 pub mod mission;
 pub mod picture;
+pub mod plan;
 pub mod quad;
 pub mod render;
 pub mod rng;

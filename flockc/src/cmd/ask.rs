@@ -47,27 +47,20 @@ struct FlyCli {
     args: super::fly::Args,
 }
 
-/// Flies `source` (written to `path`, or a temporary file) with `n` drones, as `flockc fly --fit`
-/// does.
+/// Flies `source` (named after `path` in messages, if given) with `n` drones, as
+/// `flockc fly --fit` does: the program is compiled in memory and the flight planned by the
+/// same library calls; `flags` are more `flockc fly` flags (the REPL's `:backend`).
 pub fn fly_program(
     source: &str,
     path: Option<&str>,
     n: usize,
     gif: Option<&str>,
-    backend: &[String],
+    flags: &[String],
 ) -> anyhow::Result<Status> {
-    let tmp;
-    let path = match path {
-        Some(p) => p.to_string(),
-        None => {
-            tmp = temp_path("flight", "flock");
-            std::fs::write(&tmp, source).with_context(|| format!("writing {}", tmp.display()))?;
-            tmp.display().to_string()
-        }
-    };
+    let name = path.unwrap_or("flight");
     let mut argv = vec![
         "fly".to_string(),
-        path,
+        name.to_string(),
         "-n".into(),
         n.to_string(),
         "--fit".into(),
@@ -76,9 +69,13 @@ pub fn fly_program(
         argv.push("--gif".into());
         argv.push(g.to_string());
     }
-    argv.extend(backend.iter().cloned());
+    argv.extend(flags.iter().cloned());
     let cli = FlyCli::try_parse_from(argv).context("preparing the flight")?;
-    super::fly::run(cli.args)
+    let shape = match super::shape::load_source(name, source, true)? {
+        Ok(s) => s,
+        Err(status) => return Ok(status),
+    };
+    super::fly::fly_shapes(&cli.args, &[shape])
 }
 
 /// Checks extra `flockc fly` flags (the REPL's `:backend`) without flying.

@@ -2,11 +2,12 @@
 
 use anyhow::{Context as _, bail};
 use clap::ValueEnum;
+use flock_runtime::Point;
 use flock_runtime::control::ControllerKind;
 use flock_runtime::distribute::{self, DistributeError, DistributeOptions, Method};
 use flock_runtime::mission::{self, FlyOptions, ShapeSpec};
+use flock_runtime::plan::{self, Placing};
 use flock_runtime::sim::VehicleModel;
-use flock_runtime::{Aabb, Field, Placed, Point};
 
 use super::shape::{self, FieldShape};
 use crate::Status;
@@ -108,90 +109,8 @@ fn parse_point(text: &str, flag: &str) -> anyhow::Result<Point> {
     Ok([v[0], v[1], v[2]])
 }
 
-/// How a shape is placed for flight: offset, lifted above the floor, scaled to fit the swarm.
-struct Placement {
-    scale: f64,
-    pivot: Point,
-    offset_m: Point,
-}
-
-/// Checks a shape against the floor and the swarm before flight, and fixes it with `--fit`.
-fn place(
-    s: &FieldShape,
-    offset: Point,
-    n: usize,
-    spacing_m: f64,
-    fit: bool,
-) -> anyhow::Result<Placement> {
-    let mut p = Placement {
-        scale: 1.0,
-        pivot: [
-            0.5 * (s.bounds.min[0] + s.bounds.max[0]),
-            0.5 * (s.bounds.min[1] + s.bounds.max[1]),
-            s.bounds.min[2],
-        ],
-        offset_m: offset,
-    };
-    // Feasibility: can the surface hold n drones at the safety distance?
-    let placed = Placed {
-        inner: &s.field,
-        scale: 1.0,
-        pivot: p.pivot,
-        offset_m: offset,
-    };
-    let b = moved_bounds(&s.bounds, &placed);
-    let samples = distribute::surface_samples(&placed, &b, 20_000, 7)
-        .map_err(|e| anyhow::anyhow!("{}: {e}", s.name))?;
-    let area = samples.area_m2;
-    if let Err(DistributeError::TooSmall { scale, .. }) =
-        distribute::check_feasible(area, n, spacing_m)
-    {
-        if fit {
-            p.scale = scale * 1.05;
-            eprintln!(
-                "note: `{}` scaled by {:.2} so that {n} drones fit {spacing_m} m apart (--fit)",
-                s.name, p.scale
-            );
-        } else {
-            bail!(
-                "`{}` is too small for {n} drones {spacing_m} m apart (surface {area:.1} m²)\nhint: scale it by {scale:.2} or more (`--fit` does this), or fly fewer drones",
-                s.name
-            );
-        }
-    }
-    let floor_clearance_m = 0.3;
-    let scaled = Placed {
-        inner: &s.field,
-        scale: p.scale,
-        pivot: p.pivot,
-        offset_m: offset,
-    };
-    let b = moved_bounds(&s.bounds, &scaled);
-    if b.min[2] < floor_clearance_m {
-        if fit {
-            p.offset_m[2] += 0.5 - b.min[2];
-            eprintln!(
-                "note: `{}` lifted by {:.2} m to stand 0.5 m above the floor (--fit)",
-                s.name,
-                0.5 - b.min[2]
-            );
-        } else {
-            bail!(
-                "`{}` reaches {:.2} m, below the floor clearance of {floor_clearance_m} m\nhint: lift it with `--offset 0,0,{:.2}` or let `--fit` do it",
-                s.name,
-                b.min[2],
-                0.5 - b.min[2]
-            );
-        }
-    }
-    Ok(p)
-}
-
-fn moved_bounds(b: &Aabb, placed: &Placed<'_>) -> Aabb {
-    Aabb::new(placed.place(b.min), placed.place(b.max))
-}
-
-/// Flies the swarm through the shapes in the simulator.
+/// Flies the swarm through the shapes, in the simulator or through the back end the flags
+/// name.
 pub fn run(args: Args) -> anyhow::Result<Status> {
     let mut loaded = Vec::new();
     for arg in &args.shapes {
@@ -200,6 +119,13 @@ pub fn run(args: Args) -> anyhow::Result<Status> {
             Err(status) => return Ok(status),
         }
     }
+    fly_shapes(&args, &loaded)
+}
+
+/// Flies `loaded` (compiled already; `args.shapes` is not read) with the rest of `args`: the
+/// options come from the flags, the plan from [`flock_runtime::plan`], the flight from the
+/// engine.
+pub fn fly_shapes(args: &Args, loaded: &[FieldShape]) -> anyhow::Result<Status> {
     let offset = args
         .offset
         .as_deref()
@@ -251,38 +177,29 @@ pub fn run(args: Args) -> anyhow::Result<Status> {
         )),
         _ => from_file,
     };
-    let spacing = options.goal_spacing_m();
-    let placements: Vec<Placement> = loaded
-        .iter()
-        .map(|s| place(s, offset, n.max(1), spacing, args.fit))
-        .collect::<anyhow::Result<_>>()?;
-    let placed: Vec<Placed<'_>> = loaded
-        .iter()
-        .zip(&placements)
-        .map(|(s, p)| Placed {
-            inner: &s.field,
-            scale: p.scale,
-            pivot: p.pivot,
-            offset_m: p.offset_m,
-        })
-        .collect();
     let specs: Vec<ShapeSpec<'_>> = loaded
         .iter()
-        .zip(&placed)
-        .map(|(s, f)| ShapeSpec {
+        .map(|s| ShapeSpec {
             name: &s.name,
-            field: f as &dyn Field,
-            bounds: moved_bounds(&s.bounds, f),
+            field: &s.field,
+            bounds: s.bounds,
         })
         .collect();
-
+    let placing = Placing {
+        offset_m: offset,
+        fit: args.fit,
+    };
+    let plan = plan::plan(&specs, n, &options, &placing)?;
+    for f in &plan.fitted {
+        eprintln!("note: {f} (--fit)");
+    }
     let outputs = super::live::Outputs {
         report: args.report.clone(),
         record: args.record.clone(),
         gif: args.gif.clone(),
         png: args.png.clone(),
     };
-    super::live::fly(&args.backend, &specs, n, &options, &outputs)
+    super::live::fly(&args.backend, &plan, &outputs)
 }
 
 /// Arguments of `flockc distribute`.

@@ -15,6 +15,7 @@ use flock_runtime::engine::{
 };
 use flock_runtime::mission::{self, FlyOptions, ShapeSpec};
 use flock_runtime::picture::{self, GifOptions, PictureOptions};
+use flock_runtime::plan::FlightPlan;
 use std::sync::{Arc, Mutex};
 
 /// The stop button of the flight in progress, if any: Ctrl-C presses it (see
@@ -380,13 +381,9 @@ impl Observer for ProgressView {
 
 /// Flies `shapes` through the back end the flags name — the simulator by default, through
 /// the same engine as real drones; Ctrl-C lands everyone, a second Ctrl-C stops the motors.
-pub fn fly(
-    args: &BackendArgs,
-    shapes: &[ShapeSpec<'_>],
-    n: usize,
-    options: &FlyOptions,
-    outputs: &Outputs,
-) -> anyhow::Result<Status> {
+pub fn fly(args: &BackendArgs, plan: &FlightPlan<'_>, outputs: &Outputs) -> anyhow::Result<Status> {
+    let shapes = &plan.specs();
+    let (n, options) = (plan.drones, &plan.options);
     let mut engine_options = if args.is_sim() && !args.dry_run {
         EngineOptions::for_simulator(options.clone())
     } else {

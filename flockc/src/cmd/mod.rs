@@ -130,7 +130,12 @@ pub struct Loaded {
 
 /// Loads and compiles `arg`; on errors prints them (human form) and returns `Err(Status::Errors)`.
 pub fn load_and_compile(arg: &str) -> anyhow::Result<Result<Loaded, Status>> {
-    let Input { name, source } = input::load(arg)?;
+    Ok(compile_input(input::load(arg)?))
+}
+
+/// Compiles a program already read; on errors prints them (human form) and returns
+/// `Err(Status::Errors)`.
+pub fn compile_input(Input { name, source }: Input) -> Result<Loaded, Status> {
     let file = SourceFile::new(name.clone(), source.clone());
     match flock_stdlib::compile(&source, &name) {
         Ok(shape) => {
@@ -141,11 +146,11 @@ pub fn load_and_compile(arg: &str) -> anyhow::Result<Result<Loaded, Status>> {
                 .cloned()
                 .collect();
             report::print_human(&shown, &file);
-            Ok(Ok(Loaded { file, shape }))
+            Ok(Loaded { file, shape })
         }
         Err(diags) => {
             report::print_human(&diags, &file);
-            Ok(Err(Status::Errors))
+            Err(Status::Errors)
         }
     }
 }

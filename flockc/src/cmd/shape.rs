@@ -58,11 +58,41 @@ pub fn load(
         Ok(l) => l,
         Err(s) => return Ok(Err(s)),
     };
-    let name = std::path::Path::new(arg)
+    with_bounds(loaded, stem(arg), bounds, use_jit)
+}
+
+/// A program's name for reports: the file stem, or the library name.
+fn stem(arg: &str) -> String {
+    std::path::Path::new(arg)
         .file_stem()
         .and_then(|s| s.to_str())
         .unwrap_or(arg)
-        .to_string();
+        .to_string()
+}
+
+/// Compiles `source` (named `name` in messages) and finds its bounds, as [`load`] does for a
+/// file: how the REPL and `ask --fly` fly a program they hold in memory.
+pub fn load_source(
+    name: &str,
+    source: &str,
+    use_jit: bool,
+) -> anyhow::Result<Result<FieldShape, Status>> {
+    let input = crate::input::Input {
+        name: name.to_string(),
+        source: source.to_string(),
+    };
+    match super::compile_input(input) {
+        Ok(loaded) => with_bounds(loaded, stem(name), None, use_jit),
+        Err(s) => Ok(Err(s)),
+    }
+}
+
+fn with_bounds(
+    loaded: super::Loaded,
+    name: String,
+    bounds: Option<&str>,
+    use_jit: bool,
+) -> anyhow::Result<Result<FieldShape, Status>> {
     let bounds = match bounds {
         Some(text) => parse_bounds(text)?,
         None => match shape_bounds(&loaded.shape.tape, SEARCH_MIN, SEARCH_MAX) {

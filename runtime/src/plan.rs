@@ -1,0 +1,267 @@
+//! A flight plan: the shapes placed for flight, the drones and the options — everything the
+//! [engine](crate::engine) needs but the back end, built here so that every front end (the
+//! command line, the REPL, `ask --fly`) builds it the same way.
+//!
+//! [`place`] checks a shape against the floor and the swarm: a shape that dips below the floor
+//! clearance is lifted, and one too small for the drones at the goal spacing is scaled up —
+//! with `fit`, else it is an error that says by how much. [`plan`] places every shape.
+//!
+//! ```
+//! use flock_runtime::field::{Aabb, Sphere};
+//! use flock_runtime::mission::{FlyOptions, ShapeSpec};
+//! use flock_runtime::plan::{plan, Placing};
+//!
+//! // A ball resting on the floor, too low and too small for 64 drones.
+//! let ball = Sphere { center: [0.0, 0.0, 0.5], radius_m: 0.5 };
+//! let shape = ShapeSpec { name: "ball", field: &ball, bounds: Aabb::new([-0.5; 3], [0.5, 0.5, 1.5]) };
+//! let options = FlyOptions::default();
+//! assert!(plan(&[shape], 64, &options, &Placing::default()).is_err());
+//! let p = plan(&[shape], 64, &options, &Placing { fit: true, ..Placing::default() }).unwrap();
+//! assert_eq!(p.fitted.len(), 2); // scaled up, then lifted
+//! assert!(p.specs()[0].bounds.min[2] >= 0.3);
+//! ```
+
+use crate::distribute::{self, DistributeError};
+use crate::field::{Aabb, Placed, Point};
+use crate::mission::{FlyOptions, ShapeSpec};
+
+/// A shape must stand at least this high above the floor (its lowest point, metres).
+pub const FLOOR_CLEARANCE_M: f64 = 0.3;
+/// `fit` lifts a shape that is too low to stand this high above the floor.
+pub const LIFTED_TO_M: f64 = 0.5;
+/// `fit` scales a shape that is too small by the factor needed and this margin.
+pub const FIT_MARGIN: f64 = 1.05;
+/// Surface samples used to measure a shape's area.
+const AREA_SAMPLES: usize = 20_000;
+
+/// `bounds` as `placed` moves them.
+pub fn placed_bounds(bounds: &Aabb, placed: &Placed<'_>) -> Aabb {
+    Aabb::new(placed.place(bounds.min), placed.place(bounds.max))
+}
+
+/// What `fit` changed about a shape, for the user to hear about.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Fitted {
+    /// Scaled up so that the drones fit at the goal spacing.
+    Scaled {
+        /// The shape.
+        shape: String,
+        /// The factor.
+        scale: f64,
+        /// The drones.
+        drones: usize,
+        /// The goal spacing.
+        spacing_m: f64,
+    },
+    /// Lifted to stand [`LIFTED_TO_M`] above the floor.
+    Lifted {
+        /// The shape.
+        shape: String,
+        /// By how much.
+        lift_m: f64,
+    },
+}
+
+impl std::fmt::Display for Fitted {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Fitted::Scaled {
+                shape,
+                scale,
+                drones,
+                spacing_m,
+            } => write!(
+                f,
+                "`{shape}` scaled by {scale:.2} so that {drones} drones fit {spacing_m} m apart"
+            ),
+            Fitted::Lifted { shape, lift_m } => write!(
+                f,
+                "`{shape}` lifted by {lift_m:.2} m to stand {LIFTED_TO_M} m above the floor"
+            ),
+        }
+    }
+}
+
+/// Why a shape cannot be flown as placed.
+#[derive(Debug, thiserror::Error)]
+pub enum PlanError {
+    /// The surface cannot hold the drones at the goal spacing.
+    #[error(
+        "`{shape}` is too small for {drones} drones {spacing_m} m apart (surface {area_m2:.1} m²)\nhint: scale it by {scale:.2} or more (`--fit` does this), or fly fewer drones"
+    )]
+    TooSmall {
+        /// The shape.
+        shape: String,
+        /// The drones.
+        drones: usize,
+        /// The goal spacing.
+        spacing_m: f64,
+        /// The surface's area.
+        area_m2: f64,
+        /// The smallest scale that would do.
+        scale: f64,
+    },
+    /// The shape reaches below the floor clearance.
+    #[error(
+        "`{shape}` reaches {min_z_m:.2} m, below the floor clearance of {FLOOR_CLEARANCE_M} m\nhint: lift it with `--offset 0,0,{lift_m:.2}` or let `--fit` do it"
+    )]
+    TooLow {
+        /// The shape.
+        shape: String,
+        /// Its lowest point.
+        min_z_m: f64,
+        /// The lift that would do.
+        lift_m: f64,
+    },
+    /// The surface could not be sampled.
+    #[error("{shape}: {source}")]
+    Surface {
+        /// The shape.
+        shape: String,
+        /// Why.
+        source: DistributeError,
+    },
+}
+
+/// How shapes are placed: moved by `offset_m`; lifted and scaled up as needed if `fit`.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Placing {
+    /// Move every shape by this much.
+    pub offset_m: Point,
+    /// Lift a shape that dips below the floor clearance and scale up one too small.
+    pub fit: bool,
+}
+
+/// Places `shape` for `drones` drones `spacing_m` apart, scaling about the centre of its
+/// bounds' floor; see the [module docs](self). Returns the placed field and what `fit`
+/// changed.
+pub fn place<'f>(
+    shape: &ShapeSpec<'f>,
+    drones: usize,
+    spacing_m: f64,
+    placing: &Placing,
+) -> Result<(Placed<'f>, Vec<Fitted>), PlanError> {
+    let b = &shape.bounds;
+    let mut p = Placed {
+        inner: shape.field,
+        scale: 1.0,
+        pivot: [
+            0.5 * (b.min[0] + b.max[0]),
+            0.5 * (b.min[1] + b.max[1]),
+            b.min[2],
+        ],
+        offset_m: placing.offset_m,
+    };
+    let mut fitted = Vec::new();
+    let name = shape.name.to_string();
+    // Feasibility: can the surface hold the drones at the spacing?
+    let samples = distribute::surface_samples(&p, &placed_bounds(b, &p), AREA_SAMPLES, 7).map_err(
+        |source| PlanError::Surface {
+            shape: name.clone(),
+            source,
+        },
+    )?;
+    let area_m2 = samples.area_m2;
+    if let Err(DistributeError::TooSmall { scale, .. }) =
+        distribute::check_feasible(area_m2, drones, spacing_m)
+    {
+        if !placing.fit {
+            return Err(PlanError::TooSmall {
+                shape: name,
+                drones,
+                spacing_m,
+                area_m2,
+                scale,
+            });
+        }
+        p.scale = scale * FIT_MARGIN;
+        fitted.push(Fitted::Scaled {
+            shape: name.clone(),
+            scale: p.scale,
+            drones,
+            spacing_m,
+        });
+    }
+    let min_z_m = placed_bounds(b, &p).min[2];
+    if min_z_m < FLOOR_CLEARANCE_M {
+        let lift_m = LIFTED_TO_M - min_z_m;
+        if !placing.fit {
+            return Err(PlanError::TooLow {
+                shape: name,
+                min_z_m,
+                lift_m,
+            });
+        }
+        p.offset_m[2] += lift_m;
+        fitted.push(Fitted::Lifted {
+            shape: name,
+            lift_m,
+        });
+    }
+    Ok((p, fitted))
+}
+
+/// A shape placed for flight.
+pub struct PlannedShape<'f> {
+    /// The shape's name.
+    pub name: String,
+    /// Its field, placed.
+    pub field: Placed<'f>,
+    /// Its bounds, placed.
+    pub bounds: Aabb,
+}
+
+/// Everything a flight needs but the back end: the placed shapes, the drones, the options and
+/// what `fit` changed.
+pub struct FlightPlan<'f> {
+    /// The shapes in flight order.
+    pub shapes: Vec<PlannedShape<'f>>,
+    /// How many drones fly (a real back end's own count wins).
+    pub drones: usize,
+    /// The flight's options.
+    pub options: FlyOptions,
+    /// What `fit` changed.
+    pub fitted: Vec<Fitted>,
+}
+
+impl FlightPlan<'_> {
+    /// The shapes as the engine takes them.
+    pub fn specs(&self) -> Vec<ShapeSpec<'_>> {
+        self.shapes
+            .iter()
+            .map(|s| ShapeSpec {
+                name: &s.name,
+                field: &s.field,
+                bounds: s.bounds,
+            })
+            .collect()
+    }
+}
+
+/// Places every shape for `drones` drones at the options' goal spacing; see the
+/// [module docs](self).
+pub fn plan<'f>(
+    shapes: &[ShapeSpec<'f>],
+    drones: usize,
+    options: &FlyOptions,
+    placing: &Placing,
+) -> Result<FlightPlan<'f>, PlanError> {
+    let spacing_m = options.goal_spacing_m();
+    let mut planned = Vec::with_capacity(shapes.len());
+    let mut fitted = Vec::new();
+    for s in shapes {
+        let (p, notes) = place(s, drones.max(1), spacing_m, placing)?;
+        fitted.extend(notes);
+        planned.push(PlannedShape {
+            name: s.name.to_string(),
+            bounds: placed_bounds(&s.bounds, &p),
+            field: p,
+        });
+    }
+    Ok(FlightPlan {
+        shapes: planned,
+        drones,
+        options: options.clone(),
+        fitted,
+    })
+}
