@@ -1,7 +1,7 @@
 //! Does publishing slow the flight engine? Flies 1,000 simulated drones to a sphere and back
 //! through [`engine::fly`] three times: with no subscriber but the report, with the
 //! synchronous subscribers `flockc fly --record` attaches (a recorder and a progress
-//! counter), and with those plus a channel subscriber whose reader takes 1 ms per event (far
+//! counter), and with those plus a channel subscriber whose reader takes 10 ms per event (far
 //! slower than the loop). Prints wall time per tick and what the slow reader missed.
 //!
 //! Run with `cargo run --release -p flock-runtime --example engine_bench [N]`.
@@ -93,14 +93,14 @@ fn main() {
         let mut got = 0u64;
         while subscription.recv().is_some() {
             got += 1;
-            std::thread::sleep(Duration::from_millis(1));
+            std::thread::sleep(Duration::from_millis(10));
         }
-        (got, subscription.dropped_ticks())
+        (got, subscription.dropped())
     });
     let run = flight(&mut [&mut recorder, &mut publisher]);
     drop(publisher);
-    print("... + 1 ms/event reader", run);
+    print("... + 10 ms/event reader", run);
     if let Ok((got, dropped)) = reader.join() {
-        println!("slow reader: {got} events received, {dropped} ticks dropped");
+        println!("slow reader: {got} events received, {dropped} ticks and clamp counts dropped");
     }
 }

@@ -131,10 +131,10 @@ fn a_stalled_subscriber_changes_nothing_and_misses_only_ticks() {
 
     const CAPACITY: usize = 16;
     let (mut publisher, subscription) = channel(CAPACITY);
-    let mut ticks = 0u64;
+    let mut samples = 0u64;
     let mut count = |e: &FlightEvent<'_>| {
-        if let FlightEvent::Tick(_) = e {
-            ticks += 1;
+        if let FlightEvent::Tick(_) | FlightEvent::Clamped { .. } = e {
+            samples += 1;
         }
     };
     let watched = engine::fly(
@@ -159,11 +159,11 @@ fn a_stalled_subscriber_changes_nothing_and_misses_only_ticks() {
     let events: Vec<Event> = subscription.iter().collect();
     let received = events
         .iter()
-        .filter(|e| matches!(e, Event::Tick(_)))
+        .filter(|e| matches!(e, Event::Tick(_) | Event::Clamped { .. }))
         .count();
-    assert_eq!(received, CAPACITY, "only the ticks that fitted the queue");
-    assert_eq!(subscription.dropped_ticks(), ticks - CAPACITY as u64);
-    // Nothing but ticks was dropped: every phase arrived, in order, and the end came last.
+    assert_eq!(received, CAPACITY, "only the samples that fitted the queue");
+    assert_eq!(subscription.dropped(), samples - CAPACITY as u64);
+    // Nothing but ticks and clamp counts was dropped: every phase arrived, in order, and the end came last.
     let phases: Vec<Phase> = events
         .iter()
         .filter_map(|e| match e {

@@ -6,14 +6,12 @@ use std::io::Write as _;
 use anyhow::{Context as _, bail};
 use clap::ValueEnum;
 use flock_runtime::Point;
-use flock_runtime::backend::Backend;
-use flock_runtime::backend::dry_run::{Describe, DryRun};
-use flock_runtime::backend::sim::SimBackend;
+use flock_runtime::backend::open::{BackendConfig, BackendPlan};
 use flock_runtime::engine::events::{Recorder, Recording};
 use flock_runtime::engine::{
     self, EngineOptions, FlightEvent, FlightReport, Observer, StopRequest, StopSignal, StopSource,
 };
-use flock_runtime::mission::{self, FlyOptions, ShapeSpec};
+use flock_runtime::mission::ShapeSpec;
 use flock_runtime::picture::{self, GifOptions, PictureOptions};
 use flock_runtime::plan::FlightPlan;
 use std::sync::{Arc, Mutex};
@@ -131,82 +129,31 @@ impl BackendArgs {
     }
 }
 
-/// A back end opened from the flags: real, or a dry run on the simulator.
-fn open<'a>(
-    args: &BackendArgs,
-    n: usize,
-    options: &FlyOptions,
-    out: &'a mut dyn std::io::Write,
-) -> anyhow::Result<Box<dyn Backend + 'a>> {
-    if args.is_sim() && !args.dry_run {
-        // The simulator flies like any vehicle without an on-board commander: the engine
-        // climbs and lands it with supervised velocity setpoints.
-        let start = mission::start_positions(n, options)?;
-        return Ok(Box::new(
-            SimBackend::new(options.sim.clone(), start).with_high_level_commander(false),
-        ));
-    }
-    if args.dry_run {
-        let names = names(args, n)?;
-        let start = match &options.start_positions_m {
-            Some(p) if p.len() == names.len() => p.clone(),
-            _ => mission::takeoff_grid(
-                names.len(),
-                options
-                    .takeoff_spacing_m
-                    .unwrap_or(2.0 * options.control.safety_distance_m),
-            ),
-        };
-        let sim = SimBackend::new(options.sim.clone(), start);
-        let describe = describe(args)?;
-        // Crazyflies have an on-board high-level commander; Unity's drones do not.
-        let high_level = args.backend != BackendKind::Unity && !args.no_high_level;
-        return Ok(Box::new(
-            DryRun::new(sim, names, describe, out).with_high_level_commander(high_level),
-        ));
-    }
-    match args.backend {
-        BackendKind::Sim => bail!("the simulator is opened without a configuration"),
-        BackendKind::Crazyswarm2 => open_crazyswarm2(args),
-        BackendKind::Crazyflie => open_crazyflie(args),
-        BackendKind::Unity => open_unity(args, n),
-    }
-}
-
-/// The drones' names as the real back end would have them.
-fn names(args: &BackendArgs, n: usize) -> anyhow::Result<Vec<String>> {
-    match args.backend {
-        BackendKind::Crazyswarm2 => crazyswarm2_names(args),
+/// The back end the flags name, as the runtime opens it. Only checks and converts the flags;
+/// the runtime reads the configuration files and connects.
+fn backend_plan(args: &BackendArgs, n: usize) -> anyhow::Result<BackendPlan> {
+    let config = match args.backend {
+        BackendKind::Sim => BackendConfig::Sim,
+        BackendKind::Crazyswarm2 => crazyswarm2_config(args)?,
         BackendKind::Crazyflie => {
             if args.uris.is_empty() {
                 bail!(
                     "no Crazyflie to fly\nhint: give one `--uri radio://0/80/2M/E7E7E7E7E7` per drone"
                 );
             }
-            Ok(args.uris.clone())
+            crazyflie_config(args)?
         }
-        BackendKind::Unity | BackendKind::Sim => {
+        BackendKind::Unity => {
             if n == 0 {
                 bail!("how many drones does the Unity scene have?\nhint: pass `-n N`");
             }
-            Ok((1..=n).map(|i| format!("cf{i}")).collect())
+            unity_config(args, n)?
         }
-    }
-}
-
-#[cfg(feature = "crazyswarm2")]
-fn crazyswarm2_names(args: &BackendArgs) -> anyhow::Result<Vec<String>> {
-    let path = args.config.as_deref().context(
-        "Crazyswarm2 needs its crazyflies.yaml\nhint: pass `--config path/to/crazyflies.yaml`",
-    )?;
-    Ok(flock_runtime::backend::crazyswarm2::read_crazyflies_yaml(
-        std::path::Path::new(path),
-    )?)
-}
-
-#[cfg(not(feature = "crazyswarm2"))]
-fn crazyswarm2_names(_: &BackendArgs) -> anyhow::Result<Vec<String>> {
-    not_built("crazyswarm2")
+    };
+    Ok(BackendPlan {
+        config,
+        dry_run: args.dry_run,
+    })
 }
 
 #[cfg(not(all(feature = "crazyswarm2", feature = "crazyflie", feature = "unity")))]
@@ -216,38 +163,9 @@ fn not_built<T>(feature: &str) -> anyhow::Result<T> {
     )
 }
 
-fn describe(args: &BackendArgs) -> anyhow::Result<Describe<'static>> {
-    match args.backend {
-        #[cfg(feature = "crazyswarm2")]
-        BackendKind::Crazyswarm2 => {
-            use flock_runtime::backend::crazyswarm2::{CommandMode, dry_run_line};
-            let mode = if args.full_state {
-                CommandMode::FullState
-            } else {
-                CommandMode::Velocity
-            };
-            Ok(Box::new(move |name: &str, v| dry_run_line(name, mode, v)))
-        }
-        #[cfg(feature = "crazyflie")]
-        BackendKind::Crazyflie => Ok(Box::new(|uri: &str, v| {
-            flock_runtime::backend::crazyflie::dry_run_line(uri, v)
-        })),
-        #[cfg(feature = "unity")]
-        BackendKind::Unity => Ok(Box::new(|name: &str, v| {
-            flock_runtime::backend::unity::dry_run_line(name, v)
-        })),
-        _ => Ok(Box::new(|name: &str, v: [f64; 3]| {
-            format!(
-                "{name} <- velocity ({:.3}, {:.3}, {:.3}) m/s",
-                v[0], v[1], v[2]
-            )
-        })),
-    }
-}
-
 #[cfg(feature = "crazyswarm2")]
-fn open_crazyswarm2(args: &BackendArgs) -> anyhow::Result<Box<dyn Backend>> {
-    use flock_runtime::backend::crazyswarm2::{CommandMode, Crazyswarm2Backend, Crazyswarm2Config};
+fn crazyswarm2_config(args: &BackendArgs) -> anyhow::Result<BackendConfig> {
+    use flock_runtime::backend::crazyswarm2::{CommandMode, Crazyswarm2Config};
     let path = args.config.as_deref().context(
         "Crazyswarm2 needs its crazyflies.yaml\nhint: pass `--config path/to/crazyflies.yaml`",
     )?;
@@ -261,37 +179,36 @@ fn open_crazyswarm2(args: &BackendArgs) -> anyhow::Result<Box<dyn Backend>> {
     config.pose_source = args.pose_source.parse().map_err(anyhow::Error::msg)?;
     config.service_mapping = args.services.parse().map_err(anyhow::Error::msg)?;
     config.use_high_level = !args.no_high_level;
-    eprintln!(
-        "connecting to Crazyswarm2 on ROS 2 domain {} ...",
-        config.resolved_domain_id()?
-    );
-    Ok(Box::new(Crazyswarm2Backend::connect(&config)?))
+    if !args.dry_run {
+        eprintln!(
+            "connecting to Crazyswarm2 on ROS 2 domain {} ...",
+            config.resolved_domain_id()?
+        );
+    }
+    Ok(BackendConfig::Crazyswarm2(config))
 }
 
 #[cfg(not(feature = "crazyswarm2"))]
-fn open_crazyswarm2(_: &BackendArgs) -> anyhow::Result<Box<dyn Backend>> {
+fn crazyswarm2_config(_: &BackendArgs) -> anyhow::Result<BackendConfig> {
     not_built("crazyswarm2")
 }
 
 #[cfg(feature = "crazyflie")]
-fn open_crazyflie(args: &BackendArgs) -> anyhow::Result<Box<dyn Backend>> {
-    use flock_runtime::backend::crazyflie::{CrazyflieBackend, CrazyflieConfig};
-    let uris = names(args, 0)?;
-    let config = CrazyflieConfig::new(uris);
-    Ok(Box::new(CrazyflieBackend::connect(&config)?))
+fn crazyflie_config(args: &BackendArgs) -> anyhow::Result<BackendConfig> {
+    use flock_runtime::backend::crazyflie::CrazyflieConfig;
+    Ok(BackendConfig::Crazyflie(CrazyflieConfig::new(
+        args.uris.clone(),
+    )))
 }
 
 #[cfg(not(feature = "crazyflie"))]
-fn open_crazyflie(_: &BackendArgs) -> anyhow::Result<Box<dyn Backend>> {
+fn crazyflie_config(_: &BackendArgs) -> anyhow::Result<BackendConfig> {
     not_built("crazyflie")
 }
 
 #[cfg(feature = "unity")]
-fn open_unity(args: &BackendArgs, n: usize) -> anyhow::Result<Box<dyn Backend>> {
-    use flock_runtime::backend::unity::{UnityBackend, UnityConfig};
-    if n == 0 {
-        bail!("how many drones does the Unity scene have?\nhint: pass `-n N`");
-    }
+fn unity_config(args: &BackendArgs, n: usize) -> anyhow::Result<BackendConfig> {
+    use flock_runtime::backend::unity::UnityConfig;
     let mut config = UnityConfig::with_count(n);
     config.bind = args.bind.parse().map_err(|_| {
         anyhow::anyhow!(
@@ -301,17 +218,19 @@ fn open_unity(args: &BackendArgs, n: usize) -> anyhow::Result<Box<dyn Backend>> 
     })?;
     config.protocol = args.unity_protocol.parse().map_err(anyhow::Error::msg)?;
     config.frame = args.unity_frame.parse().map_err(anyhow::Error::msg)?;
-    eprintln!(
-        "waiting up to {:.0} s for Unity ({}) on {} ...",
-        config.wait_timeout_s,
-        config.protocol.name(),
-        config.bind
-    );
-    Ok(Box::new(UnityBackend::listen(&config)?))
+    if !args.dry_run {
+        eprintln!(
+            "waiting up to {:.0} s for Unity ({}) on {} ...",
+            config.wait_timeout_s,
+            config.protocol.name(),
+            config.bind
+        );
+    }
+    Ok(BackendConfig::Unity(config))
 }
 
 #[cfg(not(feature = "unity"))]
-fn open_unity(_: &BackendArgs, _: usize) -> anyhow::Result<Box<dyn Backend>> {
+fn unity_config(_: &BackendArgs, _: usize) -> anyhow::Result<BackendConfig> {
     not_built("unity")
 }
 
@@ -396,7 +315,7 @@ pub fn fly(args: &BackendArgs, plan: &FlightPlan<'_>, outputs: &Outputs) -> anyh
         engine_options.rate_hz = rate;
     }
     let mut stdout = std::io::stdout();
-    let mut backend = open(args, n, options, &mut stdout)?;
+    let mut backend = backend_plan(args, n)?.open(n, options, &mut stdout)?;
     let stop = Arc::new(StopSignal::default());
     let _active = ActiveFlight::register(&stop);
     // Only one handler per process; if one is set already (the REPL's), it calls

@@ -13,6 +13,7 @@
 //! there.
 
 pub mod dry_run;
+pub mod open;
 pub mod sim;
 
 #[cfg(feature = "crazyflie")]

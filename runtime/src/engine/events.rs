@@ -11,9 +11,10 @@
 //!   the [`Recorder`], a progress bar that updates every few ticks.
 //! - **Channel subscribers** ([`channel`]) are for anything slow: file or network output, a
 //!   live view, rendering. The engine copies each event into a queue and never waits for the
-//!   reader. *Ticks are dropped, not queued*, once the reader is `capacity` ticks behind
-//!   (counted in [`Subscription::dropped_ticks`]); every other event (take-off, phases, clamps,
-//!   losses, the end) is always delivered, in order. A slow subscriber therefore sees a
+//!   reader. *Samples are dropped, not queued*, once the reader is `capacity` of them behind:
+//!   ticks and the supervisor's per-tick clamp counts, the events that come once per tick
+//!   (counted in [`Subscription::dropped`]). Every other event (take-off, phases, losses, shape
+//!   ends, link errors, the end) is always delivered, in order. A slow subscriber therefore sees a
 //!   decimated tick stream and never delays a tick by more than the copy of one event
 //!   (docs/architecture.md, docs/performance.md).
 //!
@@ -306,10 +307,15 @@ impl From<&FlightEvent<'_>> for Event {
 /// Counters shared by a [`Publisher`] and its [`Subscription`].
 #[derive(Debug, Default)]
 struct Queue {
-    /// Ticks sent and not yet received.
-    ticks_in_flight: AtomicUsize,
-    /// Ticks not sent because the reader was too far behind.
+    /// Samples (ticks and clamps) sent and not yet received.
+    samples_in_flight: AtomicUsize,
+    /// Samples not sent because the reader was too far behind.
     dropped: AtomicU64,
+}
+
+/// Whether an event comes once per tick, and so may be dropped for a slow reader.
+fn is_sample(e: &Event) -> bool {
+    matches!(e, Event::Tick(_) | Event::Clamped { .. })
 }
 
 /// The engine's end of a [`channel`]: an [`Observer`] that never blocks.
@@ -339,11 +345,13 @@ impl Observer for Publisher {
             if !(self.ticks_seen - 1).is_multiple_of(self.every_ticks) {
                 return;
             }
-            if self.queue.ticks_in_flight.load(Ordering::Acquire) >= self.capacity {
+        }
+        if matches!(event, FlightEvent::Tick(_) | FlightEvent::Clamped { .. }) {
+            if self.queue.samples_in_flight.load(Ordering::Acquire) >= self.capacity {
                 self.queue.dropped.fetch_add(1, Ordering::Relaxed);
                 return;
             }
-            self.queue.ticks_in_flight.fetch_add(1, Ordering::AcqRel);
+            self.queue.samples_in_flight.fetch_add(1, Ordering::AcqRel);
         }
         // A reader that hung up just misses the rest; the flight goes on.
         let _ = self.tx.send(Event::from(event));
@@ -359,8 +367,8 @@ pub struct Subscription {
 
 impl Subscription {
     fn took(&self, e: &Event) {
-        if let Event::Tick(_) = e {
-            self.queue.ticks_in_flight.fetch_sub(1, Ordering::AcqRel);
+        if is_sample(e) {
+            self.queue.samples_in_flight.fetch_sub(1, Ordering::AcqRel);
         }
     }
 
@@ -383,15 +391,15 @@ impl Subscription {
         std::iter::from_fn(|| self.recv())
     }
 
-    /// Ticks the engine did not send because this reader was too far behind.
-    pub fn dropped_ticks(&self) -> u64 {
+    /// Ticks and clamp counts the engine did not send because this reader was too far behind.
+    pub fn dropped(&self) -> u64 {
         self.queue.dropped.load(Ordering::Relaxed)
     }
 }
 
 /// A subscription for a slow reader: the [`Publisher`] goes to the engine, the
-/// [`Subscription`] to another thread. At most `capacity` ticks wait in the queue (at least
-/// one); see the [module docs](self) for what is dropped.
+/// [`Subscription`] to another thread. At most `capacity` ticks and clamp counts wait in the
+/// queue (at least one); see the [module docs](self) for what is dropped.
 pub fn channel(capacity: usize) -> (Publisher, Subscription) {
     let (tx, rx) = mpsc::channel();
     let queue = Arc::new(Queue::default());

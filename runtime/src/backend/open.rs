@@ -1,0 +1,147 @@
+//! Opening a back end from its configuration: the simulator, a real swarm, or a dry run of a
+//! real swarm on the simulator. Front ends (the command line, the REPL) only build the
+//! [`BackendPlan`].
+
+use super::dry_run::{Describe, DryRun};
+use super::sim::SimBackend;
+use super::{Backend, BackendError};
+use crate::field::Point;
+use crate::mission::{self, FlyOptions};
+use std::io::Write;
+
+/// Which back end a flight goes to, with its configuration.
+#[derive(Clone, Debug)]
+pub enum BackendConfig {
+    /// The built-in simulator (without a high-level commander: the engine climbs and lands it
+    /// with velocity setpoints).
+    Sim,
+    /// Crazyflies through Crazyswarm2 over ROS 2.
+    #[cfg(feature = "crazyswarm2")]
+    Crazyswarm2(super::crazyswarm2::Crazyswarm2Config),
+    /// Crazyflies over the radio or CrazySim's UDP link.
+    #[cfg(feature = "crazyflie")]
+    Crazyflie(super::crazyflie::CrazyflieConfig),
+    /// The seed paper's Unity scene.
+    #[cfg(feature = "unity")]
+    Unity(super::unity::UnityConfig),
+}
+
+/// Where a flight goes, and whether to send anything.
+#[derive(Clone, Debug)]
+pub struct BackendPlan {
+    /// The back end.
+    pub config: BackendConfig,
+    /// Fly the simulator instead and print what the back end would have sent.
+    pub dry_run: bool,
+}
+
+impl BackendPlan {
+    /// Whether the flight runs on the simulator and sends nothing anywhere.
+    pub fn is_sim(&self) -> bool {
+        matches!(self.config, BackendConfig::Sim)
+    }
+
+    /// The drones' names as the back end has them (`n` counts the simulator's and Unity's).
+    pub fn names(&self, n: usize) -> Result<Vec<String>, BackendError> {
+        match &self.config {
+            BackendConfig::Sim => Ok((0..n).map(|i| format!("sim{i}")).collect()),
+            #[cfg(feature = "crazyswarm2")]
+            BackendConfig::Crazyswarm2(c) => {
+                super::crazyswarm2::read_crazyflies_yaml(&c.crazyflies_yaml)
+            }
+            #[cfg(feature = "crazyflie")]
+            BackendConfig::Crazyflie(c) => Ok(c.uris.clone()),
+            #[cfg(feature = "unity")]
+            BackendConfig::Unity(_) => Ok((1..=n).map(|i| format!("cf{i}")).collect()),
+        }
+    }
+
+    /// Whether the real drones take off and land with an on-board high-level commander.
+    fn high_level_commander(&self) -> bool {
+        match &self.config {
+            BackendConfig::Sim => false,
+            #[cfg(feature = "crazyswarm2")]
+            BackendConfig::Crazyswarm2(c) => c.use_high_level,
+            #[cfg(feature = "crazyflie")]
+            BackendConfig::Crazyflie(_) => true,
+            #[cfg(feature = "unity")]
+            BackendConfig::Unity(_) => false,
+        }
+    }
+
+    /// How the back end would write one velocity setpoint, for the dry run.
+    fn describe(&self) -> Describe<'static> {
+        match &self.config {
+            #[cfg(feature = "crazyswarm2")]
+            BackendConfig::Crazyswarm2(c) => {
+                let mode = c.command_mode;
+                Box::new(move |name: &str, v| super::crazyswarm2::dry_run_line(name, mode, v))
+            }
+            #[cfg(feature = "crazyflie")]
+            BackendConfig::Crazyflie(_) => {
+                Box::new(|uri: &str, v| super::crazyflie::dry_run_line(uri, v))
+            }
+            #[cfg(feature = "unity")]
+            BackendConfig::Unity(_) => {
+                Box::new(|name: &str, v| super::unity::dry_run_line(name, v))
+            }
+            BackendConfig::Sim => Box::new(|name: &str, v: Point| {
+                format!(
+                    "{name} <- velocity ({:.3}, {:.3}, {:.3}) m/s",
+                    v[0], v[1], v[2]
+                )
+            }),
+        }
+    }
+
+    /// Opens the back end for `n` drones (the simulator's count; a real swarm has its own)
+    /// starting where `options` says; a dry run prints to `out`.
+    pub fn open<'a>(
+        &self,
+        n: usize,
+        options: &FlyOptions,
+        out: &'a mut dyn Write,
+    ) -> Result<Box<dyn Backend + 'a>, BackendError> {
+        let config_error = |reason: String| BackendError::Config {
+            source_name: "start positions".into(),
+            reason,
+        };
+        if self.is_sim() && !self.dry_run {
+            let start =
+                mission::start_positions(n, options).map_err(|e| config_error(e.to_string()))?;
+            return Ok(Box::new(
+                SimBackend::new(options.sim.clone(), start).with_high_level_commander(false),
+            ));
+        }
+        if self.dry_run {
+            let names = self.names(n)?;
+            let start = match &options.start_positions_m {
+                Some(p) if p.len() == names.len() => p.clone(),
+                _ => mission::takeoff_grid(
+                    names.len(),
+                    options
+                        .takeoff_spacing_m
+                        .unwrap_or(2.0 * options.control.safety_distance_m),
+                ),
+            };
+            let sim = SimBackend::new(options.sim.clone(), start);
+            return Ok(Box::new(
+                DryRun::new(sim, names, self.describe(), out)
+                    .with_high_level_commander(self.high_level_commander()),
+            ));
+        }
+        match &self.config {
+            BackendConfig::Sim => Err(config_error("the simulator needs no connection".into())),
+            #[cfg(feature = "crazyswarm2")]
+            BackendConfig::Crazyswarm2(c) => Ok(Box::new(
+                super::crazyswarm2::Crazyswarm2Backend::connect(c)?,
+            )),
+            #[cfg(feature = "crazyflie")]
+            BackendConfig::Crazyflie(c) => {
+                Ok(Box::new(super::crazyflie::CrazyflieBackend::connect(c)?))
+            }
+            #[cfg(feature = "unity")]
+            BackendConfig::Unity(c) => Ok(Box::new(super::unity::UnityBackend::listen(c)?)),
+        }
+    }
+}
