@@ -207,30 +207,32 @@ pub struct TickFrame {
     pub at_goal_fraction: f64,
 }
 
-/// An owned [`FlightEvent`], as a [`Subscription`] delivers it.
+/// An owned [`FlightEvent`], as a [`Subscription`] delivers it; each variant and field is the
+/// one of the same name there.
 #[derive(Clone, Debug, PartialEq)]
-#[allow(missing_docs)] // The fields are those of `FlightEvent`'s variants.
+#[allow(missing_docs)] // Documented once, on `FlightEvent`.
 pub enum Event {
+    /// See [`FlightEvent::TakeOff`].
     TakeOff {
         t_s: f64,
         drones: usize,
         height_m: f64,
     },
+    /// See [`FlightEvent::Phase`].
     Phase {
         t_s: f64,
         phase: Phase,
         shape: Option<String>,
     },
+    /// See [`FlightEvent::Tick`].
     Tick(Box<TickFrame>),
-    Clamped {
-        t_s: f64,
-        changes: SafetyStats,
-    },
+    /// See [`FlightEvent::Clamped`].
+    Clamped { t_s: f64, changes: SafetyStats },
+    /// See [`FlightEvent::DroneLost`].
     DroneLost(LostDrone),
-    Reassigned {
-        drones: usize,
-        t_s: f64,
-    },
+    /// See [`FlightEvent::Reassigned`].
+    Reassigned { drones: usize, t_s: f64 },
+    /// See [`FlightEvent::ShapeDone`].
     ShapeDone {
         t_s: f64,
         shape: String,
@@ -239,13 +241,11 @@ pub enum Event {
         drones: Vec<usize>,
         goals_m: Vec<Point>,
     },
-    LinkError {
-        t_s: f64,
-        message: String,
-    },
-    Stopping {
-        t_s: f64,
-    },
+    /// See [`FlightEvent::LinkError`].
+    LinkError { t_s: f64, message: String },
+    /// See [`FlightEvent::Stopping`].
+    Stopping { t_s: f64 },
+    /// See [`FlightEvent::End`].
     End(Box<FlightReport>),
 }
 
