@@ -178,7 +178,7 @@ fn write_crazyflies_yaml(names: &[String]) -> PathBuf {
 }
 
 #[test]
-fn pilot_forms_a_sphere_through_cyclone_dds() {
+fn the_engine_forms_a_sphere_through_cyclone_dds() {
     if !cyclone_available() {
         return;
     }

@@ -298,6 +298,19 @@ impl Observer for ProgressView {
     }
 }
 
+/// The terminal summary, printed when the flight ends (also when it fails part-way: the report
+/// says how far it got).
+struct Summary;
+
+impl Observer for Summary {
+    fn on_event(&mut self, e: &FlightEvent<'_>) {
+        if let FlightEvent::End(report) = e {
+            // A closed stdout must not stop the landing that may follow an error.
+            let _ = print_report(report);
+        }
+    }
+}
+
 /// Flies `shapes` through the back end the flags name — the simulator by default, through
 /// the same engine as real drones; Ctrl-C lands everyone, a second Ctrl-C stops the motors.
 pub fn fly(args: &BackendArgs, plan: &FlightPlan<'_>, outputs: &Outputs) -> anyhow::Result<Status> {
@@ -352,12 +365,11 @@ pub fn fly(args: &BackendArgs, plan: &FlightPlan<'_>, outputs: &Outputs) -> anyh
         shapes,
         &engine_options,
         &*stop,
-        &mut [&mut progress, &mut recorder],
+        &mut [&mut progress, &mut recorder, &mut Summary],
     );
     progress.bar.finish_and_clear();
     let report = result.context("the flight failed")?;
     drop(backend);
-    print_report(&report)?;
     let (recording, goals) = recorder.finish();
     write_outputs(outputs, &report, &recording, goals.last(), shapes.last())?;
     if stop.requested() != StopRequest::None {

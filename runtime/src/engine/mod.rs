@@ -358,8 +358,9 @@ pub fn fly_with_guidance(
 fn check_engine_options(o: &EngineOptions) -> Result<(), FlyError> {
     let bad = |name, expected| Err(FlyError::BadOption { name, expected });
     let in_range = |x: f64, lo: f64, hi: f64| x.is_finite() && x >= lo && x <= hi;
-    if !in_range(o.rate_hz, 1.0, 1000.0) {
-        return bad("rate_hz", "between 1 and 1000 Hz");
+    // Real links take 10-100 Hz; the bound is high for simulators with a fine step.
+    if !in_range(o.rate_hz, 1.0, 100_000.0) {
+        return bad("rate_hz", "between 1 and 100000 Hz");
     }
     if !in_range(o.pose_timeout_s, 0.05, 60.0) {
         return bad("pose_timeout_s", "between 0.05 and 60 seconds");
@@ -1081,10 +1082,10 @@ impl<'b, 's, 'o, 'a> Engine<'b, 's, 'o, 'a> {
 /// What the supervisor changed between two readings of its counters.
 fn stats_since(before: &SafetyStats, after: &SafetyStats) -> SafetyStats {
     SafetyStats {
-        non_finite: after.non_finite - before.non_finite,
-        speed_clamped: after.speed_clamped - before.speed_clamped,
-        accel_clamped: after.accel_clamped - before.accel_clamped,
-        fence_clamped: after.fence_clamped - before.fence_clamped,
+        non_finite: after.non_finite.saturating_sub(before.non_finite),
+        speed_clamped: after.speed_clamped.saturating_sub(before.speed_clamped),
+        accel_clamped: after.accel_clamped.saturating_sub(before.accel_clamped),
+        fence_clamped: after.fence_clamped.saturating_sub(before.fence_clamped),
     }
 }
 
