@@ -461,3 +461,51 @@ fn bench_reports_every_kernel_in_json() {
         assert_eq!(unit_at(row), column, "figures out of line:\n{text}");
     }
 }
+
+/// Every key of a JSON value's objects, as paths (`shapes.0.collisions`); arrays by their first
+/// element.
+fn json_keys(v: &serde_json::Value, prefix: &str, out: &mut std::collections::BTreeSet<String>) {
+    match v {
+        serde_json::Value::Object(m) => {
+            for (k, v) in m {
+                out.insert(format!("{prefix}{k}"));
+                json_keys(v, &format!("{prefix}{k}."), out);
+            }
+        }
+        serde_json::Value::Array(a) => {
+            if let Some(first) = a.first() {
+                json_keys(first, &format!("{prefix}0."), out);
+            }
+        }
+        _ => {}
+    }
+}
+
+/// Issue #12: the simulator and a dry run fly through one engine and write one report.
+#[test]
+fn a_simulator_flight_and_a_dry_run_write_reports_with_the_same_keys() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let mut keys = Vec::new();
+    for (name, extra) in [
+        ("sim.json", &[][..]),
+        ("dry.json", &["--backend", "unity", "--dry-run"][..]),
+    ] {
+        let path = dir.path().join(name).display().to_string();
+        let mut args = vec!["fly", "sphere", "-n", "4", "--seed", "3", "--report", &path];
+        args.extend_from_slice(extra);
+        let out = flockc(&args, None);
+        assert_eq!(
+            out.status.code(),
+            Some(0),
+            "{name}: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let r: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(&path).expect("report")).expect("JSON");
+        let mut k = std::collections::BTreeSet::new();
+        json_keys(&r, "", &mut k);
+        keys.push(k);
+    }
+    assert_eq!(keys[0], keys[1]);
+    assert!(keys[0].contains("shapes.0.collisions") && keys[0].contains("lost"));
+}
