@@ -2,12 +2,12 @@
 
 use anyhow::{Context as _, bail};
 use clap::ValueEnum;
+use flock_runtime::Point;
 use flock_runtime::control::ControllerKind;
 use flock_runtime::distribute::{self, DistributeError, DistributeOptions, Method};
 use flock_runtime::mission::{self, FlyOptions, ShapeSpec};
-use flock_runtime::picture::{self, GifOptions, PictureOptions};
+use flock_runtime::plan::{self, Placing};
 use flock_runtime::sim::VehicleModel;
-use flock_runtime::{Aabb, Field, Placed, Point};
 
 use super::shape::{self, FieldShape};
 use crate::Status;
@@ -110,90 +110,8 @@ fn parse_point(text: &str, flag: &str) -> anyhow::Result<Point> {
     Ok([v[0], v[1], v[2]])
 }
 
-/// How a shape is placed for flight: offset, lifted above the floor, scaled to fit the swarm.
-struct Placement {
-    scale: f64,
-    pivot: Point,
-    offset_m: Point,
-}
-
-/// Checks a shape against the floor and the swarm before flight, and fixes it with `--fit`.
-fn place(
-    s: &FieldShape,
-    offset: Point,
-    n: usize,
-    spacing_m: f64,
-    fit: bool,
-) -> anyhow::Result<Placement> {
-    let mut p = Placement {
-        scale: 1.0,
-        pivot: [
-            0.5 * (s.bounds.min[0] + s.bounds.max[0]),
-            0.5 * (s.bounds.min[1] + s.bounds.max[1]),
-            s.bounds.min[2],
-        ],
-        offset_m: offset,
-    };
-    // Feasibility: can the surface hold n drones at the safety distance?
-    let placed = Placed {
-        inner: &s.field,
-        scale: 1.0,
-        pivot: p.pivot,
-        offset_m: offset,
-    };
-    let b = moved_bounds(&s.bounds, &placed);
-    let samples = distribute::surface_samples(&placed, &b, 20_000, 7)
-        .map_err(|e| anyhow::anyhow!("{}: {e}", s.name))?;
-    let area = samples.area_m2;
-    if let Err(DistributeError::TooSmall { scale, .. }) =
-        distribute::check_feasible(area, n, spacing_m)
-    {
-        if fit {
-            p.scale = scale * 1.05;
-            eprintln!(
-                "note: `{}` scaled by {:.2} so that {n} drones fit {spacing_m} m apart (--fit)",
-                s.name, p.scale
-            );
-        } else {
-            bail!(
-                "`{}` is too small for {n} drones {spacing_m} m apart (surface {area:.1} m²)\nhint: scale it by {scale:.2} or more (`--fit` does this), or fly fewer drones",
-                s.name
-            );
-        }
-    }
-    let floor_clearance_m = 0.3;
-    let scaled = Placed {
-        inner: &s.field,
-        scale: p.scale,
-        pivot: p.pivot,
-        offset_m: offset,
-    };
-    let b = moved_bounds(&s.bounds, &scaled);
-    if b.min[2] < floor_clearance_m {
-        if fit {
-            p.offset_m[2] += 0.5 - b.min[2];
-            eprintln!(
-                "note: `{}` lifted by {:.2} m to stand 0.5 m above the floor (--fit)",
-                s.name,
-                0.5 - b.min[2]
-            );
-        } else {
-            bail!(
-                "`{}` reaches {:.2} m, below the floor clearance of {floor_clearance_m} m\nhint: lift it with `--offset 0,0,{:.2}` or let `--fit` do it",
-                s.name,
-                b.min[2],
-                0.5 - b.min[2]
-            );
-        }
-    }
-    Ok(p)
-}
-
-fn moved_bounds(b: &Aabb, placed: &Placed<'_>) -> Aabb {
-    Aabb::new(placed.place(b.min), placed.place(b.max))
-}
-
-/// Flies the swarm through the shapes in the simulator.
+/// Flies the swarm through the shapes, in the simulator or through the back end the flags
+/// name.
 pub fn run(args: Args) -> anyhow::Result<Status> {
     crate::output::check_distinct(
         [
@@ -212,6 +130,13 @@ pub fn run(args: Args) -> anyhow::Result<Status> {
             Err(status) => return Ok(status),
         }
     }
+    fly_shapes(&args, &loaded)
+}
+
+/// Flies `loaded` (compiled already; `args.shapes` is not read) with the rest of `args`: the
+/// options come from the flags, the plan from [`flock_runtime::plan`], the flight from the
+/// engine.
+pub fn fly_shapes(args: &Args, loaded: &[FieldShape]) -> anyhow::Result<Status> {
     let offset = args
         .offset
         .as_deref()
@@ -264,120 +189,29 @@ pub fn run(args: Args) -> anyhow::Result<Status> {
         )),
         _ => from_file,
     };
-    options.record = args.record.is_some() || args.gif.is_some();
-    let spacing = options.goal_spacing_m();
-    let placements: Vec<Placement> = loaded
-        .iter()
-        .map(|s| place(s, offset, n.max(1), spacing, args.fit))
-        .collect::<anyhow::Result<_>>()?;
-    let placed: Vec<Placed<'_>> = loaded
-        .iter()
-        .zip(&placements)
-        .map(|(s, p)| Placed {
-            inner: &s.field,
-            scale: p.scale,
-            pivot: p.pivot,
-            offset_m: p.offset_m,
-        })
-        .collect();
     let specs: Vec<ShapeSpec<'_>> = loaded
         .iter()
-        .zip(&placed)
-        .map(|(s, f)| ShapeSpec {
+        .map(|s| ShapeSpec {
             name: &s.name,
-            field: f as &dyn Field,
-            bounds: moved_bounds(&s.bounds, f),
+            field: &s.field,
+            bounds: s.bounds,
         })
         .collect();
-
-    if !args.backend.is_sim() {
-        return super::live::fly(&args.backend, &specs, n, &options, args.report.as_deref());
-    }
-    let bar = shape::progress_bar(1000, "flying");
-    let mut progress = |p: &mission::Progress| {
-        bar.set_message(format!(
-            "{} t={:.1}s {:.0}% at goal",
-            p.phase,
-            p.t_s,
-            100.0 * p.at_goal_fraction
-        ));
-        bar.set_position((p.at_goal_fraction * 1000.0) as u64);
+    let placing = Placing {
+        offset_m: offset,
+        fit: args.fit,
     };
-    let flight = mission::fly(&specs, n, &options, &mut progress)
-        .context("the flight could not be planned")?;
-    bar.finish_and_clear();
-
-    let r = &flight.report;
-    outln!(
-        "{} drones, {:.1} s simulated in {:.2} s ({:.0}x real time)",
-        r.drones,
-        r.sim_time_s,
-        r.wall_time_s,
-        r.realtime_factor
-    )?;
-    outln!(
-        "{:<16} {:>10} {:>10} {:>9} {:>10} {:>9} {:>9} {:>10}",
-        "shape",
-        "formed_s",
-        "min_dist_m",
-        "unsafe",
-        "collisions",
-        "vmax_mps",
-        "amax_mps2",
-        "max|sdf|_m"
-    )?;
-    let mut any_unsafe = false;
-    for s in &r.shapes {
-        any_unsafe |= s.collisions > 0;
-        let formed = s
-            .time_to_form_s
-            .map_or("never".to_string(), |t| format!("{t:.1}"));
-        outln!(
-            "{:<16} {:>10} {:>10.3} {:>9} {:>10} {:>9.2} {:>9.2} {:>10.4}",
-            s.shape,
-            formed,
-            s.min_distance_m,
-            s.safety_violations,
-            s.collisions,
-            s.max_speed_mps,
-            s.max_accel_mps2,
-            s.final_max_abs_sdf_m
-        )?;
+    let plan = plan::plan(&specs, n, &options, &placing)?;
+    for f in &plan.fitted {
+        eprintln!("note: {f} (--fit)");
     }
-    if let Some(path) = &args.report {
-        Output::write_all_and_commit(path, serde_json::to_string_pretty(r)?.as_bytes())?;
-        eprintln!("wrote {path}");
-    }
-    if let (Some(path), Some(rec)) = (&args.record, &flight.recording) {
-        let mut out = Output::create(path)?;
-        rec.write_csv(&mut out)
-            .with_context(|| format!("writing {path}"))?;
-        out.commit()?;
-        eprintln!("wrote {path}");
-    }
-    if let (Some(path), Some(rec)) = (&args.gif, &flight.recording) {
-        let mut out = Output::create(path)?;
-        picture::write_gif(rec, &GifOptions::default(), &mut out).context("drawing the GIF")?;
-        out.commit()?;
-        eprintln!("wrote {path}");
-    }
-    if let (Some(path), Some(last)) = (&args.png, flight.goals.last()) {
-        let spec = specs.last().map(|s| (s.field, &s.bounds));
-        let mut out = Output::create(path)?;
-        let opts = PictureOptions {
-            width: 800,
-            height: 600,
-            ..PictureOptions::default()
-        };
-        picture::write_png(last, spec, &opts, &mut out).context("drawing the PNG")?;
-        out.commit()?;
-        eprintln!("wrote {path}");
-    }
-    Ok(if any_unsafe {
-        Status::Errors
-    } else {
-        Status::Ok
-    })
+    let outputs = super::live::Outputs {
+        report: args.report.clone(),
+        record: args.record.clone(),
+        gif: args.gif.clone(),
+        png: args.png.clone(),
+    };
+    super::live::fly(&args.backend, &plan, &outputs)
 }
 
 /// Arguments of `flockc distribute`.

@@ -3,13 +3,15 @@
 
 use anyhow::{Context as _, bail};
 use clap::ValueEnum;
-use flock_runtime::backend::Backend;
-use flock_runtime::backend::dry_run::{Describe, DryRun};
-use flock_runtime::backend::pilot::{
-    PilotEvent, PilotOptions, PilotReport, StopRequest, StopSignal, StopSource, fly_with,
+use flock_runtime::Point;
+use flock_runtime::backend::open::{BackendConfig, BackendPlan};
+use flock_runtime::engine::events::{Recorder, Recording};
+use flock_runtime::engine::{
+    self, EngineOptions, FlightEvent, FlightReport, Observer, StopRequest, StopSignal, StopSource,
 };
-use flock_runtime::backend::sim::SimBackend;
-use flock_runtime::mission::{FlyOptions, ShapeSpec, takeoff_grid};
+use flock_runtime::mission::ShapeSpec;
+use flock_runtime::picture::{self, GifOptions, PictureOptions};
+use flock_runtime::plan::FlightPlan;
 use std::sync::{Arc, Mutex};
 
 /// The stop button of the flight in progress, if any: Ctrl-C presses it (see
@@ -114,9 +116,9 @@ pub struct BackendArgs {
     /// `unity` (x right, y up, z forward; Flock converts).
     #[arg(long, value_name = "ros|unity", default_value = "ros")]
     unity_frame: String,
-    /// The control loop rate in Hz.
-    #[arg(long, value_name = "HZ", default_value_t = 20.0)]
-    rate: f64,
+    /// The control loop rate in Hz (default 20; the simulator runs once per step, 50 Hz).
+    #[arg(long, value_name = "HZ")]
+    rate: Option<f64>,
 }
 
 impl BackendArgs {
@@ -126,74 +128,31 @@ impl BackendArgs {
     }
 }
 
-/// A back end opened from the flags: real, or a dry run on the simulator.
-fn open<'a>(
-    args: &BackendArgs,
-    n: usize,
-    options: &FlyOptions,
-    out: &'a mut dyn std::io::Write,
-) -> anyhow::Result<Box<dyn Backend + 'a>> {
-    if args.dry_run {
-        let names = names(args, n)?;
-        let start = match &options.start_positions_m {
-            Some(p) if p.len() == names.len() => p.clone(),
-            _ => takeoff_grid(
-                names.len(),
-                options
-                    .takeoff_spacing_m
-                    .unwrap_or(2.0 * options.control.safety_distance_m),
-            ),
-        };
-        let sim = SimBackend::new(options.sim.clone(), start);
-        let describe = describe(args)?;
-        // Crazyflies have an on-board high-level commander; Unity's drones do not.
-        let high_level = args.backend != BackendKind::Unity && !args.no_high_level;
-        return Ok(Box::new(
-            DryRun::new(sim, names, describe, out).with_high_level_commander(high_level),
-        ));
-    }
-    match args.backend {
-        BackendKind::Sim => bail!("the simulator runs without the pilot"),
-        BackendKind::Crazyswarm2 => open_crazyswarm2(args),
-        BackendKind::Crazyflie => open_crazyflie(args),
-        BackendKind::Unity => open_unity(args, n),
-    }
-}
-
-/// The drones' names as the real back end would have them.
-fn names(args: &BackendArgs, n: usize) -> anyhow::Result<Vec<String>> {
-    match args.backend {
-        BackendKind::Crazyswarm2 => crazyswarm2_names(args),
+/// The back end the flags name, as the runtime opens it. Only checks and converts the flags;
+/// the runtime reads the configuration files and connects.
+fn backend_plan(args: &BackendArgs, n: usize) -> anyhow::Result<BackendPlan> {
+    let config = match args.backend {
+        BackendKind::Sim => BackendConfig::Sim,
+        BackendKind::Crazyswarm2 => crazyswarm2_config(args)?,
         BackendKind::Crazyflie => {
             if args.uris.is_empty() {
                 bail!(
                     "no Crazyflie to fly\nhint: give one `--uri radio://0/80/2M/E7E7E7E7E7` per drone"
                 );
             }
-            Ok(args.uris.clone())
+            crazyflie_config(args)?
         }
-        BackendKind::Unity | BackendKind::Sim => {
+        BackendKind::Unity => {
             if n == 0 {
                 bail!("how many drones does the Unity scene have?\nhint: pass `-n N`");
             }
-            Ok((1..=n).map(|i| format!("cf{i}")).collect())
+            unity_config(args, n)?
         }
-    }
-}
-
-#[cfg(feature = "crazyswarm2")]
-fn crazyswarm2_names(args: &BackendArgs) -> anyhow::Result<Vec<String>> {
-    let path = args.config.as_deref().context(
-        "Crazyswarm2 needs its crazyflies.yaml\nhint: pass `--config path/to/crazyflies.yaml`",
-    )?;
-    Ok(flock_runtime::backend::crazyswarm2::read_crazyflies_yaml(
-        std::path::Path::new(path),
-    )?)
-}
-
-#[cfg(not(feature = "crazyswarm2"))]
-fn crazyswarm2_names(_: &BackendArgs) -> anyhow::Result<Vec<String>> {
-    not_built("crazyswarm2")
+    };
+    Ok(BackendPlan {
+        config,
+        dry_run: args.dry_run,
+    })
 }
 
 #[cfg(not(all(feature = "crazyswarm2", feature = "crazyflie", feature = "unity")))]
@@ -203,38 +162,9 @@ fn not_built<T>(feature: &str) -> anyhow::Result<T> {
     )
 }
 
-fn describe(args: &BackendArgs) -> anyhow::Result<Describe<'static>> {
-    match args.backend {
-        #[cfg(feature = "crazyswarm2")]
-        BackendKind::Crazyswarm2 => {
-            use flock_runtime::backend::crazyswarm2::{CommandMode, dry_run_line};
-            let mode = if args.full_state {
-                CommandMode::FullState
-            } else {
-                CommandMode::Velocity
-            };
-            Ok(Box::new(move |name: &str, v| dry_run_line(name, mode, v)))
-        }
-        #[cfg(feature = "crazyflie")]
-        BackendKind::Crazyflie => Ok(Box::new(|uri: &str, v| {
-            flock_runtime::backend::crazyflie::dry_run_line(uri, v)
-        })),
-        #[cfg(feature = "unity")]
-        BackendKind::Unity => Ok(Box::new(|name: &str, v| {
-            flock_runtime::backend::unity::dry_run_line(name, v)
-        })),
-        _ => Ok(Box::new(|name: &str, v: [f64; 3]| {
-            format!(
-                "{name} <- velocity ({:.3}, {:.3}, {:.3}) m/s",
-                v[0], v[1], v[2]
-            )
-        })),
-    }
-}
-
 #[cfg(feature = "crazyswarm2")]
-fn open_crazyswarm2(args: &BackendArgs) -> anyhow::Result<Box<dyn Backend>> {
-    use flock_runtime::backend::crazyswarm2::{CommandMode, Crazyswarm2Backend, Crazyswarm2Config};
+fn crazyswarm2_config(args: &BackendArgs) -> anyhow::Result<BackendConfig> {
+    use flock_runtime::backend::crazyswarm2::{CommandMode, Crazyswarm2Config};
     let path = args.config.as_deref().context(
         "Crazyswarm2 needs its crazyflies.yaml\nhint: pass `--config path/to/crazyflies.yaml`",
     )?;
@@ -248,37 +178,36 @@ fn open_crazyswarm2(args: &BackendArgs) -> anyhow::Result<Box<dyn Backend>> {
     config.pose_source = args.pose_source.parse().map_err(anyhow::Error::msg)?;
     config.service_mapping = args.services.parse().map_err(anyhow::Error::msg)?;
     config.use_high_level = !args.no_high_level;
-    eprintln!(
-        "connecting to Crazyswarm2 on ROS 2 domain {} ...",
-        config.resolved_domain_id()?
-    );
-    Ok(Box::new(Crazyswarm2Backend::connect(&config)?))
+    if !args.dry_run {
+        eprintln!(
+            "connecting to Crazyswarm2 on ROS 2 domain {} ...",
+            config.resolved_domain_id()?
+        );
+    }
+    Ok(BackendConfig::Crazyswarm2(config))
 }
 
 #[cfg(not(feature = "crazyswarm2"))]
-fn open_crazyswarm2(_: &BackendArgs) -> anyhow::Result<Box<dyn Backend>> {
+fn crazyswarm2_config(_: &BackendArgs) -> anyhow::Result<BackendConfig> {
     not_built("crazyswarm2")
 }
 
 #[cfg(feature = "crazyflie")]
-fn open_crazyflie(args: &BackendArgs) -> anyhow::Result<Box<dyn Backend>> {
-    use flock_runtime::backend::crazyflie::{CrazyflieBackend, CrazyflieConfig};
-    let uris = names(args, 0)?;
-    let config = CrazyflieConfig::new(uris);
-    Ok(Box::new(CrazyflieBackend::connect(&config)?))
+fn crazyflie_config(args: &BackendArgs) -> anyhow::Result<BackendConfig> {
+    use flock_runtime::backend::crazyflie::CrazyflieConfig;
+    Ok(BackendConfig::Crazyflie(CrazyflieConfig::new(
+        args.uris.clone(),
+    )))
 }
 
 #[cfg(not(feature = "crazyflie"))]
-fn open_crazyflie(_: &BackendArgs) -> anyhow::Result<Box<dyn Backend>> {
+fn crazyflie_config(_: &BackendArgs) -> anyhow::Result<BackendConfig> {
     not_built("crazyflie")
 }
 
 #[cfg(feature = "unity")]
-fn open_unity(args: &BackendArgs, n: usize) -> anyhow::Result<Box<dyn Backend>> {
-    use flock_runtime::backend::unity::{UnityBackend, UnityConfig};
-    if n == 0 {
-        bail!("how many drones does the Unity scene have?\nhint: pass `-n N`");
-    }
+fn unity_config(args: &BackendArgs, n: usize) -> anyhow::Result<BackendConfig> {
+    use flock_runtime::backend::unity::UnityConfig;
     let mut config = UnityConfig::with_count(n);
     config.bind = args.bind.parse().map_err(|_| {
         anyhow::anyhow!(
@@ -288,113 +217,228 @@ fn open_unity(args: &BackendArgs, n: usize) -> anyhow::Result<Box<dyn Backend>> 
     })?;
     config.protocol = args.unity_protocol.parse().map_err(anyhow::Error::msg)?;
     config.frame = args.unity_frame.parse().map_err(anyhow::Error::msg)?;
-    eprintln!(
-        "waiting up to {:.0} s for Unity ({}) on {} ...",
-        config.wait_timeout_s,
-        config.protocol.name(),
-        config.bind
-    );
-    Ok(Box::new(UnityBackend::listen(&config)?))
+    if !args.dry_run {
+        eprintln!(
+            "waiting up to {:.0} s for Unity ({}) on {} ...",
+            config.wait_timeout_s,
+            config.protocol.name(),
+            config.bind
+        );
+    }
+    Ok(BackendConfig::Unity(config))
 }
 
 #[cfg(not(feature = "unity"))]
-fn open_unity(_: &BackendArgs, _: usize) -> anyhow::Result<Box<dyn Backend>> {
+fn unity_config(_: &BackendArgs, _: usize) -> anyhow::Result<BackendConfig> {
     not_built("unity")
 }
 
-/// Flies `shapes` through the back end the flags name; Ctrl-C lands everyone, a second
-/// Ctrl-C stops the motors.
-pub fn fly(
-    args: &BackendArgs,
-    shapes: &[ShapeSpec<'_>],
-    n: usize,
-    options: &FlyOptions,
-    report_path: Option<&str>,
-) -> anyhow::Result<Status> {
-    let pilot = PilotOptions {
-        fly: options.clone(),
-        rate_hz: args.rate,
-        ..PilotOptions::default()
+/// Where `flockc fly` writes what the flight produced.
+#[derive(Clone, Debug, Default)]
+pub struct Outputs {
+    /// The report as JSON.
+    pub report: Option<String>,
+    /// The trajectories as CSV.
+    pub record: Option<String>,
+    /// The flight as an animated GIF.
+    pub gif: Option<String>,
+    /// A picture of the last formation.
+    pub png: Option<String>,
+}
+
+impl Outputs {
+    fn records(&self) -> bool {
+        self.record.is_some() || self.gif.is_some()
+    }
+}
+
+/// The progress bar and the warnings, as a subscriber of the flight's events.
+struct ProgressView {
+    bar: indicatif::ProgressBar,
+    every_ticks: u64,
+    ticks: u64,
+}
+
+impl Observer for ProgressView {
+    fn on_event(&mut self, e: &FlightEvent<'_>) {
+        let bar = &self.bar;
+        match e {
+            FlightEvent::Tick(t) => {
+                self.ticks += 1;
+                if self.ticks.is_multiple_of(self.every_ticks) {
+                    bar.set_message(format!(
+                        "{} t={:.1}s {:.0}% at goal",
+                        t.phase.label(t.shape),
+                        t.t_s,
+                        100.0 * t.at_goal_fraction
+                    ));
+                    bar.set_position((t.at_goal_fraction * 1000.0) as u64);
+                }
+            }
+            FlightEvent::Phase { t_s, phase, shape } => {
+                bar.set_message(format!("{} t={t_s:.1}s", phase.label(*shape)))
+            }
+            FlightEvent::DroneLost(l) => bar.println(format!(
+                "warning: t={:.1}s drone `{}` lost ({:?}): landing it; the others re-form",
+                l.t_s, l.name, l.reason
+            )),
+            FlightEvent::Reassigned { drones, t_s } => {
+                bar.println(format!("t={t_s:.1}s re-assigned {drones} drones"))
+            }
+            FlightEvent::LinkError { t_s, message } => {
+                bar.println(format!("warning: t={t_s:.1}s {message}"))
+            }
+            FlightEvent::Stopping { t_s } => {
+                bar.println(format!("t={t_s:.1}s stop requested: landing every drone"))
+            }
+            FlightEvent::End(_) => bar.finish_and_clear(),
+            _ => {}
+        }
+    }
+}
+
+/// The terminal summary, printed when the flight ends (also when it fails part-way: the report
+/// says how far it got).
+struct Summary;
+
+impl Observer for Summary {
+    fn on_event(&mut self, e: &FlightEvent<'_>) {
+        if let FlightEvent::End(report) = e {
+            // A closed stdout must not stop the landing that may follow an error.
+            let _ = print_report(report);
+        }
+    }
+}
+
+/// Flies `shapes` through the back end the flags name — the simulator by default, through
+/// the same engine as real drones; Ctrl-C lands everyone, a second Ctrl-C stops the motors.
+pub fn fly(args: &BackendArgs, plan: &FlightPlan<'_>, outputs: &Outputs) -> anyhow::Result<Status> {
+    let shapes = &plan.specs();
+    let (n, options) = (plan.drones, &plan.options);
+    let mut engine_options = if args.is_sim() && !args.dry_run {
+        EngineOptions::for_simulator(options.clone())
+    } else {
+        EngineOptions {
+            fly: options.clone(),
+            ..EngineOptions::default()
+        }
     };
+    if let Some(rate) = args.rate {
+        engine_options.rate_hz = rate;
+    }
     let mut stdout = std::io::stdout();
-    let mut backend = open(args, n, options, &mut stdout)?;
+    let mut backend = backend_plan(args, n)?.open(n, options, &mut stdout)?;
     let stop = Arc::new(StopSignal::default());
     let _active = ActiveFlight::register(&stop);
-    // Ctrl-C presses `stop` now (`crate::interrupt`).
-    eprintln!(
-        "flying {} drones through `{}`{} — Ctrl-C lands them all, a second Ctrl-C stops the motors",
-        backend.drones().len(),
-        backend.name(),
-        if args.dry_run {
-            " (dry run: nothing is sent)"
-        } else {
-            ""
-        }
-    );
-    let bar = shape::progress_bar(1000, "flying");
-    let mut on_event = |e: &PilotEvent| match e {
-        PilotEvent::Progress {
-            phase,
-            t_s,
-            at_goal_fraction,
-        } => {
-            bar.set_message(format!(
-                "{phase} t={t_s:.1}s {:.0}% at goal",
-                100.0 * at_goal_fraction
-            ));
-            bar.set_position((at_goal_fraction * 1000.0) as u64);
-        }
-        PilotEvent::Phase { name, t_s } => bar.set_message(format!("{name} t={t_s:.1}s")),
-        PilotEvent::DroneLost(l) => bar.println(format!(
-            "warning: t={:.1}s drone `{}` lost ({:?}): landing it; the others re-form",
-            l.t_s, l.name, l.reason
-        )),
-        PilotEvent::Reassigned { drones, t_s } => {
-            bar.println(format!("t={t_s:.1}s re-assigned {drones} drones"))
-        }
-        PilotEvent::LinkError { t_s, message } => {
-            bar.println(format!("warning: t={t_s:.1}s {message}"))
-        }
-        PilotEvent::Stopping { t_s } => {
-            bar.println(format!("t={t_s:.1}s stop requested: landing every drone"))
-        }
-    };
-    let result = fly_with(&mut *backend, shapes, &pilot, &*stop, &mut on_event);
-    bar.finish_and_clear();
-    let report = result.context("the flight failed")?;
-    print_report(&report)?;
-    if let Some(path) = report_path {
-        Output::write_all_and_commit(path, serde_json::to_string_pretty(&report)?.as_bytes())?;
-        eprintln!("wrote {path}");
+    // Ctrl-C presses `stop` (`crate::interrupt`).
+    if !args.is_sim() || args.dry_run {
+        eprintln!(
+            "flying {} drones through `{}`{} — Ctrl-C lands them all, a second Ctrl-C stops the motors",
+            backend.drones().len(),
+            backend.name(),
+            if args.dry_run {
+                " (dry run: nothing is sent)"
+            } else {
+                ""
+            }
+        );
     }
+    let mut progress = ProgressView {
+        bar: shape::progress_bar(1000, "flying"),
+        every_ticks: options.progress_every_steps.max(1) as u64,
+        ticks: 0,
+    };
+    let mut recorder = if outputs.records() {
+        Recorder::new(options.record_every_steps)
+    } else {
+        Recorder::goals_only()
+    };
+    let result = engine::fly(
+        &mut *backend,
+        shapes,
+        &engine_options,
+        &*stop,
+        &mut [&mut progress, &mut recorder, &mut Summary],
+    );
+    progress.bar.finish_and_clear();
+    let report = result.context("the flight failed")?;
+    drop(backend);
+    let (recording, goals) = recorder.finish();
+    write_outputs(outputs, &report, &recording, goals.last(), shapes.last())?;
     if stop.requested() != StopRequest::None {
         return Ok(Status::Errors);
     }
-    Ok(
-        if report.lost.is_empty() && report.shapes.iter().all(|s| s.time_to_form_s.is_some()) {
-            Status::Ok
-        } else {
-            Status::Errors
-        },
-    )
+    Ok(if report.succeeded() {
+        Status::Ok
+    } else {
+        Status::Errors
+    })
 }
 
-fn print_report(r: &PilotReport) -> std::io::Result<()> {
+/// Writes the report, the trajectories, the GIF and the PNG that `outputs` asks for.
+fn write_outputs(
+    outputs: &Outputs,
+    report: &FlightReport,
+    recording: &Recording,
+    last_goals: Option<&Vec<Point>>,
+    last_shape: Option<&ShapeSpec<'_>>,
+) -> anyhow::Result<()> {
+    if let Some(path) = &outputs.report {
+        Output::write_all_and_commit(path, report.to_json().as_bytes())?;
+        eprintln!("wrote {path}");
+    }
+    if let Some(path) = &outputs.record {
+        let mut out = Output::create(path)?;
+        recording
+            .write_csv(&mut out)
+            .with_context(|| format!("writing {path}"))?;
+        out.commit()?;
+        eprintln!("wrote {path}");
+    }
+    if let Some(path) = &outputs.gif {
+        let mut out = Output::create(path)?;
+        picture::write_gif(recording, &GifOptions::default(), &mut out)
+            .context("drawing the GIF")?;
+        out.commit()?;
+        eprintln!("wrote {path}");
+    }
+    if let (Some(path), Some(last)) = (&outputs.png, last_goals) {
+        let spec = last_shape.map(|s| (s.field, &s.bounds));
+        let mut out = Output::create(path)?;
+        let opts = PictureOptions {
+            width: 800,
+            height: 600,
+            ..PictureOptions::default()
+        };
+        picture::write_png(last, spec, &opts, &mut out).context("drawing the PNG")?;
+        out.commit()?;
+        eprintln!("wrote {path}");
+    }
+    Ok(())
+}
+
+/// The terminal summary of a flight.
+fn print_report(r: &FlightReport) -> std::io::Result<()> {
     outln!(
-        "{} drones through `{}`: {:.1} s, {} setpoints sent, {} link errors{}",
+        "{} drones through `{}`: {:.1} s in {:.2} s ({:.0}x real time), {} setpoints sent, {} link errors{}",
         r.drones,
         r.backend,
         r.duration_s,
+        r.wall_time_s,
+        r.realtime_factor,
         r.setpoints_sent,
         r.link_errors,
         if r.stopped { ", stopped early" } else { "" }
     )?;
     outln!(
-        "{:<16} {:>8} {:>10} {:>8} {:>10} {:>7}",
+        "{:<16} {:>8} {:>10} {:>7} {:>10} {:>8} {:>9} {:>10} {:>7}",
         "shape",
         "formed_s",
         "min_dist_m",
         "unsafe",
+        "collisions",
+        "vmax_mps",
+        "amax_mps2",
         "max|sdf|_m",
         "drones"
     )?;
@@ -403,11 +447,14 @@ fn print_report(r: &PilotReport) -> std::io::Result<()> {
             .time_to_form_s
             .map_or("never".to_string(), |t| format!("{t:.1}"));
         outln!(
-            "{:<16} {:>8} {:>10.3} {:>8} {:>10.4} {:>7}",
+            "{:<16} {:>8} {:>10.3} {:>7} {:>10} {:>8.2} {:>9.2} {:>10.4} {:>7}",
             s.shape,
             formed,
             s.min_distance_m,
             s.safety_violations,
+            s.collisions,
+            s.max_speed_mps,
+            s.max_accel_mps2,
             s.final_max_abs_sdf_m,
             s.drones
         )?;
