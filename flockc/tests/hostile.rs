@@ -55,8 +55,12 @@ impl Case {
 /// Generous: a case that takes this long has hung (the slowest takes seconds in a debug build).
 const HUNG_AFTER: Duration = Duration::from_secs(240);
 
+fn repo_root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
+}
+
 fn corpus_dir() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../tests/hostile")
+    repo_root().join("tests/hostile")
 }
 
 /// Runs one case; returns what went wrong, if anything.
@@ -79,6 +83,7 @@ fn run(case: &Case) -> Result<(), String> {
         .map(|a| {
             a.replace("{program}", &program.display().to_string())
                 .replace("{tmp}", &tmp.path().display().to_string())
+                .replace("{root}", &repo_root().display().to_string())
         })
         .collect();
     let mut child = Command::new(env!("CARGO_BIN_EXE_flockc"))

@@ -56,6 +56,21 @@ impl BackendPlan {
         }
     }
 
+    /// Checks the configuration exactly as opening the real back end would, without
+    /// connecting to anything, so that a dry run accepts what a live run accepts: URIs, the
+    /// ROS domain id, the robot list, timeouts, Unity's settings.
+    pub fn validate(&self) -> Result<(), BackendError> {
+        match &self.config {
+            BackendConfig::Sim => Ok(()),
+            #[cfg(feature = "crazyswarm2")]
+            BackendConfig::Crazyswarm2(c) => c.validate().map(|_| ()),
+            #[cfg(feature = "crazyflie")]
+            BackendConfig::Crazyflie(c) => c.validate(),
+            #[cfg(feature = "unity")]
+            BackendConfig::Unity(c) => c.check().map(|_| ()),
+        }
+    }
+
     /// Whether the real drones take off and land with an on-board high-level commander.
     fn high_level_commander(&self) -> bool {
         match &self.config {
@@ -114,6 +129,7 @@ impl BackendPlan {
             ));
         }
         if self.dry_run {
+            self.validate()?;
             let names = self.names(n)?;
             let start = match &options.start_positions_m {
                 Some(p) if p.len() == names.len() => p.clone(),

@@ -154,6 +154,26 @@ impl Crazyswarm2Config {
         read_crazyflies_yaml(&self.crazyflies_yaml)
     }
 
+    /// Checks everything [`Crazyswarm2Backend::connect`](super::Crazyswarm2Backend::connect)
+    /// checks before it touches the network (the dry run checks the same): the robot list,
+    /// the domain id and the timeouts. Returns the drones' names and the domain.
+    pub fn validate(&self) -> Result<(Vec<String>, u16), BackendError> {
+        let names = self.drone_names()?;
+        let domain_id = self.resolved_domain_id()?;
+        for (what, value) in [
+            ("service_timeout_s", self.service_timeout_s),
+            ("connect_timeout_s", self.connect_timeout_s),
+        ] {
+            if !(value.is_finite() && (0.0..=600.0).contains(&value)) {
+                return Err(BackendError::Config {
+                    source_name: what.into(),
+                    reason: format!("{value} is not a time from 0 to 600 s"),
+                });
+            }
+        }
+        Ok((names, domain_id))
+    }
+
     /// The domain to join: the configured one, else `ROS_DOMAIN_ID`, else 0.
     pub fn resolved_domain_id(&self) -> Result<u16, BackendError> {
         resolve_domain_id(

@@ -391,19 +391,7 @@ impl Crazyswarm2Backend {
     /// [`Crazyswarm2Config::connect_timeout_s`] for every drone's first pose (a timeout of 0
     /// does not wait). Fails if the configuration is wrong, or if no drone at all was seen.
     pub fn connect(config: &Crazyswarm2Config) -> Result<Self, BackendError> {
-        let names = config.drone_names()?;
-        let domain_id = config.resolved_domain_id()?;
-        for (what, value) in [
-            ("service_timeout_s", config.service_timeout_s),
-            ("connect_timeout_s", config.connect_timeout_s),
-        ] {
-            if !(value.is_finite() && (0.0..=600.0).contains(&value)) {
-                return Err(BackendError::Config {
-                    source_name: what.into(),
-                    reason: format!("{value} is not a time from 0 to 600 s"),
-                });
-            }
-        }
+        let (names, domain_id) = config.validate()?;
         let target = format!("DDS domain {domain_id}");
         let connect_error = |reason: String| BackendError::Connect {
             target: target.clone(),

@@ -187,7 +187,9 @@ impl UnityConfig {
         }
     }
 
-    fn check(&self) -> Result<(Vec<String>, usize), BackendError> {
+    /// Checks the configuration as [`UnityServer::bind`] does before it listens (the dry run
+    /// checks the same); returns the drones' names and how many Unity must report.
+    pub(crate) fn check(&self) -> Result<(Vec<String>, usize), BackendError> {
         let bad = |reason: String| BackendError::Config {
             source_name: "unity".into(),
             reason,
