@@ -293,6 +293,30 @@ fn llm_broken_program_repaired_on_second_attempt() {
     assert_eq!(msgs[msgs.len() - 2]["role"], "assistant");
 }
 
+/// A program that compiles but cannot fly (a bare plane is unbounded) is not "ok": the repair
+/// loop tells the model why (E0305), and the next reply is taken.
+#[test]
+fn llm_unflyable_shape_is_sent_back_for_repair() {
+    let m = mock(vec![
+        Reply::Content("```python\nf = plane()\n```"),
+        Reply::Content(BALL),
+    ]);
+    let out = ask(&m, &["--format", "json", "--no-stream"]);
+    assert_eq!(out.status.code(), Some(0), "{}", text(&out.stderr));
+    let j: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(j["ok"], true);
+    assert_eq!(j["attempts"], 2);
+    assert_eq!(j["history"][0]["ok"], false);
+    let bodies = m.bodies.lock().unwrap();
+    let second: serde_json::Value = serde_json::from_str(&bodies[1]).unwrap();
+    let msgs = second["messages"].as_array().unwrap();
+    let last = msgs.last().unwrap()["content"].as_str().unwrap();
+    assert!(
+        last.contains("E0305") && last.contains("unbounded"),
+        "{last}"
+    );
+}
+
 #[test]
 fn llm_unauthorized() {
     let m = mock(vec![Reply::Raw(

@@ -412,11 +412,21 @@ fn dist(a: Point, b: Point) -> f64 {
 }
 
 /// A plain proportional loop to `goals` for `seconds`, at 20 Hz.
+/// Flies towards `goals` for `seconds`, and on (up to 10 s more) until every drone is within
+/// 3 cm of its goal: the fake scene integrates on its own wall-clock thread, which a loaded
+/// machine slows down.
 fn fly_to(backend: &mut UnityBackend, goals: &[Point], seconds: f64) {
     let t0 = backend.now_s();
     let mut t = t0;
-    while t - t0 < seconds {
+    loop {
         let poses = backend.poses().unwrap();
+        let arrived = poses
+            .iter()
+            .zip(goals)
+            .all(|(p, g)| p.as_ref().is_some_and(|p| dist(p.position_m, *g) < 0.03));
+        if t - t0 >= seconds && (arrived || t - t0 >= seconds + 10.0) {
+            break;
+        }
         let setpoints: Vec<Setpoint> = poses
             .iter()
             .zip(goals)
