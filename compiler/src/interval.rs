@@ -299,6 +299,13 @@ pub struct ChoiceScratch {
     facts: Vec<u8>,
 }
 
+impl ChoiceScratch {
+    /// The interval of the tape's result over the box of the last [`Tape::choices`] pass.
+    pub fn result(&self) -> Option<Interval> {
+        self.intervals.last().copied()
+    }
+}
+
 /// A fact about an instruction: its `f32` value is never negative, whatever the rounding (a
 /// square, an `abs`, a sum of such): its `sqrt` is never NaN.
 const NON_NEGATIVE: u8 = 1 << 3;
@@ -923,37 +930,10 @@ pub fn bounds(tape: &Tape, search_min: [f64; 3], search_max: [f64; 3], cell_m: f
     }
 }
 
-/// The bounds of a shape within a search volume, in two passes: coarse cells of 1/64 of the
-/// search box, then cells of 1/48 of the coarse extent (about 8 cm for a 4 m shape).
+/// The bounds of a shape within a search volume: the outer box of
+/// [`crate::bounds::shape_bounds`], which also says how tight it is.
 pub fn shape_bounds(tape: &Tape, search_min: [f64; 3], search_max: [f64; 3]) -> Bounds {
-    let size = (0..3)
-        .map(|i| search_max[i] - search_min[i])
-        .fold(0.0, f64::max);
-    match bounds(tape, search_min, search_max, size / 64.0) {
-        Bounds::Finite { min, max } => {
-            let extent = (0..3).map(|i| max[i] - min[i]).fold(0.0, f64::max);
-            let pad = size / 64.0;
-            let lo = [min[0] - pad, min[1] - pad, min[2] - pad];
-            let hi = [max[0] + pad, max[1] + pad, max[2] + pad];
-            let lo = [
-                lo[0].max(search_min[0]),
-                lo[1].max(search_min[1]),
-                lo[2].max(search_min[2]),
-            ];
-            let hi = [
-                hi[0].min(search_max[0]),
-                hi[1].min(search_max[1]),
-                hi[2].min(search_max[2]),
-            ];
-            match bounds(tape, lo, hi, extent / 48.0) {
-                Bounds::Finite { min, max } | Bounds::Unbounded { min, max } => {
-                    Bounds::Finite { min, max }
-                }
-                Bounds::Empty => Bounds::Empty,
-            }
-        }
-        other => other,
-    }
+    crate::bounds::shape_bounds(tape, search_min, search_max).bounds
 }
 
 /// A point of the box `min..max` where the tape's value is not finite (NaN or infinite), found

@@ -15,7 +15,6 @@
 //! - `select(c, a, b)` is `a` when `c != 0`, else `b`.
 //! - `round` rounds half to even (numpy's rule); `modulo` is Python's floored modulo.
 
-use std::collections::HashMap;
 use std::fmt;
 
 /// A node of a [`Graph`].
@@ -174,7 +173,9 @@ pub struct Graph {
     nodes: Vec<Node>,
     /// How many nodes use each node as an operand, so far.
     users: Vec<u32>,
-    dedup: HashMap<Node, NodeId>,
+    /// Hashed with `FxHash`: insertion is hot in [`Tape::simplify`], run once per box by the
+    /// bounds search and the pruned grid.
+    dedup: rustc_hash::FxHashMap<Node, NodeId>,
     limit: Option<usize>,
     overflowed: bool,
 }

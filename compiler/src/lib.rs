@@ -21,6 +21,7 @@
 //! ```
 #![deny(missing_docs)]
 
+pub mod bounds;
 pub mod diag;
 mod error;
 pub mod eval;
