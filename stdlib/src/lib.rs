@@ -162,4 +162,31 @@ mod tests {
         let probe = [0.0, 0.9, 0.0];
         assert!(two.tape.eval(probe) < one.tape.eval(probe));
     }
+
+    /// Issue #13: with the font name left out, `height` was dropped (`text('HI LAB',
+    /// height=1.2)` came out 1 m tall), and `text(text=...)` failed with E0201.
+    #[test]
+    fn issue_13_text_without_a_font_keeps_its_size_and_keywords() {
+        // The bounds' height: never below the true height, within their tolerance (each face) above.
+        let is_tall = |src: &str, height_m: f64| {
+            let shape = compile(src, "t.flock").unwrap_or_else(|d| panic!("{src}: {d:?}"));
+            let b = flock_compiler::bounds::shape_bounds(&shape.tape, [-20.0; 3], [20.0; 3]);
+            let (min, max) = b.outer().unwrap_or_else(|| panic!("{src}: {:?}", b.bounds));
+            let h = max[1] - min[1];
+            assert!(
+                h >= height_m - 1e-3 && h <= height_m + 2.0 * b.tolerance_m(),
+                "{src}: {h:.3} m tall, not {height_m} m ({b:?})"
+            );
+        };
+        for src in [
+            "f = text('HI LAB', height=1.2).extrude(0.2)",
+            "f = text(text='HI LAB', height=1.2).extrude(0.2)",
+            "f = text('Arial', 'HI LAB', height=1.2).extrude(0.2)",
+            "f = text('Arial', text='HI LAB', height=1.2).extrude(0.2)",
+        ] {
+            is_tall(src, 1.2);
+        }
+        is_tall("f = text('DRONES\\nROCK', height=4).extrude(0.2)", 4.0);
+        is_tall("f = text(text='HI').extrude(0.2)", 1.0);
+    }
 }

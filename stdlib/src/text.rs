@@ -252,12 +252,33 @@ struct TextArgs {
 }
 
 fn parse_args(interp: &Interp, args: &Args, name: &str) -> Result<TextArgs, EvalError> {
-    let get = |i: usize, key: &str| -> Option<(Value, Span)> {
+    let keyword = |key: &str| -> Option<(Value, Span)> {
         args.keyword
             .iter()
             .find(|(k, _, _)| k == key)
             .map(|(_, v, s)| (v.clone(), *s))
-            .or_else(|| args.positional.get(i).cloned())
+    };
+    // Positional arguments fill `font_name, text, width, height` in order, unless the font is
+    // left out (`text('HELLO', height=2)`, `text(text='HELLO')`): then they fill
+    // `text, width, height`.
+    let font_given = keyword("font_name").is_some() || keyword("name").is_some();
+    let font_left_out = !font_given
+        && match keyword("text") {
+            Some(_) => args.positional.is_empty(),
+            None => args.positional.len() == 1,
+        };
+    let params: &[&str] = if font_left_out {
+        &["text", "width", "height"]
+    } else {
+        &["font_name", "text", "width", "height"]
+    };
+    let get = |key: &str| -> Option<(Value, Span)> {
+        keyword(key).or_else(|| {
+            params
+                .iter()
+                .position(|p| *p == key)
+                .and_then(|i| args.positional.get(i).cloned())
+        })
     };
     for (k, _, s) in &args.keyword {
         if ![
@@ -282,7 +303,7 @@ fn parse_args(interp: &Interp, args: &Args, name: &str) -> Result<TextArgs, Eval
                 )));
         }
     }
-    let font = match get(0, "font_name").or_else(|| get(0, "name")) {
+    let font = match get("font_name").or_else(|| keyword("name")) {
         Some((Value::Str(s), _)) => s.to_string(),
         Some((other, s)) => {
             return Err(interp
@@ -298,6 +319,7 @@ fn parse_args(interp: &Interp, args: &Args, name: &str) -> Result<TextArgs, Eval
                     "write `{name}('Arial', 'HELLO')`: the font name, then the text"
                 )));
         }
+        None if font_left_out => String::new(),
         None => {
             return Err(interp
                 .error(
@@ -310,7 +332,7 @@ fn parse_args(interp: &Interp, args: &Args, name: &str) -> Result<TextArgs, Eval
                 )));
         }
     };
-    let text = match get(1, "text") {
+    let text = match get("text") {
         Some((Value::Str(s), _)) => s.to_string(),
         Some((Value::Num(n), _)) => n.known().map(|x| format!("{x}")).unwrap_or_default(),
         Some((other, s)) => {
@@ -321,14 +343,11 @@ fn parse_args(interp: &Interp, args: &Args, name: &str) -> Result<TextArgs, Eval
             ));
         }
         None => {
-            // `text('HELLO')`: only the text was given.
-            return Ok(TextArgs {
-                font: String::new(),
-                text: font,
-                width: None,
-                height: None,
-                span: args.span,
-            });
+            return Err(interp
+                .error(codes::ARITY, format!("`{name}` needs a text"), args.span)
+                .help(format!(
+                    "`{name}(font_name, text, width=None, height=None)`"
+                )));
         }
     };
     if text.chars().count() > MAX_CHARS {
@@ -343,8 +362,8 @@ fn parse_args(interp: &Interp, args: &Args, name: &str) -> Result<TextArgs, Eval
             )
             .help("a drone show writes a few words at a time"));
     }
-    let size = |i: usize, key: &str| -> Result<Option<f64>, EvalError> {
-        match get(i, key) {
+    let size = |key: &str| -> Result<Option<f64>, EvalError> {
+        match get(key) {
             None | Some((Value::None, _)) => Ok(None),
             Some((Value::Num(n), s)) => match n.known() {
                 Some(x) if x > 0.0 && x.is_finite() => Ok(Some(x)),
@@ -364,8 +383,8 @@ fn parse_args(interp: &Interp, args: &Args, name: &str) -> Result<TextArgs, Eval
     Ok(TextArgs {
         font,
         text,
-        width: size(2, "width")?,
-        height: size(3, "height")?,
+        width: size("width")?,
+        height: size("height")?,
         span: args.span,
     })
 }
