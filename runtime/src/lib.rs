@@ -39,6 +39,7 @@ pub mod grid;
 pub mod mesh;
 pub mod mission;
 pub mod picture;
+pub mod placement;
 pub mod quad;
 pub mod render;
 pub mod rng;

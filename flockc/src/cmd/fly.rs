@@ -143,14 +143,13 @@ fn place(
         offset_m: offset,
     };
     let b = moved_bounds(&s.bounds, &placed);
-    let samples = distribute::surface_samples(&placed, &b, 20_000, 7)
+    let area = flock_runtime::placement::surface_area_m2(&placed, &b)
         .map_err(|e| anyhow::anyhow!("{}: {e}", s.name))?;
-    let area = samples.area_m2;
-    if let Err(DistributeError::TooSmall { scale, .. }) =
-        distribute::check_feasible(area, n, spacing_m)
-    {
+    let needed = flock_runtime::placement::fit_for(area, n, spacing_m);
+    if !needed.fits {
+        let scale = needed.scale_to_fit;
         if fit {
-            p.scale = scale * 1.05;
+            p.scale = scale;
             eprintln!(
                 "note: `{}` scaled by {:.2} so that {n} drones fit {spacing_m} m apart (--fit)",
                 s.name, p.scale
@@ -162,7 +161,7 @@ fn place(
             );
         }
     }
-    let floor_clearance_m = 0.3;
+    let floor_clearance_m = flock_runtime::placement::FLOOR_CLEARANCE_M;
     let scaled = Placed {
         inner: &s.field,
         scale: p.scale,
@@ -170,7 +169,9 @@ fn place(
         offset_m: offset,
     };
     let b = moved_bounds(&s.bounds, &scaled);
-    if b.min[2] < floor_clearance_m {
+    // Where the bounds are loose, only the surface found refuses (issue #13).
+    let lowest_z_m = scaled.place([s.bounds.min[0], s.bounds.min[1], s.lowest_sure_z_m()])[2];
+    if lowest_z_m < floor_clearance_m {
         if fit {
             p.offset_m[2] += 0.5 - b.min[2];
             eprintln!(
@@ -182,8 +183,8 @@ fn place(
             bail!(
                 "`{}` reaches {:.2} m, below the floor clearance of {floor_clearance_m} m\nhint: lift it with `--offset 0,0,{:.2}` or let `--fit` do it",
                 s.name,
-                b.min[2],
-                0.5 - b.min[2]
+                lowest_z_m,
+                0.5 - lowest_z_m
             );
         }
     }

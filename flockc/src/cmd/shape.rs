@@ -2,7 +2,8 @@
 //! and fly.
 
 use anyhow::bail;
-use flock_compiler::interval::{Bounds, shape_bounds};
+use flock_compiler::bounds::{ShapeBounds, shape_bounds};
+use flock_compiler::interval::Bounds;
 use flock_runtime::Aabb;
 
 use super::{Loaded, load_and_compile};
@@ -22,6 +23,8 @@ pub struct FieldShape {
     pub field: CompiledField,
     /// A box containing the solid.
     pub bounds: Aabb,
+    /// How the bounds were found and how tight they are; `None` for `--bounds`.
+    pub found: Option<ShapeBounds>,
     /// The shape's name for reports: the library name or the file stem.
     pub name: String,
 }
@@ -63,32 +66,61 @@ pub fn load(
         .and_then(|s| s.to_str())
         .unwrap_or(arg)
         .to_string();
-    let bounds = match bounds {
-        Some(text) => parse_bounds(text)?,
-        None => match shape_bounds(&loaded.shape.tape, SEARCH_MIN, SEARCH_MAX) {
-            Bounds::Finite { min, max } => Aabb::new(min, max),
-            Bounds::Unbounded { .. } => bail!(
-                "`{}` is unbounded: it reaches beyond the flight volume {:?} to {:?}\nhint: intersect it with a box or slab (e.g. `f = f & box(4)` or `f & slab(z0=0.5, z1=4)`), or pass `--bounds x0,y0,z0,x1,y1,z1`",
-                loaded.file.name,
-                SEARCH_MIN,
-                SEARCH_MAX
-            ),
-            Bounds::Empty => bail!(
-                "`{}` has no inside within the flight volume: every distance is positive\nhint: check signs (`a - b` removes b from a) and sizes, or pass `--bounds`",
-                loaded.file.name
-            ),
-        },
+    let (bounds, found) = match bounds {
+        Some(text) => (parse_bounds(text)?, None),
+        None => {
+            let found = shape_bounds(&loaded.shape.tape, SEARCH_MIN, SEARCH_MAX);
+            (bounded(&found, &loaded.file.name)?, Some(found))
+        }
     };
     let (field, warning) = CompiledField::new(loaded.shape.tape.clone(), use_jit);
     if let Some(w) = warning {
         eprintln!("warning: {w}");
     }
+    if let Some(f) = found.as_ref().filter(|f| !f.is_tight()) {
+        eprintln!(
+            "note: `{}`'s bounds are loose (up to {:.2} m from the surface found); the floor check uses the lowest surface point found",
+            loaded.file.name,
+            f.slack_m().iter().flatten().fold(0.0f64, |m, v| m.max(*v))
+        );
+    }
     Ok(Ok(FieldShape {
         loaded,
         field,
         bounds,
+        found,
         name,
     }))
+}
+
+impl FieldShape {
+    /// The lowest point the floor check refuses on: the bounds' lowest where they are tight,
+    /// else the lowest solid found (a loose bound alone never refuses a flight).
+    pub fn lowest_sure_z_m(&self) -> f64 {
+        match &self.found {
+            Some(f) if f.slack_m()[0][2] > f.tolerance_m() && f.inner_min[2].is_finite() => {
+                f.inner_min[2]
+            }
+            _ => self.bounds.min[2],
+        }
+    }
+}
+
+/// The box of a bounded shape, or the error that says why it has none.
+fn bounded(found: &ShapeBounds, name: &str) -> anyhow::Result<Aabb> {
+    Ok(match found.bounds {
+        Bounds::Finite { min, max } => Aabb::new(min, max),
+        Bounds::Unbounded { .. } => bail!(
+            "`{}` is unbounded: it reaches beyond the flight volume {:?} to {:?}\nhint: intersect it with a box or slab (e.g. `f = f & box(4)` or `f & slab(z0=0.5, z1=4)`), or pass `--bounds x0,y0,z0,x1,y1,z1`",
+            name,
+            SEARCH_MIN,
+            SEARCH_MAX
+        ),
+        Bounds::Empty => bail!(
+            "`{}` has no inside within the flight volume: every distance is positive\nhint: check signs (`a - b` removes b from a) and sizes, or pass `--bounds`",
+            name
+        ),
+    })
 }
 
 /// A progress bar on standard error (hidden when it is not a terminal).
