@@ -141,6 +141,14 @@ pub mod codes {
     pub const W_LENIENT: &str = "W0102";
     /// Warning: a call with no effect.
     pub const W_NO_EFFECT: &str = "W0103";
+    /// Warning (`check -n N`): the surface is too small for N drones at the flight spacing.
+    pub const W_TOO_SMALL: &str = "W0201";
+    /// Warning (`check -n N`): the shape reaches below the floor clearance.
+    pub const W_BELOW_FLOOR: &str = "W0202";
+    /// Warning (`check -n N`): the shape is unbounded, or has no inside.
+    pub const W_UNBOUNDED: &str = "W0203";
+    /// Warning: a zero or negative scale factor turns a shape inside out.
+    pub const W_INSIDE_OUT: &str = "W0204";
     /// Note: which shape was taken as the result.
     pub const N_RESULT: &str = "N0001";
 }

@@ -461,3 +461,84 @@ fn bench_reports_every_kernel_in_json() {
         assert_eq!(unit_at(row), column, "figures out of line:\n{text}");
     }
 }
+
+/// Issue #13: a smooth union of a box standing 0.5 m above the floor with a sphere on top was
+/// refused as "below the floor" (its interval bounds reached 0.17 m). `info` reports the tight
+/// bounds, and `fly -n 64` flies it without `--fit`.
+#[test]
+fn issue_13_smooth_union_on_the_floor_flies_and_info_agrees() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let src = write(
+        dir.path(),
+        "min.flock",
+        "f = box(3, center=(0, 0, 2.0)) | sphere(0.8, center=(0, 0, 4.3)).k(0.1)\n",
+    );
+    let out = flockc(&["info", &src, "-n", "64", "--format", "json"], None);
+    assert_eq!(
+        out.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let json: serde_json::Value = serde_json::from_slice(&out.stdout).expect("JSON on stdout");
+    for key in [
+        "bounds_min",
+        "bounds_max",
+        "size_m",
+        "lowest_z_m",
+        "surface_area_m2",
+        "volume_m3",
+        "drones_min",
+        "drones_max",
+        "dynamic",
+        "fits",
+        "scale_to_fit",
+    ] {
+        assert!(json.get(key).is_some(), "no `{key}` in {json}");
+    }
+    let lowest = json["lowest_z_m"].as_f64().unwrap_or(f64::NAN);
+    assert!((0.47..=0.5).contains(&lowest), "lowest {lowest}");
+    assert_eq!(json["fits"], true);
+    assert_eq!(json["dynamic"], false);
+    // Six 3 m faces and most of a 0.8 m sphere: about 60 m², 28 m³.
+    let area = json["surface_area_m2"].as_f64().unwrap_or(f64::NAN);
+    let volume = json["volume_m3"].as_f64().unwrap_or(f64::NAN);
+    assert!((55.0..66.0).contains(&area), "area {area}");
+    assert!((27.0..30.5).contains(&volume), "volume {volume}");
+    let report = dir.path().join("report.json").display().to_string();
+    let out = flockc(&["fly", &src, "-n", "64", "--report", &report], None);
+    assert_eq!(
+        out.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
+
+/// `check -n N` warns about what `fly -n N` would refuse, with codes, and still exits 0.
+#[test]
+fn check_with_n_warns_about_size_and_floor() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let small = write(dir.path(), "small.flock", "f = sphere(0.3)\n");
+    let out = flockc(&["check", "-n", "64", "--format", "json", &small], None);
+    assert_eq!(out.status.code(), Some(0));
+    let json: serde_json::Value = serde_json::from_slice(&out.stdout).expect("JSON on stdout");
+    let codes: Vec<&str> = json
+        .as_array()
+        .map(|a| a.iter().filter_map(|d| d["code"].as_str()).collect())
+        .unwrap_or_default();
+    assert!(codes.contains(&"W0201"), "too small: {json}");
+    assert!(codes.contains(&"W0202"), "below the floor: {json}");
+    let fine = write(
+        dir.path(),
+        "fine.flock",
+        "f = sphere(1.5, center=(0, 0, 2.5))\n",
+    );
+    let out = flockc(&["check", "-n", "64", "--format", "json", &fine], None);
+    let json: serde_json::Value = serde_json::from_slice(&out.stdout).expect("JSON on stdout");
+    assert_eq!(
+        json,
+        serde_json::json!([]),
+        "no warnings for a shape that flies"
+    );
+}

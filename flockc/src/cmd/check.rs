@@ -15,6 +15,91 @@ pub struct Args {
     /// How to print diagnostics: `human` (annotated source) or `json` (for tools and LLMs).
     #[arg(long, value_enum, default_value_t = Format::Human)]
     format: Format,
+    /// Number of drones: also warn about what `fly -n N` would refuse (too small, below the
+    /// floor, unbounded), with the same rules.
+    #[arg(short)]
+    n: Option<usize>,
+}
+
+/// What `fly -n N` would refuse, as warnings (codes `W0201`-`W0203`), decided by the rules of
+/// `flock_runtime::placement` on the bounds `fly` computes.
+fn flight_warnings(tape: &flock_compiler::ir::Tape, n: usize) -> Vec<Diagnostic> {
+    use flock_compiler::bounds::shape_bounds;
+    use flock_compiler::codes;
+    use flock_compiler::interval::Bounds;
+    use flock_runtime::placement;
+    let detached = flock_grammar::Span::detached;
+    let found = shape_bounds(tape, super::shape::SEARCH_MIN, super::shape::SEARCH_MAX);
+    let (min, max) = match found.bounds {
+        Bounds::Finite { min, max } => (min, max),
+        Bounds::Unbounded { min, max } => {
+            return vec![Diagnostic::warning(
+                codes::W_UNBOUNDED,
+                format!(
+                    "the shape is unbounded: its solid reaches from ({:.1}, {:.1}, {:.1}) to ({:.1}, {:.1}, {:.1}), the edge of the flight volume",
+                    min[0], min[1], min[2], max[0], max[1], max[2]
+                ),
+                detached(),
+            )
+            .with_help("intersect the unbounded part with a box or slab (`f & box(4)`); a negative `scale` turns a part inside out, use `mirror` instead")];
+        }
+        Bounds::Empty => {
+            return vec![
+                Diagnostic::warning(
+                    codes::W_UNBOUNDED,
+                    "the shape has no inside within the flight volume: every distance is positive",
+                    detached(),
+                )
+                .with_help("check signs (`a - b` removes b from a) and sizes"),
+            ];
+        }
+    };
+    let (field, _) = crate::field::CompiledField::new(tape.clone(), true);
+    let bounds = flock_runtime::Aabb::new(min, max);
+    let mut out = Vec::new();
+    let spacing_m = flock_runtime::mission::FlyOptions::default().goal_spacing_m();
+    if let Ok(area) = placement::surface_area_m2(&field, &bounds) {
+        let fit = placement::fit_for(area, n, spacing_m);
+        if !fit.fits {
+            out.push(
+                Diagnostic::warning(
+                    codes::W_TOO_SMALL,
+                    format!(
+                        "the shape is too small for {n} drones {spacing_m:.2} m apart: {area:.1} m² of surface, {:.1} m² needed",
+                        fit.needed_m2
+                    ),
+                    detached(),
+                )
+                .with_help(format!(
+                    "scale it by {:.2} (`f = f.scale({:.2})`), or fly at most {} drones",
+                    fit.scale_to_fit,
+                    fit.scale_to_fit,
+                    placement::drone_range(area, spacing_m).1
+                )),
+            );
+        }
+    }
+    // As in `fly`: a loose bound alone does not refuse; the lowest solid found does.
+    let lowest_z_m =
+        if found.slack_m()[0][2] > found.tolerance_m() && found.inner_min[2].is_finite() {
+            found.inner_min[2]
+        } else {
+            min[2]
+        };
+    if let Some(lift) = placement::lift_m(lowest_z_m) {
+        out.push(
+            Diagnostic::warning(
+                codes::W_BELOW_FLOOR,
+                format!(
+                    "the shape reaches down to z = {lowest_z_m:.2} m, below the floor clearance of {} m",
+                    placement::FLOOR_CLEARANCE_M
+                ),
+                detached(),
+            )
+            .with_help(format!("lift it: `f = f.translate((0, 0, {lift:.2}))`")),
+        );
+    }
+    out
 }
 
 /// Samples the shape inside its bounds and warns if a distance there is NaN or infinite.
@@ -46,6 +131,9 @@ pub fn run(args: Args) -> anyhow::Result<Status> {
             Ok(shape) => {
                 let mut d = shape.diagnostics;
                 d.extend(non_finite_warning(&shape.tape));
+                if let Some(n) = args.n {
+                    d.extend(flight_warnings(&shape.tape, n));
+                }
                 d
             }
             Err(d) => {

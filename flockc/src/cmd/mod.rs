@@ -7,6 +7,7 @@ mod compile;
 mod eval;
 pub(crate) mod fly;
 mod fmt;
+mod info;
 pub(crate) mod live;
 mod mesh;
 mod prompt;
@@ -40,6 +41,12 @@ pub enum Command {
         after_help = "Examples:\n  flockc fmt shape.flock          rewrite in place\n  flockc fmt --check *.flock      exit 1 if any file would change\n  flockc fmt - < in.flock          format standard input to standard output"
     )]
     Fmt(fmt::Args),
+    /// Report a shape's bounds, lowest point, area, volume and the drone counts it suits: the
+    /// numbers `fly` decides on.
+    #[command(
+        after_help = "Examples:\n  flockc info pawn\n  flockc info shape.flock -n 64 --format json"
+    )]
+    Info(info::Args),
     /// List the shape library: names, sizes and descriptions.
     Shapes(shapes::Args),
     /// Compile to a relocatable object file exporting C functions, or show the IR.
@@ -105,6 +112,7 @@ pub fn run(command: Command) -> anyhow::Result<Status> {
         Command::Check(a) => check::run(a),
         Command::Eval(a) => eval::run(a),
         Command::Fmt(a) => fmt::run(a),
+        Command::Info(a) => info::run(a),
         Command::Shapes(a) => shapes::run(a),
         Command::Compile(a) => compile::run(a),
         Command::Bench(a) => bench::run(a),
