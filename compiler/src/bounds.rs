@@ -18,7 +18,10 @@
 //! together (a budget spent) the outer bound stands and the face is reported loose
 //! ([`ShapeBounds::is_tight`]).
 //!
-//! Measured on the library shapes (see `docs/performance.md`): a few milliseconds each.
+//! Measured on the library shapes (release build, one core of a loaded 2-core machine): 2 ms
+//! (sphere) to about 1 s (castle, rocket, ufo), most 50-500 ms; the two-pass search it
+//! replaces took 15 ms to 1.3 s on the same shapes, with errors of 0.02-0.65 m. Most of the
+//! time goes to simplifying tapes per box and to boxes near faces whose intervals stay loose.
 //!
 //! ```
 //! use flock_compiler::bounds::shape_bounds;
