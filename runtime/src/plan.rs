@@ -21,18 +21,12 @@
 //! assert!(p.specs()[0].bounds.min[2] >= 0.3);
 //! ```
 
-use crate::distribute::{self, DistributeError};
+use crate::distribute::DistributeError;
 use crate::field::{Aabb, Placed, Point};
 use crate::mission::{FlyOptions, ShapeSpec};
-
-/// A shape must stand at least this high above the floor (its lowest point, metres).
-pub const FLOOR_CLEARANCE_M: f64 = 0.3;
-/// `fit` lifts a shape that is too low to stand this high above the floor.
-pub const LIFTED_TO_M: f64 = 0.5;
-/// `fit` scales a shape that is too small by the factor needed and this margin.
-pub const FIT_MARGIN: f64 = 1.05;
-/// Surface samples used to measure a shape's area.
-const AREA_SAMPLES: usize = 20_000;
+use crate::placement;
+/// The rules [`place`] decides on, shared with `flockc info` and `flockc check -n`.
+pub use crate::placement::{FIT_MARGIN, FLOOR_CLEARANCE_M, LIFT_TO_M};
 
 /// `bounds` as `placed` moves them.
 pub fn placed_bounds(bounds: &Aabb, placed: &Placed<'_>) -> Aabb {
@@ -53,7 +47,7 @@ pub enum Fitted {
         /// The goal spacing.
         spacing_m: f64,
     },
-    /// Lifted to stand [`LIFTED_TO_M`] above the floor.
+    /// Lifted to stand [`LIFT_TO_M`] above the floor.
     Lifted {
         /// The shape.
         shape: String,
@@ -76,7 +70,7 @@ impl std::fmt::Display for Fitted {
             ),
             Fitted::Lifted { shape, lift_m } => write!(
                 f,
-                "`{shape}` lifted by {lift_m:.2} m to stand {LIFTED_TO_M} m above the floor"
+                "`{shape}` lifted by {lift_m:.2} m to stand {LIFT_TO_M} m above the floor"
             ),
         }
     }
@@ -155,26 +149,24 @@ pub fn place<'f>(
     let mut fitted = Vec::new();
     let name = shape.name.to_string();
     // Feasibility: can the surface hold the drones at the spacing?
-    let samples = distribute::surface_samples(&p, &placed_bounds(b, &p), AREA_SAMPLES, 7).map_err(
-        |source| PlanError::Surface {
+    let area_m2 = placement::surface_area_m2(&p, &placed_bounds(b, &p)).map_err(|source| {
+        PlanError::Surface {
             shape: name.clone(),
             source,
-        },
-    )?;
-    let area_m2 = samples.area_m2;
-    if let Err(DistributeError::TooSmall { scale, .. }) =
-        distribute::check_feasible(area_m2, drones, spacing_m)
-    {
+        }
+    })?;
+    let fit = placement::fit_for(area_m2, drones, spacing_m);
+    if !fit.fits {
         if !placing.fit {
             return Err(PlanError::TooSmall {
                 shape: name,
                 drones,
                 spacing_m,
                 area_m2,
-                scale,
+                scale: fit.scale_to_fit / FIT_MARGIN,
             });
         }
-        p.scale = scale * FIT_MARGIN;
+        p.scale = fit.scale_to_fit;
         fitted.push(Fitted::Scaled {
             shape: name.clone(),
             scale: p.scale,
@@ -183,8 +175,7 @@ pub fn place<'f>(
         });
     }
     let min_z_m = placed_bounds(b, &p).min[2];
-    if min_z_m < FLOOR_CLEARANCE_M {
-        let lift_m = LIFTED_TO_M - min_z_m;
+    if let Some(lift_m) = placement::lift_m(min_z_m) {
         if !placing.fit {
             return Err(PlanError::TooLow {
                 shape: name,
