@@ -627,3 +627,178 @@ fn a_simulator_flight_and_a_dry_run_write_reports_with_the_same_keys() {
     assert_eq!(keys[0], keys[1]);
     assert!(keys[0].contains("shapes.0.collisions") && keys[0].contains("lost"));
 }
+
+/// The example robot list the docs use: 8 Crazyflies.
+fn crazyflies_yaml() -> String {
+    std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../docs/examples/crazyflies.yaml")
+        .display()
+        .to_string()
+}
+
+/// Issue #18: a back end with a configuration knows its drones. `-n` that disagrees is an
+/// error naming both counts (it used to fly 8 after planning for 40); without `-n` the
+/// configuration's count flies, from its `initial_position`s, and `--fit` fits for it.
+#[test]
+fn the_drone_count_comes_from_the_back_ends_configuration() {
+    let yaml = crazyflies_yaml();
+    let base = ["--backend", "crazyswarm2", "--config", &yaml, "--dry-run"];
+    let mut args = vec!["fly", "pawn"];
+    args.extend_from_slice(&base);
+    args.extend_from_slice(&["-n", "40"]);
+    let out = flockc(&args, None);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{stderr}");
+    assert!(
+        stderr.contains("names 8 drones, but 40 were asked for"),
+        "{stderr}"
+    );
+
+    let dir = tempfile::tempdir().expect("tempdir");
+    let small = write(
+        dir.path(),
+        "small.flock",
+        "f = sphere(0.2).translate((0, 0, 1))\n",
+    );
+    let record = dir.path().join("r.csv").display().to_string();
+    let mut args = vec!["fly", &small, "--fit", "--record", &record];
+    args.extend_from_slice(&base);
+    let out = flockc(&args, None);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(0), "{stderr}");
+    assert!(stderr.contains("so that 8 drones fit"), "{stderr}");
+    let csv = std::fs::read_to_string(&record).expect("recording");
+    // The first frame: each robot where crazyflies.yaml puts it.
+    assert!(
+        csv.contains("\n0.000,0,-0.7500,-0.2500,0.0000,"),
+        "{csv:.300}"
+    );
+    assert!(
+        csv.contains("\n0.000,7,0.7500,0.2500,0.0000,"),
+        "{csv:.600}"
+    );
+}
+
+/// Issue #18: `--record` and `--png` work on a real back end's dry run.
+#[test]
+fn a_crazyswarm2_dry_run_writes_the_recording_and_the_picture() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let (r, p) = (dir.path().join("r.csv"), dir.path().join("p.png"));
+    let (rs, ps) = (r.display().to_string(), p.display().to_string());
+    let yaml = crazyflies_yaml();
+    let out = flockc(
+        &[
+            "fly",
+            "pawn",
+            "--backend",
+            "crazyswarm2",
+            "--config",
+            &yaml,
+            "--dry-run",
+            "--record",
+            &rs,
+            "--png",
+            &ps,
+        ],
+        None,
+    );
+    assert_eq!(
+        out.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let csv = std::fs::read_to_string(&r).expect("r.csv");
+    assert!(csv.starts_with("t,id,x,y,z,vx,vy,vz\n") && csv.lines().count() > 8);
+    let png = std::fs::read(&p).expect("p.png");
+    assert!(png.starts_with(b"\x89PNG"));
+}
+
+/// Issue #18: a flag that cannot apply to the back end is an error, not ignored.
+#[test]
+fn flags_that_cannot_apply_to_a_real_swarm_are_refused() {
+    let yaml = crazyflies_yaml();
+    for (extra, expected) in [
+        (
+            &[
+                "--backend",
+                "crazyswarm2",
+                "--config",
+                &yaml,
+                "--dry-run",
+                "--from",
+                "random",
+            ][..],
+            "`--from random` cannot apply",
+        ),
+        (
+            &["--backend", "unity", "-n", "3", "--model", "quad"][..],
+            "`--model`",
+        ),
+        (&["--config", &yaml][..], "`--config`"),
+        (
+            &[
+                "--backend",
+                "unity",
+                "-n",
+                "3",
+                "--dry-run",
+                "--uri",
+                "udp://127.0.0.1:1",
+            ][..],
+            "`--uri`",
+        ),
+    ] {
+        let mut args = vec!["fly", "sphere"];
+        args.extend_from_slice(extra);
+        let out = flockc(&args, None);
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{extra:?}: {stderr}");
+        assert!(stderr.contains(expected), "{extra:?}: {stderr}");
+    }
+}
+
+/// Issue #18: the REPL planned for `:drones 200` and flew the 8 of the robot list. Now
+/// `:drones` that disagrees with the back end is an error naming both counts, and `:fly` fits
+/// the shape for the 8 that fly.
+#[test]
+fn the_repl_fits_for_the_back_end_it_flies() {
+    let home = tempfile::tempdir().expect("tempdir");
+    let yaml = crazyflies_yaml();
+    let script = format!(
+        "f = sphere(0.2).translate((0, 0, 1))\n:backend crazyswarm2 --config {yaml} --dry-run\n:drones 200\n:fly\n:quit\n"
+    );
+    let out = Command::new(env!("CARGO_BIN_EXE_flockc"))
+        .args(["repl", "--yes", "--no-preview", "-n", "200"])
+        .env("HOME", home.path())
+        .env_remove("OPENAI_API_KEY")
+        .env_remove("OPENAI_BASE_URL")
+        .env_remove("FLOCK_MODEL")
+        .env_remove("FLOCK_CONFIG")
+        .env_remove("XDG_CONFIG_HOME")
+        .env_remove("XDG_STATE_HOME")
+        .env("NO_COLOR", "1")
+        .stdin(std::process::Stdio::piped())
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .and_then(|mut child| {
+            use std::io::Write as _;
+            child
+                .stdin
+                .take()
+                .expect("stdin")
+                .write_all(script.as_bytes())?;
+            child.wait_with_output()
+        })
+        .expect("flockc runs");
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        stdout.contains("names 8 drones, but 200 were asked for"),
+        "{stdout}"
+    );
+    assert!(stderr.contains("so that 8 drones fit"), "{stderr}");
+    assert!(!stderr.contains("200 drones fit"), "{stderr}");
+    assert!(stdout.contains("8 drones through `dry-run`"), "{stdout}");
+}

@@ -21,6 +21,8 @@
 //! assert!(p.specs()[0].bounds.min[2] >= 0.3);
 //! ```
 
+use crate::backend::BackendError;
+use crate::backend::open::BackendPlan;
 use crate::distribute::{self, DistributeError};
 use crate::field::{Aabb, Placed, Point};
 use crate::mission::{FlyOptions, ShapeSpec};
@@ -113,6 +115,21 @@ pub enum PlanError {
         /// The lift that would do.
         lift_m: f64,
     },
+    /// The drone count asked for is not the one the back end's configuration names.
+    #[error(
+        "{source_name} names {configured} drones, but {requested} were asked for\nhint: fly the {configured} (leave the drone count out), or change {source_name}"
+    )]
+    DroneCount {
+        /// Where the back end's drones are named.
+        source_name: String,
+        /// How many it names.
+        configured: usize,
+        /// How many were asked for.
+        requested: usize,
+    },
+    /// The back end's configuration could not be read.
+    #[error(transparent)]
+    Backend(#[from] BackendError),
     /// The surface could not be sampled.
     #[error("{shape}: {source}")]
     Surface {
@@ -121,6 +138,54 @@ pub enum PlanError {
         /// Why.
         source: DistributeError,
     },
+}
+
+/// The drones of a flight: how many, and where they stand before take-off if the back end
+/// says.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Swarm {
+    /// How many drones fly.
+    pub drones: usize,
+    /// Where they stand (the configuration's `initial_position`s); `None` leaves the flight's
+    /// options to say.
+    pub start_positions_m: Option<Vec<Point>>,
+}
+
+/// The drones of a flight through `backend`. A back end whose configuration names its drones
+/// (a `crazyflies.yaml`, the radio URIs) flies exactly those, starting where the
+/// configuration puts them: `requested` (`-n`, the REPL's `:drones`) may only repeat their
+/// count. Otherwise `requested` is the count, or `default` if none was asked for.
+///
+/// ```
+/// use flock_runtime::backend::open::{BackendConfig, BackendPlan};
+/// use flock_runtime::plan::swarm;
+/// let sim = BackendPlan { config: BackendConfig::Sim, dry_run: false };
+/// assert_eq!(swarm(&sim, None, 64).unwrap().drones, 64);
+/// assert_eq!(swarm(&sim, Some(8), 64).unwrap().drones, 8);
+/// ```
+pub fn swarm(
+    backend: &BackendPlan,
+    requested: Option<usize>,
+    default: usize,
+) -> Result<Swarm, PlanError> {
+    let Some(configured) = backend.configured_swarm()? else {
+        return Ok(Swarm {
+            drones: requested.unwrap_or(default),
+            start_positions_m: None,
+        });
+    };
+    let count = configured.names.len();
+    match requested {
+        Some(n) if n != count => Err(PlanError::DroneCount {
+            source_name: configured.source,
+            configured: count,
+            requested: n,
+        }),
+        _ => Ok(Swarm {
+            drones: count,
+            start_positions_m: configured.initial_positions_m,
+        }),
+    }
 }
 
 /// How shapes are placed: moved by `offset_m`; lifted and scaled up as needed if `fit`.

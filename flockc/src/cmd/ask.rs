@@ -90,6 +90,21 @@ pub fn check_fly_flags(flags: &[String]) -> anyhow::Result<()> {
     })
 }
 
+/// The drones a flight with the extra `flockc fly` flags `flags` (the REPL's `:backend`)
+/// takes, by the runtime's rule ([`flock_runtime::plan::swarm`]): the back end's own count,
+/// which `requested` must repeat, else `requested`, else `default`.
+pub fn swarm_for_flags(
+    flags: &[String],
+    requested: Option<usize>,
+    default: usize,
+) -> anyhow::Result<flock_runtime::plan::Swarm> {
+    let mut argv = vec!["fly".to_string(), "sphere".to_string()];
+    argv.extend(flags.iter().cloned());
+    let cli = FlyCli::try_parse_from(argv).context("reading the back end's flags")?;
+    let backend = cli.args.backend_plan(requested.unwrap_or(default))?;
+    Ok(flock_runtime::plan::swarm(&backend, requested, default)?)
+}
+
 /// A fresh path in this process's temporary directory: `flock-PID/STEM-N.EXT`.
 pub fn temp_path(stem: &str, ext: &str) -> std::path::PathBuf {
     use std::sync::atomic::{AtomicUsize, Ordering};

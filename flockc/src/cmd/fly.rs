@@ -3,6 +3,7 @@
 use anyhow::{Context as _, bail};
 use clap::ValueEnum;
 use flock_runtime::Point;
+use flock_runtime::backend::open::BackendPlan;
 use flock_runtime::control::ControllerKind;
 use flock_runtime::distribute::{self, DistributeError, DistributeOptions, Method};
 use flock_runtime::mission::{self, FlyOptions, ShapeSpec};
@@ -52,10 +53,11 @@ pub struct Args {
     /// configuration).
     #[arg(short)]
     n: Option<usize>,
-    /// Where the drones start: `grid` (the take-off grid, default), `random` (scattered on the
-    /// floor, seeded) or a CSV file of `x,y,z` per line (one line per drone).
-    #[arg(long, value_name = "grid|random|FILE.csv", default_value = "grid")]
-    from: String,
+    /// Where simulated drones start: `grid` (the take-off grid, default), `random` (scattered
+    /// on the floor, seeded) or a CSV file of `x,y,z` per line (one line per drone). A real
+    /// swarm starts where it stands, and its dry run where its configuration puts it.
+    #[arg(long, value_name = "grid|random|FILE.csv")]
+    from: Option<String>,
     /// The controller (default `flock`, or the one in `--params`).
     #[arg(long, value_enum)]
     controller: Option<Controller>,
@@ -97,6 +99,16 @@ pub struct Args {
     #[command(flatten)]
     backend: super::live::BackendArgs,
 }
+
+impl Args {
+    /// The back end these flags name, for `n` drones (see [`super::live::backend_plan`]).
+    pub fn backend_plan(&self, n: usize) -> anyhow::Result<BackendPlan> {
+        super::live::backend_plan(&self.backend, n)
+    }
+}
+
+/// Drones in a simulator flight when `-n` is not given.
+const DEFAULT_DRONES: usize = 64;
 
 fn parse_point(text: &str, flag: &str) -> anyhow::Result<Point> {
     let v: Vec<f64> = text
@@ -168,26 +180,38 @@ pub fn fly_shapes(args: &Args, loaded: &[FieldShape]) -> anyhow::Result<Status> 
     }
     options.sim.seed = args.seed;
     options.distribute.seed = args.seed;
-    let from_file = match args.from.as_str() {
+    if !args.backend.is_sim() {
+        if let Some(from) = &args.from {
+            bail!(
+                "`--from {from}` cannot apply to a real swarm: its drones start where they stand (a dry run starts them where the configuration puts them)\nhint: leave `--from` out"
+            );
+        }
+        if args.model.is_some() && !args.backend.dry_run() {
+            bail!(
+                "`--model` chooses the simulator's vehicle model; it cannot apply to real drones\nhint: leave `--model` out, or add `--dry-run`"
+            );
+        }
+    }
+    let from = args.from.as_deref().unwrap_or("grid");
+    let from_file = match from {
         "grid" | "random" => None,
         path => Some(super::render::read_points(path).with_context(|| format!("--from {path}"))?),
     };
-    let n = match (args.n, &from_file) {
-        (Some(n), _) => n,
-        (None, Some(points)) => points.len(),
-        (None, None) if args.backend.is_sim() => 64,
-        (None, None) => 0,
-    };
-    options.start_positions_m = match args.from.as_str() {
-        "grid" => None,
-        "random" => Some(mission::random_start(
+    let requested = args.n.or(from_file.as_ref().map(Vec::len));
+    let backend = super::live::backend_plan(&args.backend, requested.unwrap_or(0))?;
+    let swarm = plan::swarm(&backend, requested, DEFAULT_DRONES)?;
+    let n = swarm.drones;
+    options.start_positions_m = match (swarm.start_positions_m, from) {
+        (Some(configured), _) => Some(configured),
+        (None, "grid") => None,
+        (None, "random") => Some(mission::random_start(
             n,
             options
                 .takeoff_spacing_m
                 .unwrap_or(2.0 * options.control.safety_distance_m),
             args.seed,
         )),
-        _ => from_file,
+        (None, _) => from_file,
     };
     let specs: Vec<ShapeSpec<'_>> = loaded
         .iter()
@@ -211,7 +235,7 @@ pub fn fly_shapes(args: &Args, loaded: &[FieldShape]) -> anyhow::Result<Status> 
         gif: args.gif.clone(),
         png: args.png.clone(),
     };
-    super::live::fly(&args.backend, &plan, &outputs)
+    super::live::fly(&args.backend, &backend, &plan, &outputs)
 }
 
 /// Arguments of `flockc distribute`.

@@ -126,11 +126,29 @@ impl BackendArgs {
     pub fn is_sim(&self) -> bool {
         self.backend == BackendKind::Sim
     }
+
+    /// Whether the flight is a dry run (`--dry-run`).
+    pub fn dry_run(&self) -> bool {
+        self.dry_run
+    }
 }
 
-/// The back end the flags name, as the runtime opens it. Only checks and converts the flags;
-/// the runtime reads the configuration files and connects.
-fn backend_plan(args: &BackendArgs, n: usize) -> anyhow::Result<BackendPlan> {
+/// The back end the flags name, as the runtime opens it, for `n` drones (the count of the
+/// simulator and of Unity, 0 if none was given). Only checks and converts the flags; the
+/// runtime reads the configuration files and connects.
+pub fn backend_plan(args: &BackendArgs, n: usize) -> anyhow::Result<BackendPlan> {
+    if args.config.is_some() && args.backend != BackendKind::Crazyswarm2 {
+        bail!(
+            "`--config` is Crazyswarm2's `crazyflies.yaml`; it cannot apply to `--backend {}`\nhint: add `--backend crazyswarm2`, or leave `--config` out",
+            backend_word(args.backend)
+        );
+    }
+    if !args.uris.is_empty() && args.backend != BackendKind::Crazyflie {
+        bail!(
+            "`--uri` names a Crazyflie; it cannot apply to `--backend {}`\nhint: add `--backend crazyflie`, or leave `--uri` out",
+            backend_word(args.backend)
+        );
+    }
     let config = match args.backend {
         BackendKind::Sim => BackendConfig::Sim,
         BackendKind::Crazyswarm2 => crazyswarm2_config(args)?,
@@ -153,6 +171,35 @@ fn backend_plan(args: &BackendArgs, n: usize) -> anyhow::Result<BackendPlan> {
         config,
         dry_run: args.dry_run,
     })
+}
+
+/// The `--backend` value naming `kind`.
+fn backend_word(kind: BackendKind) -> String {
+    kind.to_possible_value()
+        .map_or_else(|| format!("{kind:?}"), |v| v.get_name().to_string())
+}
+
+/// Says what a real flight is about to connect to (a dry run connects to nothing).
+fn announce(plan: &BackendPlan) -> anyhow::Result<()> {
+    if plan.dry_run {
+        return Ok(());
+    }
+    match &plan.config {
+        #[cfg(feature = "crazyswarm2")]
+        BackendConfig::Crazyswarm2(c) => eprintln!(
+            "connecting to Crazyswarm2 on ROS 2 domain {} ...",
+            c.resolved_domain_id()?
+        ),
+        #[cfg(feature = "unity")]
+        BackendConfig::Unity(c) => eprintln!(
+            "waiting up to {:.0} s for Unity ({}) on {} ...",
+            c.wait_timeout_s,
+            c.protocol.name(),
+            c.bind
+        ),
+        _ => {}
+    }
+    Ok(())
 }
 
 #[cfg(not(all(feature = "crazyswarm2", feature = "crazyflie", feature = "unity")))]
@@ -178,12 +225,6 @@ fn crazyswarm2_config(args: &BackendArgs) -> anyhow::Result<BackendConfig> {
     config.pose_source = args.pose_source.parse().map_err(anyhow::Error::msg)?;
     config.service_mapping = args.services.parse().map_err(anyhow::Error::msg)?;
     config.use_high_level = !args.no_high_level;
-    if !args.dry_run {
-        eprintln!(
-            "connecting to Crazyswarm2 on ROS 2 domain {} ...",
-            config.resolved_domain_id()?
-        );
-    }
     Ok(BackendConfig::Crazyswarm2(config))
 }
 
@@ -217,14 +258,6 @@ fn unity_config(args: &BackendArgs, n: usize) -> anyhow::Result<BackendConfig> {
     })?;
     config.protocol = args.unity_protocol.parse().map_err(anyhow::Error::msg)?;
     config.frame = args.unity_frame.parse().map_err(anyhow::Error::msg)?;
-    if !args.dry_run {
-        eprintln!(
-            "waiting up to {:.0} s for Unity ({}) on {} ...",
-            config.wait_timeout_s,
-            config.protocol.name(),
-            config.bind
-        );
-    }
     Ok(BackendConfig::Unity(config))
 }
 
@@ -310,9 +343,15 @@ impl Observer for Summary {
     }
 }
 
-/// Flies `shapes` through the back end the flags name — the simulator by default, through
-/// the same engine as real drones; Ctrl-C lands everyone, a second Ctrl-C stops the motors.
-pub fn fly(args: &BackendArgs, plan: &FlightPlan<'_>, outputs: &Outputs) -> anyhow::Result<Status> {
+/// Flies `plan` through `backend` (built by [`backend_plan`] from `args`) — the simulator by
+/// default, through the same engine as real drones; Ctrl-C lands everyone, a second Ctrl-C
+/// stops the motors.
+pub fn fly(
+    args: &BackendArgs,
+    backend: &BackendPlan,
+    plan: &FlightPlan<'_>,
+    outputs: &Outputs,
+) -> anyhow::Result<Status> {
     let shapes = &plan.specs();
     let (n, options) = (plan.drones, &plan.options);
     let mut engine_options = if args.is_sim() && !args.dry_run {
@@ -327,7 +366,8 @@ pub fn fly(args: &BackendArgs, plan: &FlightPlan<'_>, outputs: &Outputs) -> anyh
         engine_options.rate_hz = rate;
     }
     let mut stdout = std::io::stdout();
-    let mut backend = backend_plan(args, n)?.open(n, options, &mut stdout)?;
+    announce(backend)?;
+    let mut backend = backend.open(n, options, &mut stdout)?;
     let stop = Arc::new(StopSignal::default());
     let _active = ActiveFlight::register(&stop);
     // Ctrl-C presses `stop` (`crate::interrupt`).

@@ -307,6 +307,8 @@ impl Repl {
                 let n: usize = arg.parse().ok().filter(|n| *n > 0).with_context(|| {
                     format!("usage: :drones N (a positive number), not `{arg}`")
                 })?;
+                // A back end that names its drones flies exactly those.
+                super::ask::swarm_for_flags(&self.backend, Some(n), n)?;
                 self.session.set_drones(n);
                 outln!("{n} drones")?;
             }
@@ -315,6 +317,9 @@ impl Repl {
                     anyhow::bail!("no program to fly yet");
                 };
                 let n = self.session.drones;
+                // The back end's own count (its configuration may have changed since
+                // `:backend`): the flight is planned and fitted for the drones that fly.
+                let n = super::ask::swarm_for_flags(&self.backend, None, n)?.drones;
                 let target = if self.backend.is_empty() {
                     "in the simulator".to_string()
                 } else {
@@ -333,7 +338,14 @@ impl Repl {
             }
             "backend" => {
                 if !arg.is_empty() {
-                    self.backend = backend_flags(arg)?;
+                    let flags = backend_flags(arg)?;
+                    let was = self.session.drones;
+                    let n = super::ask::swarm_for_flags(&flags, None, was)?.drones;
+                    self.backend = flags;
+                    if n != was {
+                        self.session.set_drones(n);
+                        outln!("{n} drones: the back end's own (not {was})")?;
+                    }
                 }
                 if self.backend.is_empty() {
                     outln!("backend: sim")?;

@@ -26,6 +26,18 @@ pub enum BackendConfig {
     Unity(super::unity::UnityConfig),
 }
 
+/// The drones a back end's configuration names: a real swarm knows its own count.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ConfiguredSwarm {
+    /// Where the names come from, for messages (`crazyflies.yaml`'s path).
+    pub source: String,
+    /// The drones, in the back end's order.
+    pub names: Vec<String>,
+    /// Where each stands before take-off, if the configuration says for every one of them
+    /// (`initial_position` in `crazyflies.yaml`).
+    pub initial_positions_m: Option<Vec<Point>>,
+}
+
 /// Where a flight goes, and whether to send anything.
 #[derive(Clone, Debug)]
 pub struct BackendPlan {
@@ -53,6 +65,35 @@ impl BackendPlan {
             BackendConfig::Crazyflie(c) => Ok(c.uris.clone()),
             #[cfg(feature = "unity")]
             BackendConfig::Unity(_) => Ok((1..=n).map(|i| format!("cf{i}")).collect()),
+        }
+    }
+
+    /// The drones the back end's configuration names, and where they stand if it says; `None`
+    /// for a back end whose count is the flight's own (the simulator, Unity).
+    pub fn configured_swarm(&self) -> Result<Option<ConfiguredSwarm>, BackendError> {
+        match &self.config {
+            BackendConfig::Sim => Ok(None),
+            #[cfg(feature = "crazyswarm2")]
+            BackendConfig::Crazyswarm2(c) => {
+                let robots = super::crazyswarm2::read_crazyflies_robots(&c.crazyflies_yaml)?;
+                let initial_positions_m = robots
+                    .iter()
+                    .map(|r| r.initial_position_m)
+                    .collect::<Option<Vec<Point>>>();
+                Ok(Some(ConfiguredSwarm {
+                    source: c.crazyflies_yaml.display().to_string(),
+                    names: robots.into_iter().map(|r| r.name).collect(),
+                    initial_positions_m,
+                }))
+            }
+            #[cfg(feature = "crazyflie")]
+            BackendConfig::Crazyflie(c) => Ok(Some(ConfiguredSwarm {
+                source: "the Crazyflie URIs".into(),
+                names: c.uris.clone(),
+                initial_positions_m: None,
+            })),
+            #[cfg(feature = "unity")]
+            BackendConfig::Unity(_) => Ok(None),
         }
     }
 

@@ -187,6 +187,24 @@ pub fn resolve_domain_id(flag: Option<u32>, env: Option<&str>) -> Result<u16, Ba
 
 /// Reads `crazyflies.yaml` and returns its enabled robots, sorted by name.
 pub fn read_crazyflies_yaml(path: &Path) -> Result<Vec<String>, BackendError> {
+    Ok(read_crazyflies_robots(path)?
+        .into_iter()
+        .map(|r| r.name)
+        .collect())
+}
+
+/// One enabled robot of `crazyflies.yaml`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Robot {
+    /// Its name, a ROS 2 name token (`cf1`).
+    pub name: String,
+    /// Where it stands before take-off (`initial_position: [x, y, z]`), if the file says.
+    pub initial_position_m: Option<[f64; 3]>,
+}
+
+/// Reads `crazyflies.yaml` and returns its enabled robots, sorted by name, with their
+/// `initial_position`s.
+pub fn read_crazyflies_robots(path: &Path) -> Result<Vec<Robot>, BackendError> {
     let source_name = path.display().to_string();
     // A robot list is a few kilobytes; reading stops past the limit (a FIFO or /dev/zero named
     // by mistake cannot exhaust memory).
@@ -208,13 +226,22 @@ pub fn read_crazyflies_yaml(path: &Path) -> Result<Vec<String>, BackendError> {
     }
     let text = String::from_utf8(bytes)
         .map_err(|_| fail("the robot list is not UTF-8 text".to_string()))?;
-    parse_crazyflies_yaml(&text, &source_name)
+    parse_crazyflies_robots(&text, &source_name)
 }
 
 /// The enabled robots of a `crazyflies.yaml` text, sorted by name. Robots whose type has a
 /// `connection` other than `crazyflie` (tracked-only objects) are left out, as Crazyswarm2
 /// does.
 pub fn parse_crazyflies_yaml(text: &str, source_name: &str) -> Result<Vec<String>, BackendError> {
+    Ok(parse_crazyflies_robots(text, source_name)?
+        .into_iter()
+        .map(|r| r.name)
+        .collect())
+}
+
+/// The enabled robots of a `crazyflies.yaml` text with their `initial_position`s, sorted by
+/// name; see [`parse_crazyflies_yaml`].
+pub fn parse_crazyflies_robots(text: &str, source_name: &str) -> Result<Vec<Robot>, BackendError> {
     let bad = |reason: String| BackendError::Config {
         source_name: source_name.to_owned(),
         reason,
@@ -255,13 +282,37 @@ pub fn parse_crazyflies_yaml(text: &str, source_name: &str) -> Result<Vec<String
             continue;
         }
         check_ros_name(name).map_err(|why| bad(format!("robot name `{name}` {why}")))?;
-        names.push(name.to_owned());
+        let initial_position_m = match robot.get("initial_position") {
+            None => None,
+            Some(v) => Some(initial_position(v).ok_or_else(|| {
+                bad(format!(
+                    "robot `{name}`: `initial_position` must be `[x, y, z]`, three finite numbers in metres"
+                ))
+            })?),
+        };
+        names.push(Robot {
+            name: name.to_owned(),
+            initial_position_m,
+        });
     }
     if names.is_empty() {
         return Err(bad("no robot has `enabled: true`".into()));
     }
-    names.sort();
+    names.sort_by(|a, b| a.name.cmp(&b.name));
     Ok(names)
+}
+
+/// `[x, y, z]` as three finite numbers (YAML integers included).
+fn initial_position(v: &Value) -> Option<[f64; 3]> {
+    let items = v.as_sequence()?;
+    let mut p = [0.0; 3];
+    if items.len() != 3 {
+        return None;
+    }
+    for (x, item) in p.iter_mut().zip(items) {
+        *x = item.as_f64().filter(|x| x.is_finite())?;
+    }
+    Some(p)
 }
 
 /// Whether a robot's type connects to a Crazyflie (the default) rather than being a
@@ -334,6 +385,16 @@ all:
     fn enabled_robots_sorted() {
         let names = parse_crazyflies_yaml(GOOD, "crazyflies.yaml").unwrap();
         assert_eq!(names, ["cf1", "cf2"]);
+    }
+
+    #[test]
+    fn initial_positions_are_read_with_the_robots() {
+        let robots = parse_crazyflies_robots(GOOD, "crazyflies.yaml").unwrap();
+        let at: Vec<_> = robots.iter().map(|r| r.initial_position_m).collect();
+        assert_eq!(at, [Some([0.0; 3]), Some([0.5, 0.0, 0.0])]);
+        let text = GOOD.replace("[0.5, 0.0, 0.0]", "[0.5, .nan, 0.0]");
+        let r = reason(parse_crazyflies_robots(&text, "x.yaml").unwrap_err());
+        assert!(r.contains("robot `cf2`: `initial_position`"), "{r}");
     }
 
     #[test]
