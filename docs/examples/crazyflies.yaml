@@ -1,7 +1,7 @@
 # An example Crazyswarm2 robot list (crazyflie/config/crazyflies.yaml, fileversion 3): eight
 # Crazyflie 2.1 on a 2 x 4 grid, 0.5 m apart, as they stand on the floor before take-off.
 # Try it with no drones at all:
-#   flockc fly pawn -n 8 --backend crazyswarm2 --config docs/examples/crazyflies.yaml --dry-run
+#   flockc fly pawn --fit --backend crazyswarm2 --config docs/examples/crazyflies.yaml --dry-run
 fileversion: 3
 
 robots:

@@ -690,6 +690,7 @@ fn a_crazyswarm2_dry_run_writes_the_recording_and_the_picture() {
         &[
             "fly",
             "pawn",
+            "--fit",
             "--backend",
             "crazyswarm2",
             "--config",
@@ -801,4 +802,48 @@ fn the_repl_fits_for_the_back_end_it_flies() {
     assert!(stderr.contains("so that 8 drones fit"), "{stderr}");
     assert!(!stderr.contains("200 drones fit"), "{stderr}");
     assert!(stdout.contains("8 drones through `dry-run`"), "{stdout}");
+}
+
+/// Issue #18: the library pawn flew to 3.42 m in any room. With a 2.5 m ceiling `--fit`
+/// scales it down, and no drone of the recording goes above the ceiling; without `--fit` it
+/// is refused before take-off with the numbers.
+#[test]
+fn fit_scales_a_shape_down_under_the_ceiling() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let record = dir.path().join("r.csv").display().to_string();
+    let out = flockc(
+        &[
+            "fly",
+            "pawn",
+            "-n",
+            "8",
+            "--ceiling",
+            "2.5",
+            "--fit",
+            "--record",
+            &record,
+        ],
+        None,
+    );
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(0), "{stderr}");
+    assert!(stderr.contains("to fit the flight volume"), "{stderr}");
+    let csv = std::fs::read_to_string(&record).expect("recording");
+    let top_m = csv
+        .lines()
+        .skip(1)
+        .filter_map(|l| l.split(',').nth(4)?.parse::<f64>().ok())
+        .fold(f64::NEG_INFINITY, f64::max);
+    assert!(top_m > 1.0 && top_m <= 2.5, "highest drone at {top_m} m");
+
+    let out = flockc(&["fly", "pawn", "-n", "8", "--ceiling", "2.5"], None);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{stderr}");
+    assert!(stderr.contains("outside the flight volume"), "{stderr}");
+    let out = flockc(
+        &["fly", "pawn", "-n", "200", "--ceiling", "2.5", "--fit"],
+        None,
+    );
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(stderr.contains("cannot fit both 200 drones"), "{stderr}");
 }

@@ -60,6 +60,9 @@ pub struct FlyOptions {
     /// Where the drones stand before take-off; `None` means [`takeoff_grid`] at the take-off
     /// spacing (the default). See [`random_start`] for scattered starts.
     pub start_positions_m: Option<Vec<Point>>,
+    /// The flight volume (the room): the supervisor's fence on the walls and at the ceiling.
+    /// `None` (the default): the arena around the flight, plus 0.5 m.
+    pub flight_volume: Option<Aabb>,
     /// Record trajectories (default false).
     pub record: bool,
     /// Record every this many ticks of a simulator flight, one per simulator step (default
@@ -120,6 +123,7 @@ impl Default for FlyOptions {
             form_timeout_s: 120.0,
             hold_s: 3.0,
             start_positions_m: None,
+            flight_volume: None,
             record: false,
             record_every_steps: 5,
             progress_every_steps: 25,
@@ -351,12 +355,14 @@ pub(crate) fn plan_shape(
 /// The controller parameters with an arena and the supervisor's limits for a flight from
 /// `ground` through `shapes`: the arena holds the ground positions, the climb to
 /// `altitude_m` and every shape with a margin of at least 1 m (more for larger shill offsets),
-/// and is kept if `control` already has one; the geofence is the arena plus 0.5 m.
+/// and is kept if `control` already has one; the geofence is the flight `volume`'s walls and
+/// ceiling if there is one, else the arena plus 0.5 m.
 pub(crate) fn arena_and_limits(
     control: &ControlParams,
     ground: &[Point],
     shapes: &[ShapeSpec<'_>],
     altitude_m: f64,
+    volume: Option<Aabb>,
 ) -> (ControlParams, SafetyLimits) {
     let first = ground.first().copied().unwrap_or([0.0; 3]);
     let mut arena = Aabb::new(first, first);
@@ -382,10 +388,18 @@ pub(crate) fn arena_and_limits(
     if control.arena.is_none() {
         control.arena = Some(arena);
     }
+    let geofence = match (control.arena.map(|f| f.expanded(0.5)), volume) {
+        // The room's walls and ceiling; the floor stays below the ground, for the landing.
+        (Some(f), Some(v)) => Some(Aabb::new(
+            [v.min[0], v.min[1], f.min[2].min(v.min[2] - 0.5)],
+            v.max,
+        )),
+        (f, _) => f,
+    };
     let limits = SafetyLimits {
         max_speed_mps: control.max_speed_mps,
         max_accel_mps2: control.max_accel_mps2 * 1.5,
-        geofence: control.arena.map(|f| f.expanded(0.5)),
+        geofence,
         fence_margin_m: 0.2,
     };
     (control, limits)

@@ -44,7 +44,8 @@ pub fn placed_bounds(bounds: &Aabb, placed: &Placed<'_>) -> Aabb {
 /// What `fit` changed about a shape, for the user to hear about.
 #[derive(Clone, Debug, PartialEq)]
 pub enum Fitted {
-    /// Scaled up so that the drones fit at the goal spacing.
+    /// Scaled up so that the drones fit at the goal spacing, or down to fit the flight
+    /// volume.
     Scaled {
         /// The shape.
         shape: String,
@@ -54,6 +55,13 @@ pub enum Fitted {
         drones: usize,
         /// The goal spacing.
         spacing_m: f64,
+    },
+    /// Moved into the flight volume.
+    Moved {
+        /// The shape.
+        shape: String,
+        /// By how much.
+        by_m: Point,
     },
     /// Lifted to stand [`LIFTED_TO_M`] above the floor.
     Lifted {
@@ -72,9 +80,17 @@ impl std::fmt::Display for Fitted {
                 scale,
                 drones,
                 spacing_m,
-            } => write!(
+            } if *scale > 1.0 => write!(
                 f,
                 "`{shape}` scaled by {scale:.2} so that {drones} drones fit {spacing_m} m apart"
+            ),
+            Fitted::Scaled { shape, scale, .. } => {
+                write!(f, "`{shape}` scaled by {scale:.2} to fit the flight volume")
+            }
+            Fitted::Moved { shape, by_m } => write!(
+                f,
+                "`{shape}` moved by ({:.2}, {:.2}, {:.2}) m into the flight volume",
+                by_m[0], by_m[1], by_m[2]
             ),
             Fitted::Lifted { shape, lift_m } => write!(
                 f,
@@ -82,6 +98,14 @@ impl std::fmt::Display for Fitted {
             ),
         }
     }
+}
+
+/// `x0,y0,z0 to x1,y1,z1 m`.
+fn show_box(b: &Aabb) -> String {
+    format!(
+        "{:.2},{:.2},{:.2} to {:.2},{:.2},{:.2} m",
+        b.min[0], b.min[1], b.min[2], b.max[0], b.max[1], b.max[2]
+    )
 }
 
 /// Why a shape cannot be flown as placed.
@@ -130,6 +154,50 @@ pub enum PlanError {
     /// The back end's configuration could not be read.
     #[error(transparent)]
     Backend(#[from] BackendError),
+    /// The flight volume is not a box with room for a shape.
+    #[error(
+        "the flight volume {} leaves no room for a shape ({FLOOR_CLEARANCE_M} m above its floor, {VOLUME_MARGIN_M} m from its walls and ceiling)\nhint: give `--volume x0,y0,z0,x1,y1,z1` with x0 < x1, y0 < y1, z0 < z1, or a higher `--ceiling`",
+        show_box(volume)
+    )]
+    BadVolume {
+        /// The volume.
+        volume: Aabb,
+    },
+    /// The shape leaves the flight volume.
+    #[error(
+        "`{shape}` spans {}, outside the flight volume {} ({VOLUME_MARGIN_M} m from its walls and ceiling, {FLOOR_CLEARANCE_M} m above its floor)\nhint: scale it by {scale:.2} or less and move it in (`--fit` does this), or give a larger `--volume`",
+        show_box(bounds),
+        show_box(volume)
+    )]
+    OutsideVolume {
+        /// The shape.
+        shape: String,
+        /// Its placed bounds.
+        bounds: Box<Aabb>,
+        /// The volume.
+        volume: Aabb,
+        /// The largest scale at which it would fit.
+        scale: f64,
+    },
+    /// The shape cannot be both large enough for the drones and small enough for the volume.
+    #[error(
+        "`{shape}` cannot fit both {drones} drones {spacing_m} m apart and the flight volume {}: the drones need it scaled by {needed_scale:.2} or more, the volume allows {largest_scale:.2} at most\nhint: fly fewer drones, or give a larger `--volume` or a higher `--ceiling`",
+        show_box(volume)
+    )]
+    VolumeTooSmall {
+        /// The shape.
+        shape: String,
+        /// The drones.
+        drones: usize,
+        /// The goal spacing.
+        spacing_m: f64,
+        /// The smallest scale the drones need.
+        needed_scale: f64,
+        /// The largest scale the volume allows.
+        largest_scale: f64,
+        /// The volume.
+        volume: Aabb,
+    },
     /// The surface could not be sampled.
     #[error("{shape}: {source}")]
     Surface {
@@ -188,13 +256,53 @@ pub fn swarm(
     }
 }
 
-/// How shapes are placed: moved by `offset_m`; lifted and scaled up as needed if `fit`.
+/// How shapes are placed: moved by `offset_m`; lifted and scaled as needed if `fit`; kept
+/// inside `volume`.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct Placing {
     /// Move every shape by this much.
     pub offset_m: Point,
-    /// Lift a shape that dips below the floor clearance and scale up one too small.
+    /// Lift a shape that dips below the floor clearance, scale up one too small for the
+    /// drones, and scale down (and move) one that does not fit the volume.
     pub fit: bool,
+    /// The flight volume: its floor is the floor, and a shape must keep
+    /// [`VOLUME_MARGIN_M`] from its walls and ceiling. `None`: only the floor at z = 0.
+    pub volume: Option<Aabb>,
+}
+
+/// A shape keeps this far from the flight volume's walls and ceiling (metres).
+pub const VOLUME_MARGIN_M: f64 = 0.3;
+
+/// Where a shape's bounds may lie in `volume`: [`VOLUME_MARGIN_M`] inside its walls and
+/// ceiling, [`FLOOR_CLEARANCE_M`] above its floor.
+pub fn usable_volume(volume: &Aabb) -> Aabb {
+    let m = VOLUME_MARGIN_M;
+    Aabb::new(
+        [
+            volume.min[0] + m,
+            volume.min[1] + m,
+            volume.min[2] + FLOOR_CLEARANCE_M,
+        ],
+        [volume.max[0] - m, volume.max[1] - m, volume.max[2] - m],
+    )
+}
+
+/// Checks a flight volume: finite, and room for a shape in it.
+pub fn check_volume(volume: &Aabb) -> Result<(), PlanError> {
+    let u = usable_volume(volume);
+    let finite = volume.min.iter().chain(&volume.max).all(|x| x.is_finite());
+    if !finite || (0..3).any(|a| u.max[a] - u.min[a] <= 0.0) {
+        return Err(PlanError::BadVolume { volume: *volume });
+    }
+    Ok(())
+}
+
+/// The largest scale at which bounds of `size` fit `room` (infinite if any size will do).
+fn largest_scale(size: Point, room: Point) -> f64 {
+    (0..3)
+        .filter(|&a| size[a] > 1e-9)
+        .map(|a| room[a] / size[a])
+        .fold(f64::INFINITY, f64::min)
 }
 
 /// Places `shape` for `drones` drones `spacing_m` apart, scaling about the centre of its
@@ -219,6 +327,7 @@ pub fn place<'f>(
     };
     let mut fitted = Vec::new();
     let name = shape.name.to_string();
+    let floor_m = placing.volume.map_or(0.0, |v| v.min[2]);
     // Feasibility: can the surface hold the drones at the spacing?
     let samples = distribute::surface_samples(&p, &placed_bounds(b, &p), AREA_SAMPLES, 7).map_err(
         |source| PlanError::Surface {
@@ -227,7 +336,8 @@ pub fn place<'f>(
         },
     )?;
     let area_m2 = samples.area_m2;
-    if let Err(DistributeError::TooSmall { scale, .. }) =
+    let mut scale = 1.0;
+    if let Err(DistributeError::TooSmall { scale: needed, .. }) =
         distribute::check_feasible(area_m2, drones, spacing_m)
     {
         if !placing.fit {
@@ -236,20 +346,50 @@ pub fn place<'f>(
                 drones,
                 spacing_m,
                 area_m2,
-                scale,
+                scale: needed,
             });
         }
-        p.scale = scale * FIT_MARGIN;
+        scale = needed * FIT_MARGIN;
+    }
+    if let (Some(volume), true) = (placing.volume, placing.fit) {
+        // Room from the lifted height to the ceiling's margin, and between the walls'.
+        let u = usable_volume(&volume);
+        let size = b.size();
+        let room = [
+            u.max[0] - u.min[0],
+            u.max[1] - u.min[1],
+            u.max[2] - (floor_m + LIFTED_TO_M).max(u.min[2]),
+        ];
+        let largest = largest_scale(size, room);
+        if scale > largest {
+            // Drones that need the shape larger than the room allows.
+            if let Err(DistributeError::TooSmall { scale: more, .. }) =
+                distribute::check_feasible(area_m2 * largest * largest, drones, spacing_m)
+            {
+                return Err(PlanError::VolumeTooSmall {
+                    shape: name,
+                    drones,
+                    spacing_m,
+                    needed_scale: largest * more,
+                    largest_scale: largest,
+                    volume,
+                });
+            }
+            scale = largest;
+        }
+    }
+    if scale != 1.0 {
+        p.scale = scale;
         fitted.push(Fitted::Scaled {
             shape: name.clone(),
-            scale: p.scale,
+            scale,
             drones,
             spacing_m,
         });
     }
     let min_z_m = placed_bounds(b, &p).min[2];
-    if min_z_m < FLOOR_CLEARANCE_M {
-        let lift_m = LIFTED_TO_M - min_z_m;
+    if min_z_m < floor_m + FLOOR_CLEARANCE_M {
+        let lift_m = floor_m + LIFTED_TO_M - min_z_m;
         if !placing.fit {
             return Err(PlanError::TooLow {
                 shape: name,
@@ -259,9 +399,44 @@ pub fn place<'f>(
         }
         p.offset_m[2] += lift_m;
         fitted.push(Fitted::Lifted {
-            shape: name,
+            shape: name.clone(),
             lift_m,
         });
+    }
+    if let Some(volume) = placing.volume {
+        let u = usable_volume(&volume);
+        let mut at = placed_bounds(b, &p);
+        if placing.fit {
+            // Move it in: it fits by size now, so one shift per axis does.
+            let by_m: Point = std::array::from_fn(|a| {
+                if at.max[a] > u.max[a] {
+                    u.max[a] - at.max[a]
+                } else if at.min[a] < u.min[a] {
+                    u.min[a] - at.min[a]
+                } else {
+                    0.0
+                }
+            });
+            if by_m.iter().any(|d| d.abs() > 1e-9) {
+                for (o, d) in p.offset_m.iter_mut().zip(by_m) {
+                    *o += d;
+                }
+                fitted.push(Fitted::Moved {
+                    shape: name.clone(),
+                    by_m,
+                });
+                at = placed_bounds(b, &p);
+            }
+        }
+        let tol = 1e-6;
+        if (0..3).any(|a| at.min[a] < u.min[a] - tol || at.max[a] > u.max[a] + tol) {
+            return Err(PlanError::OutsideVolume {
+                shape: name,
+                bounds: Box::new(at),
+                volume,
+                scale: largest_scale(at.size(), u.size()).min(1.0),
+            });
+        }
     }
     Ok((p, fitted))
 }

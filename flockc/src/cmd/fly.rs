@@ -6,6 +6,7 @@ use flock_runtime::Point;
 use flock_runtime::backend::open::BackendPlan;
 use flock_runtime::control::ControllerKind;
 use flock_runtime::distribute::{self, DistributeError, DistributeOptions, Method};
+use flock_runtime::field::Aabb;
 use flock_runtime::mission::{self, FlyOptions, ShapeSpec};
 use flock_runtime::plan::{self, Placing};
 use flock_runtime::sim::VehicleModel;
@@ -95,6 +96,14 @@ pub struct Args {
     /// Bounds `x0,y0,z0,x1,y1,z1` for every shape instead of the computed ones.
     #[arg(long, value_name = "BOX", allow_hyphen_values = true)]
     bounds: Option<String>,
+    /// The flight volume `x0,y0,z0,x1,y1,z1` in metres: shapes keep 0.3 m from its walls and
+    /// ceiling (`--fit` scales and moves them in), and the supervisor fences the drones in it
+    /// (default: 4 x 4 x 2.5 m for Crazyflies, 200 x 200 x 100 m for the simulator).
+    #[arg(long, value_name = "BOX", allow_hyphen_values = true)]
+    volume: Option<String>,
+    /// The flight volume's ceiling in metres (the room's height).
+    #[arg(long, value_name = "Z")]
+    ceiling: Option<f64>,
     // Last: its options go under their own help heading.
     #[command(flatten)]
     backend: super::live::BackendArgs,
@@ -120,6 +129,19 @@ fn parse_point(text: &str, flag: &str) -> anyhow::Result<Point> {
         bail!("`{flag} {text}`: expected three finite numbers `x,y,z`");
     }
     Ok([v[0], v[1], v[2]])
+}
+
+/// `x0,y0,z0,x1,y1,z1` as a box.
+fn parse_box(text: &str, flag: &str) -> anyhow::Result<Aabb> {
+    let v: Vec<f64> = text
+        .split(',')
+        .map(|s| s.trim().parse::<f64>())
+        .collect::<Result<_, _>>()
+        .map_err(|_| anyhow::anyhow!("`{flag} {text}`: expected `x0,y0,z0,x1,y1,z1`"))?;
+    if v.len() != 6 || v.iter().any(|x| !x.is_finite()) {
+        bail!("`{flag} {text}`: expected six finite numbers `x0,y0,z0,x1,y1,z1`");
+    }
+    Ok(Aabb::new([v[0], v[1], v[2]], [v[3], v[4], v[5]]))
 }
 
 /// Flies the swarm through the shapes, in the simulator or through the back end the flags
@@ -201,6 +223,15 @@ pub fn fly_shapes(args: &Args, loaded: &[FieldShape]) -> anyhow::Result<Status> 
     let backend = super::live::backend_plan(&args.backend, requested.unwrap_or(0))?;
     let swarm = plan::swarm(&backend, requested, DEFAULT_DRONES)?;
     let n = swarm.drones;
+    let mut volume = match &args.volume {
+        Some(text) => parse_box(text, "--volume")?,
+        None => backend.default_volume(),
+    };
+    if let Some(z) = args.ceiling {
+        volume.max[2] = z;
+    }
+    plan::check_volume(&volume)?;
+    options.flight_volume = Some(volume);
     options.start_positions_m = match (swarm.start_positions_m, from) {
         (Some(configured), _) => Some(configured),
         (None, "grid") => None,
@@ -224,6 +255,7 @@ pub fn fly_shapes(args: &Args, loaded: &[FieldShape]) -> anyhow::Result<Status> 
     let placing = Placing {
         offset_m: offset,
         fit: args.fit,
+        volume: Some(volume),
     };
     let plan = plan::plan(&specs, n, &options, &placing)?;
     for f in &plan.fitted {

@@ -5,7 +5,7 @@
 use super::dry_run::{Describe, DryRun};
 use super::sim::SimBackend;
 use super::{Backend, BackendError};
-use crate::field::Point;
+use crate::field::{Aabb, Point};
 use crate::mission::{self, FlyOptions};
 use std::io::Write;
 
@@ -37,6 +37,20 @@ pub struct ConfiguredSwarm {
     /// (`initial_position` in `crazyflies.yaml`).
     pub initial_positions_m: Option<Vec<Point>>,
 }
+
+/// The default flight volume of the Crazyflie back ends: a lab's room, 4 x 4 m and 2.5 m
+/// high, centred over the origin (`--volume`, `--ceiling` change it).
+pub const INDOOR_VOLUME: Aabb = Aabb {
+    min: [-2.0, -2.0, 0.0],
+    max: [2.0, 2.0, 2.5],
+};
+
+/// The default flight volume of the simulator and Unity: 200 x 200 m and 100 m high, room
+/// for show-sized shapes.
+pub const OUTDOOR_VOLUME: Aabb = Aabb {
+    min: [-100.0, -100.0, 0.0],
+    max: [100.0, 100.0, 100.0],
+};
 
 /// Where a flight goes, and whether to send anything.
 #[derive(Clone, Debug)]
@@ -94,6 +108,20 @@ impl BackendPlan {
             })),
             #[cfg(feature = "unity")]
             BackendConfig::Unity(_) => Ok(None),
+        }
+    }
+
+    /// The flight volume when none is given: [`INDOOR_VOLUME`] for Crazyflies (a dry run
+    /// rehearses the room too), [`OUTDOOR_VOLUME`] for the simulator and Unity.
+    pub fn default_volume(&self) -> Aabb {
+        match &self.config {
+            BackendConfig::Sim => OUTDOOR_VOLUME,
+            #[cfg(feature = "crazyswarm2")]
+            BackendConfig::Crazyswarm2(_) => INDOOR_VOLUME,
+            #[cfg(feature = "crazyflie")]
+            BackendConfig::Crazyflie(_) => INDOOR_VOLUME,
+            #[cfg(feature = "unity")]
+            BackendConfig::Unity(_) => OUTDOOR_VOLUME,
         }
     }
 

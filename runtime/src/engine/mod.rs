@@ -347,7 +347,13 @@ pub fn fly_with_guidance(
         .map(|s| plan_shape(s, n, &options.fly))
         .collect::<Result<Vec<_>, _>>()?;
     let altitude = options.fly.takeoff_altitude_m;
-    let (control, limits) = arena_and_limits(&options.fly.control, &start, shapes, altitude);
+    let (control, limits) = arena_and_limits(
+        &options.fly.control,
+        &start,
+        shapes,
+        altitude,
+        options.fly.flight_volume,
+    );
     engine.supervisor = Some(Supervisor::new(limits));
     engine.guidance = Some(make(control));
     let result = engine.flight(&targets, &start, stop);
