@@ -2,9 +2,11 @@
 //! [engine](crate::engine) needs but the back end, built here so that every front end (the
 //! command line, the REPL, `ask --fly`) builds it the same way.
 //!
-//! [`place`] checks a shape against the floor and the swarm: a shape that dips below the floor
-//! clearance is lifted, and one too small for the drones at the goal spacing is scaled up —
-//! with `fit`, else it is an error that says by how much. [`plan`] places every shape.
+//! [`place`] checks a shape against the floor, the flight volume and the swarm: a shape that
+//! dips below the floor clearance is lifted, one too small for the drones at the goal spacing
+//! is scaled up, and one too large for the volume is scaled down and moved in — with `fit`,
+//! else it is an error that says by how much. A shape that cannot be both is refused with both
+//! scales. [`swarm`] says how many drones fly through a back end; [`plan`] places every shape.
 //!
 //! ```
 //! use flock_runtime::field::{Aabb, Sphere};

@@ -78,7 +78,8 @@ pub struct Args {
     /// Move every shape by `X,Y,Z` metres.
     #[arg(long, value_name = "X,Y,Z", allow_hyphen_values = true)]
     offset: Option<String>,
-    /// Lift a shape that dips below the floor, and scale up one too small for the drones.
+    /// Lift a shape that dips below the floor, scale up one too small for the drones, and
+    /// scale down and move in one that leaves the flight volume.
     #[arg(long)]
     fit: bool,
     /// Write the trajectories as CSV: `t,id,x,y,z,vx,vy,vz` with a header line.
