@@ -3,8 +3,10 @@
 use anyhow::{Context as _, bail};
 use clap::ValueEnum;
 use flock_runtime::Point;
+use flock_runtime::backend::open::BackendPlan;
 use flock_runtime::control::ControllerKind;
 use flock_runtime::distribute::{self, DistributeError, DistributeOptions, Method};
+use flock_runtime::field::Aabb;
 use flock_runtime::mission::{self, FlyOptions, ShapeSpec};
 use flock_runtime::plan::{self, Placing};
 use flock_runtime::sim::VehicleModel;
@@ -52,10 +54,11 @@ pub struct Args {
     /// configuration).
     #[arg(short)]
     n: Option<usize>,
-    /// Where the drones start: `grid` (the take-off grid, default), `random` (scattered on the
-    /// floor, seeded) or a CSV file of `x,y,z` per line (one line per drone).
-    #[arg(long, value_name = "grid|random|FILE.csv", default_value = "grid")]
-    from: String,
+    /// Where simulated drones start: `grid` (the take-off grid, default), `random` (scattered
+    /// on the floor, seeded) or a CSV file of `x,y,z` per line (one line per drone). A real
+    /// swarm starts where it stands, and its dry run where its configuration puts it.
+    #[arg(long, value_name = "grid|random|FILE.csv")]
+    from: Option<String>,
     /// The controller (default `flock`, or the one in `--params`).
     #[arg(long, value_enum)]
     controller: Option<Controller>,
@@ -75,7 +78,8 @@ pub struct Args {
     /// Move every shape by `X,Y,Z` metres.
     #[arg(long, value_name = "X,Y,Z", allow_hyphen_values = true)]
     offset: Option<String>,
-    /// Lift a shape that dips below the floor, and scale up one too small for the drones.
+    /// Lift a shape that dips below the floor, scale up one too small for the drones, and
+    /// scale down and move in one that leaves the flight volume.
     #[arg(long)]
     fit: bool,
     /// Write the trajectories as CSV: `t,id,x,y,z,vx,vy,vz` with a header line.
@@ -93,10 +97,28 @@ pub struct Args {
     /// Bounds `x0,y0,z0,x1,y1,z1` for every shape instead of the computed ones.
     #[arg(long, value_name = "BOX", allow_hyphen_values = true)]
     bounds: Option<String>,
+    /// The flight volume `x0,y0,z0,x1,y1,z1` in metres: shapes keep 0.3 m from its walls and
+    /// ceiling (`--fit` scales and moves them in), and the supervisor fences the drones in it
+    /// (default: 4 x 4 x 2.5 m for Crazyflies, 200 x 200 x 100 m for the simulator).
+    #[arg(long, value_name = "BOX", allow_hyphen_values = true)]
+    volume: Option<String>,
+    /// The flight volume's ceiling in metres (the room's height).
+    #[arg(long, value_name = "Z")]
+    ceiling: Option<f64>,
     // Last: its options go under their own help heading.
     #[command(flatten)]
     backend: super::live::BackendArgs,
 }
+
+impl Args {
+    /// The back end these flags name, for `n` drones (see [`super::live::backend_plan`]).
+    pub fn backend_plan(&self, n: usize) -> anyhow::Result<BackendPlan> {
+        super::live::backend_plan(&self.backend, n)
+    }
+}
+
+/// Drones in a simulator flight when `-n` is not given.
+const DEFAULT_DRONES: usize = 64;
 
 fn parse_point(text: &str, flag: &str) -> anyhow::Result<Point> {
     let v: Vec<f64> = text
@@ -108,6 +130,19 @@ fn parse_point(text: &str, flag: &str) -> anyhow::Result<Point> {
         bail!("`{flag} {text}`: expected three finite numbers `x,y,z`");
     }
     Ok([v[0], v[1], v[2]])
+}
+
+/// `x0,y0,z0,x1,y1,z1` as a box.
+fn parse_box(text: &str, flag: &str) -> anyhow::Result<Aabb> {
+    let v: Vec<f64> = text
+        .split(',')
+        .map(|s| s.trim().parse::<f64>())
+        .collect::<Result<_, _>>()
+        .map_err(|_| anyhow::anyhow!("`{flag} {text}`: expected `x0,y0,z0,x1,y1,z1`"))?;
+    if v.len() != 6 || v.iter().any(|x| !x.is_finite()) {
+        bail!("`{flag} {text}`: expected six finite numbers `x0,y0,z0,x1,y1,z1`");
+    }
+    Ok(Aabb::new([v[0], v[1], v[2]], [v[3], v[4], v[5]]))
 }
 
 /// Flies the swarm through the shapes, in the simulator or through the back end the flags
@@ -168,26 +203,47 @@ pub fn fly_shapes(args: &Args, loaded: &[FieldShape]) -> anyhow::Result<Status> 
     }
     options.sim.seed = args.seed;
     options.distribute.seed = args.seed;
-    let from_file = match args.from.as_str() {
+    if !args.backend.is_sim() {
+        if let Some(from) = &args.from {
+            bail!(
+                "`--from {from}` cannot apply to a real swarm: its drones start where they stand (a dry run starts them where the configuration puts them)\nhint: leave `--from` out"
+            );
+        }
+        if args.model.is_some() && !args.backend.dry_run() {
+            bail!(
+                "`--model` chooses the simulator's vehicle model; it cannot apply to real drones\nhint: leave `--model` out, or add `--dry-run`"
+            );
+        }
+    }
+    let from = args.from.as_deref().unwrap_or("grid");
+    let from_file = match from {
         "grid" | "random" => None,
         path => Some(super::render::read_points(path).with_context(|| format!("--from {path}"))?),
     };
-    let n = match (args.n, &from_file) {
-        (Some(n), _) => n,
-        (None, Some(points)) => points.len(),
-        (None, None) if args.backend.is_sim() => 64,
-        (None, None) => 0,
+    let requested = args.n.or(from_file.as_ref().map(Vec::len));
+    let backend = super::live::backend_plan(&args.backend, requested.unwrap_or(0))?;
+    let swarm = plan::swarm(&backend, requested, DEFAULT_DRONES)?;
+    let n = swarm.drones;
+    let mut volume = match &args.volume {
+        Some(text) => parse_box(text, "--volume")?,
+        None => backend.default_volume(),
     };
-    options.start_positions_m = match args.from.as_str() {
-        "grid" => None,
-        "random" => Some(mission::random_start(
+    if let Some(z) = args.ceiling {
+        volume.max[2] = z;
+    }
+    plan::check_volume(&volume)?;
+    options.flight_volume = Some(volume);
+    options.start_positions_m = match (swarm.start_positions_m, from) {
+        (Some(configured), _) => Some(configured),
+        (None, "grid") => None,
+        (None, "random") => Some(mission::random_start(
             n,
             options
                 .takeoff_spacing_m
                 .unwrap_or(2.0 * options.control.safety_distance_m),
             args.seed,
         )),
-        _ => from_file,
+        (None, _) => from_file,
     };
     let specs: Vec<ShapeSpec<'_>> = loaded
         .iter()
@@ -200,6 +256,7 @@ pub fn fly_shapes(args: &Args, loaded: &[FieldShape]) -> anyhow::Result<Status> 
     let placing = Placing {
         offset_m: offset,
         fit: args.fit,
+        volume: Some(volume),
     };
     let plan = plan::plan(&specs, n, &options, &placing)?;
     for f in &plan.fitted {
@@ -211,7 +268,7 @@ pub fn fly_shapes(args: &Args, loaded: &[FieldShape]) -> anyhow::Result<Status> 
         gif: args.gif.clone(),
         png: args.png.clone(),
     };
-    super::live::fly(&args.backend, &plan, &outputs)
+    super::live::fly(&args.backend, &backend, &plan, &outputs)
 }
 
 /// Arguments of `flockc distribute`.

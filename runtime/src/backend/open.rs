@@ -5,7 +5,7 @@
 use super::dry_run::{Describe, DryRun};
 use super::sim::SimBackend;
 use super::{Backend, BackendError};
-use crate::field::Point;
+use crate::field::{Aabb, Point};
 use crate::mission::{self, FlyOptions};
 use std::io::Write;
 
@@ -25,6 +25,32 @@ pub enum BackendConfig {
     #[cfg(feature = "unity")]
     Unity(super::unity::UnityConfig),
 }
+
+/// The drones a back end's configuration names: a real swarm knows its own count.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ConfiguredSwarm {
+    /// Where the names come from, for messages (`crazyflies.yaml`'s path).
+    pub source: String,
+    /// The drones, in the back end's order.
+    pub names: Vec<String>,
+    /// Where each stands before take-off, if the configuration says for every one of them
+    /// (`initial_position` in `crazyflies.yaml`).
+    pub initial_positions_m: Option<Vec<Point>>,
+}
+
+/// The default flight volume of the Crazyflie back ends: a lab's room, 4 x 4 m and 2.5 m
+/// high, centred over the origin (`--volume`, `--ceiling` change it).
+pub const INDOOR_VOLUME: Aabb = Aabb {
+    min: [-2.0, -2.0, 0.0],
+    max: [2.0, 2.0, 2.5],
+};
+
+/// The default flight volume of the simulator and Unity: 200 x 200 m and 100 m high, room
+/// for show-sized shapes.
+pub const OUTDOOR_VOLUME: Aabb = Aabb {
+    min: [-100.0, -100.0, 0.0],
+    max: [100.0, 100.0, 100.0],
+};
 
 /// Where a flight goes, and whether to send anything.
 #[derive(Clone, Debug)]
@@ -68,6 +94,49 @@ impl BackendPlan {
             BackendConfig::Crazyflie(c) => c.validate(),
             #[cfg(feature = "unity")]
             BackendConfig::Unity(c) => c.check().map(|_| ()),
+        }
+    }
+
+    /// The drones the back end's configuration names, and where they stand if it says; `None`
+    /// for a back end whose count is the flight's own (the simulator, Unity).
+    pub fn configured_swarm(&self) -> Result<Option<ConfiguredSwarm>, BackendError> {
+        match &self.config {
+            BackendConfig::Sim => Ok(None),
+            #[cfg(feature = "crazyswarm2")]
+            BackendConfig::Crazyswarm2(c) => {
+                let robots = super::crazyswarm2::read_crazyflies_robots(&c.crazyflies_yaml)?;
+                let initial_positions_m = robots
+                    .iter()
+                    .map(|r| r.initial_position_m)
+                    .collect::<Option<Vec<Point>>>();
+                Ok(Some(ConfiguredSwarm {
+                    source: c.crazyflies_yaml.display().to_string(),
+                    names: robots.into_iter().map(|r| r.name).collect(),
+                    initial_positions_m,
+                }))
+            }
+            #[cfg(feature = "crazyflie")]
+            BackendConfig::Crazyflie(c) => Ok(Some(ConfiguredSwarm {
+                source: "the Crazyflie URIs".into(),
+                names: c.uris.clone(),
+                initial_positions_m: None,
+            })),
+            #[cfg(feature = "unity")]
+            BackendConfig::Unity(_) => Ok(None),
+        }
+    }
+
+    /// The flight volume when none is given: [`INDOOR_VOLUME`] for Crazyflies (a dry run
+    /// rehearses the room too), [`OUTDOOR_VOLUME`] for the simulator and Unity.
+    pub fn default_volume(&self) -> Aabb {
+        match &self.config {
+            BackendConfig::Sim => OUTDOOR_VOLUME,
+            #[cfg(feature = "crazyswarm2")]
+            BackendConfig::Crazyswarm2(_) => INDOOR_VOLUME,
+            #[cfg(feature = "crazyflie")]
+            BackendConfig::Crazyflie(_) => INDOOR_VOLUME,
+            #[cfg(feature = "unity")]
+            BackendConfig::Unity(_) => OUTDOOR_VOLUME,
         }
     }
 
