@@ -167,10 +167,13 @@ pub fn backend_plan(args: &BackendArgs, n: usize) -> anyhow::Result<BackendPlan>
             unity_config(args, n)?
         }
     };
-    Ok(BackendPlan {
+    let plan = BackendPlan {
         config,
         dry_run: args.dry_run,
-    })
+    };
+    // What a live run would refuse is refused at once, dry run or not, before any planning.
+    plan.validate()?;
+    Ok(plan)
 }
 
 /// The `--backend` value naming `kind`.
