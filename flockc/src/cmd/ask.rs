@@ -3,9 +3,7 @@
 
 use std::io::{IsTerminal as _, Write as _};
 
-use anyhow::Context as _;
-use clap::Parser as _;
-
+use super::live::BackendArgs;
 use crate::Status;
 use crate::llm::client::{Chat as _, ChatClient};
 use crate::llm::config::{self, LlmFlags};
@@ -41,68 +39,34 @@ pub struct Args {
     yes: bool,
 }
 
-/// `flockc fly`'s own arguments, parsed from a command line so that flights go through it.
-#[derive(clap::Parser)]
-struct FlyCli {
-    #[command(flatten)]
-    args: super::fly::Args,
-}
-
-/// Flies `source` (named after `path` in messages, if given) with `n` drones, as
-/// `flockc fly --fit` does: the program is compiled in memory and the flight planned by the
-/// same library calls; `flags` are more `flockc fly` flags (the REPL's `:backend`).
+/// Flies `source` (named `name` in messages) as `flockc fly --fit` does: compiled in memory,
+/// planned by the same library calls, with `n` drones (a back end with its own drones must
+/// agree, see [`flock_runtime::plan::swarm`]) on `backend`.
 pub fn fly_program(
     source: &str,
-    path: Option<&str>,
-    n: usize,
+    name: &str,
+    n: Option<usize>,
     gif: Option<&str>,
-    flags: &[String],
+    backend: &BackendArgs,
 ) -> anyhow::Result<Status> {
-    let name = path.unwrap_or("flight");
-    let mut argv = vec![
-        "fly".to_string(),
-        name.to_string(),
-        "-n".into(),
-        n.to_string(),
-        "--fit".into(),
-    ];
-    if let Some(g) = gif {
-        argv.push("--gif".into());
-        argv.push(g.to_string());
-    }
-    argv.extend(flags.iter().cloned());
-    let cli = FlyCli::try_parse_from(argv).context("preparing the flight")?;
+    let args = super::fly::Args::fitted(n, gif.map(str::to_string), backend.clone());
     let shape = match super::shape::load_source(name, source, true)? {
         Ok(s) => s,
         Err(status) => return Ok(status),
     };
-    super::fly::fly_shapes(&cli.args, &[shape])
+    super::fly::fly_shapes(&args, &[shape])
 }
 
-/// Checks extra `flockc fly` flags (the REPL's `:backend`) without flying.
-pub fn check_fly_flags(flags: &[String]) -> anyhow::Result<()> {
-    let mut argv = vec!["fly".to_string(), "sphere".to_string()];
-    argv.extend(flags.iter().cloned());
-    FlyCli::try_parse_from(argv).map(drop).map_err(|e| {
-        let text = e.to_string();
-        let text = text.trim_end();
-        anyhow::anyhow!("{}", text.strip_prefix("error: ").unwrap_or(text))
-    })
-}
-
-/// The drones a flight with the extra `flockc fly` flags `flags` (the REPL's `:backend`)
-/// takes, by the runtime's rule ([`flock_runtime::plan::swarm`]): the back end's own count,
-/// which `requested` must repeat, else `requested`, else `default`.
-pub fn swarm_for_flags(
-    flags: &[String],
+/// The drones a flight on `backend` takes, by the runtime's rule
+/// ([`flock_runtime::plan::swarm`]): the back end's own count, which `requested` must repeat,
+/// else `requested`, else `default`.
+pub fn swarm_for(
+    backend: &BackendArgs,
     requested: Option<usize>,
     default: usize,
 ) -> anyhow::Result<flock_runtime::plan::Swarm> {
-    let mut argv = vec!["fly".to_string(), "sphere".to_string()];
-    argv.extend(flags.iter().cloned());
-    let cli = FlyCli::try_parse_from(argv).context("reading the back end's flags")?;
-    let backend = cli.args.backend_plan(requested.unwrap_or(default))?;
-    Ok(flock_runtime::plan::swarm(&backend, requested, default)?)
+    let plan = super::live::backend_plan(backend, requested.unwrap_or(default))?;
+    Ok(flock_runtime::plan::swarm(&plan, requested, default)?)
 }
 
 /// A fresh path in this process's temporary directory: `flock-PID/STEM-N.EXT`.
@@ -193,10 +157,10 @@ pub fn run(args: Args) -> anyhow::Result<Status> {
         }
         let status = fly_program(
             &program,
-            args.output.as_deref(),
-            args.n,
+            args.output.as_deref().unwrap_or("flight"),
+            Some(args.n),
             args.gif.as_deref(),
-            &[],
+            &BackendArgs::default(),
         )?;
         return Ok(status);
     }

@@ -3,7 +3,6 @@
 use anyhow::{Context as _, bail};
 use clap::ValueEnum;
 use flock_runtime::Point;
-use flock_runtime::backend::open::BackendPlan;
 use flock_runtime::control::ControllerKind;
 use flock_runtime::distribute::{self, DistributeError, DistributeOptions, Method};
 use flock_runtime::field::Aabb;
@@ -111,9 +110,34 @@ pub struct Args {
 }
 
 impl Args {
-    /// The back end these flags name, for `n` drones (see [`super::live::backend_plan`]).
-    pub fn backend_plan(&self, n: usize) -> anyhow::Result<BackendPlan> {
-        super::live::backend_plan(&self.backend, n)
+    /// The flight `ask --fly` and the REPL's `:fly` make: `n` drones (or the back end's own),
+    /// the shape fitted to the drones and the flight volume (`--fit`), an optional GIF, and
+    /// every other choice as `flockc fly` makes it with no flags. The shapes come compiled
+    /// (see [`fly_shapes`]).
+    pub fn fitted(
+        n: Option<usize>,
+        gif: Option<String>,
+        backend: super::live::BackendArgs,
+    ) -> Args {
+        Args {
+            shapes: Vec::new(),
+            n,
+            from: None,
+            controller: None,
+            model: None,
+            params: None,
+            seed: 0,
+            offset: None,
+            fit: true,
+            record: None,
+            report: None,
+            gif,
+            png: None,
+            bounds: None,
+            volume: None,
+            ceiling: None,
+            backend,
+        }
     }
 }
 

@@ -65,8 +65,19 @@ pub enum BackendKind {
     Unity,
 }
 
-/// How `flockc fly` reaches the swarm.
-#[derive(clap::Args)]
+/// Where Crazyswarm2 poses come from unless `--pose-source` says otherwise.
+const DEFAULT_POSE_SOURCE: &str = "poses";
+/// How ROS 2 services map onto DDS unless `--services` says otherwise.
+const DEFAULT_SERVICES: &str = "enhanced";
+/// Where the Unity server listens unless `--bind` says otherwise.
+const DEFAULT_BIND: &str = "0.0.0.0:10000";
+/// Unity's serialization unless `--unity-protocol` says otherwise.
+const DEFAULT_UNITY_PROTOCOL: &str = "ros2";
+/// Unity's coordinates unless `--unity-frame` says otherwise.
+const DEFAULT_UNITY_FRAME: &str = "ros";
+
+/// How `flockc fly` reaches the swarm. [`Default`] is the simulator, as with no flags.
+#[derive(clap::Args, Clone, Debug)]
 #[command(next_help_heading = "Back end")]
 pub struct BackendArgs {
     /// Where to fly.
@@ -92,36 +103,78 @@ pub struct BackendArgs {
     full_state: bool,
     /// Where Crazyswarm2 drone positions come from: `poses` (motion capture's `/poses`, the
     /// default), `per-drone` (`/<name>/pose`) or `tf` (`/tf`; Crazyswarm2's `sim` back end).
-    #[arg(long, value_name = "poses|per-drone|tf", default_value = "poses")]
+    #[arg(long, value_name = "poses|per-drone|tf", default_value = DEFAULT_POSE_SOURCE)]
     pose_source: String,
     /// How ROS 2 services map onto DDS: `enhanced` (Fast DDS, ROS 2's default), `cyclone`
     /// (rmw_cyclonedds) or `basic`.
     #[arg(
         long,
         value_name = "enhanced|cyclone|basic",
-        default_value = "enhanced"
+        default_value = DEFAULT_SERVICES
     )]
     services: String,
     /// Take off and land with velocity setpoints instead of the drones' high-level commander.
     #[arg(long)]
     no_high_level: bool,
     /// Where the Unity server listens (ROS-TCP-Endpoint's default port is 10000).
-    #[arg(long, value_name = "ADDR", default_value = "0.0.0.0:10000")]
+    #[arg(long, value_name = "ADDR", default_value = DEFAULT_BIND)]
     bind: String,
     /// The serialization the Unity scene was built for: `ros2`, or `ros1` (the seed paper's
     /// scene, built for ROS Noetic).
-    #[arg(long, value_name = "ros2|ros1", default_value = "ros2")]
+    #[arg(long, value_name = "ros2|ros1", default_value = DEFAULT_UNITY_PROTOCOL)]
     unity_protocol: String,
     /// Unity's coordinates: `ros` (the connector converted them to ROS, the default) or
     /// `unity` (x right, y up, z forward; Flock converts).
-    #[arg(long, value_name = "ros|unity", default_value = "ros")]
+    #[arg(long, value_name = "ros|unity", default_value = DEFAULT_UNITY_FRAME)]
     unity_frame: String,
     /// The control loop rate in Hz (default 20; the simulator runs once per step, 50 Hz).
     #[arg(long, value_name = "HZ")]
     rate: Option<f64>,
 }
 
+impl Default for BackendArgs {
+    fn default() -> Self {
+        BackendArgs {
+            backend: BackendKind::Sim,
+            dry_run: false,
+            config: None,
+            uris: Vec::new(),
+            domain: None,
+            full_state: false,
+            pose_source: DEFAULT_POSE_SOURCE.into(),
+            services: DEFAULT_SERVICES.into(),
+            no_high_level: false,
+            bind: DEFAULT_BIND.into(),
+            unity_protocol: DEFAULT_UNITY_PROTOCOL.into(),
+            unity_frame: DEFAULT_UNITY_FRAME.into(),
+            rate: None,
+        }
+    }
+}
+
+/// The back-end flags alone, as the REPL's `:backend` reads them from what the user typed.
+#[derive(clap::Parser)]
+#[command(no_binary_name = true)]
+struct BackendCli {
+    #[command(flatten)]
+    args: BackendArgs,
+}
+
 impl BackendArgs {
+    /// Reads the back end and its flags as a user typed them, e.g. `crazyswarm2 --config
+    /// crazyflies.yaml --dry-run` (the REPL's `:backend`): the words `flockc fly` takes after
+    /// `--backend`.
+    pub fn from_words(words: &str) -> anyhow::Result<BackendArgs> {
+        use clap::Parser as _;
+        let words = std::iter::once("--backend").chain(words.split_whitespace());
+        let cli = BackendCli::try_parse_from(words).map_err(|e| {
+            let text = e.to_string();
+            let text = text.trim_end();
+            anyhow::anyhow!("{}", text.strip_prefix("error: ").unwrap_or(text))
+        })?;
+        Ok(cli.args)
+    }
+
     /// Whether the flight runs on the built-in simulator (the classic `flockc fly`).
     pub fn is_sim(&self) -> bool {
         self.backend == BackendKind::Sim

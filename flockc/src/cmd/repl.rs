@@ -9,7 +9,8 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use anyhow::Context as _;
 use flock_runtime::render::{self, RenderOptions};
 
-use super::ask::{fly_program, print_attempt, temp_path};
+use super::ask::{fly_program, print_attempt, swarm_for, temp_path};
+use super::live::BackendArgs;
 use super::shape;
 use crate::Status;
 use crate::input;
@@ -34,6 +35,8 @@ Say what the swarm should form (\"a snowman\", \"make it taller\"), or type Floc
   :backend [FLAGS] show or set where :fly goes: `sim`, or e.g.
                    `crazyswarm2 --config crazyflies.yaml`, `crazyflie --uri radio://...`,
                    `unity --unity-protocol ros1`; add `--dry-run` to rehearse
+  :ask REQUEST     send REQUEST to the model, even if it reads like code
+  :run CODE        read CODE as Flock code, even if it reads like words
   :render          render the preview again (PNG and ASCII)
   :model [NAME]    show the model, or switch to NAME
   :quit            leave (or Ctrl-D); Ctrl-C cancels the current input";
@@ -146,9 +149,10 @@ struct Repl {
     flags: LlmFlags,
     yes: bool,
     preview: bool,
-    /// `flockc fly` flags naming the back end (`--backend crazyswarm2 --config ...`); empty
-    /// for the simulator.
-    backend: Vec<String>,
+    /// Where `:fly` goes (the simulator unless `:backend` said otherwise).
+    backend: BackendArgs,
+    /// What the user typed after `:backend`, to show; `None` for the simulator.
+    backend_words: Option<String>,
 }
 
 fn history_path() -> Option<PathBuf> {
@@ -167,7 +171,8 @@ pub fn run(args: Args) -> anyhow::Result<Status> {
         flags: args.llm.clone(),
         yes: args.yes,
         preview: !args.no_preview,
-        backend: Vec::new(),
+        backend: BackendArgs::default(),
+        backend_words: None,
     };
     repl.connect()?;
     // Ctrl-C during a request cancels it; elsewhere (a flight) it stops flockc as usual. While the
@@ -186,17 +191,14 @@ pub fn run(args: Args) -> anyhow::Result<Status> {
     }
 }
 
-/// The `flockc fly` flags for `:backend ARGS`, checked by parsing them as `flockc fly` would;
-/// empty for `sim`.
-fn backend_flags(arg: &str) -> anyhow::Result<Vec<String>> {
-    let words: Vec<String> = arg.split_whitespace().map(str::to_string).collect();
-    if words.first().map(String::as_str) == Some("sim") && words.len() == 1 {
-        return Ok(Vec::new());
+/// The back end `:backend ARGS` names: `sim`, or the words `flockc fly` takes after
+/// `--backend` (`crazyswarm2 --config crazyflies.yaml --dry-run`), read as `flockc fly` reads
+/// them.
+fn parse_backend(arg: &str) -> anyhow::Result<Option<BackendArgs>> {
+    if arg.split_whitespace().eq(["sim"]) {
+        return Ok(None);
     }
-    let mut flags = vec!["--backend".to_string()];
-    flags.extend(words);
-    super::ask::check_fly_flags(&flags)?;
-    Ok(flags)
+    BackendArgs::from_words(arg).map(Some)
 }
 
 impl Repl {
@@ -308,7 +310,7 @@ impl Repl {
                     format!("usage: :drones N (a positive number), not `{arg}`")
                 })?;
                 // A back end that names its drones flies exactly those.
-                super::ask::swarm_for_flags(&self.backend, Some(n), n)?;
+                swarm_for(&self.backend, Some(n), n)?;
                 self.session.set_drones(n);
                 outln!("{n} drones")?;
             }
@@ -319,11 +321,10 @@ impl Repl {
                 let n = self.session.drones;
                 // The back end's own count (its configuration may have changed since
                 // `:backend`): the flight is planned and fitted for the drones that fly.
-                let n = super::ask::swarm_for_flags(&self.backend, None, n)?.drones;
-                let target = if self.backend.is_empty() {
-                    "in the simulator".to_string()
-                } else {
-                    format!("through `{}`", self.backend[1..].join(" "))
+                let n = swarm_for(&self.backend, None, n)?.drones;
+                let target = match &self.backend_words {
+                    None => "in the simulator".to_string(),
+                    Some(words) => format!("through `{words}`"),
                 };
                 if !self.yes {
                     match lines.read(&format!("fly {n} drones {target}? [y/N] ")) {
@@ -334,24 +335,34 @@ impl Repl {
                         }
                     }
                 }
-                fly_program(&g.source, None, n, None, &self.backend)?;
+                fly_program(&g.source, &g.origin, Some(n), None, &self.backend)?;
             }
             "backend" => {
                 if !arg.is_empty() {
-                    let flags = backend_flags(arg)?;
+                    let chosen = parse_backend(arg)?;
+                    let backend = chosen.clone().unwrap_or_default();
                     let was = self.session.drones;
-                    let n = super::ask::swarm_for_flags(&flags, None, was)?.drones;
-                    self.backend = flags;
+                    let n = swarm_for(&backend, None, was)?.drones;
+                    self.backend = backend;
+                    self.backend_words =
+                        chosen.map(|_| arg.split_whitespace().collect::<Vec<_>>().join(" "));
                     if n != was {
                         self.session.set_drones(n);
                         outln!("{n} drones: the back end's own (not {was})")?;
                     }
                 }
-                if self.backend.is_empty() {
-                    outln!("backend: sim")?;
-                } else {
-                    outln!("backend: {}", self.backend[1..].join(" "))?;
-                }
+                outln!(
+                    "backend: {}",
+                    self.backend_words.as_deref().unwrap_or("sim")
+                )?;
+            }
+            "ask" => {
+                anyhow::ensure!(!arg.is_empty(), "usage: :ask REQUEST");
+                self.request(arg)?;
+            }
+            "run" => {
+                anyhow::ensure!(!arg.is_empty(), "usage: :run CODE");
+                self.typed_code(arg)?;
             }
             "render" => {
                 let Some(g) = self.session.current.clone() else {
@@ -407,13 +418,44 @@ impl Repl {
             let input = input::load(line)?;
             return self.use_program(&input.source, line);
         }
-        if looks_like_code(line) {
-            let source = format!("{line}\n");
-            return self.use_program(&source, "typed");
+        match read_as(line) {
+            Reading::Code => self.typed_code(line),
+            Reading::Request => self.request(line),
         }
+    }
+
+    /// Typed code. A line that uses a name of the current program (`f = f.scale(0.5)`)
+    /// continues it; one that stands alone (`f = sphere(1)`) replaces it. A line with a syntax
+    /// error gets its diagnostic, not a trip to the model.
+    fn typed_code(&mut self, line: &str) -> anyhow::Result<()> {
+        let alone = format!("{line}\n");
+        let (ok, diagnostics, json) = check(&alone, "typed");
+        let needs_current = !ok
+            && json
+                .iter()
+                .any(|d| d.code == flock_compiler::codes::UNKNOWN_NAME);
+        if let (true, Some(current)) = (needs_current, &self.session.current) {
+            let continued = format!("{}\n{alone}", current.source.trim_end());
+            if check(&continued, "typed").0 {
+                let origin = format!("{} + typed", current.origin);
+                return self.use_program(&continued, &origin);
+            }
+        }
+        if !ok {
+            out!("{diagnostics}")?;
+            outln!(
+                "the program has errors; the current shape is unchanged (`:ask TEXT` sends the line to the model)"
+            )?;
+            return Ok(());
+        }
+        self.use_program(&alone, "typed")
+    }
+
+    /// A request for the model.
+    fn request(&mut self, line: &str) -> anyhow::Result<()> {
         let Some(client) = &self.client else {
             outln!(
-                "no language model is configured, so only Flock code and library shapes work here.\n{HOW_TO_CONFIGURE}"
+                "no language model is configured, so this line cannot go to one: type Flock code (`:run CODE` forces it) or a library shape (`flockc shapes`); `flockc repl --help` says how to configure a model"
             )?;
             return Ok(());
         };
@@ -459,17 +501,53 @@ impl Repl {
     }
 }
 
+/// How the REPL reads a typed line that is not a command or a library shape's name.
+#[derive(Debug, PartialEq, Eq)]
+enum Reading {
+    /// Flock code, even if it does not parse.
+    Code,
+    /// Words for the model.
+    Request,
+}
+
+/// Reads `line` as code if it parses as a program that looks like one
+/// ([`looks_like_code`]), or if it is clearly meant as code though it does not parse: it
+/// starts with a keyword (`def`, `for`, `from`, `import`), an assignment (`f = `, `f |= `), or
+/// a call or method (`sphere(`, `f.scale(`). Anything else is a request.
+fn read_as(line: &str) -> Reading {
+    if looks_like_code(line) {
+        return Reading::Code;
+    }
+    let t = line.trim_start();
+    let keyword = ["def ", "for ", "from ", "import "]
+        .iter()
+        .any(|k| t.starts_with(k));
+    let name_len = t
+        .char_indices()
+        .take_while(|&(i, c)| c == '_' || c.is_ascii_alphabetic() || (i > 0 && c.is_ascii_digit()))
+        .count();
+    let after = &t[name_len..];
+    let call = name_len > 0 && (after.starts_with('(') || after.starts_with('.'));
+    let rest = after.trim_start();
+    let assignment = name_len > 0
+        && ["=", "+=", "-=", "*=", "/=", "|=", "&="]
+            .iter()
+            .any(|op| rest.starts_with(op))
+        && !rest.starts_with("==");
+    if keyword || call || assignment {
+        Reading::Code
+    } else {
+        Reading::Request
+    }
+}
+
 /// Renders a PNG preview (prints its path) and a small ASCII preview.
 fn preview(source: &str) -> anyhow::Result<()> {
-    let src = temp_path("preview", "flock");
-    std::fs::write(&src, source).with_context(|| format!("writing {}", src.display()))?;
-    let loaded = shape::load(&src.display().to_string(), None, true);
-    let _ = std::fs::remove_file(&src);
-    let s = match loaded? {
+    let s = match shape::load_source("preview", source, true)? {
         Ok(s) => s,
         Err(_) => anyhow::bail!("the program does not compile"),
     };
-    let png = src.with_extension("png");
+    let png = temp_path("preview", "png");
     let options = RenderOptions {
         width: 480,
         height: 360,
@@ -520,9 +598,8 @@ mod tests {
         assert!(matches!(src.read(">"), Read::Line(l) if l == "after"));
     }
 
-    #[test]
-    fn typed_code_and_shapes_work_without_a_model() {
-        let mut repl = Repl {
+    fn test_repl() -> Repl {
+        Repl {
             session: Session::new(64),
             cancel: Arc::new(AtomicBool::new(false)),
             busy: Arc::new(AtomicBool::new(false)),
@@ -530,8 +607,14 @@ mod tests {
             flags: LlmFlags::default(),
             yes: true,
             preview: false,
-            backend: Vec::new(),
-        };
+            backend: BackendArgs::default(),
+            backend_words: None,
+        }
+    }
+
+    #[test]
+    fn typed_code_and_shapes_work_without_a_model() {
+        let mut repl = test_repl();
         let script = "f = sphere(1).translate((0, 0, 1.5))\n:code\npawn\n:undo\n:drones 32\nf = nope(\n:quit\n";
         let mut src = Plain(std::io::Cursor::new(script));
         assert_eq!(repl.run(&mut src).unwrap(), Status::Ok);
@@ -541,21 +624,69 @@ mod tests {
     }
 
     #[test]
-    fn backend_flags_are_checked_before_they_are_kept() {
-        let flags = backend_flags("crazyswarm2 --config cf.yaml --dry-run").unwrap();
-        assert_eq!(
-            flags,
-            [
-                "--backend",
-                "crazyswarm2",
-                "--config",
-                "cf.yaml",
-                "--dry-run"
-            ]
+    fn lines_meant_as_code_are_read_as_code() {
+        for code in [
+            "f = sphere(1)",
+            "f = nope(",
+            "f |= box(1",
+            "sphere(1",
+            "f.scale(0.5",
+            "for i in range(3:",
+            "def g(:",
+        ] {
+            assert_eq!(read_as(code), Reading::Code, "{code}");
+        }
+        for words in [
+            "a snowman",
+            "make it taller",
+            "what is two plus two?",
+            "a pawn (three metres)",
+            "x == y, is that right",
+        ] {
+            assert_eq!(read_as(words), Reading::Request, "{words}");
+        }
+    }
+
+    #[test]
+    fn typed_code_continues_the_current_program() {
+        let mut repl = test_repl();
+        let script = "pawn\nf = f.scale(0.5)\n:quit\n";
+        repl.run(&mut Plain(std::io::Cursor::new(script))).unwrap();
+        let g = repl.session.current.as_ref().unwrap();
+        assert!(
+            g.source.trim_end().ends_with("f = f.scale(0.5)"),
+            "{}",
+            g.source
         );
-        assert!(backend_flags("sim").unwrap().is_empty());
-        let e = backend_flags("nonsense").unwrap_err().to_string();
+        assert!(
+            g.source.lines().count() > 2,
+            "the pawn is kept: {}",
+            g.source
+        );
+        // A line that stands alone replaces the program.
+        let script = "f = sphere(1).translate((0, 0, 2))\n:quit\n";
+        repl.run(&mut Plain(std::io::Cursor::new(script))).unwrap();
+        let g = repl.session.current.as_ref().unwrap();
+        assert_eq!(g.source, "f = sphere(1).translate((0, 0, 2))\n");
+        // A syntax error leaves it unchanged and asks no model.
+        let script = "f = f.scale(0.5\n:quit\n";
+        repl.run(&mut Plain(std::io::Cursor::new(script))).unwrap();
+        let g = repl.session.current.as_ref().unwrap();
+        assert_eq!(g.source, "f = sphere(1).translate((0, 0, 2))\n");
+        assert_eq!(repl.session.messages().len(), 1, "nothing went to a model");
+    }
+
+    #[test]
+    fn the_backend_is_read_as_fly_reads_it() {
+        let b = parse_backend("crazyswarm2 --config cf.yaml --dry-run")
+            .unwrap()
+            .unwrap();
+        assert!(!b.is_sim() && b.dry_run());
+        assert!(parse_backend("sim").unwrap().is_none());
+        assert!(parse_backend(" sim ").unwrap().is_none());
+        let e = parse_backend("nonsense").unwrap_err().to_string();
         assert!(e.starts_with("invalid value 'nonsense'"), "{e}");
-        assert!(backend_flags("unity --no-such-flag").is_err());
+        assert!(parse_backend("unity --no-such-flag").is_err());
+        assert!(parse_backend("sim --dry-run").unwrap().unwrap().is_sim());
     }
 }
