@@ -304,6 +304,13 @@ impl ChoiceScratch {
     pub fn result(&self) -> Option<Interval> {
         self.intervals.last().copied()
     }
+
+    /// The bound on how far the result's `f32` value (what the native kernels compute) can be
+    /// from its exact value, over the box of the last [`Tape::choices`] pass; infinite where
+    /// the kernels may give NaN.
+    pub fn result_f32_error(&self) -> Option<f64> {
+        self.errors.last().copied()
+    }
 }
 
 /// A fact about an instruction: its `f32` value is never negative, whatever the rounding (a

@@ -134,6 +134,19 @@ pub struct CompiledShape {
     pub source: eval::ResultSource,
     /// Warnings and notes (no errors).
     pub diagnostics: Vec<Diagnostic>,
+    /// Where the user's program may make the result unbounded: calls of infinite primitives
+    /// (`plane`, `slab`, `cylinder`, ...) and inside-out scales (`W0204`), in program order.
+    /// Empty for most programs; read when the bounds search finds the result unbounded.
+    pub unbounded_suspects: Vec<Suspect>,
+}
+
+/// A part of a program that may make its result unbounded.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Suspect {
+    /// What is there: `plane`, or `scale` with a negative factor.
+    pub what: String,
+    /// Where, in the user's program.
+    pub span: flock_grammar::Span,
 }
 
 /// Compiles a program with the default limits. `file` is the name used in messages.
@@ -148,9 +161,21 @@ pub fn compile(
 /// Compiles a program under explicit limits.
 pub fn compile_with_limits(
     source: &str,
+    file: &str,
+    prelude: &Prelude,
+    limits: &Limits,
+) -> Result<CompiledShape, Vec<Diagnostic>> {
+    compile_with_extensions(source, file, prelude, limits, Vec::new())
+}
+
+/// Compiles a program under explicit limits, with values the native functions read from
+/// [`eval::Interp::extensions`] (for example, which font files `text` may open).
+pub fn compile_with_extensions(
+    source: &str,
     _file: &str,
     prelude: &Prelude,
     limits: &Limits,
+    extensions: Vec<(&'static str, std::rc::Rc<dyn std::any::Any>)>,
 ) -> Result<CompiledShape, Vec<Diagnostic>> {
     let grammar_limits = flock_grammar::Limits {
         max_source_bytes: limits.max_source_bytes,
@@ -166,6 +191,7 @@ pub fn compile_with_limits(
             flock_grammar::Span::detached(),
         )]
     })?;
+    interp.extensions.extend(extensions);
     let unknown = eval::check_names(&program, &interp);
     if !unknown.is_empty() {
         return Err(unknown);
@@ -219,11 +245,31 @@ pub fn compile_with_limits(
     let tape = interp.graph.tape(root);
     let mut diagnostics = std::mem::take(&mut interp.diagnostics);
     dedup(&mut diagnostics);
+    let mut unbounded_suspects: Vec<Suspect> = interp
+        .infinite_calls
+        .iter()
+        .map(|(name, span)| Suspect {
+            what: format!("`{name}` is infinite"),
+            span: *span,
+        })
+        .chain(
+            diagnostics
+                .iter()
+                .filter(|d| d.code == codes::W_INSIDE_OUT)
+                .map(|d| Suspect {
+                    what: "a negative `scale` turns a part inside out".to_string(),
+                    span: d.span,
+                }),
+        )
+        .collect();
+    unbounded_suspects.sort_by_key(|s| (s.span.start, s.span.end));
+    unbounded_suspects.dedup();
     Ok(CompiledShape {
         tape,
         graph_nodes: interp.graph.len(),
         source: result_source,
         diagnostics,
+        unbounded_suspects,
     })
 }
 

@@ -709,6 +709,45 @@ fn check_with_n_warns_about_size_and_floor() {
     );
 }
 
+/// Issue #13: a wing mirrored with a negative scale is inside out. `check` says so where it
+/// is written (W0204, suggesting `mirror`), `check -n` points its "unbounded" warning (W0203) at
+/// the same call, and `fly` names it in its refusal.
+#[test]
+fn an_inside_out_part_is_named_where_it_is_written() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let wing = write(
+        dir.path(),
+        "wing.flock",
+        "w = polygon([(0, 0), (2, 0.3), (2, 0.6), (0, 0.4)]).extrude(0.1)\nf = w | w.scale((1, -1, 1))\nf = f.translate((0, 0, 2))\n",
+    );
+    let out = flockc(&["check", "-n", "64", "--format", "json", &wing], None);
+    assert_eq!(out.status.code(), Some(0));
+    let json: serde_json::Value = serde_json::from_slice(&out.stdout).expect("JSON on stdout");
+    let at = |code: &str| {
+        json.as_array()
+            .and_then(|a| a.iter().find(|d| d["code"] == code))
+            .map(|d| {
+                (
+                    d["line"].as_u64(),
+                    d["column"].as_u64(),
+                    d["help"].to_string(),
+                )
+            })
+    };
+    let (line, column, help) = at("W0204").expect("W0204");
+    assert_eq!((line, column), (Some(2), Some(9)), "{json}");
+    assert!(help.contains("mirror"), "{help}");
+    let (line, column, _) = at("W0203").expect("W0203");
+    assert_eq!((line, column), (Some(2), Some(9)), "{json}");
+    let out = flockc(&["fly", &wing, "-n", "16"], None);
+    assert_ne!(out.status.code(), Some(0));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("unbounded") && err.contains("wing.flock:2:9") && err.contains("mirror"),
+        "{err}"
+    );
+}
+
 /// The example robot list the docs use: 8 Crazyflies.
 fn crazyflies_yaml() -> String {
     std::path::Path::new(env!("CARGO_MANIFEST_DIR"))

@@ -82,6 +82,23 @@ pub fn compile_with_limits(
     flock_compiler::compile_with_limits(source, file, prelude(), limits)
 }
 
+/// Compiles a program with the standard library and the default limits, reading fonts only as
+/// `fonts` allows: [`text::FontAccess::Confined`] for a program a language model wrote.
+pub fn compile_with_fonts(
+    source: &str,
+    file: &str,
+    fonts: &text::FontAccess,
+) -> Result<CompiledShape, Vec<Diagnostic>> {
+    let access: std::rc::Rc<dyn std::any::Any> = std::rc::Rc::new(fonts.clone());
+    flock_compiler::compile_with_extensions(
+        source,
+        file,
+        prelude(),
+        &Limits::default(),
+        vec![(text::FontAccess::EXTENSION, access)],
+    )
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -409,28 +409,148 @@ fn read_font_file(path: &str) -> Option<Vec<u8>> {
     (bytes.len() as u64 <= MAX_FONT_BYTES).then_some(bytes)
 }
 
-/// Lays the text out, warning about fallbacks.
-fn layout_for(interp: &mut Interp, a: &TextArgs) -> (Layout, bool) {
-    let mut unknown = Vec::new();
-    // Only font files are read: a program cannot probe other paths through this warning.
-    let lower = a.font.to_ascii_lowercase();
-    let is_font_path = [".ttf", ".otf", ".ttc"]
-        .iter()
-        .any(|ext| lower.ends_with(ext));
-    let from_file = if is_font_path {
-        read_font_file(&a.font)
-    } else {
-        None
+/// Which font files a program's `text(...)` may read.
+///
+/// A program a person hands to `flockc` may name any font file ([`FontAccess::AnyPath`], the
+/// default). A program a language model wrote may not touch the file system
+/// ([`FontAccess::Confined`]): it names a font by file name only, found in the configured fonts
+/// folder or among the system's installed fonts; a path is an error (`E0601`) that says why and
+/// reveals nothing about the file, because nothing is looked up.
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub enum FontAccess {
+    /// Any path to a `.ttf`, `.otf` or `.ttc` file.
+    #[default]
+    AnyPath,
+    /// Font file names only: from `folder`, else from the installed fonts.
+    Confined {
+        /// The fonts folder, if one is configured.
+        folder: Option<std::path::PathBuf>,
+    },
+}
+
+impl FontAccess {
+    /// The key under which a compile's [`Interp::extensions`] holds the access rule.
+    pub const EXTENSION: &'static str = "font_access";
+}
+
+/// Where installed fonts live (searched a few folders deep).
+const SYSTEM_FONT_DIRS: [&str; 3] = [
+    "/usr/share/fonts",
+    "/usr/local/share/fonts",
+    "~/.local/share/fonts",
+];
+
+/// A font file called `name` (compared without case, with or without its extension) in
+/// `folder`, or else among the installed fonts.
+fn find_named_font(name: &str, folder: Option<&std::path::Path>) -> Option<std::path::PathBuf> {
+    let wanted = name.to_ascii_lowercase();
+    let matches = |file: &std::ffi::OsStr| {
+        let file = file.to_string_lossy().to_ascii_lowercase();
+        file == wanted
+            || [".ttf", ".otf", ".ttc"]
+                .iter()
+                .any(|ext| file == format!("{wanted}{ext}"))
     };
+    let home = std::env::var_os("HOME").map(std::path::PathBuf::from);
+    let system = SYSTEM_FONT_DIRS
+        .iter()
+        .filter_map(|d| match d.strip_prefix("~/") {
+            Some(rest) => home.as_ref().map(|h| h.join(rest)),
+            None => Some(std::path::PathBuf::from(d)),
+        });
+    let mut dirs: Vec<(std::path::PathBuf, usize)> = folder
+        .map(|f| (f.to_path_buf(), 0))
+        .into_iter()
+        .chain(system.map(|d| (d, 0)))
+        .collect();
+    // Breadth-first, at most 4 folders deep and 10,000 entries in all.
+    let mut seen = 0usize;
+    let mut i = 0;
+    while i < dirs.len() && seen < 10_000 {
+        let (dir, depth) = dirs[i].clone();
+        i += 1;
+        let Ok(entries) = std::fs::read_dir(&dir) else {
+            continue;
+        };
+        for entry in entries.flatten() {
+            seen += 1;
+            let Ok(kind) = entry.file_type() else {
+                continue;
+            };
+            if kind.is_dir() && depth < 4 {
+                dirs.push((entry.path(), depth + 1));
+            } else if kind.is_file() && matches(&entry.file_name()) {
+                return Some(entry.path());
+            }
+        }
+    }
+    None
+}
+
+/// The built-in stroke font's own names: they choose it without a warning.
+fn is_builtin_font_name(name: &str) -> bool {
+    ["", "flock", "stroke", "builtin", "default"].contains(&name.to_ascii_lowercase().as_str())
+}
+
+/// The font file `a.font` names under the compile's [`FontAccess`], or `None` for the stroke
+/// font; an error if a confined program names a path.
+fn font_file_for(interp: &Interp, a: &TextArgs) -> Result<Option<Vec<u8>>, EvalError> {
+    let access = interp
+        .extensions
+        .get(FontAccess::EXTENSION)
+        .and_then(|e| e.downcast_ref::<FontAccess>())
+        .cloned()
+        .unwrap_or_default();
+    let lower = a.font.to_ascii_lowercase();
+    match access {
+        FontAccess::AnyPath => {
+            // Only font files are read: a program cannot probe other paths through the warning.
+            let is_font_path = [".ttf", ".otf", ".ttc"]
+                .iter()
+                .any(|ext| lower.ends_with(ext));
+            Ok(if is_font_path {
+                read_font_file(&a.font)
+            } else {
+                None
+            })
+        }
+        FontAccess::Confined { folder } => {
+            if is_builtin_font_name(&a.font) {
+                return Ok(None);
+            }
+            let is_path = a.font.contains(['/', '\\'])
+                || a.font.starts_with('.')
+                || a.font.starts_with('~')
+                || a.font.contains(':');
+            if is_path {
+                return Err(interp
+                    .error(
+                        codes::TEXT,
+                        format!(
+                            "`{}` is a path: a program written by a language model may name fonts only by file name",
+                            a.font
+                        ),
+                        a.span,
+                    )
+                    .help("name an installed font by its file name (`DejaVuSans.ttf`), put the font in the fonts folder (`fonts_dir` in flockc's config, or $FLOCK_FONTS), or use the built-in font (`text('flock', ...)`)"));
+            }
+            Ok(find_named_font(&a.font, folder.as_deref())
+                .and_then(|p| read_font_file(&p.to_string_lossy())))
+        }
+    }
+}
+
+/// Lays the text out, warning about fallbacks.
+fn layout_for(interp: &mut Interp, a: &TextArgs) -> Result<(Layout, bool), EvalError> {
+    let mut unknown = Vec::new();
+    let from_file = font_file_for(interp, a)?;
     let (layout, outline) = match from_file
         .as_deref()
         .and_then(|data| outline_layout(data, &a.text, &mut unknown))
     {
         Some(l) => (l, true),
         None => {
-            let builtin_name = ["", "flock", "stroke", "builtin", "default"]
-                .contains(&a.font.to_ascii_lowercase().as_str());
-            if !builtin_name {
+            if !is_builtin_font_name(&a.font) {
                 interp.diagnostics.push(
                     Diagnostic::warning("W0104", format!("font `{}` is not a readable font file; using Flock's built-in stroke font", a.font), a.span)
                         .with_help("pass the path of a .ttf or .otf file to use an outline font"),
@@ -450,14 +570,14 @@ fn layout_for(interp: &mut Interp, a: &TextArgs) -> (Layout, bool) {
                 .with_help("the built-in font covers printable ASCII; use an outline font file for other characters"),
         );
     }
-    (layout, outline)
+    Ok((layout, outline))
 }
 
 /// `measure_text(name, text, width=None, height=None)`: the `(width, height)` that `text` with
 /// the same arguments would have.
 pub fn measure_text(interp: &mut Interp, args: &mut Args) -> Result<Value, EvalError> {
     let a = parse_args(interp, args, "measure_text")?;
-    let (layout, _) = layout_for(interp, &a);
+    let (layout, _) = layout_for(interp, &a)?;
     let (w, h, _, _) = target_size(&layout, a.width, a.height);
     Ok(Value::tuple(vec![Value::float(w), Value::float(h)]))
 }
@@ -465,7 +585,7 @@ pub fn measure_text(interp: &mut Interp, args: &mut Args) -> Result<Value, EvalE
 /// `text(font_name, text, width=None, height=None, pixels=..., points=...)`: a 2D shape.
 pub fn text(interp: &mut Interp, args: &mut Args) -> Result<Value, EvalError> {
     let a = parse_args(interp, args, "text")?;
-    let (layout, outline) = layout_for(interp, &a);
+    let (layout, outline) = layout_for(interp, &a)?;
     let (_, _, sx, sy) = target_size(&layout, a.width, a.height);
     let cx = 0.5 * (layout.min.0 + layout.max.0);
     let cy = 0.5 * (layout.min.1 + layout.max.1);
@@ -648,4 +768,68 @@ fn outline_distance(
     };
     let d = o.u(UnaryOp::Sqrt, d2)?;
     Ok(Value::Num(o.b(BinaryOp::Mul, sign, d)?))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn confined(folder: Option<&std::path::Path>) -> FontAccess {
+        FontAccess::Confined {
+            folder: folder.map(std::path::Path::to_path_buf),
+        }
+    }
+
+    #[test]
+    fn a_confined_program_may_not_name_a_font_by_path() {
+        let dir = tempfile::tempdir().expect("tempdir");
+        let existing = dir.path().join("real.ttf");
+        std::fs::write(&existing, b"not a font").expect("write");
+        let message = |font: &str| {
+            let src = format!("f = text('{font}', 'HI').extrude(0.2)\n");
+            let Err(errors) = crate::compile_with_fonts(&src, "m.flock", &confined(None)) else {
+                panic!("a path is refused: {font}");
+            };
+            assert_eq!(errors[0].code, codes::TEXT, "{errors:?}");
+            errors[0].message.replace(font, "FONT")
+        };
+        // The same words whether the file exists, is not a font, or is missing: nothing is
+        // looked up, so nothing is revealed.
+        let real = message(&existing.display().to_string());
+        assert_eq!(real, message("/etc/passwd"));
+        assert_eq!(real, message("/no/such/file.ttf"));
+        assert_eq!(real, message("../fonts/x.ttf"));
+        assert!(real.contains("path"), "{real}");
+        // A person's program keeps today's rule: a path that is not a font falls back to the
+        // stroke font with a warning.
+        let shape = crate::compile("f = text('/etc/passwd', 'HI').extrude(0.2)\n", "p.flock")
+            .expect("compiles");
+        assert!(shape.diagnostics.iter().any(|d| d.code == "W0104"));
+    }
+
+    #[test]
+    fn confined_fonts_are_found_by_file_name_in_the_fonts_folder() {
+        let dir = tempfile::tempdir().expect("tempdir");
+        let nested = dir.path().join("a").join("b");
+        std::fs::create_dir_all(&nested).expect("mkdir");
+        std::fs::write(nested.join("MyFont.otf"), b"x").expect("write");
+        let found = find_named_font("myfont", Some(dir.path())).expect("found by name");
+        assert_eq!(found, nested.join("MyFont.otf"));
+        assert_eq!(
+            find_named_font("MYFONT.OTF", Some(dir.path())),
+            Some(nested.join("MyFont.otf"))
+        );
+        assert_eq!(
+            find_named_font("no-such-font-anywhere", Some(dir.path())),
+            None
+        );
+        // The built-in names need no lookup and give no warning.
+        let shape = crate::compile_with_fonts(
+            "f = text('flock', 'HI').extrude(0.2)\n",
+            "m.flock",
+            &confined(Some(dir.path())),
+        )
+        .expect("compiles");
+        assert!(shape.diagnostics.is_empty(), "{:?}", shape.diagnostics);
+    }
 }

@@ -85,6 +85,63 @@ fn warnings_do_not_fail_compilation() {
 }
 
 #[test]
+fn a_negative_or_zero_scale_is_reported_where_the_user_wrote_it() {
+    let codes_at = |src: &str| -> Vec<(&'static str, usize)> {
+        let file = SourceFile::new("s.flock", src);
+        flock_stdlib::compile(src, "s.flock")
+            .expect("compiles")
+            .diagnostics
+            .iter()
+            .filter(|d| d.code == "W0204")
+            .map(|d| (d.code, file.line_col(d.span.start as usize).0))
+            .collect()
+    };
+    let wing = "w = rectangle((2, 0.4)).extrude(0.1)\nf = w | w.scale((1, -1, 1))\n";
+    assert_eq!(codes_at(wing), [("W0204", 2)]);
+    let flat = "f = sphere(1)\nf = f.scale((1, 0, 1))\n";
+    assert_eq!(codes_at(flat), [("W0204", 2)]);
+    let in_2d = "f = circle(1).scale(-1).extrude(0.2)\n";
+    assert_eq!(codes_at(in_2d), [("W0204", 1)]);
+    // Positive factors, and factors that depend on the point, are fine.
+    assert!(codes_at("f = sphere(1).scale((1, 2, 0.5))\n").is_empty());
+    let shape = flock_stdlib::compile(wing, "s.flock").expect("compiles");
+    let d = shape
+        .diagnostics
+        .iter()
+        .find(|d| d.code == "W0204")
+        .unwrap();
+    assert!(d.help.contains("mirror"), "{}", d.help);
+}
+
+#[test]
+fn unbounded_suspects_name_infinite_parts_and_inside_out_scales() {
+    let src =
+        "a = plane(Z) & sphere(2)\nb = cylinder(0.5)\nc = sphere(1).scale(-1)\nf = a | b | c\n";
+    let shape = flock_stdlib::compile(src, "u.flock").expect("compiles");
+    let file = SourceFile::new("u.flock", src);
+    let found: Vec<(String, usize)> = shape
+        .unbounded_suspects
+        .iter()
+        .map(|s| (s.what.clone(), file.line_col(s.span.start as usize).0))
+        .collect();
+    assert_eq!(found.len(), 3, "{found:?}");
+    assert!(found[0].0.contains("plane") && found[0].1 == 1, "{found:?}");
+    assert!(
+        found[1].0.contains("cylinder") && found[1].1 == 2,
+        "{found:?}"
+    );
+    assert!(found[2].0.contains("scale") && found[2].1 == 3, "{found:?}");
+    // The library's own uses (capped_cylinder is built from a cylinder and planes) are not
+    // the user's.
+    let capped = flock_stdlib::compile("f = capped_cylinder(-Z, Z, 0.5)\n", "c.flock").unwrap();
+    assert!(
+        capped.unbounded_suspects.is_empty(),
+        "{:?}",
+        capped.unbounded_suspects
+    );
+}
+
+#[test]
 fn json_diagnostics_have_positions() {
     let src = "f = sphere(1)\ng = spher(2)\n";
     let file = SourceFile::new("t.flock", src);

@@ -777,6 +777,51 @@ fn f_is_number(interp: &mut Interp, args: &mut Args) -> Result<Value, EvalError>
     )))
 }
 
+/// `_check_scale(factors)`: the standard library's `scale` calls it with its per-axis factors;
+/// a factor that is zero or negative (known at compile time) gets warning `W0204` at the user's
+/// call: a negative factor turns the shape inside out (its distance changes sign), a zero one
+/// flattens it to nothing. Returns `None`.
+fn f_check_scale(interp: &mut Interp, args: &mut Args) -> Result<Value, EvalError> {
+    let (v, span) = one_arg(interp, args, "_check_scale")?;
+    let factors: Vec<Option<f64>> = match &v {
+        Value::Tuple(items) => items
+            .iter()
+            .map(|x| match x {
+                Value::Num(n) => n.known(),
+                _ => None,
+            })
+            .collect(),
+        _ => Vec::new(),
+    };
+    let shown: Vec<String> = factors
+        .iter()
+        .map(|f| f.map_or_else(|| "?".to_string(), |f| format!("{f}")))
+        .collect();
+    let shown = format!("(({}))", shown.join(", "));
+    let negative = factors.iter().any(|f| f.is_some_and(|f| f < 0.0));
+    let zero = factors.iter().any(|f| f == &Some(0.0));
+    if negative || zero {
+        let (message, help) = if negative {
+            (
+                format!(
+                    "`scale{shown}` turns the shape inside out: a negative factor reflects the point but not the distance, so inside becomes outside and the shape is unbounded"
+                ),
+                "to reflect a shape use `mirror`: `s.mirror(Y)` is the reflection alone, `s | s.mirror(Y)` keeps both; use positive factors in `scale`",
+            )
+        } else {
+            (
+                format!("`scale{shown}` flattens the shape: a zero factor divides by zero"),
+                "use a small positive factor, or leave that axis at 1",
+            )
+        };
+        let at = interp.user_span(span);
+        interp
+            .diagnostics
+            .push(crate::Diagnostic::warning(codes::W_INSIDE_OUT, message, at).with_help(help));
+    }
+    Ok(Value::None)
+}
+
 /// `save(path, shape)` and `shape.save(path, ...)`: marks the program's result; writes nothing.
 fn f_save(interp: &mut Interp, args: &mut Args) -> Result<Value, EvalError> {
     let shape = args
@@ -1192,6 +1237,7 @@ pub(crate) fn install(interp: &mut Interp) {
         ("all", nf("all", f_all)),
         ("print", nf("print", f_print)),
         ("_is_number", nf("_is_number", f_is_number)),
+        ("_check_scale", nf("_check_scale", f_check_scale)),
         ("logical_and", nf("logical_and", f_logical_and)),
         ("logical_or", nf("logical_or", f_logical_or)),
         ("logical_not", nf("logical_not", f_logical_not)),

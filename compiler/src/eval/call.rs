@@ -16,6 +16,10 @@ use crate::{EvalError, bail};
 pub(crate) const STACK_RED_ZONE: usize = 512 * 1024;
 pub(crate) const STACK_GROW: usize = 8 * 1024 * 1024;
 
+/// The primitives whose solid is infinite: a result built on them is unbounded unless it is
+/// cut by something finite.
+const INFINITE_PRIMITIVES: [&str; 5] = ["plane", "slab", "cylinder", "line", "slab2d"];
+
 impl Interp {
     /// Calls any callable value with evaluated arguments.
     pub fn call_value(&mut self, f: &Value, args: Args) -> Result<Value, EvalError> {
@@ -112,6 +116,9 @@ impl Interp {
 
     fn call_decorated(&mut self, d: &Rc<Decorated>, args: Args) -> Result<Value, EvalError> {
         let span = self.user_span(args.span);
+        if !self.code_is_stdlib && INFINITE_PRIMITIVES.contains(&d.name.as_str()) {
+            self.infinite_calls.push((d.name.to_string(), span));
+        }
         if d.kind == DecoratedKind::Operator {
             match args.positional.first() {
                 Some((Value::Shape(s), _)) if d.dims_in.contains(&s.dim) => {}

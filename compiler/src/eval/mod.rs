@@ -96,6 +96,10 @@ pub struct Interp {
     active: Vec<*const Closure>,
     code_is_stdlib: bool,
     user_call_spans: Vec<Span>,
+    /// Calls in the user's program to primitives that are infinite (`plane`, `slab`,
+    /// `cylinder`, `line`, `slab2d`), with their spans: where to look when a result is
+    /// unbounded.
+    pub infinite_calls: Vec<(String, Span)>,
     /// Warnings and notes found so far.
     pub diagnostics: Vec<crate::Diagnostic>,
     saved: Option<(Value, Span)>,
@@ -143,6 +147,7 @@ impl Interp {
             active: Vec::new(),
             code_is_stdlib: false,
             user_call_spans: Vec::new(),
+            infinite_calls: Vec::new(),
             diagnostics: Vec::new(),
             saved: None,
             last_shape: None,

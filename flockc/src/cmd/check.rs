@@ -23,7 +23,12 @@ pub struct Args {
 
 /// What `fly -n N` would refuse, as warnings (codes `W0201`-`W0203`), decided by the rules of
 /// `flock_runtime::placement` on the bounds `fly` computes.
-fn flight_warnings(tape: &flock_compiler::ir::Tape, n: usize) -> Vec<Diagnostic> {
+fn flight_warnings(
+    shape: &flock_compiler::CompiledShape,
+    n: usize,
+    file: &SourceFile,
+) -> Vec<Diagnostic> {
+    let tape = &shape.tape;
     use flock_compiler::bounds::shape_bounds;
     use flock_compiler::codes;
     use flock_compiler::interval::Bounds;
@@ -33,7 +38,7 @@ fn flight_warnings(tape: &flock_compiler::ir::Tape, n: usize) -> Vec<Diagnostic>
     let (min, max) = match found.bounds {
         Bounds::Finite { min, max } => (min, max),
         Bounds::Unbounded { min, max } => {
-            return vec![Diagnostic::warning(
+            let d = Diagnostic::warning(
                 codes::W_UNBOUNDED,
                 format!(
                     "the shape is unbounded: its solid reaches from ({:.1}, {:.1}, {:.1}) to ({:.1}, {:.1}, {:.1}), the edge of the flight volume",
@@ -41,7 +46,12 @@ fn flight_warnings(tape: &flock_compiler::ir::Tape, n: usize) -> Vec<Diagnostic>
                 ),
                 detached(),
             )
-            .with_help("intersect the unbounded part with a box or slab (`f & box(4)`); a negative `scale` turns a part inside out, use `mirror` instead")];
+            .with_help("intersect the unbounded part with a box or slab (`f & box(4)`); a negative `scale` turns a part inside out, use `mirror` instead");
+            return vec![super::shape::at_unbounded_part(
+                d,
+                &shape.unbounded_suspects,
+                file,
+            )];
         }
         Bounds::Empty => {
             return vec![
@@ -138,11 +148,11 @@ pub fn run(args: Args) -> anyhow::Result<Status> {
         let loaded = input::load(arg)?;
         let file = SourceFile::new(loaded.name.clone(), loaded.source.clone());
         let diags: Vec<Diagnostic> = match flock_stdlib::compile(&loaded.source, &loaded.name) {
-            Ok(shape) => {
-                let mut d = shape.diagnostics;
+            Ok(mut shape) => {
+                let mut d = std::mem::take(&mut shape.diagnostics);
                 d.extend(non_finite_warning(&shape.tape));
                 if let Some(n) = args.n {
-                    d.extend(flight_warnings(&shape.tape, n));
+                    d.extend(flight_warnings(&shape, n, &file));
                 }
                 d
             }

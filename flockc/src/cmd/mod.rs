@@ -138,14 +138,21 @@ pub struct Loaded {
 
 /// Loads and compiles `arg`; on errors prints them (human form) and returns `Err(Status::Errors)`.
 pub fn load_and_compile(arg: &str) -> anyhow::Result<Result<Loaded, Status>> {
-    Ok(compile_input(input::load(arg)?))
+    Ok(compile_input(
+        input::load(arg)?,
+        &flock_stdlib::text::FontAccess::AnyPath,
+    ))
 }
 
 /// Compiles a program already read; on errors prints them (human form) and returns
 /// `Err(Status::Errors)`.
-pub fn compile_input(Input { name, source }: Input) -> Result<Loaded, Status> {
+/// `fonts` says which font files its `text(...)` may read.
+pub fn compile_input(
+    Input { name, source }: Input,
+    fonts: &flock_stdlib::text::FontAccess,
+) -> Result<Loaded, Status> {
     let file = SourceFile::new(name.clone(), source.clone());
-    match flock_stdlib::compile(&source, &name) {
+    match flock_stdlib::compile_with_fonts(&source, &name, fonts) {
         Ok(shape) => {
             let shown: Vec<Diagnostic> = shape
                 .diagnostics

@@ -2,6 +2,7 @@
 //! and fly.
 
 use anyhow::bail;
+use flock_compiler::Diagnostic;
 use flock_compiler::bounds::{ShapeBounds, shape_bounds};
 use flock_compiler::interval::Bounds;
 use flock_runtime::Aabb;
@@ -84,7 +85,8 @@ pub fn load_source(
         name: name.to_string(),
         source: source.to_string(),
     };
-    match super::compile_input(input) {
+    // A program held in memory came from the model or the REPL: fonts by name only.
+    match super::compile_input(input, &crate::llm::config::model_font_access()) {
         Ok(loaded) => with_bounds(loaded, stem(name), None, use_jit),
         Err(s) => Ok(Err(s)),
     }
@@ -100,7 +102,7 @@ fn with_bounds(
         Some(text) => (parse_bounds(text)?, None),
         None => {
             let found = shape_bounds(&loaded.shape.tape, SEARCH_MIN, SEARCH_MAX);
-            (bounded(&found, &loaded.file.name)?, Some(found))
+            (bounded(&found, &loaded)?, Some(found))
         }
     };
     let (field, warning) = CompiledField::new(loaded.shape.tape.clone(), use_jit);
@@ -136,15 +138,54 @@ impl FieldShape {
     }
 }
 
+/// Points an unbounded result's diagnostic at the part of the program that may cause it: the
+/// first suspect ([`flock_compiler::CompiledShape::unbounded_suspects`]) becomes its span and
+/// label, the others notes; with no suspect it is left as it is.
+pub fn at_unbounded_part(
+    d: Diagnostic,
+    suspects: &[flock_compiler::Suspect],
+    file: &flock_compiler::SourceFile,
+) -> Diagnostic {
+    let Some((first, rest)) = suspects.split_first() else {
+        return d;
+    };
+    let mut d = Diagnostic {
+        span: first.span,
+        ..d
+    }
+    .with_label(first.what.clone());
+    for s in rest {
+        let (line, column) = file.line_col(s.span.start as usize);
+        d = d.with_note(format!("also {line}:{column}: {}", s.what));
+    }
+    d
+}
+
+/// The suspects as lines for a plain error message: `note: 3:5: `plane` is infinite`.
+fn suspects_text(
+    suspects: &[flock_compiler::Suspect],
+    file: &flock_compiler::SourceFile,
+) -> String {
+    suspects
+        .iter()
+        .map(|s| {
+            let (line, column) = file.line_col(s.span.start as usize);
+            format!("\nnote: {}:{line}:{column}: {}", file.name, s.what)
+        })
+        .collect()
+}
+
 /// The box of a bounded shape, or the error that says why it has none.
-fn bounded(found: &ShapeBounds, name: &str) -> anyhow::Result<Aabb> {
+fn bounded(found: &ShapeBounds, loaded: &Loaded) -> anyhow::Result<Aabb> {
+    let name = &loaded.file.name;
     Ok(match found.bounds {
         Bounds::Finite { min, max } => Aabb::new(min, max),
         Bounds::Unbounded { .. } => bail!(
-            "`{}` is unbounded: it reaches beyond the flight volume {:?} to {:?}\nhint: intersect it with a box or slab (e.g. `f = f & box(4)` or `f & slab(z0=0.5, z1=4)`), or pass `--bounds x0,y0,z0,x1,y1,z1`",
+            "`{}` is unbounded: it reaches beyond the flight volume {:?} to {:?}{}\nhint: intersect it with a box or slab (e.g. `f = f & box(4)` or `f & slab(z0=0.5, z1=4)`), reflect with `mirror` rather than a negative `scale`, or pass `--bounds x0,y0,z0,x1,y1,z1`",
             name,
             SEARCH_MIN,
-            SEARCH_MAX
+            SEARCH_MAX,
+            suspects_text(&loaded.shape.unbounded_suspects, &loaded.file)
         ),
         Bounds::Empty => bail!(
             "`{}` has no inside within the flight volume: every distance is positive\nhint: check signs (`a - b` removes b from a) and sizes, or pass `--bounds`",

@@ -24,6 +24,8 @@ pub struct FileConfig {
     pub timeout_s: Option<f64>,
     /// Stream replies as they arrive.
     pub stream: Option<bool>,
+    /// The folder a model's programs may take fonts from by file name (`$FLOCK_FONTS` wins).
+    pub fonts_dir: Option<String>,
 }
 
 /// A resolved model configuration.
@@ -106,6 +108,16 @@ pub fn read_file() -> Result<FileConfig, LlmError> {
     let text = crate::input::read_text(&path, crate::input::MAX_DATA_BYTES)
         .map_err(|e| fail(format!("{e:#}")))?;
     toml::from_str(&text).map_err(|e| fail(e.to_string()))
+}
+
+/// Which fonts a program a model wrote may read: by file name only, from the fonts folder
+/// (`$FLOCK_FONTS`, else `fonts_dir` in the config file) or the installed fonts. An unreadable
+/// config file leaves the folder out; resolving the model reports it.
+pub fn model_font_access() -> flock_stdlib::text::FontAccess {
+    let folder = env("FLOCK_FONTS")
+        .or_else(|| read_file().ok().and_then(|f| f.fonts_dir))
+        .map(PathBuf::from);
+    flock_stdlib::text::FontAccess::Confined { folder }
 }
 
 /// Resolves the configuration; `Err(LlmError::NotConfigured)` when there is neither a URL nor an

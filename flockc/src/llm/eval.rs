@@ -95,7 +95,7 @@ fn reference_source(r: &str) -> &str {
 
 /// A compiled field with its bounds.
 fn field(source: &str, name: &str) -> anyhow::Result<(CompiledField, [Point; 2])> {
-    let shape = flock_stdlib::compile(source, name)
+    let shape = flock_stdlib::compile_with_fonts(source, name, &super::config::model_font_access())
         .map_err(|d| anyhow::anyhow!("{name} does not compile ({} errors)", d.len()))?;
     let b = match shape_bounds(&shape.tape, SEARCH_MIN, SEARCH_MAX) {
         Bounds::Finite { min, max } => [min, max],

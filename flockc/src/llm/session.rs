@@ -122,35 +122,42 @@ pub struct Good {
 /// Compiles `source`; returns (ok, short diagnostics, json diagnostics).
 pub fn check(source: &str, name: &str) -> (bool, String, Vec<diag::JsonDiagnostic>) {
     let file = SourceFile::new(name.to_string(), source.to_string());
-    let (ok, diags): (bool, Vec<Diagnostic>) = match flock_stdlib::compile(source, name) {
-        Ok(shape) => {
-            let mut diags: Vec<Diagnostic> = shape
-                .diagnostics
-                .into_iter()
-                .filter(|d| d.severity != Severity::Note)
-                .collect();
-            // A program is good only if it can be flown: the repair loop hears why not.
-            let unflyable = not_flyable(&shape.tape);
-            let ok = unflyable.is_none();
-            diags.extend(unflyable);
-            (ok, diags)
-        }
-        Err(d) => (false, d),
-    };
+    let (ok, diags): (bool, Vec<Diagnostic>) =
+        match flock_stdlib::compile_with_fonts(source, name, &super::config::model_font_access()) {
+            Ok(shape) => {
+                let mut diags: Vec<Diagnostic> = shape
+                    .diagnostics
+                    .into_iter()
+                    .filter(|d| d.severity != Severity::Note)
+                    .collect();
+                // A program is good only if it can be flown: the repair loop hears why not.
+                let unflyable = not_flyable(&shape.tape, &shape.unbounded_suspects, &file);
+                let ok = unflyable.is_none();
+                diags.extend(unflyable);
+                (ok, diags)
+            }
+            Err(d) => (false, d),
+        };
     let json = diags.iter().map(|d| diag::to_json(d, &file)).collect();
     (ok, diag::render_short(&diags, &file), json)
 }
 
 /// Why a compiled shape cannot be flown (`E0305`), or `None` if it can: it must be bounded
 /// and have an inside within the flight volume.
-fn not_flyable(tape: &flock_compiler::ir::Tape) -> Option<Diagnostic> {
+fn not_flyable(
+    tape: &flock_compiler::ir::Tape,
+    suspects: &[flock_compiler::Suspect],
+    file: &SourceFile,
+) -> Option<Diagnostic> {
     use crate::cmd::shape::{SEARCH_MAX, SEARCH_MIN};
     use flock_compiler::interval::{Bounds, shape_bounds};
-    let (message, help) = match shape_bounds(tape, SEARCH_MIN, SEARCH_MAX) {
+    let bounds = shape_bounds(tape, SEARCH_MIN, SEARCH_MAX);
+    let unbounded = matches!(bounds, Bounds::Unbounded { .. });
+    let (message, help) = match bounds {
         Bounds::Finite { .. } => return None,
         Bounds::Unbounded { .. } => (
             "the shape is unbounded: it reaches beyond the flight volume".to_string(),
-            "intersect infinite parts (`plane`, `slab`, `cylinder`) with a box, or use capped versions such as `capped_cylinder`",
+            "intersect infinite parts (`plane`, `slab`, `cylinder`) with a box, or use capped versions such as `capped_cylinder`; reflect with `mirror`, not a negative `scale`",
         ),
         Bounds::Empty => (
             "the shape is empty: no point of the flight volume is inside it".to_string(),
@@ -161,14 +168,17 @@ fn not_flyable(tape: &flock_compiler::ir::Tape) -> Option<Diagnostic> {
             "build it from fewer parts; a `sum` over a long range inside a shape function adds an instruction per term",
         ),
     };
-    Some(
-        Diagnostic::error(
-            flock_compiler::codes::NOT_FLYABLE,
-            message,
-            flock_grammar::Span::detached(),
-        )
-        .with_help(help),
+    let d = Diagnostic::error(
+        flock_compiler::codes::NOT_FLYABLE,
+        message,
+        flock_grammar::Span::detached(),
     )
+    .with_help(help);
+    Some(if unbounded {
+        crate::cmd::shape::at_unbounded_part(d, suspects, file)
+    } else {
+        d
+    })
 }
 
 /// The dialogue and the current program.
