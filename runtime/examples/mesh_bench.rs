@@ -9,7 +9,7 @@ use std::time::Instant;
 
 use flock_runtime::field::{Aabb, Field, FnField, Point, Sphere};
 use flock_runtime::mesh::{MeshResolution, mesh};
-use flock_runtime::render::{
+use flock_runtime::picture::{
     Axis, RenderOptions, View, render, render_ascii, slice_ascii, slice_image, write_png,
 };
 

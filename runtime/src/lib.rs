@@ -5,7 +5,7 @@
 //! ([`assign`]), and the flight [`engine`] flies them there with a collision-avoiding
 //! controller ([`control`]) through a safety supervisor ([`safety`]) on any [`backend`] — the
 //! simulator ([`sim`]) or real drones — publishing events that report the flight
-//! ([`engine::FlightReport`]) or draw it ([`picture`]). [`mission::fly`] is a simulator flight
+//! ([`engine::FlightReport`]) or draw it (`picture`, with the cargo feature `pictures`). [`mission::fly`] is a simulator flight
 //! in one call.
 //!
 //! Coordinates are metres, z up, with the origin at the floor's centre; shapes stand above the
@@ -41,11 +41,11 @@ pub mod field;
 pub mod grid;
 pub mod mesh;
 pub mod mission;
+#[cfg(feature = "pictures")]
 pub mod picture;
 pub mod placement;
 pub mod plan;
 pub mod quad;
-pub mod render;
 pub mod rng;
 pub mod safety;
 pub mod sim;

@@ -7,7 +7,7 @@ use std::fmt::Write as _;
 use flock_compiler::interval::{Bounds, shape_bounds};
 use flock_compiler::ir::Tape;
 use flock_runtime::mesh::{MeshResolution, mesh};
-use flock_runtime::render::{Axis, slice_ascii};
+use flock_runtime::picture::{Axis, slice_ascii};
 use flock_runtime::{Aabb, Field, Point};
 
 struct TapeField(Tape);

@@ -1,5 +1,5 @@
-//! Pictures of fields: shaded sphere-traced renders, drone-show renders, terminal previews and
-//! cross-sections.
+//! Sphere-traced pictures of fields: shaded renders, drone shows over a faint shape (the PNG of
+//! a flight), frames of drones alone over a floor (the GIF of a flight) and terminal previews.
 //!
 //! [`render`] sphere traces the field from a camera outside the bounds (the step is the distance,
 //! which is safe because a signed distance field is 1-Lipschitz). Rays start where they enter
@@ -14,43 +14,11 @@
 
 use std::sync::OnceLock;
 
-use image::Rgb;
-/// The picture type every renderer returns (the `image` crate's RGB image).
-pub use image::RgbImage;
 use rayon::prelude::*;
 
+use super::camera::{Camera, Vec3, View, usable, valid_bounds};
+use super::{MAX_SIZE, RgbImage};
 use crate::field::{Aabb, Field, Point};
-
-/// Where the camera looks from. z is up in every view but [`View::Top`].
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum View {
-    /// From the front, right and above (-y, +x, +z).
-    #[default]
-    Iso,
-    /// From the front (-y), x to the right.
-    Front,
-    /// From the right (+x), y to the right.
-    Side,
-    /// From above (+z), x to the right and y up the picture.
-    Top,
-}
-
-impl std::str::FromStr for View {
-    type Err = String;
-
-    fn from_str(s: &str) -> Result<Self, Self::Err> {
-        match s.to_ascii_lowercase().as_str() {
-            "iso" => Ok(View::Iso),
-            "front" => Ok(View::Front),
-            "side" => Ok(View::Side),
-            "top" => Ok(View::Top),
-            other => Err(format!(
-                "unknown view `{other}`: expected iso, front, side or top"
-            )),
-        }
-    }
-}
 
 /// How to draw a picture with [`render`].
 #[derive(Clone, Debug, PartialEq)]
@@ -90,58 +58,14 @@ impl Default for RenderOptions {
     }
 }
 
-/// The largest picture side [`render`] and [`slice_image`] draw; larger requests are clamped.
-pub const MAX_SIZE: u32 = 16_384;
-
-/// Why a picture could not be written.
-#[derive(Debug, thiserror::Error)]
-pub enum RenderError {
-    /// PNG encoding failed.
-    #[error("cannot encode PNG: {0}")]
-    Encode(#[from] image::ImageError),
-    /// Writing the picture failed.
-    #[error("cannot write the picture: {0}")]
-    Io(#[from] std::io::Error),
-}
-
 // ---------------------------------------------------------------------------------------------
-// Small vector helpers.
+// Colour helpers.
 
-fn add(a: Point, b: Point) -> Point {
-    [a[0] + b[0], a[1] + b[1], a[2] + b[2]]
-}
-fn sub(a: Point, b: Point) -> Point {
-    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
-}
-fn scale(a: Point, s: f64) -> Point {
-    [a[0] * s, a[1] * s, a[2] * s]
-}
-fn dot(a: Point, b: Point) -> f64 {
-    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
-}
-fn cross(a: Point, b: Point) -> Point {
-    [
-        a[1] * b[2] - a[2] * b[1],
-        a[2] * b[0] - a[0] * b[2],
-        a[0] * b[1] - a[1] * b[0],
-    ]
-}
-fn norm(a: Point) -> f64 {
-    dot(a, a).sqrt()
-}
-fn normalize(a: Point) -> Point {
-    let n = norm(a);
-    if n > 0.0 {
-        scale(a, 1.0 / n)
-    } else {
-        [0.0, 0.0, 1.0]
-    }
-}
-fn smoothstep(e0: f64, e1: f64, x: f64) -> f64 {
+pub(crate) fn smoothstep(e0: f64, e1: f64, x: f64) -> f64 {
     let t = ((x - e0) / (e1 - e0)).clamp(0.0, 1.0);
     t * t * (3.0 - 2.0 * t)
 }
-fn mix3(a: [f64; 3], b: [f64; 3], t: f64) -> [f64; 3] {
+pub(crate) fn mix3(a: [f64; 3], b: [f64; 3], t: f64) -> [f64; 3] {
     [
         a[0] + (b[0] - a[0]) * t,
         a[1] + (b[1] - a[1]) * t,
@@ -196,7 +120,7 @@ impl ToBytes {
 }
 
 /// A round step (1, 2 or 5 times a power of ten) near `x`.
-fn nice_step(x: f64) -> f64 {
+pub(crate) fn nice_step(x: f64) -> f64 {
     if !(x.is_finite() && x > 0.0) {
         return 1.0;
     }
@@ -213,141 +137,6 @@ fn nice_step(x: f64) -> f64 {
     }
 }
 
-fn valid_bounds(b: &Aabb) -> bool {
-    b.min.iter().chain(&b.max).all(|v| v.is_finite()) && (0..3).all(|a| b.max[a] >= b.min[a])
-}
-
-// ---------------------------------------------------------------------------------------------
-// Camera.
-
-/// A perspective camera framing some bounds from a [`View`].
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Camera {
-    /// The eye position.
-    pub eye: Point,
-    /// The unit viewing direction.
-    pub forward: Point,
-    /// The unit vector to the right of the picture.
-    pub right: Point,
-    /// The unit vector up the picture.
-    pub up: Point,
-    /// Tangent of half the horizontal field of view.
-    pub tan_x: f64,
-    /// Tangent of half the vertical field of view.
-    pub tan_y: f64,
-    /// Picture width in pixels.
-    pub width: f64,
-    /// Picture height in pixels.
-    pub height: f64,
-}
-
-impl Camera {
-    /// A camera outside `bounds` looking at its centre from `view`, framing the whole box in a
-    /// `width` x `height` picture of square pixels.
-    pub fn new(bounds: Aabb, view: View, width: u32, height: u32) -> Camera {
-        Camera::with_pixel_aspect(bounds, view, width, height, 1.0)
-    }
-
-    /// [`Camera::new`] for pixels `pixel_aspect` times as wide as they are tall (0.5 for
-    /// terminal character cells).
-    pub fn with_pixel_aspect(
-        bounds: Aabb,
-        view: View,
-        width: u32,
-        height: u32,
-        pixel_aspect: f64,
-    ) -> Camera {
-        let (w, h) = (f64::from(width.max(1)), f64::from(height.max(1)));
-        let (centre, radius) = if valid_bounds(&bounds) {
-            (bounds.center(), 0.5 * norm(bounds.size()))
-        } else {
-            ([0.0; 3], 1.0)
-        };
-        let radius = if radius > 0.0 { radius } else { 1.0 };
-        let to_eye = normalize(match view {
-            View::Iso => [1.0, -1.25, 0.9],
-            View::Front => [0.0, -1.0, 0.0],
-            View::Side => [1.0, 0.0, 0.0],
-            View::Top => [0.0, 0.0, 1.0],
-        });
-        let up_hint = if view == View::Top {
-            [0.0, 1.0, 0.0]
-        } else {
-            [0.0, 0.0, 1.0]
-        };
-        let eye = add(centre, scale(to_eye, 3.5 * radius));
-        let forward = scale(to_eye, -1.0);
-        let right = normalize(cross(forward, up_hint));
-        let up = cross(right, forward);
-        // Fit the projected corners of the box.
-        let (mut sx, mut sy) = (1e-9f64, 1e-9f64);
-        let b = if valid_bounds(&bounds) {
-            bounds
-        } else {
-            Aabb::new([-0.5; 3], [0.5; 3])
-        };
-        for c in 0..8 {
-            let corner = [
-                if c & 1 == 0 { b.min[0] } else { b.max[0] },
-                if c & 2 == 0 { b.min[1] } else { b.max[1] },
-                if c & 4 == 0 { b.min[2] } else { b.max[2] },
-            ];
-            let v = sub(corner, eye);
-            let z = dot(v, forward).max(1e-9);
-            sx = sx.max((dot(v, right) / z).abs());
-            sy = sy.max((dot(v, up) / z).abs());
-        }
-        let aspect = w * pixel_aspect.clamp(0.05, 20.0) / h;
-        let tan_y = sy.max(sx / aspect) * 1.08;
-        Camera {
-            eye,
-            forward,
-            right,
-            up,
-            tan_x: tan_y * aspect,
-            tan_y,
-            width: w,
-            height: h,
-        }
-    }
-
-    /// The unit direction of the ray through picture position (`x`, `y`) in pixels from the
-    /// top-left corner (pixel centres are at +0.5).
-    pub fn ray(&self, x: f64, y: f64) -> Point {
-        let nx = 2.0 * x / self.width - 1.0;
-        let ny = 1.0 - 2.0 * y / self.height;
-        normalize(add(
-            self.forward,
-            add(
-                scale(self.right, nx * self.tan_x),
-                scale(self.up, ny * self.tan_y),
-            ),
-        ))
-    }
-
-    /// The picture position (`x`, `y` in pixels from the top-left) and distance from the eye of
-    /// `p`, or `None` when `p` is behind the camera.
-    pub fn project(&self, p: Point) -> Option<(f64, f64, f64)> {
-        let v = sub(p, self.eye);
-        let z = dot(v, self.forward);
-        if z.is_nan() || z <= 1e-12 {
-            return None;
-        }
-        let nx = dot(v, self.right) / z / self.tan_x;
-        let ny = dot(v, self.up) / z / self.tan_y;
-        Some((
-            (nx + 1.0) * 0.5 * self.width,
-            (1.0 - ny) * 0.5 * self.height,
-            norm(v),
-        ))
-    }
-
-    /// The angle one pixel spans at the picture centre, in radians (about).
-    fn pixel_angle(&self) -> f64 {
-        2.0 * self.tan_y / self.height
-    }
-}
-
 // ---------------------------------------------------------------------------------------------
 // Sphere tracing.
 
@@ -355,12 +144,13 @@ impl Camera {
 const TILE: usize = 8;
 
 struct Tracer<'a> {
-    field: &'a dyn Field,
+    /// The solid; `None` draws only the floor and the sky.
+    field: Option<&'a dyn Field>,
     cam: Camera,
     bounds: Aabb,
-    centre: Point,
+    centre: Vec3,
     /// Half the size of the bounds along each axis.
-    half: Point,
+    half: Vec3,
     radius: f64,
     max_steps: u32,
 }
@@ -370,34 +160,37 @@ struct Tracer<'a> {
 struct Hit {
     /// Distance along the ray; infinite for a miss.
     t: f64,
-    normal: Point,
+    normal: Vec3,
     ao: f64,
     shadow: f64,
 }
 
-const MISS: Hit = Hit {
-    t: f64::INFINITY,
-    normal: [0.0; 3],
-    ao: 1.0,
-    shadow: 1.0,
-};
+fn miss() -> Hit {
+    Hit {
+        t: f64::INFINITY,
+        normal: Vec3::zeros(),
+        ao: 1.0,
+        shadow: 1.0,
+    }
+}
 
 impl<'a> Tracer<'a> {
-    fn new(field: &'a dyn Field, bounds: Aabb, cam: Camera, max_steps: u32) -> Tracer<'a> {
-        let radius = (0.5 * norm(bounds.size())).max(1e-9);
+    fn new(field: Option<&'a dyn Field>, bounds: Aabb, cam: Camera, max_steps: u32) -> Tracer<'a> {
+        let radius = (0.5 * Vec3::from(bounds.size()).norm()).max(1e-9);
         Tracer {
             field,
             cam,
             bounds: bounds.expanded(1e-4 * radius),
-            centre: bounds.center(),
-            half: scale(bounds.size(), 0.5),
+            centre: Vec3::from(bounds.center()),
+            half: Vec3::from(bounds.size()) * 0.5,
             radius,
             max_steps: max_steps.clamp(1, 10_000),
         }
     }
 
     /// The ray's span inside the bounds, if it enters them.
-    fn clip(&self, dir: Point) -> Option<(f64, f64)> {
+    fn clip(&self, dir: Vec3) -> Option<(f64, f64)> {
+        self.field?;
         let (mut t0, mut t1) = (0.0f64, f64::INFINITY);
         for (a, &da) in dir.iter().enumerate() {
             let o = self.cam.eye[a];
@@ -425,7 +218,7 @@ impl<'a> Tracer<'a> {
         rows: usize,
         width: usize,
         shade: bool,
-    ) -> (Vec<Point>, Vec<Hit>) {
+    ) -> (Vec<Vec3>, Vec<Hit>) {
         let n = rows * width;
         let mut dirs = Vec::with_capacity(n);
         for y in y0..y0 + rows {
@@ -433,11 +226,11 @@ impl<'a> Tracer<'a> {
                 dirs.push(self.cam.ray(x as f64 + 0.5, y as f64 + 0.5));
             }
         }
-        let mut hits = vec![MISS; n];
+        let mut hits = vec![miss(); n];
         let spans: Vec<Option<(f64, f64)>> = dirs.iter().map(|&d| self.clip(d)).collect();
-        if spans.iter().all(Option::is_none) {
+        let Some(field) = self.field.filter(|_| spans.iter().any(Option::is_some)) else {
             return (dirs, hits);
-        }
+        };
         let eye = self.cam.eye;
         let pix = self.cam.pixel_angle();
         let mut pts: Vec<Point> = Vec::with_capacity(n);
@@ -447,7 +240,7 @@ impl<'a> Tracer<'a> {
         let tiles = width.div_ceil(TILE);
         let mut cone_t = vec![0.0f64; tiles];
         {
-            let ec = norm(sub(self.centre, eye));
+            let ec = (self.centre - eye).norm();
             let start = (ec - self.radius * 1.01).max(0.0);
             let end = ec + self.radius * 1.01;
             let mut axis = Vec::with_capacity(tiles);
@@ -461,8 +254,8 @@ impl<'a> Tracer<'a> {
                 let mut k = 0.0f64;
                 for (cx, cy) in [(x0, y0 as f64), (x1, y0 as f64), (x0, y1), (x1, y1)] {
                     let r = self.cam.ray(cx, cy);
-                    let cos = dot(c, r).clamp(-1.0, 1.0);
-                    k = k.max(norm(cross(c, r)) / cos.max(1e-6));
+                    let cos = c.dot(&r).clamp(-1.0, 1.0);
+                    k = k.max(c.cross(&r).norm() / cos.max(1e-6));
                 }
                 axis.push(c);
                 slope.push(k * 1.02 + 1e-9);
@@ -478,9 +271,13 @@ impl<'a> Tracer<'a> {
                     break;
                 }
                 pts.clear();
-                pts.extend(active.iter().map(|&i| add(eye, scale(axis[i], cone_t[i]))));
+                pts.extend(
+                    active
+                        .iter()
+                        .map(|&i| Point::from(eye + axis[i] * cone_t[i])),
+                );
                 ds.resize(pts.len(), 0.0);
-                self.field.distance_batch(&pts, &mut ds);
+                field.distance_batch(&pts, &mut ds);
                 let mut keep = 0;
                 for j in 0..active.len() {
                     let i = active[j];
@@ -516,9 +313,9 @@ impl<'a> Tracer<'a> {
                 break;
             }
             pts.clear();
-            pts.extend(active.iter().map(|&i| add(eye, scale(dirs[i], t[i]))));
+            pts.extend(active.iter().map(|&i| Point::from(eye + dirs[i] * t[i])));
             ds.resize(pts.len(), 0.0);
-            self.field.distance_batch(&pts, &mut ds);
+            field.distance_batch(&pts, &mut ds);
             let mut keep = 0;
             for j in 0..active.len() {
                 let i = active[j];
@@ -548,7 +345,7 @@ impl<'a> Tracer<'a> {
             }
         }
         if shade {
-            self.shade_hits(width, &dirs, &mut hits, &mut pts, &mut ds);
+            self.shade_hits(field, width, &dirs, &mut hits, &mut pts, &mut ds);
         }
         (dirs, hits)
     }
@@ -556,8 +353,9 @@ impl<'a> Tracer<'a> {
     /// Normals, ambient occlusion and key-light shadow for every hit, in batches.
     fn shade_hits(
         &self,
+        field: &dyn Field,
         width: usize,
-        dirs: &[Point],
+        dirs: &[Vec3],
         hits: &mut [Hit],
         pts: &mut Vec<Point>,
         ds: &mut Vec<f64>,
@@ -568,7 +366,7 @@ impl<'a> Tracer<'a> {
         if hit_idx.is_empty() {
             return;
         }
-        const TETRA: [Point; 4] = [
+        const TETRA: [[f64; 3]; 4] = [
             [1.0, -1.0, -1.0],
             [-1.0, -1.0, 1.0],
             [-1.0, 1.0, -1.0],
@@ -576,26 +374,22 @@ impl<'a> Tracer<'a> {
         ];
         pts.clear();
         for &i in &hit_idx {
-            let p = add(eye, scale(dirs[i], hits[i].t));
+            let p = eye + dirs[i] * hits[i].t;
             let e = (pix * hits[i].t).max(1e-5 * self.radius);
             for k in TETRA {
-                pts.push(add(p, scale(k, e)));
+                pts.push((p + Vec3::from(k) * e).into());
             }
         }
         ds.resize(pts.len(), 0.0);
-        self.field.distance_batch(pts, ds);
+        field.distance_batch(pts, ds);
         for (j, &i) in hit_idx.iter().enumerate() {
-            let mut g = [0.0; 3];
+            let mut g = Vec3::zeros();
             for (k, dir) in TETRA.iter().enumerate() {
-                g = add(g, scale(*dir, ds[4 * j + k]));
+                g += Vec3::from(*dir) * ds[4 * j + k];
             }
-            let n = normalize(g);
+            let n = g.try_normalize(0.0).unwrap_or_else(Vec3::z);
             // Face the camera even if the gradient is noisy.
-            hits[i].normal = if dot(n, dirs[i]) > 0.3 {
-                scale(n, -1.0)
-            } else {
-                n
-            };
+            hits[i].normal = if n.dot(&dirs[i]) > 0.3 { -n } else { n };
         }
         // Ambient occlusion along the normal and shadow toward the key light vary slowly: work
         // them out once per 2x2 block and share them with the block's pixels on the same
@@ -621,7 +415,7 @@ impl<'a> Tracer<'a> {
                 }
                 if source[c] == c
                     && (hits[c].t - hits[i].t).abs() < 0.01 * self.radius
-                    && dot(hits[c].normal, hits[i].normal) > 0.9
+                    && hits[c].normal.dot(&hits[i].normal) > 0.9
                 {
                     chosen = Some(c);
                     break;
@@ -641,17 +435,17 @@ impl<'a> Tracer<'a> {
         pts.clear();
         for &i in &own {
             let h = hits[i];
-            let p = add(eye, scale(dirs[i], h.t));
+            let p = eye + dirs[i] * h.t;
             for (s, _) in AO {
-                pts.push(add(p, scale(h.normal, s * self.radius)));
+                pts.push((p + h.normal * (s * self.radius)).into());
             }
-            let lift = add(p, scale(h.normal, 0.01 * self.radius));
+            let lift = p + h.normal * (0.01 * self.radius);
             for s in SH {
-                pts.push(add(lift, scale(key, s * self.radius)));
+                pts.push((lift + key * (s * self.radius)).into());
             }
         }
         ds.resize(pts.len(), 0.0);
-        self.field.distance_batch(pts, ds);
+        field.distance_batch(pts, ds);
         let wsum: f64 = AO.iter().map(|a| a.1).sum();
         for (j, &i) in own.iter().enumerate() {
             let base = (AO.len() + SH.len()) * j;
@@ -679,24 +473,22 @@ impl<'a> Tracer<'a> {
     }
 }
 
-fn key_light(cam: &Camera) -> Point {
-    normalize(add(
-        add(scale(cam.right, -0.55), scale([0.0, 0.0, 1.0], 0.9)),
-        scale(cam.forward, -0.55),
-    ))
+fn key_light(cam: &Camera) -> Vec3 {
+    (cam.right * -0.55 + Vec3::z() * 0.9 + cam.forward * -0.55)
+        .try_normalize(0.0)
+        .unwrap_or_else(Vec3::z)
 }
 
-fn fill_light(cam: &Camera) -> Point {
-    normalize(add(
-        add(scale(cam.right, 0.8), scale(cam.up, -0.15)),
-        scale(cam.forward, -0.5),
-    ))
+fn fill_light(cam: &Camera) -> Vec3 {
+    (cam.right * 0.8 + cam.up * -0.15 + cam.forward * -0.5)
+        .try_normalize(0.0)
+        .unwrap_or_else(Vec3::z)
 }
 
 /// The light directions for a camera.
 struct Lights {
-    key: Point,
-    fill: Point,
+    key: Vec3,
+    fill: Vec3,
 }
 
 impl Lights {
@@ -709,17 +501,19 @@ impl Lights {
 }
 
 /// Lit surface colour (linear) for a hit.
-fn shade_surface(lights: &Lights, dir: Point, h: &Hit) -> [f64; 3] {
+fn shade_surface(lights: &Lights, dir: Vec3, h: &Hit) -> [f64; 3] {
     let n = h.normal;
     let albedo = [0.718, 0.612, 0.486]; // lin([0.86, 0.80, 0.72])
-    let diff = dot(n, lights.key).max(0.0) * h.shadow;
-    let fill_d = dot(n, lights.fill).max(0.0);
+    let diff = n.dot(&lights.key).max(0.0) * h.shadow;
+    let fill_d = n.dot(&lights.fill).max(0.0);
     let hemi = 0.5 + 0.5 * n[2];
     // lin([0.42, 0.38, 0.36]) to lin([0.72, 0.80, 0.95]).
     let amb = mix3([0.148, 0.119, 0.106], [0.485, 0.612, 0.893], hemi);
-    let half = normalize(sub(lights.key, dir));
-    let spec = dot(n, half).max(0.0).powi(48) * 0.22 * h.shadow;
-    let rim = (1.0 + dot(n, dir)).clamp(0.0, 1.0).powi(3) * 0.12 * h.ao;
+    let half = (lights.key - dir)
+        .try_normalize(0.0)
+        .unwrap_or_else(Vec3::z);
+    let spec = n.dot(&half).max(0.0).powi(48) * 0.22 * h.shadow;
+    let rim = (1.0 + n.dot(&dir)).clamp(0.0, 1.0).powi(3) * 0.12 * h.ao;
     let key_col = [1.0, 0.93, 0.82];
     let fill_col = [0.55, 0.65, 0.85];
     let mut c = [0.0; 3];
@@ -733,12 +527,12 @@ fn shade_surface(lights: &Lights, dir: Point, h: &Hit) -> [f64; 3] {
 }
 
 /// Where the ray meets the floor plane, if it does.
-fn floor_hit(cam: &Camera, dir: Point, floor_z: f64) -> Option<(f64, Point)> {
+fn floor_hit(cam: &Camera, dir: Vec3, floor_z: f64) -> Option<(f64, Vec3)> {
     if dir[2] > -1e-9 {
         return None;
     }
     let t = (floor_z - cam.eye[2]) / dir[2];
-    (t > 0.0).then(|| (t, add(cam.eye, scale(dir, t))))
+    (t > 0.0).then(|| (t, cam.eye + dir * t))
 }
 
 #[derive(Clone, Copy, PartialEq)]
@@ -752,7 +546,7 @@ fn background_band(
     tr: &Tracer,
     y0: usize,
     width: usize,
-    dirs: &[Point],
+    dirs: &[Vec3],
     hits: &[Hit],
     floor_z: Option<f64>,
     palette: Palette,
@@ -773,7 +567,7 @@ fn background_band(
         ),
     };
     let mut out = Vec::with_capacity(dirs.len());
-    let mut floor_pts: Vec<(usize, Point, f64)> = Vec::new();
+    let mut floor_pts: Vec<(usize, Vec3, f64)> = Vec::new();
     let grid = nice_step(tr.radius / 2.0);
     let pix = cam.pixel_angle();
     let rows = dirs.len() / width.max(1);
@@ -800,7 +594,7 @@ fn background_band(
             out.push(sky);
             continue;
         };
-        let r = norm([p[0] - tr.centre[0], p[1] - tr.centre[1], 0.0]);
+        let r = (p[0] - tr.centre[0]).hypot(p[1] - tr.centre[1]);
         let fade = 1.0 - smoothstep(1.0 * tr.radius, 2.6 * tr.radius, r);
         if fade <= 0.0 {
             out.push(sky);
@@ -821,13 +615,13 @@ fn background_band(
             ((p[0] - tr.centre[0]).abs() - tr.half[0]).max(0.0),
             ((p[1] - tr.centre[1]).abs() - tr.half[1]).max(0.0),
         );
-        if ox * ox + oy * oy < (0.35 * tr.radius).powi(2) {
+        if tr.field.is_some() && ox * ox + oy * oy < (0.35 * tr.radius).powi(2) {
             floor_pts.push((i, p, fade));
         }
     }
     // Contact shadow: how close the solid is above each floor point.
     const UP: [f64; 2] = [0.06, 0.3];
-    if !floor_pts.is_empty() {
+    if let (Some(field), false) = (tr.field, floor_pts.is_empty()) {
         let mut pts = Vec::with_capacity(floor_pts.len() * UP.len());
         for (_, p, _) in &floor_pts {
             for s in UP {
@@ -835,7 +629,7 @@ fn background_band(
             }
         }
         let mut ds = vec![0.0; pts.len()];
-        tr.field.distance_batch(&pts, &mut ds);
+        field.distance_batch(&pts, &mut ds);
         for (j, (i, _, fade)) in floor_pts.iter().enumerate() {
             let mut occ = 0.0;
             for (k, s) in UP.iter().enumerate() {
@@ -852,7 +646,7 @@ fn background_band(
     out
 }
 
-fn clamp_size(v: u32) -> usize {
+pub(crate) fn clamp_size(v: u32) -> usize {
     v.min(MAX_SIZE) as usize
 }
 
@@ -861,37 +655,89 @@ fn clamp_size(v: u32) -> usize {
 /// `bounds` should contain the solid; rays only look for the surface inside them.
 pub fn render(field: &dyn Field, bounds: Aabb, options: &RenderOptions) -> RgbImage {
     let (w, h) = (clamp_size(options.width), clamp_size(options.height));
+    if w == 0 || h == 0 {
+        return RgbImage::new(w as u32, h as u32);
+    }
+    let cam = Camera::new(usable(&bounds), options.view, w as u32, h as u32);
+    render_from(Some(field), bounds, &cam, options)
+}
+
+/// [`render`] from a given camera (a turned [`View::Orbit`], say), in a picture of the
+/// camera's size; without a field, only the floor, the sky and the drones are drawn (the
+/// frames of a flight's GIF). `options`' size and view are ignored.
+pub fn render_from(
+    field: Option<&dyn Field>,
+    bounds: Aabb,
+    cam: &Camera,
+    options: &RenderOptions,
+) -> RgbImage {
+    let painter = Painter::new(field, bounds, cam, options);
+    let (w, h) = (painter.w, painter.h);
     let mut img = RgbImage::new(w as u32, h as u32);
     if w == 0 || h == 0 {
         return img;
     }
-    let ok = valid_bounds(&bounds);
-    let bounds = if ok {
-        bounds
-    } else {
-        Aabb::new([-0.5; 3], [0.5; 3])
-    };
-    let cam = Camera::new(bounds, options.view, w as u32, h as u32);
-    let tr = Tracer::new(field, bounds, cam, options.max_steps);
-    let night = options.drones.is_some();
-    let palette = if night { Palette::Night } else { Palette::Day };
-    let floor_z = options.floor.then_some(bounds.min[2]);
-    let lights = Lights::new(&cam);
-    let band_colours = |y0: usize| -> (Vec<[f64; 3]>, Vec<Hit>) {
-        let rows = TILE.min(h - y0);
-        let (dirs, hits) = if ok {
-            tr.trace_band(y0, rows, w, true)
+    match &options.drones {
+        None => {
+            // By day nothing is drawn over the shape: bands go straight to bytes.
+            let to_bytes = ToBytes::new();
+            img.par_chunks_mut(3 * w * TILE)
+                .enumerate()
+                .for_each(|(b, bytes)| {
+                    let (colours, _) = painter.band(b * TILE);
+                    to_bytes.write(bytes, &colours);
+                });
+            img
+        }
+        Some(drones) => painter.backdrop().with_drones(drones, options),
+    }
+}
+
+/// What draws the bands of one picture.
+struct Painter<'a> {
+    tr: Tracer<'a>,
+    lights: Lights,
+    floor_z: Option<f64>,
+    night: bool,
+    w: usize,
+    h: usize,
+}
+
+impl<'a> Painter<'a> {
+    fn new(
+        field: Option<&'a dyn Field>,
+        bounds: Aabb,
+        cam: &Camera,
+        options: &RenderOptions,
+    ) -> Painter<'a> {
+        let (w, h) = (clamp_size(cam.width as u32), clamp_size(cam.height as u32));
+        let ok = valid_bounds(&bounds);
+        let bounds = usable(&bounds);
+        let field = field.filter(|_| ok);
+        Painter {
+            tr: Tracer::new(field, bounds, *cam, options.max_steps),
+            lights: Lights::new(cam),
+            floor_z: options.floor.then_some(bounds.min[2]),
+            night: options.drones.is_some(),
+            w,
+            h,
+        }
+    }
+
+    /// The linear colours and the hits of the band of rows from `y0`.
+    fn band(&self, y0: usize) -> (Vec<[f64; 3]>, Vec<Hit>) {
+        let (w, rows) = (self.w, TILE.min(self.h - y0));
+        let palette = if self.night {
+            Palette::Night
         } else {
-            let dirs = (0..rows * w)
-                .map(|i| cam.ray((i % w) as f64 + 0.5, (y0 + i / w) as f64 + 0.5))
-                .collect();
-            (dirs, vec![MISS; rows * w])
+            Palette::Day
         };
-        let mut colours = background_band(&tr, y0, w, &dirs, &hits, floor_z, palette);
+        let (dirs, hits) = self.tr.trace_band(y0, rows, w, true);
+        let mut colours = background_band(&self.tr, y0, w, &dirs, &hits, self.floor_z, palette);
         for (i, hit) in hits.iter().enumerate() {
             if hit.t.is_finite() {
-                let c = shade_surface(&lights, dirs[i], hit);
-                colours[i] = if night {
+                let c = shade_surface(&self.lights, dirs[i], hit);
+                colours[i] = if self.night {
                     // Faint and cool: the shape is only a ghost behind the drones.
                     let l = 0.2126 * c[0] + 0.7152 * c[1] + 0.0722 * c[2];
                     let ghost = [0.022, 0.032, 0.075];
@@ -902,54 +748,91 @@ pub fn render(field: &dyn Field, bounds: Aabb, options: &RenderOptions) -> RgbIm
             }
         }
         (colours, hits)
-    };
-    let band_bytes = 3 * w * TILE;
-    let to_bytes = ToBytes::new();
-    match &options.drones {
-        None => {
-            img.par_chunks_mut(band_bytes)
-                .enumerate()
-                .for_each(|(b, bytes)| {
-                    let (colours, _) = band_colours(b * TILE);
-                    to_bytes.write(bytes, &colours);
-                });
-        }
-        Some(drones) => {
-            let mut buf = vec![[0.0f64; 3]; w * h];
-            let mut depth = vec![f64::INFINITY; w * h];
-            buf.par_chunks_mut(w * TILE)
+    }
+
+    /// The whole picture before drones, with each pixel's depth.
+    fn backdrop(&self) -> Backdrop {
+        let (w, h) = (self.w, self.h);
+        let mut colours = vec![[0.0f64; 3]; w * h];
+        let mut depth = vec![f64::INFINITY; w * h];
+        if w > 0 && h > 0 {
+            colours
+                .par_chunks_mut(w * TILE)
                 .zip(depth.par_chunks_mut(w * TILE))
                 .enumerate()
                 .for_each(|(b, (cs, ds))| {
-                    let (colours, hits) = band_colours(b * TILE);
-                    cs.copy_from_slice(&colours);
+                    let (band, hits) = self.band(b * TILE);
+                    cs.copy_from_slice(&band);
                     for (d, h) in ds.iter_mut().zip(&hits) {
                         *d = h.t;
                     }
                 });
-            draw_drones(&mut buf, &depth, w, h, &cam, &tr, drones, options);
-            img.par_chunks_mut(band_bytes)
-                .zip(buf.par_chunks(w * TILE))
-                .for_each(|(bytes, cs)| {
-                    to_bytes.write(bytes, cs);
-                });
+        }
+        Backdrop {
+            cam: self.tr.cam,
+            centre: self.tr.centre,
+            radius: self.tr.radius,
+            w,
+            h,
+            colours,
+            depth,
         }
     }
-    img
 }
 
-#[allow(clippy::too_many_arguments)]
+/// A night picture before its drones are drawn: the linear colours and each pixel's depth.
+/// A GIF seen from a still camera draws every frame's drones over one backdrop.
+pub(crate) struct Backdrop {
+    cam: Camera,
+    centre: Vec3,
+    radius: f64,
+    w: usize,
+    h: usize,
+    colours: Vec<[f64; 3]>,
+    depth: Vec<f64>,
+}
+
+impl Backdrop {
+    /// The night backdrop [`render_from`] draws its drones over.
+    pub(crate) fn new(
+        field: Option<&dyn Field>,
+        bounds: Aabb,
+        cam: &Camera,
+        options: &RenderOptions,
+    ) -> Backdrop {
+        let night = RenderOptions {
+            drones: Some(Vec::new()),
+            ..options.clone()
+        };
+        Painter::new(field, bounds, cam, &night).backdrop()
+    }
+
+    /// The picture with `drones` glowing over the backdrop.
+    pub(crate) fn with_drones(&self, drones: &[Point], options: &RenderOptions) -> RgbImage {
+        let (w, h) = (self.w, self.h);
+        let mut img = RgbImage::new(w as u32, h as u32);
+        if w == 0 || h == 0 {
+            return img;
+        }
+        let mut buf = self.colours.clone();
+        draw_drones(&mut buf, &self.depth, self, drones, options);
+        let to_bytes = ToBytes::new();
+        img.par_chunks_mut(3 * w * TILE)
+            .zip(buf.par_chunks(w * TILE))
+            .for_each(|(bytes, cs)| to_bytes.write(bytes, cs));
+        img
+    }
+}
+
 fn draw_drones(
     buf: &mut [[f64; 3]],
     depth: &[f64],
-    w: usize,
-    h: usize,
-    cam: &Camera,
-    tr: &Tracer,
+    scene: &Backdrop,
     drones: &[Point],
     options: &RenderOptions,
 ) {
-    let ref_depth = norm(sub(tr.centre, cam.eye)).max(1e-9);
+    let (w, h, cam) = (scene.w, scene.h, &scene.cam);
+    let ref_depth = (scene.centre - cam.eye).norm().max(1e-9);
     let base = if options.drone_radius_px > 0.0 && options.drone_radius_px.is_finite() {
         options.drone_radius_px
     } else {
@@ -971,7 +854,7 @@ fn draw_drones(
             x + reach >= 0.0 && x - reach <= w as f64 && y + reach >= 0.0 && y - reach <= h as f64
         })
         .collect();
-    let occlusion_margin = 0.02 * tr.radius;
+    let occlusion_margin = 0.02 * scene.radius;
     // Bands of rows in parallel; every band draws the glows that reach it, far to near.
     buf.par_chunks_mut(w * TILE)
         .zip(depth.par_chunks(w * TILE))
@@ -1030,7 +913,7 @@ pub fn render_ascii(field: &dyn Field, bounds: Aabb, cols: usize, rows: usize) -
         return s;
     }
     let cam = Camera::with_pixel_aspect(bounds, View::Iso, cols as u32, rows as u32, 0.5);
-    let tr = Tracer::new(field, bounds, cam, 128);
+    let tr = Tracer::new(Some(field), bounds, cam, 128);
     let key = key_light(&cam);
     for y0 in (0..rows).step_by(TILE) {
         let n = TILE.min(rows - y0);
@@ -1040,9 +923,9 @@ pub fn render_ascii(field: &dyn Field, bounds: Aabb, cols: usize, rows: usize) -
                 let i = r * cols + x;
                 let h = &hits[i];
                 let ch = if h.t.is_finite() {
-                    let l = (0.15 + 0.7 * dot(h.normal, key).max(0.0) * h.shadow)
+                    let l = (0.15 + 0.7 * h.normal.dot(&key).max(0.0) * h.shadow)
                         * (0.5 + 0.5 * h.ao)
-                        + 0.15 * (1.0 - dot(h.normal, scale(dirs[i], -1.0)).max(0.0));
+                        + 0.15 * (1.0 - h.normal.dot(&-dirs[i]).max(0.0));
                     let idx = 1 + ((l.clamp(0.0, 1.0) * 8.999) as usize);
                     RAMP[idx.min(RAMP.len() - 1)] as char
                 } else {
@@ -1056,203 +939,11 @@ pub fn render_ascii(field: &dyn Field, bounds: Aabb, cols: usize, rows: usize) -
     s
 }
 
-/// An axis perpendicular to a cross-section.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum Axis {
-    /// The x axis: the section shows y to the right and z up.
-    X,
-    /// The y axis: the section shows x to the right and z up.
-    Y,
-    /// The z axis: the section shows x to the right and y up.
-    Z,
-}
-
-impl std::str::FromStr for Axis {
-    type Err = String;
-
-    fn from_str(s: &str) -> Result<Self, Self::Err> {
-        match s.to_ascii_lowercase().as_str() {
-            "x" => Ok(Axis::X),
-            "y" => Ok(Axis::Y),
-            "z" => Ok(Axis::Z),
-            other => Err(format!("unknown axis `{other}`: expected x, y or z")),
-        }
-    }
-}
-
-/// Maps a section picture's pixels to points on the plane, fitting the bounds' rectangle.
-struct SlicePlane {
-    u: usize,
-    v: usize,
-    axis: usize,
-    at: f64,
-    cu: f64,
-    cv: f64,
-    pw: f64,
-    ph: f64,
-    cols: f64,
-    rows: f64,
-    extent: f64,
-}
-
-impl SlicePlane {
-    fn new(
-        bounds: Aabb,
-        axis: Axis,
-        at: f64,
-        cols: usize,
-        rows: usize,
-        pixel_aspect: f64,
-    ) -> SlicePlane {
-        let (axis, u, v) = match axis {
-            Axis::X => (0, 1, 2),
-            Axis::Y => (1, 0, 2),
-            Axis::Z => (2, 0, 1),
-        };
-        let b = if valid_bounds(&bounds) {
-            bounds.expanded(0.04 * norm(bounds.size()))
-        } else {
-            Aabb::new([-1.0; 3], [1.0; 3])
-        };
-        let (su, sv) = (
-            (b.max[u] - b.min[u]).max(1e-9),
-            (b.max[v] - b.min[v]).max(1e-9),
-        );
-        let (c, r) = (cols.max(1) as f64, rows.max(1) as f64);
-        let ph = (su / (c * pixel_aspect)).max(sv / r);
-        SlicePlane {
-            u,
-            v,
-            axis,
-            at: if at.is_finite() { at } else { 0.0 },
-            cu: 0.5 * (b.min[u] + b.max[u]),
-            cv: 0.5 * (b.min[v] + b.max[v]),
-            pw: ph * pixel_aspect,
-            ph,
-            cols: c,
-            rows: r,
-            extent: su.max(sv),
-        }
-    }
-
-    fn point(&self, x: usize, y: usize) -> Point {
-        let mut p = [0.0; 3];
-        p[self.axis] = self.at;
-        p[self.u] = self.cu + (x as f64 + 0.5 - 0.5 * self.cols) * self.pw;
-        p[self.v] = self.cv - (y as f64 + 0.5 - 0.5 * self.rows) * self.ph;
-        p
-    }
-
-    fn sample(&self, field: &dyn Field, y: usize, cols: usize) -> Vec<f64> {
-        let pts: Vec<Point> = (0..cols).map(|x| self.point(x, y)).collect();
-        let mut d = vec![0.0; cols];
-        field.distance_batch(&pts, &mut d);
-        d
-    }
-}
-
-/// A cross-section of `field` through the plane `axis` = `at`, framed on `bounds`, as
-/// `cols` x `rows` characters: `#` inside, `o` on the outline, and alternating bands of `.`
-/// and space outside, each band a round distance wide. Rows end with a newline.
-pub fn slice_ascii(
-    field: &dyn Field,
-    bounds: Aabb,
-    axis: Axis,
-    at: f64,
-    cols: usize,
-    rows: usize,
-) -> String {
-    let (cols, rows) = (cols.min(MAX_SIZE as usize), rows.min(MAX_SIZE as usize));
-    let plane = SlicePlane::new(bounds, axis, at, cols, rows, 0.5);
-    let band = nice_step(plane.extent / 8.0);
-    let mut s = String::with_capacity((cols + 1) * rows);
-    for y in 0..rows {
-        for d in plane.sample(field, y, cols) {
-            s.push(if d.is_nan() {
-                '?'
-            } else if d <= 0.0 {
-                '#'
-            } else if d < 0.5 * plane.ph {
-                'o'
-            } else if ((d / band) as u64) % 2 == 1 {
-                '.'
-            } else {
-                ' '
-            });
-        }
-        s.push('\n');
-    }
-    s
-}
-
-/// A cross-section of `field` through the plane `axis` = `at`, framed on `bounds`: warm inside,
-/// cool outside, darker bands every round distance, and a white outline.
-pub fn slice_image(
-    field: &dyn Field,
-    bounds: Aabb,
-    axis: Axis,
-    at: f64,
-    width: u32,
-    height: u32,
-) -> RgbImage {
-    let (w, h) = (clamp_size(width), clamp_size(height));
-    let mut img = RgbImage::new(w as u32, h as u32);
-    if w == 0 || h == 0 {
-        return img;
-    }
-    let plane = SlicePlane::new(bounds, axis, at, w, h, 1.0);
-    let band = nice_step(plane.extent / 10.0);
-    let rows: Vec<Vec<[u8; 3]>> = (0..h)
-        .into_par_iter()
-        .map(|y| {
-            plane
-                .sample(field, y, w)
-                .into_iter()
-                .map(|d| {
-                    if d.is_nan() {
-                        return [255, 0, 255];
-                    }
-                    let base = if d > 0.0 {
-                        [0.55, 0.70, 0.90]
-                    } else {
-                        [0.95, 0.62, 0.32]
-                    };
-                    let ph = (d.abs() / band).fract();
-                    let stripe = 0.86 + 0.14 * smoothstep(0.0, 0.12, ph.min(1.0 - ph) * 2.0);
-                    let shade = (1.0 - 0.5 * (d.abs() / plane.extent).min(1.0)) * stripe;
-                    let mut c = base.map(|v| v * shade);
-                    let outline = 1.0 - smoothstep(0.5 * plane.ph, 1.5 * plane.ph, d.abs());
-                    c = mix3(c, [1.0, 1.0, 1.0], outline);
-                    c.map(|v| (v.clamp(0.0, 1.0) * 255.0 + 0.5) as u8)
-                })
-                .collect()
-        })
-        .collect();
-    for (y, row) in rows.iter().enumerate() {
-        for (x, c) in row.iter().enumerate() {
-            img.put_pixel(x as u32, y as u32, Rgb(*c));
-        }
-    }
-    img
-}
-
-/// Encodes a picture as a PNG into `w` (the caller chooses where, and how to replace a file:
-/// `flockc` replaces files atomically).
-pub fn write_png(img: &RgbImage, w: &mut dyn std::io::Write) -> Result<(), RenderError> {
-    let mut bytes = Vec::new();
-    img.write_to(
-        &mut std::io::Cursor::new(&mut bytes),
-        image::ImageFormat::Png,
-    )?;
-    w.write_all(&bytes)?;
-    Ok(())
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::field::{FnField, Sphere};
+    use image::Rgb;
 
     fn sphere() -> (Sphere, Aabb) {
         (
@@ -1288,43 +979,6 @@ mod tests {
                 assert_eq!(img.get_pixel(x, y), bg.get_pixel(x, y), "{view:?}");
             }
         }
-    }
-
-    #[test]
-    fn camera_projects_rays_back_to_their_pixels() {
-        let (_, b) = sphere();
-        for view in [View::Iso, View::Front, View::Side, View::Top] {
-            let cam = Camera::new(b, view, 200, 100);
-            let (x, y, _) = cam.project(b.center()).unwrap();
-            assert!((x - 100.0).abs() < 1e-6 && (y - 50.0).abs() < 1e-6);
-            let d = cam.ray(30.5, 70.5);
-            let (x, y, depth) = cam.project(add(cam.eye, scale(d, 5.0))).unwrap();
-            assert!(
-                (x - 30.5).abs() < 1e-6 && (y - 70.5).abs() < 1e-6 && (depth - 5.0).abs() < 1e-9
-            );
-            // Every corner of the bounds is in the picture.
-            for c in 0..8 {
-                let p = [
-                    if c & 1 == 0 { -1.0 } else { 1.0 },
-                    if c & 2 == 0 { -1.0 } else { 1.0 },
-                    if c & 4 == 0 { -1.0 } else { 1.0 },
-                ];
-                let (x, y, _) = cam.project(p).unwrap();
-                assert!(
-                    (0.0..=200.0).contains(&x) && (0.0..=100.0).contains(&y),
-                    "{view:?} {p:?}"
-                );
-            }
-        }
-        // Front: x to the right, z up; top: x right, y up.
-        let front = Camera::new(b, View::Front, 100, 100);
-        assert!(front.project([0.5, 0.0, 0.0]).unwrap().0 > 50.0);
-        assert!(front.project([0.0, 0.0, 0.5]).unwrap().1 < 50.0);
-        let top = Camera::new(b, View::Top, 100, 100);
-        assert!(top.project([0.5, 0.0, 0.0]).unwrap().0 > 50.0);
-        assert!(top.project([0.0, 0.5, 0.0]).unwrap().1 < 50.0);
-        let side = Camera::new(b, View::Side, 100, 100);
-        assert!(side.project([0.0, 0.5, 0.0]).unwrap().0 > 50.0);
     }
 
     #[test]
@@ -1372,21 +1026,6 @@ mod tests {
     }
 
     #[test]
-    fn slices_show_inside_and_outside() {
-        let (s, b) = sphere();
-        let art = slice_ascii(&s, b, Axis::Z, 0.0, 41, 21);
-        let lines: Vec<&str> = art.lines().collect();
-        assert_eq!(lines.len(), 21);
-        assert_eq!(lines[10].as_bytes()[20], b'#');
-        assert_ne!(lines[0].as_bytes()[0], b'#');
-        // Above the sphere there is nothing inside.
-        assert!(!slice_ascii(&s, b, Axis::X, 1.5, 20, 10).contains('#'));
-        let img = slice_image(&s, b, Axis::Y, 0.0, 64, 48);
-        let (c, corner) = (img.get_pixel(32, 24), img.get_pixel(0, 0));
-        assert!(c[0] > c[2] && corner[2] > corner[0]);
-    }
-
-    #[test]
     fn degenerate_inputs_do_not_panic() {
         let (s, b) = sphere();
         let nan = Aabb::new([f64::NAN; 3], [1.0; 3]);
@@ -1427,7 +1066,6 @@ mod tests {
             },
         );
         let _ = render_ascii(&nan_field, b, 10, 5);
-        let _ = slice_ascii(&nan_field, b, Axis::X, f64::NAN, 10, 5);
         assert_eq!(render_ascii(&s, nan, 4, 2), "    \n    \n");
         let far = RenderOptions {
             drones: Some(vec![[0.0, -1e9, 0.0], [f64::NAN; 3]]),
@@ -1439,16 +1077,40 @@ mod tests {
     }
 
     #[test]
-    fn png_is_encoded_and_write_errors_come_back() {
-        let (s, b) = sphere();
-        let mut bytes = Vec::new();
-        write_png(&slice_image(&s, b, Axis::Z, 0.0, 32, 32), &mut bytes).unwrap();
-        let img = image::load_from_memory(&bytes).unwrap();
-        assert_eq!((img.width(), img.height()), (32, 32));
-        let mut full = [0u8; 16];
-        assert!(matches!(
-            write_png(&RgbImage::new(2, 2), &mut &mut full[..]),
-            Err(RenderError::Io(_))
-        ));
+    fn without_a_field_the_floor_and_the_drones_are_drawn() {
+        let b = Aabb::new([-1.0, -1.0, 0.0], [1.0, 1.0, 2.0]);
+        let cam = Camera::new(b, View::Iso, 96, 72);
+        let opts = RenderOptions {
+            drones: Some(vec![[0.0, 0.0, 1.0]]),
+            ..Default::default()
+        };
+        let img = render_from(None, b, &cam, &opts);
+        assert_eq!(img.dimensions(), (96, 72));
+        let (x, y, _) = cam.project([0.0, 0.0, 1.0]).unwrap();
+        let bare = render_from(
+            None,
+            b,
+            &cam,
+            &RenderOptions {
+                drones: Some(vec![]),
+                ..opts.clone()
+            },
+        );
+        let (x, y) = (x as u32, y as u32);
+        assert!(lum(img.get_pixel(x, y)) > lum(bare.get_pixel(x, y)) + 100.0);
+        let no_floor = render_from(
+            None,
+            b,
+            &cam,
+            &RenderOptions {
+                drones: Some(vec![]),
+                floor: false,
+                ..opts
+            },
+        );
+        // The floor's grid shows below the centre.
+        assert!(
+            (50..72).any(|y| (0..96).any(|x| bare.get_pixel(x, y) != no_floor.get_pixel(x, y)))
+        );
     }
 }
