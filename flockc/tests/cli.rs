@@ -928,3 +928,158 @@ fn fit_scales_a_shape_down_under_the_ceiling() {
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(stderr.contains("cannot fit both 200 drones"), "{stderr}");
 }
+
+/// The width and height in a GIF's logical screen descriptor.
+fn gif_size(bytes: &[u8]) -> (u16, u16) {
+    assert!(bytes.starts_with(b"GIF89a"), "not a GIF");
+    (
+        u16::from_le_bytes([bytes[6], bytes[7]]),
+        u16::from_le_bytes([bytes[8], bytes[9]]),
+    )
+}
+
+/// Pixels brighter than the night sky and the floor's grid: the shape's ghost and the drones.
+fn lit_pixels(png: &std::path::Path) -> usize {
+    let img = image::open(png).expect("a PNG").to_rgb8();
+    img.pixels()
+        .filter(|p| p.0.iter().map(|&c| u32::from(c)).sum::<u32>() > 150)
+        .count()
+}
+
+/// Issue #18 part 4: `--gif-size` sets the GIF's and the PNG's size; text is seen face on; the
+/// caption is drawn in its band.
+#[test]
+fn fly_pictures_have_the_size_the_camera_and_the_caption_asked_for() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let (gif, png) = (dir.path().join("h.gif"), dir.path().join("h.png"));
+    let fly = |extra: &[&str], png: &std::path::Path| {
+        let mut args = vec![
+            "fly",
+            "hello",
+            "-n",
+            "20",
+            "--png",
+            png.to_str().expect("path"),
+        ];
+        args.extend_from_slice(extra);
+        let out = flockc(&args, None);
+        assert_eq!(
+            out.status.code(),
+            Some(0),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+    };
+    fly(
+        &[
+            "--gif",
+            gif.to_str().expect("path"),
+            "--gif-size",
+            "200x150",
+        ],
+        &png,
+    );
+    assert_eq!(gif_size(&std::fs::read(&gif).expect("gif")), (200, 150));
+    let img = image::open(&png).expect("png").to_rgb8();
+    assert_eq!(img.dimensions(), (200, 150));
+
+    // The automatic camera sees the word HELLO face on: far more of it than from above.
+    let (auto, top, bare) = (
+        dir.path().join("auto.png"),
+        dir.path().join("top.png"),
+        dir.path().join("bare.png"),
+    );
+    fly(&["--no-caption"], &auto);
+    fly(&["--no-caption", "--camera", "top"], &top);
+    let (a, t) = (lit_pixels(&auto), lit_pixels(&top));
+    assert!(a > 2 * t, "auto (front) {a} lit pixels, top {t}");
+    // The default picture is at least 640x480 and its caption band differs from a bare one.
+    fly(&[], &bare);
+    let (with, without) = (
+        image::open(&bare).expect("png").to_rgb8(),
+        image::open(&auto).expect("png").to_rgb8(),
+    );
+    assert_eq!(with.dimensions(), (640, 480));
+    let differs = |y: u32| (0..640).any(|x| with.get_pixel(x, y) != without.get_pixel(x, y));
+    assert!((450..480).any(differs), "no caption at the bottom");
+    assert!(!(0..400).any(differs), "the caption reached above its band");
+}
+
+/// Issue #18 part 4: a bad `--gif-size` or `--camera` is a clear error before anything flies.
+#[test]
+fn bad_picture_flags_are_refused_with_the_reason() {
+    for (extra, expected) in [
+        (&["--gif-size", "640"][..], "expected `WIDTHxHEIGHT`"),
+        (&["--gif-size", "640x"][..], "expected `WIDTHxHEIGHT`"),
+        (&["--gif-size", "10x10"][..], "between 16 and 2048"),
+        (&["--gif-size", "9000x480"][..], "between 16 and 2048"),
+        (&["--camera", "fron"][..], "unknown camera `fron`"),
+    ] {
+        let mut args = vec!["fly", "sphere", "-n", "8"];
+        args.extend_from_slice(extra);
+        let out = flockc(&args, None);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_ne!(out.status.code(), Some(0), "{extra:?}: {err}");
+        assert!(err.starts_with("error: "), "{extra:?}: {err}");
+        assert!(err.contains(expected), "{extra:?}: {err}");
+        assert!(
+            !err.contains("flying") && !err.contains("panicked"),
+            "{err}"
+        );
+    }
+}
+
+/// `flockc render` shares the camera choice: `hello` is drawn face on unless told otherwise.
+#[test]
+fn render_chooses_the_front_view_for_text() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let (auto, front, top) = (
+        dir.path().join("auto.png"),
+        dir.path().join("front.png"),
+        dir.path().join("top.png"),
+    );
+    for (camera, path) in [("auto", &auto), ("front", &front), ("top", &top)] {
+        let out = flockc(
+            &[
+                "render",
+                "hello",
+                "--size",
+                "160x120",
+                "--camera",
+                camera,
+                "-o",
+                path.to_str().expect("path"),
+            ],
+            None,
+        );
+        assert_eq!(
+            out.status.code(),
+            Some(0),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+    }
+    let read = |p: &std::path::Path| image::open(p).expect("png").to_rgb8();
+    assert_eq!(read(&auto), read(&front));
+    assert_ne!(read(&auto), read(&top));
+    // `--view`, the old name, still works.
+    let out = flockc(
+        &[
+            "render",
+            "hello",
+            "--size",
+            "32x24",
+            "--view",
+            "side",
+            "-o",
+            top.to_str().expect("path"),
+        ],
+        None,
+    );
+    assert_eq!(
+        out.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}

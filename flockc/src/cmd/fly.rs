@@ -7,6 +7,7 @@ use flock_runtime::control::ControllerKind;
 use flock_runtime::distribute::{self, DistributeError, DistributeOptions, Method};
 use flock_runtime::field::Aabb;
 use flock_runtime::mission::{self, FlyOptions, ShapeSpec};
+use flock_runtime::picture::flight::PictureOptions;
 use flock_runtime::plan::{self, Placing};
 use flock_runtime::sim::VehicleModel;
 
@@ -90,9 +91,24 @@ pub struct Args {
     /// Write the flight as an animated GIF (a drone show: night sky, glowing drones, orbiting camera).
     #[arg(long, value_name = "out.gif")]
     gif: Option<String>,
-    /// Write a picture of the final formation.
+    /// Write a picture of the final formation (the last shape, faint, with its drones), made
+    /// with the GIF's size, camera and caption.
     #[arg(long, value_name = "out.png")]
     png: Option<String>,
+    /// The size of the GIF and the PNG in pixels, `WIDTHxHEIGHT`.
+    #[arg(long, value_name = "WxH", default_value = DEFAULT_GIF_SIZE)]
+    gif_size: String,
+    /// The camera of the GIF and the PNG: `auto` (face on for a flat shape such as text,
+    /// else orbit), `orbit` (circling the swarm), `front`, `side`, `top` or `iso`.
+    #[arg(
+        long,
+        value_name = "auto|orbit|front|side|top|iso",
+        default_value = "auto"
+    )]
+    camera: String,
+    /// Leave the caption (the shape and the flight time) out of the GIF and the PNG.
+    #[arg(long)]
+    no_caption: bool,
     /// Bounds `x0,y0,z0,x1,y1,z1` for every shape instead of the computed ones.
     #[arg(long, value_name = "BOX", allow_hyphen_values = true)]
     bounds: Option<String>,
@@ -109,7 +125,27 @@ pub struct Args {
     backend: super::live::BackendArgs,
 }
 
+/// The GIF's and the PNG's size unless `--gif-size` says otherwise.
+const DEFAULT_GIF_SIZE: &str = "640x480";
+
+/// The largest GIF side `--gif-size` accepts: a GIF's frames are quantised and compressed one
+/// by one, and a flight has up to 240 of them.
+const MAX_GIF_SIDE: u32 = 2048;
+
 impl Args {
+    /// The GIF's and the PNG's size, camera and caption from the flags.
+    pub fn pictures(&self) -> anyhow::Result<PictureOptions> {
+        let (width, height) =
+            super::render::parse_size(&self.gif_size, "--gif-size", 16, MAX_GIF_SIDE)?;
+        Ok(PictureOptions {
+            width,
+            height,
+            view: super::render::parse_camera(&self.camera)?,
+            caption: !self.no_caption,
+            ..PictureOptions::default()
+        })
+    }
+
     /// The flight `ask --fly` and the REPL's `:fly` make: `n` drones (or the back end's own),
     /// the shape fitted to the drones and the flight volume (`--fit`), an optional GIF, and
     /// every other choice as `flockc fly` makes it with no flags. The shapes come compiled
@@ -136,6 +172,9 @@ impl Args {
             bounds: None,
             volume: None,
             ceiling: None,
+            gif_size: DEFAULT_GIF_SIZE.to_string(),
+            camera: "auto".to_string(),
+            no_caption: false,
             backend,
         }
     }
@@ -172,6 +211,8 @@ fn parse_box(text: &str, flag: &str) -> anyhow::Result<Aabb> {
 /// Flies the swarm through the shapes, in the simulator or through the back end the flags
 /// name.
 pub fn run(args: Args) -> anyhow::Result<Status> {
+    // Bad picture flags are reported before anything is compiled or flown.
+    args.pictures()?;
     crate::output::check_distinct(
         [
             ("--record", &args.record),
@@ -196,6 +237,7 @@ pub fn run(args: Args) -> anyhow::Result<Status> {
 /// options come from the flags, the plan from [`flock_runtime::plan`], the flight from the
 /// engine.
 pub fn fly_shapes(args: &Args, loaded: &[FieldShape]) -> anyhow::Result<Status> {
+    let pictures = args.pictures()?;
     let offset = args
         .offset
         .as_deref()
@@ -291,6 +333,7 @@ pub fn fly_shapes(args: &Args, loaded: &[FieldShape]) -> anyhow::Result<Status> 
         record: args.record.clone(),
         gif: args.gif.clone(),
         png: args.png.clone(),
+        pictures,
     };
     super::live::fly(&args.backend, &backend, &plan, &outputs)
 }

@@ -10,7 +10,7 @@ use flock_runtime::engine::{
     self, EngineOptions, FlightEvent, FlightReport, Observer, StopRequest, StopSignal, StopSource,
 };
 use flock_runtime::mission::ShapeSpec;
-use flock_runtime::picture::{self, GifOptions, PictureOptions};
+use flock_runtime::picture::flight::{self, Film, Formation, PictureOptions};
 use flock_runtime::plan::FlightPlan;
 use std::sync::{Arc, Mutex};
 
@@ -333,11 +333,13 @@ pub struct Outputs {
     pub gif: Option<String>,
     /// A picture of the last formation.
     pub png: Option<String>,
+    /// The GIF's and the PNG's size, camera and caption.
+    pub pictures: PictureOptions,
 }
 
 impl Outputs {
-    fn records(&self) -> bool {
-        self.record.is_some() || self.gif.is_some()
+    fn films(&self) -> bool {
+        self.gif.is_some() || self.png.is_some()
     }
 }
 
@@ -444,23 +446,38 @@ pub fn fly(
         every_ticks: options.progress_every_steps.max(1) as u64,
         ticks: 0,
     };
-    let mut recorder = if outputs.records() {
+    let mut recorder = if outputs.record.is_some() {
         Recorder::new(options.record_every_steps)
     } else {
         Recorder::goals_only()
     };
+    let mut film = outputs.films().then(|| Film::new(&outputs.pictures));
+    let mut summary = Summary;
+    let mut watchers: Vec<&mut dyn Observer> = vec![&mut progress, &mut recorder];
+    if let Some(film) = &mut film {
+        watchers.push(film);
+    }
+    watchers.push(&mut summary);
     let result = engine::fly(
         &mut *backend,
         shapes,
         &engine_options,
         &*stop,
-        &mut [&mut progress, &mut recorder, &mut Summary],
+        &mut watchers,
     );
+    drop(watchers);
     progress.bar.finish_and_clear();
     let report = result.context("the flight failed")?;
     drop(backend);
     let (recording, goals) = recorder.finish();
-    write_outputs(outputs, &report, &recording, goals.last(), shapes.last())?;
+    write_outputs(
+        outputs,
+        &report,
+        &recording,
+        film.as_ref(),
+        goals.last(),
+        shapes,
+    )?;
     if stop.requested() != StopRequest::None {
         return Ok(Status::Errors);
     }
@@ -476,8 +493,9 @@ fn write_outputs(
     outputs: &Outputs,
     report: &FlightReport,
     recording: &Recording,
+    film: Option<&Film>,
     last_goals: Option<&Vec<Point>>,
-    last_shape: Option<&ShapeSpec<'_>>,
+    shapes: &[ShapeSpec<'_>],
 ) -> anyhow::Result<()> {
     if let Some(path) = &outputs.report {
         Output::write_all_and_commit(path, report.to_json().as_bytes())?;
@@ -491,22 +509,27 @@ fn write_outputs(
         out.commit()?;
         eprintln!("wrote {path}");
     }
-    if let Some(path) = &outputs.gif {
+    let bounds: Vec<_> = shapes.iter().map(|s| s.bounds).collect();
+    if let (Some(path), Some(film)) = (&outputs.gif, film) {
         let mut out = Output::create(path)?;
-        picture::write_gif(recording, &GifOptions::default(), &mut out)
-            .context("drawing the GIF")?;
+        flight::write_gif(film, &bounds, &outputs.pictures, &mut out).context("drawing the GIF")?;
         out.commit()?;
         eprintln!("wrote {path}");
     }
     if let (Some(path), Some(last)) = (&outputs.png, last_goals) {
-        let spec = last_shape.map(|s| (s.field, &s.bounds));
-        let mut out = Output::create(path)?;
-        let opts = PictureOptions {
-            width: 800,
-            height: 600,
-            ..PictureOptions::default()
+        let shape = shapes.last();
+        let formation = Formation {
+            shape: shape.map(|s| (s.field, s.bounds)),
+            name: shape.map_or("flight", |s| s.name),
+            drones_m: last,
+            t_s: film
+                .and_then(|f| f.shapes_done().last())
+                .map_or(report.duration_s, |d| d.1),
         };
-        picture::write_png(last, spec, &opts, &mut out).context("drawing the PNG")?;
+        let view = outputs.pictures.view_for(&bounds);
+        let mut out = Output::create(path)?;
+        flight::write_formation_png(&formation, view, &outputs.pictures, &mut out)
+            .context("drawing the PNG")?;
         out.commit()?;
         eprintln!("wrote {path}");
     }

@@ -1,7 +1,7 @@
 //! `flockc render FILE -o OUT.png` and `flockc slice FILE --axis z --at 0`
 
 use anyhow::Context as _;
-use flock_runtime::render::{self, Axis, RenderOptions, View};
+use flock_runtime::picture::{self as render, Axis, RenderOptions, View};
 
 use super::shape;
 use crate::Status;
@@ -19,9 +19,15 @@ pub struct Args {
     /// Picture size in pixels.
     #[arg(long, value_name = "WxH", default_value = "800x600")]
     size: String,
-    /// Camera direction: iso, front, side or top.
-    #[arg(long, default_value = "iso")]
-    view: String,
+    /// The camera: `auto` (the default: face on for a flat shape such as text, else iso),
+    /// `orbit`, `front`, `side`, `top` or `iso` (as `flockc fly --camera`).
+    #[arg(
+        long,
+        alias = "view",
+        value_name = "auto|orbit|front|side|top|iso",
+        default_value = "auto"
+    )]
+    camera: String,
     /// Draw drones from a points file (`x,y,z` per line) as glowing dots over a night sky.
     #[arg(long, value_name = "POINTS.csv")]
     drones: Option<String>,
@@ -33,23 +39,19 @@ pub struct Args {
     ascii: bool,
 }
 
-/// Parses `WxH`.
-pub fn parse_size(text: &str) -> anyhow::Result<(u32, u32)> {
-    let (w, h) = text
-        .split_once(['x', 'X'])
-        .with_context(|| format!("`--size {text}`: expected `WIDTHxHEIGHT`, e.g. `800x600`"))?;
-    let w: u32 = w
-        .trim()
-        .parse()
-        .with_context(|| format!("`--size {text}`: bad width"))?;
-    let h: u32 = h
-        .trim()
-        .parse()
-        .with_context(|| format!("`--size {text}`: bad height"))?;
-    if !(8..=8192).contains(&w) || !(8..=8192).contains(&h) {
-        anyhow::bail!("`--size {text}`: width and height must be between 8 and 8192");
+/// Parses `WxH` for `flag`, each side within `min..=max` pixels.
+pub fn parse_size(text: &str, flag: &str, min: u32, max: u32) -> anyhow::Result<(u32, u32)> {
+    render::parse_size(text, min, max).map_err(|e| anyhow::anyhow!("`{flag}`: {e}"))
+}
+
+/// Parses `--camera`: `auto` is `None` (the picture chooses, [`View::auto`]).
+pub fn parse_camera(text: &str) -> anyhow::Result<Option<View>> {
+    if text.trim().eq_ignore_ascii_case("auto") {
+        return Ok(None);
     }
-    Ok((w, h))
+    text.parse::<View>()
+        .map(Some)
+        .map_err(|e| anyhow::anyhow!("`--camera {text}`: {e}, or auto"))
 }
 
 /// Reads a points file: one `x,y,z` per line; blank lines and `#` comments are ignored; a header
@@ -84,11 +86,8 @@ pub fn run(args: Args) -> anyhow::Result<Status> {
         Ok(s) => s,
         Err(status) => return Ok(status),
     };
-    let (width, height) = parse_size(&args.size)?;
-    let view: View = args
-        .view
-        .parse()
-        .map_err(|e| anyhow::anyhow!("`--view {}`: {e}", args.view))?;
+    let (width, height) = parse_size(&args.size, "--size", 8, 8192)?;
+    let view = parse_camera(&args.camera)?.unwrap_or_else(|| View::auto(&s.bounds, View::Iso));
     let drones = args.drones.as_deref().map(read_points).transpose()?;
     let options = RenderOptions {
         width,
