@@ -188,7 +188,7 @@ impl Observer for Film {
                     self.last = None;
                     // On schedule, without a burst of frames after a gap in the ticks.
                     self.next_t_s += self.step_s;
-                    if !(self.next_t_s > t.t_s) {
+                    if self.next_t_s <= t.t_s || self.next_t_s.is_nan() {
                         self.next_t_s = t.t_s + self.step_s;
                     }
                     if self.stills.len() > 2 * self.max_frames {

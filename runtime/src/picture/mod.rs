@@ -1,16 +1,16 @@
 //! Pictures: shaded renders of a shape, the GIF and PNG of a flight, terminal previews and
 //! cross-sections — one renderer behind all of them (the cargo feature `pictures`).
 //!
-//! - [`camera`]: the one [`Camera`] and its [`View`]s (orbit, front, side, top, iso), with the
+//! - [`camera`][]: the one [`Camera`] and its [`View`]s (orbit, front, side, top, iso), with the
 //!   automatic choice of a face-on view for flat shapes ([`View::auto`]).
-//! - [`raytrace`]: sphere tracing and shading; a shape in daylight, or at night as a faint
+//! - [`raytrace`][]: sphere tracing and shading; a shape in daylight, or at night as a faint
 //!   ghost under glowing drones, or drones alone over a floor.
-//! - [`flight`]: a flight's pictures, from its event stream: [`flight::Film`] keeps frames as
+//! - [`flight`][]: a flight's pictures, from its event stream: [`flight::Film`] keeps frames as
 //!   ticks arrive; the GIF and the PNG come from the same [`flight::PictureOptions`] (size,
 //!   camera, caption).
-//! - [`caption`]: a line of text in a band at the bottom of a picture.
-//! - [`slice`]: cross-sections.
-//! - [`encode`]: PNG and GIF encoding into any `Write`.
+//! - [`caption`][]: a line of text in a band at the bottom of a picture.
+//! - [`slice`][]: cross-sections.
+//! - [`encode`][]: PNG and GIF encoding into any `Write`.
 //!
 //! ```
 //! use flock_runtime::field::{Aabb, Sphere};
