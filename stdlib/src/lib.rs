@@ -140,6 +140,39 @@ mod tests {
         assert!((s.tape.eval([0.0, 0.6, 0.0]) - 0.1).abs() < 1e-12);
     }
 
+    /// What the prompt and docs/language.md say about the polyhedra, `bend` and `repeat`.
+    #[test]
+    fn documented_semantics_hold() {
+        let near = |src: &str, p: [f64; 3], want: f64| {
+            let got = eval(src, p);
+            assert!((got - want).abs() < 1e-6, "{src} at {p:?}: {got}, documented {want}");
+        };
+        for v in [[1.0, 1.0, 1.0], [-1.0, -1.0, 1.0], [1.0, -1.0, -1.0], [-1.0, 1.0, -1.0]] {
+            near("f = tetrahedron(1)", v, 0.0);
+        }
+        assert!(eval("f = tetrahedron(1)", [1.0, 1.0, -1.0]) > 0.5, "not a vertex");
+        for v in [[1.0, 0.0, 0.0], [0.0, -1.0, 0.0], [0.0, 0.0, 1.0]] {
+            near("f = octahedron(1)", v, 0.0);
+        }
+        let phi = (1.0 + 5f64.sqrt()) / 2.0;
+        let l = (1.0 + phi * phi).sqrt();
+        near("f = icosahedron(1)", [0.0, 1.0 / l, phi / l], 0.0);
+        // 2r across: the surface reaches x = r and no further.
+        let dode = "f = dodecahedron(1)";
+        assert!(eval(dode, [1.0 - 1e-3, 0.0, 1.0 / phi / phi]).abs() < 0.01);
+        assert!(eval(dode, [1.01, 0.0, 0.0]) > 0.0);
+        // A bar along x bent with k > 0: its ends curve towards -y.
+        let bar = "f = box((4, 0.2, 0.2)).bend(0.3)";
+        let y = -(0.3f64 * 1.5).tan() * 1.5;
+        assert!(eval(bar, [1.5, y, 0.0]) < -0.05, "on the bent centreline");
+        assert!(eval(bar, [1.5, 0.0, 0.0]) > 0.0, "not where the straight bar was");
+        // count = 2: copies at indices -2..2.
+        let row = "f = sphere(0.2).repeat((1, 0, 0), count=2)";
+        near(row, [2.0, 0.0, 0.0], -0.2);
+        near(row, [-2.0, 0.0, 0.0], -0.2);
+        near(row, [3.0, 0.0, 0.0], 0.8);
+    }
+
     #[test]
     fn readme_example() {
         let src = "from sdf import *\nf = sphere(1) & box(1.5)\nc = cylinder(0.5)\nf -= c.orient(X) | c.orient(Y) | c.orient(Z)\nf.save('out.stl')\n";

@@ -1,6 +1,8 @@
 //! `flockc eval-llm`: FlockGPT's Table 1 for any model. For each request of a suite: did a valid
 //! program come back, is the geometry right (sampled IoU against the reference program, after
-//! centring both bounding boxes, at least [`IOU_THRESHOLD`]), and did each edit apply.
+//! centring both bounding boxes, at least [`IOU_THRESHOLD`]), and did each edit apply. Beside
+//! the IoU, a surface score ([`chamfer`]): volume IoU punishes hollow shapes (a bell, a cup) for
+//! wall thickness, which drones on the surface never show.
 
 use anyhow::Context as _;
 use flock_compiler::interval::{Bounds, shape_bounds};
@@ -82,6 +84,9 @@ pub struct TurnResult {
     pub iou: f64,
     /// `iou >= IOU_THRESHOLD`.
     pub geometry_ok: bool,
+    /// The symmetric Chamfer distance between the surfaces, in units of each shape's largest
+    /// extent ([`chamfer`]); `None` if invalid or not measurable.
+    pub chamfer: Option<f64>,
     /// The program, if valid.
     pub program: Option<String>,
     /// Why it failed, if it did.
@@ -169,6 +174,45 @@ pub fn iou(a: &str, b: &str) -> anyhow::Result<f64> {
     })
 }
 
+/// Surface points per shape for [`chamfer`].
+const SURFACE_SAMPLES: usize = 400;
+
+/// The symmetric Chamfer distance between the surfaces of two programs: evenly spread surface
+/// points of each ([`flock_runtime::distribute`]), each shape moved to its bounding box's centre
+/// and scaled by its largest extent (so position and overall size do not count, proportions
+/// do), then the mean distance from each point to the other surface's nearest point, averaged
+/// over both directions. 0 for the same shape; about 0.1 for a sphere against a 2:1 ellipsoid.
+pub fn chamfer(a: &str, b: &str) -> anyhow::Result<f64> {
+    let surface = |source: &str, name: &str| -> anyhow::Result<Vec<[f64; 3]>> {
+        let (field, b) = field(source, name)?;
+        let bounds = flock_runtime::Aabb::new(b[0], b[1]);
+        let options = flock_runtime::distribute::DistributeOptions::default();
+        let d = flock_runtime::distribute::distribute(&field, &bounds, SURFACE_SAMPLES, &options)
+            .with_context(|| format!("sampling the surface of the {name}"))?;
+        let centre: [f64; 3] = std::array::from_fn(|i| 0.5 * (b[0][i] + b[1][i]));
+        let extent = (0..3).map(|i| b[1][i] - b[0][i]).fold(1e-9, f64::max);
+        Ok(d.points
+            .iter()
+            .map(|p| std::array::from_fn(|i| (p[i] - centre[i]) / extent))
+            .collect())
+    };
+    let pa = surface(a, "result")?;
+    let pb = surface(b, "reference")?;
+    let directed = |from: &[[f64; 3]], to: &[[f64; 3]]| -> f64 {
+        let total: f64 = from
+            .iter()
+            .map(|p| {
+                to.iter()
+                    .map(|q| (0..3).map(|i| (p[i] - q[i]).powi(2)).sum::<f64>())
+                    .fold(f64::INFINITY, f64::min)
+                    .sqrt()
+            })
+            .sum();
+        total / from.len().max(1) as f64
+    };
+    Ok(0.5 * (directed(&pa, &pb) + directed(&pb, &pa)))
+}
+
 /// Parses a suite.
 pub fn parse_suite(text: &str, name: &str) -> anyhow::Result<Suite> {
     toml::from_str(text).with_context(|| format!("reading the suite {name}"))
@@ -200,13 +244,14 @@ pub fn run(args: Args) -> anyhow::Result<Status> {
     );
     let mut results = Vec::new();
     outln!(
-        "{:<24} {:>4} {:>6} {:>8} {:>6} {:>9}",
+        "{:<24} {:>4} {:>6} {:>8} {:>6} {:>9} {:>8}",
         "case",
         "turn",
         "valid",
         "attempts",
         "IoU",
-        "geometry"
+        "geometry",
+        "Chamfer"
     )?;
     for case in &suite.cases {
         let mut session = Session::new(args.n);
@@ -214,10 +259,12 @@ pub fn run(args: Args) -> anyhow::Result<Status> {
             let r = match session.request(&client, &turn.request, &mut |_| {}, &mut |_| {}) {
                 Ok(o) if o.ok => {
                     let program = o.program.clone().unwrap_or_default();
-                    let (iou, error) = match iou(&program, reference_source(&turn.reference)) {
+                    let reference = reference_source(&turn.reference);
+                    let (iou, error) = match iou(&program, reference) {
                         Ok(v) => (v, None),
                         Err(e) => (0.0, Some(format!("{e:#}"))),
                     };
+                    let chamfer = chamfer(&program, reference).ok();
                     TurnResult {
                         case: case.name.clone(),
                         turn: i + 1,
@@ -225,6 +272,7 @@ pub fn run(args: Args) -> anyhow::Result<Status> {
                         attempts: o.attempts.len(),
                         iou,
                         geometry_ok: iou >= IOU_THRESHOLD,
+                        chamfer,
                         program: Some(program),
                         error,
                     }
@@ -236,6 +284,7 @@ pub fn run(args: Args) -> anyhow::Result<Status> {
                     attempts: o.attempts.len(),
                     iou: 0.0,
                     geometry_ok: false,
+                    chamfer: None,
                     program: None,
                     error: o.attempts.last().map(|a| a.diagnostics.clone()),
                 },
@@ -246,18 +295,20 @@ pub fn run(args: Args) -> anyhow::Result<Status> {
                     attempts: 0,
                     iou: 0.0,
                     geometry_ok: false,
+                    chamfer: None,
                     program: None,
                     error: Some(format!("{e}")),
                 },
             };
             outln!(
-                "{:<24} {:>4} {:>6} {:>8} {:>6.2} {:>9}",
+                "{:<24} {:>4} {:>6} {:>8} {:>6.2} {:>9} {:>8}",
                 r.case,
                 r.turn,
                 if r.valid { "yes" } else { "no" },
                 r.attempts,
                 r.iou,
-                if r.geometry_ok { "yes" } else { "no" }
+                if r.geometry_ok { "yes" } else { "no" },
+                r.chamfer.map_or_else(|| "-".to_string(), |c| format!("{c:.3}"))
             )?;
             results.push(r);
         }
@@ -276,6 +327,13 @@ pub fn run(args: Args) -> anyhow::Result<Status> {
         pct(geom, first.len())
     )?;
     outln!("edits applied          {}", pct(applied, edits.len()))?;
+    let scores: Vec<f64> = first.iter().filter_map(|r| r.chamfer).collect();
+    if !scores.is_empty() {
+        outln!(
+            "mean Chamfer distance  {:.3} (surfaces, in units of the shape's size)",
+            scores.iter().sum::<f64>() / scores.len() as f64
+        )?;
+    }
     if let Some(path) = &args.json {
         let j = serde_json::json!({
             "model": client.config.model,
@@ -323,5 +381,26 @@ mod tests {
         let tall = "f = sphere(1).scale((1, 1, 2)).translate((0, 0, 2.5))\n";
         let v = iou(a, tall).unwrap();
         assert!((0.4..0.6).contains(&v), "{v}");
+    }
+
+    #[test]
+    fn chamfer_scores_surfaces_and_does_not_punish_hollow_shapes() {
+        let ball = "f = sphere(1).translate((0, 0, 1.5))\n";
+        let same = chamfer(ball, ball).unwrap();
+        assert!(same < 0.01, "{same}");
+        // Position and overall size do not count.
+        let big = "f = sphere(2).translate((3, 0, 4))\n";
+        let v = chamfer(ball, big).unwrap();
+        assert!(v < 0.03, "{v}");
+        let tall = "f = sphere(1).scale((1, 1, 2)).translate((0, 0, 2.5))\n";
+        let stretched = chamfer(ball, tall).unwrap();
+        assert!(stretched > 3.0 * v.max(0.01), "{stretched} vs {v}");
+        // A thin-walled cup against a solid one: the volumes hardly overlap, the surfaces do.
+        let solid = "f = capped_cylinder((0, 0, 1), (0, 0, 3), 1)\n";
+        let cup = "f = capped_cylinder((0, 0, 1), (0, 0, 3), 1) - capped_cylinder((0, 0, 1.1), (0, 0, 3.1), 0.95)\n";
+        let by_volume = iou(solid, cup).unwrap();
+        let by_surface = chamfer(solid, cup).unwrap();
+        assert!(by_volume < 0.3, "IoU {by_volume}");
+        assert!(by_surface < 0.1, "Chamfer {by_surface}");
     }
 }

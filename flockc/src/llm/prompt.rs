@@ -69,7 +69,9 @@ const NATIVE: &[(&str, &str)] = &[
         "text(font_name, text, width=None, height=None)",
         "A 2D shape of the text in Flock's single-stroke font (use the font name 'Flock'); give \
          `height` (or `width`) in metres, then `.extrude(depth)` and stand it up with \
-         `.rotate(pi / 2, X)`.",
+         `.rotate(pi / 2, X)`. It draws printable ASCII (space to `~`; `'\\n'` starts a new \
+         line); any other character is drawn as `?`. Font names are file names only: a path is \
+         an error.",
     ),
     (
         "measure_text(font_name, text, width=None, height=None)",
