@@ -7,7 +7,7 @@
 //! geometric attitude controller (Lee, Leok and McClamroch 2010) gives torques, and a mixer
 //! turns thrust and torques into motor thrusts within their limits.
 
-use crate::field::Point;
+use nalgebra::{Matrix3, Point3, Quaternion, UnitQuaternion, Vector3};
 use serde::{Deserialize, Serialize};
 
 /// The standard gravity, m/s².
@@ -22,8 +22,9 @@ pub struct QuadParams {
     pub mass_kg: f64,
     /// Motor distance from the centre (default 0.046 m).
     pub arm_m: f64,
-    /// Principal moments of inertia (default 1.395e-5, 1.436e-5, 2.173e-5 kg m²).
-    pub inertia_kgm2: Point,
+    /// Principal moments of inertia, the diagonal of the body-frame inertia matrix
+    /// [`QuadParams::inertia`] (default 1.395e-5, 1.436e-5, 2.173e-5 kg m²).
+    pub inertia_kgm2: Vector3<f64>,
     /// Thrust constant per motor, N per (rad/s)² (default 1.9e-8 ≈ 3.16e-10 N/rpm²).
     pub thrust_const: f64,
     /// Yaw torque constant per motor, N m per (rad/s)² (default 4.8e-10 ≈ 7.94e-12 N m/rpm²).
@@ -53,7 +54,7 @@ impl Default for QuadParams {
         QuadParams {
             mass_kg: 0.030,
             arm_m: 0.046,
-            inertia_kgm2: [1.395e-5, 1.436e-5, 2.173e-5],
+            inertia_kgm2: Vector3::new(1.395e-5, 1.436e-5, 2.173e-5),
             thrust_const: 1.9e-8,
             torque_const: 4.8e-10,
             max_motor_radps: 2600.0,
@@ -69,46 +70,54 @@ impl Default for QuadParams {
     }
 }
 
+impl QuadParams {
+    /// The body-frame inertia matrix: diagonal, the frame being the principal axes.
+    pub fn inertia(&self) -> Matrix3<f64> {
+        Matrix3::from_diagonal(&self.inertia_kgm2)
+    }
+}
+
 /// The state of one quadrotor.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct QuadState {
     /// Position (world).
-    pub position: Point,
+    pub position: Point3<f64>,
     /// Velocity (world).
-    pub velocity: Point,
-    /// Attitude, unit quaternion `[w, x, y, z]`, body to world.
-    pub attitude: [f64; 4],
+    pub velocity: Vector3<f64>,
+    /// Attitude, body to world; serialised as `[w, x, y, z]`.
+    #[serde(with = "wxyz")]
+    pub attitude: UnitQuaternion<f64>,
     /// Angular velocity (body).
-    pub rate_radps: Point,
+    pub rate_radps: Vector3<f64>,
     /// Motor thrusts.
     pub motor_thrust_n: [f64; 4],
     /// Velocity-loop integrator.
-    pub integral: Point,
+    pub integral: Vector3<f64>,
     /// The last acceleration (world).
-    pub acceleration: Point,
+    pub acceleration: Vector3<f64>,
 }
 
 impl QuadState {
     /// A quadrotor at rest, level, at `position`, its motors at hover thrust.
-    pub fn hovering(position: Point, p: &QuadParams) -> Self {
+    pub fn hovering(position: Point3<f64>, p: &QuadParams) -> Self {
         let t = p.mass_kg * GRAVITY_MPS2 / 4.0;
         QuadState {
             position,
-            velocity: [0.0; 3],
-            attitude: [1.0, 0.0, 0.0, 0.0],
-            rate_radps: [0.0; 3],
+            velocity: Vector3::zeros(),
+            attitude: UnitQuaternion::identity(),
+            rate_radps: Vector3::zeros(),
             motor_thrust_n: [t; 4],
-            integral: [0.0; 3],
-            acceleration: [0.0; 3],
+            integral: Vector3::zeros(),
+            acceleration: Vector3::zeros(),
         }
     }
 
     /// Advances `dt_s` tracking velocity command `v_cmd` (non-finite means hover).
-    pub fn step(&mut self, p: &QuadParams, v_cmd: Point, dt_s: f64) {
+    pub fn step(&mut self, p: &QuadParams, v_cmd: Vector3<f64>, dt_s: f64) {
         let cmd = if v_cmd.iter().all(|x| x.is_finite()) {
             v_cmd
         } else {
-            [0.0; 3]
+            Vector3::zeros()
         };
         let h = if p.inner_dt_s > 0.0 {
             p.inner_dt_s
@@ -126,7 +135,7 @@ impl QuadState {
                 if self.position.iter().all(|x| x.is_finite()) {
                     self.position
                 } else {
-                    [0.0; 3]
+                    Point3::origin()
                 },
                 p,
             );
@@ -136,58 +145,51 @@ impl QuadState {
     fn is_finite(&self) -> bool {
         self.position
             .iter()
-            .chain(&self.velocity)
-            .chain(&self.attitude)
-            .chain(&self.rate_radps)
+            .chain(self.velocity.iter())
+            .chain(self.attitude.coords.iter())
+            .chain(self.rate_radps.iter())
             .all(|x| x.is_finite())
     }
 
-    fn substep(&mut self, p: &QuadParams, cmd: Point, h: f64) {
+    fn substep(&mut self, p: &QuadParams, cmd: Vector3<f64>, h: f64) {
         let m = p.mass_kg;
-        let r = rotation(self.attitude);
+        let r = *self.attitude.to_rotation_matrix().matrix();
         // Velocity loop: desired acceleration, then thrust vector, tilt-limited.
-        let mut a_des = [0.0; 3];
-        for k in 0..3 {
-            let e = cmd[k] - self.velocity[k];
-            self.integral[k] = (self.integral[k] + e * h).clamp(-1.0, 1.0);
-            a_des[k] = p.vel_kp_per_s * e + p.vel_ki_per_s2 * self.integral[k];
-        }
-        a_des[2] += GRAVITY_MPS2;
-        a_des[2] = a_des[2].max(0.2 * GRAVITY_MPS2);
-        let horiz = (a_des[0] * a_des[0] + a_des[1] * a_des[1]).sqrt();
-        let max_h = a_des[2] * p.max_tilt_deg.to_radians().tan();
+        let e = cmd - self.velocity;
+        self.integral = (self.integral + e * h).map(|x| x.clamp(-1.0, 1.0));
+        let mut a_des = e * p.vel_kp_per_s + self.integral * p.vel_ki_per_s2;
+        a_des.z += GRAVITY_MPS2;
+        a_des.z = a_des.z.max(0.2 * GRAVITY_MPS2);
+        let horiz = a_des.xy().norm();
+        let max_h = a_des.z * p.max_tilt_deg.to_radians().tan();
         if horiz > max_h && horiz > 0.0 {
-            a_des[0] *= max_h / horiz;
-            a_des[1] *= max_h / horiz;
+            a_des.x *= max_h / horiz;
+            a_des.y *= max_h / horiz;
         }
-        let f = [m * a_des[0], m * a_des[1], m * a_des[2]];
-        let zb = [r[0][2], r[1][2], r[2][2]];
-        let thrust = (f[0] * zb[0] + f[1] * zb[1] + f[2] * zb[2]).max(0.0);
+        let f = a_des * m;
+        let zb = r.column(2).into_owned();
+        let thrust = f.dot(&zb).max(0.0);
         // Desired attitude: body z along f, yaw zero.
-        let zd = normalize(f);
-        let yd = normalize(cross(zd, [1.0, 0.0, 0.0]));
-        let xd = cross(yd, zd);
-        let rd = [
-            [xd[0], yd[0], zd[0]],
-            [xd[1], yd[1], zd[1]],
-            [xd[2], yd[2], zd[2]],
-        ];
+        let zd = f.try_normalize(1e-12).unwrap_or_else(Vector3::z);
+        let yd = zd
+            .cross(&Vector3::x())
+            .try_normalize(1e-12)
+            .unwrap_or_else(Vector3::z);
+        let xd = yd.cross(&zd);
+        let rd = Matrix3::from_columns(&[xd, yd, zd]);
         // e_R = ½ vee(R_dᵀ R − Rᵀ R_d).
-        let rdt_r = matmul_t(rd, r);
-        let e_r = [
-            0.5 * (rdt_r[2][1] - rdt_r[1][2]),
-            0.5 * (rdt_r[0][2] - rdt_r[2][0]),
-            0.5 * (rdt_r[1][0] - rdt_r[0][1]),
-        ];
-        let j = p.inertia_kgm2;
+        let rdt_r = rd.tr_mul(&r);
+        let e_r = Vector3::new(
+            0.5 * (rdt_r[(2, 1)] - rdt_r[(1, 2)]),
+            0.5 * (rdt_r[(0, 2)] - rdt_r[(2, 0)]),
+            0.5 * (rdt_r[(1, 0)] - rdt_r[(0, 1)]),
+        );
+        let j = p.inertia();
         let w = self.rate_radps;
         let (wn, z) = (p.att_omega_radps, p.att_damping);
-        let mut tau = [0.0; 3];
-        let jw = [j[0] * w[0], j[1] * w[1], j[2] * w[2]];
-        let gyro = cross(w, jw);
-        for k in 0..3 {
-            tau[k] = -j[k] * wn * wn * e_r[k] - 2.0 * z * wn * j[k] * w[k] + gyro[k];
-        }
+        let jw = j * w;
+        let gyro = w.cross(&jw);
+        let tau = -(j * e_r) * (wn * wn) - jw * (2.0 * z * wn) + gyro;
         // Mixer for an X frame: the four sign patterns are orthogonal, so the inverse is a sum.
         let a = p.arm_m / 2f64.sqrt();
         let c = p.torque_const / p.thrust_const;
@@ -198,7 +200,7 @@ impl QuadState {
         let mut target = [0.0; 4];
         for k in 0..4 {
             target[k] = (0.25
-                * (thrust + tau[0] / a * sy[k] - tau[1] / a * sx[k] + tau[2] / c * spin[k]))
+                * (thrust + tau.x / a * sy[k] - tau.y / a * sx[k] + tau.z / c * spin[k]))
                 .clamp(0.0, t_max);
         }
         let lag = (h / p.motor_tau_s.max(h)).min(1.0);
@@ -208,99 +210,48 @@ impl QuadState {
         // Rigid-body dynamics from the actual motor thrusts.
         let t = self.motor_thrust_n;
         let total: f64 = t.iter().sum();
-        let body_tau = [
+        let body_tau = Vector3::new(
             a * (0..4).map(|k| sy[k] * t[k]).sum::<f64>(),
             -a * (0..4).map(|k| sx[k] * t[k]).sum::<f64>(),
             c * (0..4).map(|k| spin[k] * t[k]).sum::<f64>(),
-        ];
-        let mut acc = [0.0; 3];
-        for k in 0..3 {
-            acc[k] = (total * zb[k] - p.drag_nspm * self.velocity[k]) / m;
-        }
-        acc[2] -= GRAVITY_MPS2;
-        let gyro = cross(w, jw);
-        let mut dw = [0.0; 3];
-        for k in 0..3 {
-            dw[k] = (body_tau[k] - gyro[k]) / j[k];
-        }
-        for k in 0..3 {
-            self.velocity[k] += acc[k] * h;
-            self.position[k] += self.velocity[k] * h;
-            self.rate_radps[k] += dw[k] * h;
-        }
+        );
+        let mut acc = (zb * total - self.velocity * p.drag_nspm) / m;
+        acc.z -= GRAVITY_MPS2;
+        // J is diagonal (principal axes), so J⁻¹ x is a division by its diagonal.
+        let dw = (body_tau - gyro).component_div(&p.inertia_kgm2);
+        self.velocity += acc * h;
+        self.position += self.velocity * h;
+        self.rate_radps += dw * h;
         self.acceleration = acc;
         self.attitude = integrate(self.attitude, self.rate_radps, h);
     }
 }
 
-fn cross(a: Point, b: Point) -> Point {
-    [
-        a[1] * b[2] - a[2] * b[1],
-        a[2] * b[0] - a[0] * b[2],
-        a[0] * b[1] - a[1] * b[0],
-    ]
-}
-
-fn normalize(a: Point) -> Point {
-    let n = (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]).sqrt();
-    if n > 1e-12 {
-        [a[0] / n, a[1] / n, a[2] / n]
-    } else {
-        [0.0, 0.0, 1.0]
-    }
-}
-
-/// Rᵀ_a · R_b for 3×3 matrices.
-fn matmul_t(a: [[f64; 3]; 3], b: [[f64; 3]; 3]) -> [[f64; 3]; 3] {
-    let mut out = [[0.0; 3]; 3];
-    for i in 0..3 {
-        for j in 0..3 {
-            out[i][j] = (0..3).map(|k| a[k][i] * b[k][j]).sum();
-        }
-    }
-    out
-}
-
-/// The rotation matrix of unit quaternion `q = [w, x, y, z]`.
-fn rotation(q: [f64; 4]) -> [[f64; 3]; 3] {
-    let [w, x, y, z] = q;
-    [
-        [
-            1.0 - 2.0 * (y * y + z * z),
-            2.0 * (x * y - w * z),
-            2.0 * (x * z + w * y),
-        ],
-        [
-            2.0 * (x * y + w * z),
-            1.0 - 2.0 * (x * x + z * z),
-            2.0 * (y * z - w * x),
-        ],
-        [
-            2.0 * (x * z - w * y),
-            2.0 * (y * z + w * x),
-            1.0 - 2.0 * (x * x + y * y),
-        ],
-    ]
-}
-
-/// `q` advanced by body rate `w` over `h` (first order, renormalised).
-fn integrate(q: [f64; 4], w: Point, h: f64) -> [f64; 4] {
-    let [qw, qx, qy, qz] = q;
-    let d = [
-        -0.5 * (qx * w[0] + qy * w[1] + qz * w[2]),
-        0.5 * (qw * w[0] + qy * w[2] - qz * w[1]),
-        0.5 * (qw * w[1] - qx * w[2] + qz * w[0]),
-        0.5 * (qw * w[2] + qx * w[1] - qy * w[0]),
-    ];
-    let mut n = [qw + h * d[0], qx + h * d[1], qy + h * d[2], qz + h * d[3]];
-    let len = n.iter().map(|x| x * x).sum::<f64>().sqrt();
+/// `q` advanced by body rate `w` over `h` (first order, q̇ = ½ q ⊗ (0, w), renormalised).
+fn integrate(q: UnitQuaternion<f64>, w: Vector3<f64>, h: f64) -> UnitQuaternion<f64> {
+    let dq = q.into_inner() * Quaternion::from_imag(w) * 0.5;
+    let n = q.into_inner() + dq * h;
+    let len = n.norm();
     if len > 0.0 && len.is_finite() {
-        for x in &mut n {
-            *x /= len;
-        }
-        n
+        UnitQuaternion::new_unchecked(n / len)
     } else {
-        [1.0, 0.0, 0.0, 0.0]
+        UnitQuaternion::identity()
+    }
+}
+
+/// The attitude's serialised form, `[w, x, y, z]` (nalgebra's own is `[x, y, z, w]`).
+mod wxyz {
+    use nalgebra::{Quaternion, UnitQuaternion};
+    use serde::{Deserialize, Deserializer, Serialize, Serializer};
+
+    pub fn serialize<S: Serializer>(q: &UnitQuaternion<f64>, s: S) -> Result<S::Ok, S::Error> {
+        [q.w, q.i, q.j, q.k].serialize(s)
+    }
+
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<UnitQuaternion<f64>, D::Error> {
+        let [w, x, y, z] = <[f64; 4]>::deserialize(d)?;
+        // Taken as written, as the `[f64; 4]` it replaces was.
+        Ok(UnitQuaternion::new_unchecked(Quaternion::new(w, x, y, z)))
     }
 }
 
@@ -311,9 +262,9 @@ mod tests {
     #[test]
     fn hovers_in_place() {
         let p = QuadParams::default();
-        let mut q = QuadState::hovering([0.0, 0.0, 1.0], &p);
+        let mut q = QuadState::hovering(Point3::new(0.0, 0.0, 1.0), &p);
         for _ in 0..100 {
-            q.step(&p, [0.0; 3], 0.02);
+            q.step(&p, Vector3::zeros(), 0.02);
         }
         let d = q.position;
         assert!(
@@ -325,9 +276,9 @@ mod tests {
     #[test]
     fn tracks_velocity_commands() {
         let p = QuadParams::default();
-        let mut q = QuadState::hovering([0.0, 0.0, 1.0], &p);
+        let mut q = QuadState::hovering(Point3::new(0.0, 0.0, 1.0), &p);
         for _ in 0..150 {
-            q.step(&p, [0.5, -0.3, 0.2], 0.02);
+            q.step(&p, Vector3::new(0.5, -0.3, 0.2), 0.02);
         }
         let v = q.velocity;
         assert!(
@@ -336,16 +287,32 @@ mod tests {
         );
         assert!((v[2] - 0.2).abs() < 0.02, "{v:?}");
         // It banked to accelerate and is level again; yaw stayed put.
-        let r = rotation(q.attitude);
-        assert!(r[2][2] > 0.99 && r[0][0] > 0.99, "{r:?}");
+        let r = q.attitude.to_rotation_matrix();
+        assert!(r[(2, 2)] > 0.99 && r[(0, 0)] > 0.99, "{r:?}");
     }
 
     #[test]
     fn nan_command_hovers() {
         let p = QuadParams::default();
-        let mut q = QuadState::hovering([0.0, 0.0, 1.0], &p);
-        q.step(&p, [f64::NAN, 0.0, 0.0], 0.02);
+        let mut q = QuadState::hovering(Point3::new(0.0, 0.0, 1.0), &p);
+        q.step(&p, Vector3::new(f64::NAN, 0.0, 0.0), 0.02);
         assert!(q.is_finite());
         assert!(q.velocity.iter().all(|v| v.abs() < 1e-6));
+    }
+
+    #[test]
+    fn state_serialises_as_arrays_with_attitude_wxyz() {
+        let p = QuadParams::default();
+        let q = QuadState::hovering(Point3::new(1.0, 2.0, 3.0), &p);
+        let json = serde_json::to_value(q).unwrap();
+        assert_eq!(json["position"], serde_json::json!([1.0, 2.0, 3.0]));
+        assert_eq!(json["attitude"], serde_json::json!([1.0, 0.0, 0.0, 0.0]));
+        let back: QuadState = serde_json::from_value(json).unwrap();
+        assert_eq!(back, q);
+        let params = serde_json::to_value(&p).unwrap();
+        assert_eq!(
+            params["inertia_kgm2"],
+            serde_json::json!([1.395e-5, 1.436e-5, 2.173e-5])
+        );
     }
 }

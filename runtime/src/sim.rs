@@ -108,7 +108,7 @@ impl Sim {
         let quads = match params.model {
             VehicleModel::Quadrotor => positions
                 .iter()
-                .map(|p| QuadState::hovering(*p, &params.quad))
+                .map(|p| QuadState::hovering((*p).into(), &params.quad))
                 .collect(),
             VehicleModel::PointMass => Vec::new(),
         };
@@ -168,13 +168,13 @@ impl Sim {
             if let Some(q) = self.quads.get_mut(i)
                 && !self.failed[i]
             {
-                q.step(&p.quad, c, dt);
+                q.step(&p.quad, c.into(), dt);
                 for a in 0..3 {
                     q.velocity[a] += self.gust[a] * dt;
                 }
-                self.positions[i] = q.position;
-                self.velocities[i] = q.velocity;
-                self.accelerations[i] = q.acceleration;
+                self.positions[i] = q.position.into();
+                self.velocities[i] = q.velocity.into();
+                self.accelerations[i] = q.acceleration.into();
                 continue;
             }
             let mut acc = if self.failed[i] {
