@@ -8,11 +8,12 @@
 
 use flock_runtime::control::{ControlParams, Controller};
 use flock_runtime::distribute::{DistributeOptions, distribute};
-use flock_runtime::field::{Aabb, Point, Sphere};
+use flock_runtime::field::{Aabb, Sphere};
 use flock_runtime::grid::min_pair_distance;
 use flock_runtime::mission::takeoff_grid;
 use flock_runtime::safety::{SafetyLimits, Supervisor};
 use flock_runtime::sim::{Sim, SimParams, VehicleModel};
+use nalgebra::Point3;
 use std::time::Instant;
 
 fn main() {
@@ -39,16 +40,17 @@ fn main() {
             radius_m: r,
         };
         let bounds = Aabb::new([-r, -r, 1.5], [r, r, 1.5 + 2.0 * r]);
-        let goals = match distribute(&sphere, &bounds, n, &DistributeOptions::default()) {
-            Ok(d) => d.points,
-            Err(e) => {
-                println!("{model:?} N={n}: cannot distribute: {e}");
-                continue;
-            }
-        };
-        let start: Vec<Point> = takeoff_grid(n, 0.6)
+        let goals: Vec<Point3<f64>> =
+            match distribute(&sphere, &bounds, n, &DistributeOptions::default()) {
+                Ok(d) => d.points.into_iter().map(Point3::from).collect(),
+                Err(e) => {
+                    println!("{model:?} N={n}: cannot distribute: {e}");
+                    continue;
+                }
+            };
+        let start: Vec<Point3<f64>> = takeoff_grid(n, 0.6)
             .into_iter()
-            .map(|p| [p[0], p[1], 1.0])
+            .map(|p| Point3::new(p[0], p[1], 1.0))
             .collect();
         let params = SimParams {
             model,

@@ -8,6 +8,7 @@ use flock_runtime::control::{ControlParams, Controller, ControllerKind};
 use flock_runtime::distribute::{DistributeOptions, Method, distribute, metrics};
 use flock_runtime::field::{Aabb, Field, FnField, Point, Sphere};
 use flock_runtime::mission::{FlyOptions, ShapeSpec, fly, takeoff_grid};
+use nalgebra::{Point3, Vector3};
 use std::time::Instant;
 
 fn cube(c: Point, h: f64) -> impl Field {
@@ -104,12 +105,15 @@ fn main() {
     }
     println!("## one control step");
     for &n in &sizes {
-        let pos: Vec<Point> = takeoff_grid(n, 0.6)
+        let pos: Vec<Point3<f64>> = takeoff_grid(n, 0.6)
             .into_iter()
-            .map(|p| [p[0], p[1], 1.0])
+            .map(|p| Point3::new(p[0], p[1], 1.0))
             .collect();
-        let goals: Vec<Point> = pos.iter().map(|p| [p[0] + 3.0, p[1], 2.0]).collect();
-        let vel = vec![[0.1, 0.0, 0.0]; n];
+        let goals: Vec<Point3<f64>> = pos
+            .iter()
+            .map(|p| Point3::new(p.x + 3.0, p.y, 2.0))
+            .collect();
+        let vel = vec![Vector3::new(0.1, 0.0, 0.0); n];
         for kind in [
             ControllerKind::Flock,
             ControllerKind::Apf,

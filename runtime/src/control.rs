@@ -13,8 +13,9 @@
 //!
 //! Every neighbour search uses [`Grid`]; no loop is O(N²).
 
-use crate::field::{Aabb, Point};
+use crate::field::Aabb;
 use crate::grid::Grid;
+use nalgebra::{Point3, Vector3};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
@@ -181,32 +182,13 @@ pub fn braking_speed(distance_m: f64, r0_m: f64, gain_per_s: f64, decel_mps2: f6
     }
 }
 
-fn sub(a: Point, b: Point) -> Point {
-    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
-}
-
-fn norm(a: Point) -> f64 {
-    (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]).sqrt()
-}
-
-fn axpy(acc: &mut Point, s: f64, v: Point) {
-    for k in 0..3 {
-        acc[k] += s * v[k];
-    }
-}
-
 /// Scales `v` down to at most `max` in length; non-finite vectors become zero.
-pub fn clamp_norm(v: Point, max: f64) -> Point {
-    let n = norm(v);
+pub fn clamp_norm(v: Vector3<f64>, max: f64) -> Vector3<f64> {
+    let n = v.norm();
     if !n.is_finite() {
-        return [0.0; 3];
+        return Vector3::zeros();
     }
-    if n > max && n > 0.0 {
-        let s = max / n;
-        [v[0] * s, v[1] * s, v[2] * s]
-    } else {
-        v
-    }
+    if n > max && n > 0.0 { v * (max / n) } else { v }
 }
 
 /// A trapezoidal time scaling β(t) from 0 to 1 for a path of length `length_m` under speed and
@@ -244,8 +226,8 @@ fn trapezoid(t: f64, length_m: f64, v: f64, a: f64) -> (f64, f64) {
 pub struct Controller {
     /// The parameters.
     pub params: ControlParams,
-    goals: Vec<Point>,
-    starts: Vec<Point>,
+    goals: Vec<Point3<f64>>,
+    starts: Vec<Point3<f64>>,
     start_time_s: f64,
     longest_m: f64,
 }
@@ -263,19 +245,19 @@ impl Controller {
     }
 
     /// The current goals, one per drone.
-    pub fn goals(&self) -> &[Point] {
+    pub fn goals(&self) -> &[Point3<f64>] {
         &self.goals
     }
 
     /// Sets new goals (one per drone, already assigned), starting a new CAPT plan from
     /// `positions` at time `t_s`.
-    pub fn retarget(&mut self, goals: Vec<Point>, positions: &[Point], t_s: f64) {
+    pub fn retarget(&mut self, goals: Vec<Point3<f64>>, positions: &[Point3<f64>], t_s: f64) {
         self.starts = positions.to_vec();
         self.longest_m = self
             .starts
             .iter()
             .zip(&goals)
-            .map(|(s, g)| norm(sub(*g, *s)))
+            .map(|(s, g)| (g - s).norm())
             .filter(|d| d.is_finite())
             .fold(0.0, f64::max);
         self.goals = goals;
@@ -302,13 +284,13 @@ impl Controller {
     pub fn command(
         &self,
         t_s: f64,
-        positions: &[Point],
-        velocities: &[Point],
-        out: &mut Vec<Point>,
+        positions: &[Point3<f64>],
+        velocities: &[Vector3<f64>],
+        out: &mut Vec<Vector3<f64>>,
     ) {
         let n = positions.len();
         out.clear();
-        out.resize(n, [0.0; 3]);
+        out.resize(n, Vector3::zeros());
         let p = &self.params;
         let range = match p.kind {
             ControllerKind::Flock => p.repulsion_range_m.max(p.friction_range_m),
@@ -338,17 +320,9 @@ impl Controller {
                     ControllerKind::Apf => self.apf(i, goal, positions, grid.as_ref(), range),
                     ControllerKind::Capt => {
                         let s = self.starts.get(i).copied().unwrap_or(goal);
-                        let path = sub(goal, s);
-                        let mut reference = s;
-                        axpy(&mut reference, beta.0, path);
-                        let mut v = [0.0; 3];
-                        axpy(&mut v, beta.1, path);
-                        axpy(
-                            &mut v,
-                            p.capt_tracking_gain_per_s,
-                            sub(reference, positions[i]),
-                        );
-                        v
+                        let path = goal - s;
+                        let reference = s + path * beta.0;
+                        path * beta.1 + (reference - positions[i]) * p.capt_tracking_gain_per_s
                     }
                 };
                 *o = clamp_norm(v, p.max_speed_mps);
@@ -358,26 +332,26 @@ impl Controller {
     fn flock(
         &self,
         i: usize,
-        goal: Point,
-        pos: &[Point],
-        vel: &[Point],
+        goal: Point3<f64>,
+        pos: &[Point3<f64>],
+        vel: &[Vector3<f64>],
         grid: Option<&Grid>,
         range: f64,
-    ) -> Point {
+    ) -> Vector3<f64> {
         let p = &self.params;
         let xi = pos[i];
-        let vi = vel.get(i).copied().unwrap_or([0.0; 3]);
-        let mut v = [0.0; 3];
+        let vi = vel.get(i).copied().unwrap_or_else(Vector3::zeros);
+        let mut v = Vector3::zeros();
         // Goal: braking-curve speed toward the goal.
-        let e = sub(goal, xi);
-        let d = norm(e);
+        let e = goal - xi;
+        let d = e.norm();
         if d > 1e-9 {
             let s =
                 braking_speed(d, 0.0, p.goal_gain_per_s, p.goal_decel_mps2).min(p.max_speed_mps);
-            axpy(&mut v, s / d, e);
+            v += e * (s / d);
         }
-        let mut rep = [0.0; 3];
-        let mut fr = [0.0; 3];
+        let mut rep = Vector3::zeros();
+        let mut fr = Vector3::zeros();
         if let Some(grid) = grid {
             grid.for_each_within(pos, xi, range, |j, d2| {
                 if j == i {
@@ -385,30 +359,22 @@ impl Controller {
                 }
                 let r = d2.sqrt();
                 let dir = if r > 1e-9 {
-                    [
-                        (xi[0] - pos[j][0]) / r,
-                        (xi[1] - pos[j][1]) / r,
-                        (xi[2] - pos[j][2]) / r,
-                    ]
+                    (xi - pos[j]) / r
                 } else {
                     // Coincident drones: separate along a fixed axis chosen by index order.
-                    if i < j {
-                        [0.0, 0.0, -1.0]
-                    } else {
-                        [0.0, 0.0, 1.0]
-                    }
+                    if i < j { -Vector3::z() } else { Vector3::z() }
                 };
                 if r < p.repulsion_range_m {
                     let mut s = p.repulsion_gain_per_s * (p.repulsion_range_m - r);
                     if r < p.safety_distance_m {
                         s += p.strong_repulsion_gain_per_s * (p.safety_distance_m - r);
                     }
-                    axpy(&mut rep, s, dir);
+                    rep += dir * s;
                 }
                 if r < p.friction_range_m {
-                    let vj = vel.get(j).copied().unwrap_or([0.0; 3]);
-                    let dv = sub(vj, vi);
-                    let vij = norm(dv);
+                    let vj = vel.get(j).copied().unwrap_or_else(Vector3::zeros);
+                    let dv = vj - vi;
+                    let vij = dv.norm();
                     let allowed = p.friction_slack_mps.max(braking_speed(
                         r,
                         p.safety_distance_m,
@@ -416,36 +382,36 @@ impl Controller {
                         p.friction_decel_mps2,
                     ));
                     if vij > allowed {
-                        axpy(&mut fr, p.friction_coeff * (vij - allowed) / vij, dv);
+                        fr += dv * (p.friction_coeff * (vij - allowed) / vij);
                     }
                 }
             });
         }
         // Repulsion has priority: the goal term yields as much of its speed as repulsion
         // demands, so a drone pushed by a neighbour is not held in place by its goal.
-        let rn = norm(rep);
+        let rn = rep.norm();
         if rn > 0.0 {
             let keep = (1.0 - rn / p.max_speed_mps.max(1e-9)).max(0.0);
-            v = [v[0] * keep, v[1] * keep, v[2] * keep];
+            v *= keep;
         }
-        axpy(&mut v, 1.0, rep);
-        axpy(&mut v, 1.0, fr);
+        v += rep;
+        v += fr;
         if let Some(arena) = p.arena {
-            axpy(&mut v, 1.0, self.shill(xi, vi, &arena));
+            v += self.shill(xi, vi, &arena);
         }
         v
     }
 
-    fn shill(&self, x: Point, vi: Point, arena: &Aabb) -> Point {
+    fn shill(&self, x: Point3<f64>, vi: Vector3<f64>, arena: &Aabb) -> Vector3<f64> {
         let p = &self.params;
-        let mut out = [0.0; 3];
+        let mut out = Vector3::zeros();
         for axis in 0..3 {
             for (wall, inward) in [(arena.min[axis], 1.0), (arena.max[axis], -1.0)] {
                 let dist = (x[axis] - wall) * inward;
-                let mut vs = [0.0; 3];
+                let mut vs = Vector3::zeros();
                 vs[axis] = inward * p.shill_speed_mps;
-                let dv = sub(vs, vi);
-                let vis = norm(dv);
+                let dv = vs - vi;
+                let vis = dv.norm();
                 let allowed = braking_speed(
                     dist,
                     p.shill_offset_m,
@@ -453,29 +419,29 @@ impl Controller {
                     p.shill_decel_mps2,
                 );
                 if vis > allowed && vis > 0.0 {
-                    axpy(&mut out, (vis - allowed) / vis, dv);
+                    out += dv * ((vis - allowed) / vis);
                 }
             }
         }
         out
     }
 
-    fn apf(&self, i: usize, goal: Point, pos: &[Point], grid: Option<&Grid>, range: f64) -> Point {
+    fn apf(
+        &self,
+        i: usize,
+        goal: Point3<f64>,
+        pos: &[Point3<f64>],
+        grid: Option<&Grid>,
+        range: f64,
+    ) -> Vector3<f64> {
         let p = &self.params;
         let xi = pos[i];
-        let e = sub(goal, xi);
-        let mut v = clamp_norm(
-            [
-                e[0] * p.apf_goal_gain_per_s,
-                e[1] * p.apf_goal_gain_per_s,
-                e[2] * p.apf_goal_gain_per_s,
-            ],
-            p.max_speed_mps,
-        );
+        let e = goal - xi;
+        let mut v = clamp_norm(e * p.apf_goal_gain_per_s, p.max_speed_mps);
         if let Some(grid) = grid {
             grid.for_each_within(pos, xi, range, |j, _| {
                 if j != i {
-                    axpy(&mut v, -p.apf_separation_gain_per_s, sub(pos[j], xi));
+                    v += (pos[j] - xi) * -p.apf_separation_gain_per_s;
                 }
             });
         }
@@ -486,6 +452,14 @@ impl Controller {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    fn p(x: f64, y: f64, z: f64) -> Point3<f64> {
+        Point3::new(x, y, z)
+    }
+
+    fn v(x: f64, y: f64, z: f64) -> Vector3<f64> {
+        Vector3::new(x, y, z)
+    }
 
     #[test]
     fn braking_curve_matches_vasarhelyi() {
@@ -503,15 +477,15 @@ mod tests {
     #[test]
     fn flock_goes_to_goal_and_repels() {
         let mut c = Controller::new(ControlParams::default());
-        let pos = vec![[0.0, 0.0, 1.0], [0.2, 0.0, 1.0]];
-        c.retarget(vec![[5.0, 0.0, 1.0], [0.2, 0.0, 1.0]], &pos, 0.0);
+        let pos = vec![p(0.0, 0.0, 1.0), p(0.2, 0.0, 1.0)];
+        c.retarget(vec![p(5.0, 0.0, 1.0), p(0.2, 0.0, 1.0)], &pos, 0.0);
         let mut out = Vec::new();
-        c.command(0.0, &pos, &[[0.0; 3]; 2], &mut out);
+        c.command(0.0, &pos, &[Vector3::zeros(); 2], &mut out);
         // Drone 1 is at its goal but too close to drone 0: pushed in +x. Drone 0 is pushed back.
         assert!(out[1][0] > 0.3, "{out:?}");
         assert!(out[0][0] < 0.0, "{out:?}");
         for v in &out {
-            assert!(norm(*v) <= c.params.max_speed_mps + 1e-12);
+            assert!(v.norm() <= c.params.max_speed_mps + 1e-12);
         }
     }
 
@@ -522,10 +496,10 @@ mod tests {
             ..Default::default()
         };
         let mut c = Controller::new(params);
-        let pos = vec![[0.95, 0.0, 1.0]];
-        c.retarget(vec![[0.95, 0.0, 1.0]], &pos, 0.0);
+        let pos = vec![p(0.95, 0.0, 1.0)];
+        c.retarget(vec![p(0.95, 0.0, 1.0)], &pos, 0.0);
         let mut out = Vec::new();
-        c.command(0.0, &pos, &[[0.5, 0.0, 0.0]], &mut out);
+        c.command(0.0, &pos, &[v(0.5, 0.0, 0.0)], &mut out);
         assert!(out[0][0] < 0.0, "{out:?}");
     }
 
@@ -536,13 +510,13 @@ mod tests {
             ..Default::default()
         };
         let mut c = Controller::new(params);
-        let pos = vec![[0.0, 0.0, 1.0], [0.0, 1.0, 1.0]];
-        c.retarget(vec![[4.0, 0.0, 1.0], [2.0, 1.0, 1.0]], &pos, 0.0);
+        let pos = vec![p(0.0, 0.0, 1.0), p(0.0, 1.0, 1.0)];
+        c.retarget(vec![p(4.0, 0.0, 1.0), p(2.0, 1.0, 1.0)], &pos, 0.0);
         // On their references at t = 1 s, the longer path moves twice as fast: synchronised.
         let (b, _) = trapezoid(1.0, 4.0, 0.8, 2.0);
-        let now = vec![[4.0 * b, 0.0, 1.0], [2.0 * b, 1.0, 1.0]];
+        let now = vec![p(4.0 * b, 0.0, 1.0), p(2.0 * b, 1.0, 1.0)];
         let mut out = Vec::new();
-        c.command(1.0, &now, &[[0.0; 3]; 2], &mut out);
+        c.command(1.0, &now, &[Vector3::zeros(); 2], &mut out);
         assert!((out[0][0] - 2.0 * out[1][0]).abs() < 1e-9, "{out:?}");
         assert!(out[0][1].abs() < 1e-12 && out[1][1].abs() < 1e-12);
         assert!(c.capt_duration_s() > 4.0 / 0.8);
@@ -555,20 +529,24 @@ mod tests {
             ..Default::default()
         };
         let mut c = Controller::new(params);
-        let pos = vec![[0.0, 0.0, 1.0]];
-        c.retarget(vec![[0.3, 0.0, 1.0]], &pos, 0.0);
+        let pos = vec![p(0.0, 0.0, 1.0)];
+        c.retarget(vec![p(0.3, 0.0, 1.0)], &pos, 0.0);
         let mut out = Vec::new();
-        c.command(0.0, &pos, &[[0.0; 3]], &mut out);
+        c.command(0.0, &pos, &[Vector3::zeros()], &mut out);
         assert!((out[0][0] - 0.3).abs() < 1e-12);
     }
 
     #[test]
     fn nan_inputs_give_finite_commands() {
         let mut c = Controller::new(ControlParams::default());
-        let pos = vec![[f64::NAN, 0.0, 1.0], [0.0, 0.0, 1.0]];
-        c.retarget(vec![[1.0, 0.0, 1.0], [f64::INFINITY, 0.0, 0.0]], &pos, 0.0);
+        let pos = vec![p(f64::NAN, 0.0, 1.0), p(0.0, 0.0, 1.0)];
+        c.retarget(
+            vec![p(1.0, 0.0, 1.0), p(f64::INFINITY, 0.0, 0.0)],
+            &pos,
+            0.0,
+        );
         let mut out = Vec::new();
-        c.command(0.0, &pos, &[[0.0; 3]; 2], &mut out);
+        c.command(0.0, &pos, &[Vector3::zeros(); 2], &mut out);
         assert!(out.iter().flatten().all(|x| x.is_finite()), "{out:?}");
     }
 }

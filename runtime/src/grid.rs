@@ -4,7 +4,7 @@
 //! so nothing in a hot loop is O(N²). Building is a sort, O(N log N); a query within one cell
 //! size touches 27 cells.
 
-use crate::field::Point;
+use nalgebra::Point3;
 use std::collections::HashMap;
 use std::hash::{BuildHasherDefault, Hasher};
 
@@ -29,6 +29,27 @@ impl Hasher for CellHasher {
         z = (z ^ (z >> 33)).wrapping_mul(0xFF51_AFD7_ED55_8CCD);
         z = (z ^ (z >> 33)).wrapping_mul(0xC4CE_B9FE_1A85_EC53);
         self.0 = z ^ (z >> 33);
+    }
+}
+
+/// A point the grid indexes: a field's `[f64; 3]` or a drone's [`Point3`]. The grid reads
+/// either slice in place, so a controller's positions are never copied into another layout.
+pub trait Coords: Copy {
+    /// The coordinates `[x, y, z]`, metres.
+    fn xyz(&self) -> [f64; 3];
+}
+
+impl Coords for [f64; 3] {
+    #[inline]
+    fn xyz(&self) -> [f64; 3] {
+        *self
+    }
+}
+
+impl Coords for Point3<f64> {
+    #[inline]
+    fn xyz(&self) -> [f64; 3] {
+        [self.x, self.y, self.z]
     }
 }
 
@@ -62,7 +83,7 @@ fn pack(c: [i64; 3]) -> u64 {
 impl Grid {
     /// Buckets `points` into cells of side `cell_m` (a non-finite or non-positive size is
     /// replaced by 1 m; non-finite points are left out of the grid).
-    pub fn new(points: &[Point], cell_m: f64) -> Self {
+    pub fn new<P: Coords>(points: &[P], cell_m: f64) -> Self {
         let cell_m = if cell_m.is_finite() && cell_m > 0.0 {
             cell_m
         } else {
@@ -73,10 +94,11 @@ impl Grid {
         let mut lo = [i64::MAX; 3];
         let mut hi = [i64::MIN; 3];
         for (i, p) in points.iter().enumerate() {
+            let p = p.xyz();
             if !(p[0].is_finite() && p[1].is_finite() && p[2].is_finite()) {
                 continue;
             }
-            let c = cell_of(*p, inv_cell);
+            let c = cell_of(p, inv_cell);
             for a in 0..3 {
                 lo[a] = lo[a].min(c[a]);
                 hi[a] = hi[a].max(c[a]);
@@ -89,7 +111,7 @@ impl Grid {
             // A direct table beats hashing by several times and costs at most 8 slots a point.
             let total = (dims[0] * dims[1] * dims[2]) as usize;
             let index = |i: usize| {
-                let c = cell_of(points[i], inv_cell);
+                let c = cell_of(points[i].xyz(), inv_cell);
                 (((c[0] - lo[0]) * dims[1] + (c[1] - lo[1])) * dims[2] + (c[2] - lo[2])) as usize
             };
             let mut dense = vec![0u32; total + 1];
@@ -164,10 +186,10 @@ impl Grid {
 
     /// Calls `f(index, distance²)` for every point of `points` within `radius_m` of `p`
     /// (including a point at `p` itself).
-    pub fn for_each_within(
+    pub fn for_each_within<P: Coords>(
         &self,
-        points: &[Point],
-        p: Point,
+        points: &[P],
+        p: P,
         radius_m: f64,
         mut f: impl FnMut(usize, f64),
     ) {
@@ -176,7 +198,7 @@ impl Grid {
         }
         let r2 = radius_m * radius_m;
         let reach = (radius_m * self.inv_cell).ceil().min(MAX_CELL) as i64;
-        let c = cell_of(p, self.inv_cell);
+        let c = cell_of(p.xyz(), self.inv_cell);
         let span = |a: usize| (c[a] - reach).max(self.lo[a])..=(c[a] + reach).min(self.hi[a]);
         let cells: f64 = (0..3)
             .map(|a| {
@@ -209,22 +231,27 @@ impl Grid {
     }
 
     /// The point of `points` nearest to `p`, skipping index `skip`, as `(index, distance_m)`.
-    pub fn nearest(&self, points: &[Point], p: Point, skip: Option<usize>) -> Option<(usize, f64)> {
+    pub fn nearest<P: Coords>(
+        &self,
+        points: &[P],
+        p: P,
+        skip: Option<usize>,
+    ) -> Option<(usize, f64)> {
         self.nearest_where(points, p, |j| Some(j) != skip)
     }
 
     /// The point nearest to `p` among those for which `keep(index)` holds, as
     /// `(index, distance_m)`.
-    pub fn nearest_where(
+    pub fn nearest_where<P: Coords>(
         &self,
-        points: &[Point],
-        p: Point,
+        points: &[P],
+        p: P,
         mut keep: impl FnMut(usize) -> bool,
     ) -> Option<(usize, f64)> {
         if self.order.is_empty() {
             return None;
         }
-        let c = cell_of(p, self.inv_cell);
+        let c = cell_of(p.xyz(), self.inv_cell);
         let first = self.min_shell(c);
         let mut best: Option<(usize, f64)> = None;
         for k in first..=self.max_shell(c) {
@@ -255,12 +282,12 @@ impl Grid {
     }
 
     /// The `k` points nearest to `p`, nearest first, as `(index, distance²)`.
-    pub fn k_nearest(&self, points: &[Point], p: Point, k: usize) -> Vec<(usize, f64)> {
+    pub fn k_nearest<P: Coords>(&self, points: &[P], p: P, k: usize) -> Vec<(usize, f64)> {
         let mut found: Vec<(usize, f64)> = Vec::new();
         if self.order.is_empty() || k == 0 {
             return found;
         }
-        let c = cell_of(p, self.inv_cell);
+        let c = cell_of(p.xyz(), self.inv_cell);
         let first = self.min_shell(c);
         for s in first..=self.max_shell(c) {
             if s - first > MAX_SHELLS {
@@ -283,10 +310,10 @@ impl Grid {
     }
 
     /// The `k` nearest kept points by a linear scan, nearest first, as `(index, distance²)`.
-    fn scan(
+    fn scan<P: Coords>(
         &self,
-        points: &[Point],
-        p: Point,
+        points: &[P],
+        p: P,
         mut keep: impl FnMut(usize) -> bool,
         k: usize,
     ) -> Vec<(usize, f64)> {
@@ -362,18 +389,20 @@ fn by_distance(a: &(usize, f64), b: &(usize, f64)) -> std::cmp::Ordering {
 /// tests reject.
 const MAX_CELL: f64 = (1u64 << 40) as f64;
 
-fn cell_of(p: Point, inv_cell: f64) -> [i64; 3] {
+fn cell_of(p: [f64; 3], inv_cell: f64) -> [i64; 3] {
     p.map(|x| (x * inv_cell).floor().clamp(-MAX_CELL, MAX_CELL) as i64)
 }
 
 /// The squared distance between two points.
-pub fn dist2(a: Point, b: Point) -> f64 {
+#[inline]
+pub fn dist2<P: Coords>(a: P, b: P) -> f64 {
+    let (a, b) = (a.xyz(), b.xyz());
     let d = [a[0] - b[0], a[1] - b[1], a[2] - b[2]];
     d[0] * d[0] + d[1] * d[1] + d[2] * d[2]
 }
 
 /// For each point, the distance to its nearest other point (infinite for a lone point).
-pub fn nearest_neighbour_distances(points: &[Point], cell_m: f64) -> Vec<f64> {
+pub fn nearest_neighbour_distances<P: Coords>(points: &[P], cell_m: f64) -> Vec<f64> {
     let grid = Grid::new(points, cell_m);
     points
         .iter()
@@ -387,7 +416,7 @@ pub fn nearest_neighbour_distances(points: &[Point], cell_m: f64) -> Vec<f64> {
 
 /// The smallest pairwise distance among `points` and the pair, via the grid (infinite below two
 /// points). `cell_m` should be near the expected spacing.
-pub fn min_pair_distance(points: &[Point], cell_m: f64) -> (f64, Option<(usize, usize)>) {
+pub fn min_pair_distance<P: Coords>(points: &[P], cell_m: f64) -> (f64, Option<(usize, usize)>) {
     let grid = Grid::new(points, cell_m);
     let mut best = (f64::INFINITY, None);
     for (i, p) in points.iter().enumerate() {
@@ -403,6 +432,7 @@ pub fn min_pair_distance(points: &[Point], cell_m: f64) -> (f64, Option<(usize, 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::field::Point;
 
     #[test]
     fn absurd_and_non_finite_points_neither_panic_nor_hang() {

@@ -51,3 +51,6 @@ pub mod safety;
 pub mod sim;
 
 pub use field::{Aabb, Field, Placed, Point};
+/// The geometry types of the runtime's API (`Point3`, `Vector3`, `UnitQuaternion`), re-exported
+/// so that callers use the same nalgebra.
+pub use nalgebra;

@@ -5,7 +5,8 @@
 //! command becomes a hover (zero velocity) and is counted, too-fast or too-abrupt commands are
 //! scaled down, and near a fence wall the outward component of the velocity is removed.
 
-use crate::field::{Aabb, Point};
+use crate::field::Aabb;
+use nalgebra::{Point3, Vector3};
 use serde::{Deserialize, Serialize};
 
 /// The limits the supervisor enforces.
@@ -68,7 +69,7 @@ pub struct Supervisor {
     pub stats: SafetyStats,
     /// The first [`MAX_LOGGED_EVENTS`] non-finite commands replaced.
     pub events: Vec<HoverEvent>,
-    last: Vec<Point>,
+    last: Vec<Vector3<f64>>,
 }
 
 impl Supervisor {
@@ -84,8 +85,14 @@ impl Supervisor {
 
     /// Makes `commands` safe in place, for drones at `positions`, one step `dt_s` after the
     /// previous call, at time `t_s`.
-    pub fn filter(&mut self, t_s: f64, positions: &[Point], commands: &mut [Point], dt_s: f64) {
-        self.last.resize(commands.len(), [0.0; 3]);
+    pub fn filter(
+        &mut self,
+        t_s: f64,
+        positions: &[Point3<f64>],
+        commands: &mut [Vector3<f64>],
+        dt_s: f64,
+    ) {
+        self.last.resize(commands.len(), Vector3::zeros());
         let l = &self.limits;
         let vmax = if l.max_speed_mps.is_finite() {
             l.max_speed_mps.max(0.0)
@@ -99,7 +106,7 @@ impl Supervisor {
         };
         for (i, c) in commands.iter_mut().enumerate() {
             if !c.iter().all(|x| x.is_finite()) {
-                *c = [0.0; 3];
+                *c = Vector3::zeros();
                 self.last[i] = *c;
                 self.stats.non_finite += 1;
                 if self.events.len() < MAX_LOGGED_EVENTS {
@@ -107,9 +114,9 @@ impl Supervisor {
                 }
                 continue;
             }
-            let speed = norm(*c);
+            let speed = c.norm();
             if speed > vmax {
-                *c = scale(*c, vmax / speed);
+                *c *= vmax / speed;
                 self.stats.speed_clamped += 1;
             }
             if let (Some(fence), Some(p)) = (l.geofence, positions.get(i))
@@ -129,15 +136,10 @@ impl Supervisor {
                 }
             }
             let prev = self.last[i];
-            let dv = [c[0] - prev[0], c[1] - prev[1], c[2] - prev[2]];
-            let dvn = norm(dv);
+            let dv = *c - prev;
+            let dvn = dv.norm();
             if dvn > dv_max {
-                let s = dv_max / dvn;
-                *c = [
-                    prev[0] + dv[0] * s,
-                    prev[1] + dv[1] * s,
-                    prev[2] + dv[2] * s,
-                ];
+                *c = prev + dv * (dv_max / dvn);
                 self.stats.accel_clamped += 1;
             }
             self.last[i] = *c;
@@ -145,30 +147,26 @@ impl Supervisor {
     }
 }
 
-fn norm(v: Point) -> f64 {
-    (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt()
-}
-
-fn scale(v: Point, s: f64) -> Point {
-    [v[0] * s, v[1] * s, v[2] * s]
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    fn v(x: f64, y: f64, z: f64) -> Vector3<f64> {
+        Vector3::new(x, y, z)
+    }
 
     #[test]
     fn nan_becomes_hover_and_is_logged() {
         let mut s = Supervisor::new(SafetyLimits::default());
         let mut c = vec![
-            [f64::NAN, 0.0, 0.0],
-            [0.1, 0.0, f64::INFINITY],
-            [0.1, 0.0, 0.0],
+            v(f64::NAN, 0.0, 0.0),
+            v(0.1, 0.0, f64::INFINITY),
+            v(0.1, 0.0, 0.0),
         ];
-        s.filter(0.5, &[[0.0; 3]; 3], &mut c, 0.1);
-        assert_eq!(c[0], [0.0; 3]);
-        assert_eq!(c[1], [0.0; 3]);
-        assert_eq!(c[2], [0.1, 0.0, 0.0]);
+        s.filter(0.5, &[Point3::origin(); 3], &mut c, 0.1);
+        assert_eq!(c[0], Vector3::zeros());
+        assert_eq!(c[1], Vector3::zeros());
+        assert_eq!(c[2], v(0.1, 0.0, 0.0));
         assert_eq!(s.stats.non_finite, 2);
         assert_eq!(
             s.events,
@@ -187,17 +185,17 @@ mod tests {
             ..Default::default()
         };
         let mut s = Supervisor::new(limits);
-        let mut c = vec![[30.0, 40.0, 0.0]];
-        s.filter(0.0, &[[0.0; 3]], &mut c, 0.1);
+        let mut c = vec![v(30.0, 40.0, 0.0)];
+        s.filter(0.0, &[Point3::origin()], &mut c, 0.1);
         // Speed to 1 m/s, then at most 0.2 m/s change from rest in 0.1 s.
-        assert!((norm(c[0]) - 0.2).abs() < 1e-12, "{c:?}");
+        assert!((c[0].norm() - 0.2).abs() < 1e-12, "{c:?}");
         assert!((c[0][0] / c[0][1] - 0.75).abs() < 1e-12);
         for _ in 0..20 {
-            c[0] = [30.0, 40.0, 0.0];
-            s.filter(0.0, &[[0.0; 3]], &mut c, 0.1);
-            assert!(norm(c[0]) <= 1.0 + 1e-12);
+            c[0] = v(30.0, 40.0, 0.0);
+            s.filter(0.0, &[Point3::origin()], &mut c, 0.1);
+            assert!(c[0].norm() <= 1.0 + 1e-12);
         }
-        assert!((norm(c[0]) - 1.0).abs() < 1e-12);
+        assert!((c[0].norm() - 1.0).abs() < 1e-12);
         assert!(s.stats.speed_clamped > 0 && s.stats.accel_clamped > 0);
     }
 
@@ -209,10 +207,11 @@ mod tests {
             ..Default::default()
         };
         let mut s = Supervisor::new(limits);
-        let mut c = vec![[0.5, 0.5, 0.0], [0.5, 0.5, 0.0]];
-        s.filter(0.0, &[[0.9, 0.0, 1.0], [0.0, 0.0, 1.0]], &mut c, 0.1);
-        assert_eq!(c[0], [0.0, 0.5, 0.0]);
-        assert_eq!(c[1], [0.5, 0.5, 0.0]);
+        let mut c = vec![v(0.5, 0.5, 0.0), v(0.5, 0.5, 0.0)];
+        let at = [Point3::new(0.9, 0.0, 1.0), Point3::new(0.0, 0.0, 1.0)];
+        s.filter(0.0, &at, &mut c, 0.1);
+        assert_eq!(c[0], v(0.0, 0.5, 0.0));
+        assert_eq!(c[1], v(0.5, 0.5, 0.0));
         assert_eq!(s.stats.fence_clamped, 1);
     }
 }

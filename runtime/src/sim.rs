@@ -6,9 +6,9 @@
 //! command latency of whole steps, wind gusts shared by the swarm, and a drone that fails at a
 //! given time and falls to the floor, where it stays as an obstacle.
 
-use crate::field::Point;
 use crate::quad::{QuadParams, QuadState};
 use crate::rng::Rng;
+use nalgebra::{Point3, Vector3};
 use serde::{Deserialize, Serialize};
 use std::collections::VecDeque;
 
@@ -87,28 +87,28 @@ pub struct Sim {
     /// The simulated time.
     pub t_s: f64,
     /// The true positions.
-    pub positions: Vec<Point>,
+    pub positions: Vec<Point3<f64>>,
     /// The true velocities.
-    pub velocities: Vec<Point>,
+    pub velocities: Vec<Vector3<f64>>,
     /// Which drones have failed.
     pub failed: Vec<bool>,
     /// The last acceleration of each drone (for reporting).
-    pub accelerations: Vec<Point>,
+    pub accelerations: Vec<Vector3<f64>>,
     rng: Rng,
-    pending: VecDeque<Vec<Point>>,
-    gust: Point,
+    pending: VecDeque<Vec<Vector3<f64>>>,
+    gust: Vector3<f64>,
     quads: Vec<QuadState>,
 }
 
 impl Sim {
     /// A simulator with drones at rest at `positions`.
-    pub fn new(params: SimParams, positions: Vec<Point>) -> Self {
+    pub fn new(params: SimParams, positions: Vec<Point3<f64>>) -> Self {
         let n = positions.len();
         let rng = Rng::new(params.seed);
         let quads = match params.model {
             VehicleModel::Quadrotor => positions
                 .iter()
-                .map(|p| QuadState::hovering((*p).into(), &params.quad))
+                .map(|p| QuadState::hovering(*p, &params.quad))
                 .collect(),
             VehicleModel::PointMass => Vec::new(),
         };
@@ -117,18 +117,18 @@ impl Sim {
             params,
             t_s: 0.0,
             positions,
-            velocities: vec![[0.0; 3]; n],
+            velocities: vec![Vector3::zeros(); n],
             failed: vec![false; n],
-            accelerations: vec![[0.0; 3]; n],
+            accelerations: vec![Vector3::zeros(); n],
             rng,
             pending: VecDeque::new(),
-            gust: [0.0; 3],
+            gust: Vector3::zeros(),
         }
     }
 
     /// Advances one step with `commands` (one desired velocity per drone; missing or
     /// non-finite commands mean hover).
-    pub fn step(&mut self, commands: &[Point]) {
+    pub fn step(&mut self, commands: &[Vector3<f64>]) {
         let p = &self.params;
         let dt = if p.dt_s.is_finite() && p.dt_s > 0.0 {
             p.dt_s
@@ -159,53 +159,40 @@ impl Sim {
         let amax = p.max_accel_mps2.max(0.0);
         for i in 0..self.positions.len() {
             let v = self.velocities[i];
-            let c = cmds.get(i).copied().unwrap_or([0.0; 3]);
+            let c = cmds.get(i).copied().unwrap_or_else(Vector3::zeros);
             let c = if c.iter().all(|x| x.is_finite()) {
                 c
             } else {
-                [0.0; 3]
+                Vector3::zeros()
             };
             if let Some(q) = self.quads.get_mut(i)
                 && !self.failed[i]
             {
-                q.step(&p.quad, c.into(), dt);
-                for a in 0..3 {
-                    q.velocity[a] += self.gust[a] * dt;
-                }
-                self.positions[i] = q.position.into();
-                self.velocities[i] = q.velocity.into();
-                self.accelerations[i] = q.acceleration.into();
+                q.step(&p.quad, c, dt);
+                q.velocity += self.gust * dt;
+                self.positions[i] = q.position;
+                self.velocities[i] = q.velocity;
+                self.accelerations[i] = q.acceleration;
                 continue;
             }
             let mut acc = if self.failed[i] {
-                [0.0, 0.0, -GRAVITY_MPS2]
+                Vector3::new(0.0, 0.0, -GRAVITY_MPS2)
             } else {
-                let mut a = [
-                    (c[0] - v[0]) / tau,
-                    (c[1] - v[1]) / tau,
-                    (c[2] - v[2]) / tau,
-                ];
-                let n = (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]).sqrt();
+                let mut a = (c - v) / tau;
+                let n = a.norm();
                 if n > amax {
-                    for x in &mut a {
-                        *x *= amax / n;
-                    }
+                    a *= amax / n;
                 }
-                for (x, g) in a.iter_mut().zip(self.gust) {
-                    *x += g;
-                }
-                a
+                a + self.gust
             };
             let pos = &mut self.positions[i];
             let vel = &mut self.velocities[i];
-            for a in 0..3 {
-                vel[a] += acc[a] * dt;
-                pos[a] += vel[a] * dt;
-            }
-            if self.failed[i] && pos[2] <= 0.0 {
-                pos[2] = 0.0;
-                *vel = [0.0; 3];
-                acc = [0.0; 3];
+            *vel += acc * dt;
+            *pos += *vel * dt;
+            if self.failed[i] && pos.z <= 0.0 {
+                pos.z = 0.0;
+                *vel = Vector3::zeros();
+                acc = Vector3::zeros();
             }
             self.accelerations[i] = acc;
         }
@@ -216,7 +203,7 @@ impl Sim {
 impl Sim {
     /// The drones' positions as a controller sees them: the true ones plus the configured
     /// noise.
-    pub fn observed_positions(&mut self) -> Vec<Point> {
+    pub fn observed_positions(&mut self) -> Vec<Point3<f64>> {
         let s = self.params.position_noise_m;
         if s > 0.0 {
             let mut out = self.positions.clone();
@@ -238,9 +225,9 @@ mod tests {
 
     #[test]
     fn first_order_response_reaches_command() {
-        let mut s = Sim::new(SimParams::default(), vec![[0.0, 0.0, 1.0]]);
+        let mut s = Sim::new(SimParams::default(), vec![Point3::new(0.0, 0.0, 1.0)]);
         for _ in 0..100 {
-            s.step(&[[0.5, 0.0, 0.0]]);
+            s.step(&[Vector3::new(0.5, 0.0, 0.0)]);
         }
         // 2 s = 8 τ: within 0.1 % of the command.
         assert!(
@@ -253,8 +240,8 @@ mod tests {
 
     #[test]
     fn acceleration_is_limited() {
-        let mut s = Sim::new(SimParams::default(), vec![[0.0; 3]]);
-        s.step(&[[100.0, 0.0, 0.0]]);
+        let mut s = Sim::new(SimParams::default(), vec![Point3::origin()]);
+        s.step(&[Vector3::new(100.0, 0.0, 0.0)]);
         assert!((s.velocities[0][0] - 4.0 * 0.02).abs() < 1e-12);
     }
 
@@ -264,12 +251,12 @@ mod tests {
             latency_steps: 3,
             ..Default::default()
         };
-        let mut s = Sim::new(params, vec![[0.0; 3]]);
+        let mut s = Sim::new(params, vec![Point3::origin()]);
         for _ in 0..3 {
-            s.step(&[[1.0, 0.0, 0.0]]);
-            assert_eq!(s.velocities[0], [0.0; 3]);
+            s.step(&[Vector3::new(1.0, 0.0, 0.0)]);
+            assert_eq!(s.velocities[0], Vector3::zeros());
         }
-        s.step(&[[1.0, 0.0, 0.0]]);
+        s.step(&[Vector3::new(1.0, 0.0, 0.0)]);
         assert!(s.velocities[0][0] > 0.0);
     }
 
@@ -282,12 +269,15 @@ mod tests {
             }),
             ..Default::default()
         };
-        let mut s = Sim::new(params, vec![[0.0, 0.0, 1.0], [1.0, 0.0, 1.0]]);
+        let mut s = Sim::new(
+            params,
+            vec![Point3::new(0.0, 0.0, 1.0), Point3::new(1.0, 0.0, 1.0)],
+        );
         for _ in 0..200 {
-            s.step(&[[0.0; 3], [0.0; 3]]);
+            s.step(&[Vector3::zeros(), Vector3::zeros()]);
         }
         assert_eq!(s.positions[1][2], 0.0);
-        assert_eq!(s.positions[0], [0.0, 0.0, 1.0]);
+        assert_eq!(s.positions[0], Point3::new(0.0, 0.0, 1.0));
         assert!(s.failed[1]);
     }
 
@@ -297,9 +287,15 @@ mod tests {
             model: VehicleModel::Quadrotor,
             ..Default::default()
         };
-        let mut s = Sim::new(params, vec![[0.0, 0.0, 1.0], [1.0, 0.0, 1.0]]);
+        let mut s = Sim::new(
+            params,
+            vec![Point3::new(0.0, 0.0, 1.0), Point3::new(1.0, 0.0, 1.0)],
+        );
         for _ in 0..100 {
-            s.step(&[[0.4, 0.0, 0.0], [f64::NAN, 0.0, 0.0]]);
+            s.step(&[
+                Vector3::new(0.4, 0.0, 0.0),
+                Vector3::new(f64::NAN, 0.0, 0.0),
+            ]);
         }
         assert!(
             (s.velocities[0][0] - 0.4).abs() < 0.02,
@@ -318,14 +314,14 @@ mod tests {
             ..Default::default()
         };
         let run = || {
-            let mut s = Sim::new(params.clone(), vec![[0.0, 0.0, 1.0]]);
+            let mut s = Sim::new(params.clone(), vec![Point3::new(0.0, 0.0, 1.0)]);
             for _ in 0..50 {
                 let _ = s.observed_positions();
-                s.step(&[[0.0; 3]]);
+                s.step(&[Vector3::zeros()]);
             }
             s.positions[0]
         };
         assert_eq!(run(), run());
-        assert_ne!(run(), [0.0, 0.0, 1.0]);
+        assert_ne!(run(), Point3::new(0.0, 0.0, 1.0));
     }
 }

@@ -2,7 +2,6 @@
 //! that never reports, NaN from the guidance, a flaky link, a dead link, Ctrl-C, and a back
 //! end without a high-level commander.
 
-use flock_runtime::Point;
 use flock_runtime::backend::sim::{Faults, SimBackend};
 use flock_runtime::backend::{Backend, BackendError, PoseSample, Setpoint};
 use flock_runtime::control::{ControlParams, Controller};
@@ -13,6 +12,7 @@ use flock_runtime::engine::{
 };
 use flock_runtime::field::Sphere;
 use flock_runtime::mission::takeoff_grid;
+use flock_runtime::nalgebra::{Point3, Vector3};
 use flock_runtime::sim::SimParams;
 use std::sync::atomic::{AtomicBool, Ordering};
 
@@ -285,17 +285,23 @@ impl Guidance for Glitchy {
     fn params_mut(&mut self) -> &mut ControlParams {
         &mut self.inner.params
     }
-    fn goals(&self) -> &[Point] {
+    fn goals(&self) -> &[Point3<f64>] {
         self.inner.goals()
     }
-    fn retarget(&mut self, goals: Vec<Point>, positions: &[Point], t_s: f64) {
+    fn retarget(&mut self, goals: Vec<Point3<f64>>, positions: &[Point3<f64>], t_s: f64) {
         self.inner.retarget(goals, positions, t_s)
     }
-    fn command(&mut self, t_s: f64, p: &[Point], v: &[Point], out: &mut Vec<Point>) {
+    fn command(
+        &mut self,
+        t_s: f64,
+        p: &[Point3<f64>],
+        v: &[Vector3<f64>],
+        out: &mut Vec<Vector3<f64>>,
+    ) {
         self.inner.command(t_s, p, v, out);
         self.calls += 1;
         if self.calls.is_multiple_of(3) {
-            out[1] = [f64::NAN, 0.0, f64::INFINITY];
+            out[1] = Vector3::new(f64::NAN, 0.0, f64::INFINITY);
         }
     }
 }

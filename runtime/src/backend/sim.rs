@@ -9,6 +9,7 @@
 use super::{Backend, BackendError, PoseSample, Setpoint};
 use crate::field::Point;
 use crate::sim::{Sim, SimParams};
+use nalgebra::{Point3, Vector3};
 
 /// How long a flying Crazyflie keeps its motors on without setpoints (firmware: 2 s).
 pub const SETPOINT_TIMEOUT_S: f64 = 2.0;
@@ -31,9 +32,9 @@ enum HighLevel {
     /// No plan: preempted by streamed setpoints, or never used.
     Idle,
     /// Holding `target`, as the firmware's planner does after a take-off or landing.
-    Holding { target: Point },
+    Holding { target: Point3<f64> },
     /// Flying to `target` at constant speed, done at `until_s`.
-    Moving { target: Point, until_s: f64 },
+    Moving { target: Point3<f64>, until_s: f64 },
 }
 
 /// The simulator behind the [`Backend`] trait.
@@ -42,7 +43,7 @@ pub struct SimBackend {
     sim: Sim,
     names: Vec<String>,
     faults: Faults,
-    commands: Vec<Point>,
+    commands: Vec<Vector3<f64>>,
     streaming: Vec<bool>,
     last_setpoint_s: Vec<f64>,
     high_level: Vec<HighLevel>,
@@ -59,10 +60,10 @@ impl SimBackend {
     pub fn new(params: SimParams, positions: Vec<Point>) -> Self {
         let n = positions.len();
         SimBackend {
-            sim: Sim::new(params, positions),
+            sim: Sim::new(params, positions.into_iter().map(Point3::from).collect()),
             names: (0..n).map(|i| format!("sim{i}")).collect(),
             faults: Faults::default(),
-            commands: vec![[0.0; 3]; n],
+            commands: vec![Vector3::zeros(); n],
             streaming: vec![false; n],
             last_setpoint_s: vec![0.0; n],
             high_level: vec![HighLevel::Idle; n],
@@ -118,7 +119,7 @@ impl SimBackend {
         let mut cmd = self.commands.clone();
         for (i, c) in cmd.iter_mut().enumerate() {
             if self.cut[i] {
-                *c = [0.0; 3];
+                *c = Vector3::zeros();
                 continue;
             }
             let p = self.sim.positions[i];
@@ -128,16 +129,16 @@ impl SimBackend {
             match self.high_level[i] {
                 HighLevel::Moving { target, until_s } => {
                     let left = (until_s - t).max(self.sim.params.dt_s);
-                    *c = [0, 1, 2].map(|a| (target[a] - p[a]) / left);
+                    *c = (target - p) / left;
                     if t >= until_s {
                         self.high_level[i] = HighLevel::Holding { target };
                     }
                 }
                 HighLevel::Holding { target } => {
-                    *c = [0, 1, 2].map(|a| 2.0 * (target[a] - p[a]));
+                    *c = (target - p) * 2.0;
                 }
                 HighLevel::Idle => {
-                    *c = [0.0; 3];
+                    *c = Vector3::zeros();
                     if p[2] > GROUND_M && t - self.last_setpoint_s[i] > SETPOINT_TIMEOUT_S {
                         self.cut[i] = true;
                     }
@@ -177,9 +178,9 @@ impl Backend for SimBackend {
                 // A failed drone is no longer tracked: its pose goes stale and the engine's
                 // watchdog drops it.
                 (!failed).then_some(PoseSample {
-                    position_m,
+                    position_m: position_m.into(),
                     stamp_s: t,
-                    velocity_mps: Some(*v),
+                    velocity_mps: Some((*v).into()),
                 })
             })
             .collect();
@@ -214,14 +215,14 @@ impl Backend for SimBackend {
                     if !v.iter().all(|x| x.is_finite()) {
                         self.cut[i] = true;
                     }
-                    self.commands[i] = v;
+                    self.commands[i] = v.into();
                     self.streaming[i] = true;
                     self.last_setpoint_s[i] = t;
                     self.high_level[i] = HighLevel::Idle;
                 }
                 Setpoint::Idle => {
                     self.streaming[i] = false;
-                    self.commands[i] = [0.0; 3];
+                    self.commands[i] = Vector3::zeros();
                 }
             }
         }
@@ -242,7 +243,7 @@ impl Backend for SimBackend {
         for &i in drones {
             if let Some(p) = self.sim.positions.get(i).copied() {
                 self.high_level[i] = HighLevel::Moving {
-                    target: [p[0], p[1], height_m],
+                    target: Point3::new(p.x, p.y, height_m),
                     until_s,
                 };
                 self.streaming[i] = false;
@@ -256,7 +257,7 @@ impl Backend for SimBackend {
         for &i in drones {
             if let Some(p) = self.sim.positions.get(i).copied() {
                 self.high_level[i] = HighLevel::Moving {
-                    target: [p[0], p[1], 0.0],
+                    target: Point3::new(p.x, p.y, 0.0),
                     until_s,
                 };
                 self.streaming[i] = false;

@@ -63,11 +63,12 @@ use crate::assign::assign;
 use crate::backend::{Backend, BackendError, PoseSample, Setpoint};
 use crate::control::{ControlParams, Controller};
 use crate::field::Point;
-use crate::grid::dist2;
+use crate::grid::{Coords, dist2};
 use crate::mission::{
     FlyError, FlyOptions, ShapeSpec, arena_and_limits, check_options, plan_shape,
 };
 use crate::safety::{SafetyStats, Supervisor};
+use nalgebra::{Point3, Vector3};
 use report::Closing;
 use serde::{Deserialize, Serialize};
 use std::sync::atomic::{AtomicBool, AtomicU8, Ordering};
@@ -89,7 +90,7 @@ pub const FORMED_WITHIN_M: f64 = 0.15;
 /// let (fraction, formed) = formation(&[[0.0; 3], [1.0, 0.0, 0.0]], &[[0.01, 0.0, 0.0], [1.0; 3]]);
 /// assert_eq!((fraction, formed), (0.5, false));
 /// ```
-pub fn formation(positions: &[Point], goals: &[Point]) -> (f64, bool) {
+pub fn formation<P: Coords>(positions: &[P], goals: &[P]) -> (f64, bool) {
     if goals.len() != positions.len() || positions.is_empty() {
         return (0.0, false);
     }
@@ -272,16 +273,16 @@ pub trait Guidance {
     /// The same, to change (the engine lowers the arena's floor for landing).
     fn params_mut(&mut self) -> &mut ControlParams;
     /// The current goals, one per flying drone.
-    fn goals(&self) -> &[Point];
+    fn goals(&self) -> &[Point3<f64>];
     /// New goals (already assigned) for drones now at `positions`.
-    fn retarget(&mut self, goals: Vec<Point>, positions: &[Point], t_s: f64);
+    fn retarget(&mut self, goals: Vec<Point3<f64>>, positions: &[Point3<f64>], t_s: f64);
     /// Desired velocities for drones at `positions` moving at `velocities`.
     fn command(
         &mut self,
         t_s: f64,
-        positions: &[Point],
-        velocities: &[Point],
-        out: &mut Vec<Point>,
+        positions: &[Point3<f64>],
+        velocities: &[Vector3<f64>],
+        out: &mut Vec<Vector3<f64>>,
     );
 }
 
@@ -292,18 +293,18 @@ impl Guidance for Controller {
     fn params_mut(&mut self) -> &mut ControlParams {
         &mut self.params
     }
-    fn goals(&self) -> &[Point] {
+    fn goals(&self) -> &[Point3<f64>] {
         Controller::goals(self)
     }
-    fn retarget(&mut self, goals: Vec<Point>, positions: &[Point], t_s: f64) {
+    fn retarget(&mut self, goals: Vec<Point3<f64>>, positions: &[Point3<f64>], t_s: f64) {
         Controller::retarget(self, goals, positions, t_s)
     }
     fn command(
         &mut self,
         t_s: f64,
-        positions: &[Point],
-        velocities: &[Point],
-        out: &mut Vec<Point>,
+        positions: &[Point3<f64>],
+        velocities: &[Vector3<f64>],
+        out: &mut Vec<Vector3<f64>>,
     ) {
         Controller::command(self, t_s, positions, velocities, out)
     }
@@ -437,10 +438,12 @@ struct Engine<'b, 's, 'o, 'a> {
     shape: Option<usize>,
     wall: std::time::Instant,
     // Scratch buffers, reused every tick.
-    compact_pos: Vec<Point>,
-    compact_vel: Vec<Point>,
-    compact_cmd: Vec<Point>,
-    full_cmd: Vec<Point>,
+    compact_pos: Vec<Point3<f64>>,
+    compact_vel: Vec<Vector3<f64>>,
+    compact_cmd: Vec<Vector3<f64>>,
+    full_pos: Vec<Point3<f64>>,
+    full_cmd: Vec<Vector3<f64>>,
+    tick_goals: Vec<Point>,
     setpoints: Vec<Setpoint>,
 }
 
@@ -488,7 +491,9 @@ impl<'b, 's, 'o, 'a> Engine<'b, 's, 'o, 'a> {
             compact_pos: Vec::new(),
             compact_vel: Vec::new(),
             compact_cmd: Vec::new(),
+            full_pos: Vec::new(),
             full_cmd: Vec::new(),
+            tick_goals: Vec::new(),
             setpoints: Vec::new(),
         }
     }
@@ -629,7 +634,7 @@ impl<'b, 's, 'o, 'a> Engine<'b, 's, 'o, 'a> {
         for &i in &self.active {
             self.streaming[i] = true;
         }
-        let lifted: Vec<Point> = self.active.iter().map(|&i| above_start[i]).collect();
+        let lifted: Vec<Point3<f64>> = self.active.iter().map(|&i| above_start[i].into()).collect();
         self.set_goals(lifted);
         if self
             .run(Phase::TakeOff, Goals::PerDrone, timeout, true, stop)?
@@ -659,7 +664,12 @@ impl<'b, 's, 'o, 'a> Engine<'b, 's, 'o, 'a> {
                 .iter()
                 .map(|&i| field.distance(self.position[i]).abs())
                 .fold(0.0, f64::max);
-            let goals = self.guidance().goals().to_vec();
+            let goals: Vec<Point> = self
+                .guidance()
+                .goals()
+                .iter()
+                .map(|g| (*g).into())
+                .collect();
             self.bus.publish(&FlightEvent::ShapeDone {
                 t_s: self.backend.now_s(),
                 shape: self.shapes[k].name,
@@ -701,10 +711,10 @@ impl<'b, 's, 'o, 'a> Engine<'b, 's, 'o, 'a> {
     fn fill_compact(&mut self) {
         self.compact_pos.clear();
         self.compact_pos
-            .extend(self.active.iter().map(|&i| self.position[i]));
+            .extend(self.active.iter().map(|&i| Point3::from(self.position[i])));
     }
 
-    fn set_goals(&mut self, goals: Vec<Point>) {
+    fn set_goals(&mut self, goals: Vec<Point3<f64>>) {
         self.fill_compact();
         let t = self.backend.now_s();
         let pos = std::mem::take(&mut self.compact_pos);
@@ -712,16 +722,21 @@ impl<'b, 's, 'o, 'a> Engine<'b, 's, 'o, 'a> {
         self.compact_pos = pos;
     }
 
-    fn assign_to(&mut self, targets: &[Point]) -> Result<Vec<Point>, FlightError> {
+    fn assign_to(&mut self, targets: &[Point]) -> Result<Vec<Point3<f64>>, FlightError> {
         self.fill_compact();
-        let a = assign(&self.compact_pos, targets, self.options.fly.assign)
+        let starts: Vec<Point> = self.compact_pos.iter().map(|p| (*p).into()).collect();
+        let a = assign(&starts, targets, self.options.fly.assign)
             .map_err(|e| FlightError::Plan(e.into()))?;
-        Ok(a.goal_of.iter().map(|&j| targets[j]).collect())
+        Ok(a.goal_of.iter().map(|&j| targets[j].into()).collect())
     }
 
     /// Goals on shape `k` for the flying drones: its plan, or a new one if drones were lost
     /// since it was made.
-    fn assign_shape(&mut self, k: usize, targets: &[Point]) -> Result<Vec<Point>, FlightError> {
+    fn assign_shape(
+        &mut self,
+        k: usize,
+        targets: &[Point],
+    ) -> Result<Vec<Point3<f64>>, FlightError> {
         if targets.len() == self.active.len() {
             self.assign_to(targets)
         } else {
@@ -744,7 +759,7 @@ impl<'b, 's, 'o, 'a> Engine<'b, 's, 'o, 'a> {
                     all
                 };
                 let old_goals = self.guidance().goals().to_vec();
-                let kept: Vec<Point> = old_active
+                let kept: Vec<Point3<f64>> = old_active
                     .iter()
                     .zip(old_goals)
                     .filter(|(i, _)| !lost.contains(i))
@@ -940,10 +955,12 @@ impl<'b, 's, 'o, 'a> Engine<'b, 's, 'o, 'a> {
     fn publish_tick(&mut self, t_s: f64, guided: bool) {
         let at_goal_fraction = if guided { self.at_goal().0 } else { 0.0 };
         let shape = self.shape_name();
-        let goals: &[Point] = match (&self.guidance, guided) {
-            (Some(g), true) => g.goals(),
-            _ => &[],
-        };
+        self.tick_goals.clear();
+        if let (Some(g), true) = (&self.guidance, guided) {
+            self.tick_goals
+                .extend(g.goals().iter().map(|g| Point::from(*g)));
+        }
+        let goals = &self.tick_goals;
         self.bus.publish(&FlightEvent::Tick(Tick {
             t_s,
             phase: self.phase,
@@ -989,7 +1006,7 @@ impl<'b, 's, 'o, 'a> Engine<'b, 's, 'o, 'a> {
         self.fill_compact();
         self.compact_vel.clear();
         self.compact_vel
-            .extend(self.active.iter().map(|&i| self.velocity[i]));
+            .extend(self.active.iter().map(|&i| Vector3::from(self.velocity[i])));
         let mut out = std::mem::take(&mut self.compact_cmd);
         let (pos, vel) = (
             std::mem::take(&mut self.compact_pos),
@@ -1002,14 +1019,17 @@ impl<'b, 's, 'o, 'a> Engine<'b, 's, 'o, 'a> {
         }
         (self.compact_pos, self.compact_vel) = (pos, vel);
         self.full_cmd.clear();
-        self.full_cmd.resize(n, [0.0; 3]);
+        self.full_cmd.resize(n, Vector3::zeros());
         for (k, &i) in self.active.iter().enumerate() {
-            self.full_cmd[i] = out.get(k).copied().unwrap_or([0.0; 3]);
+            self.full_cmd[i] = out.get(k).copied().unwrap_or_else(Vector3::zeros);
         }
         self.compact_cmd = out;
         let dt = self.dt_s();
         if let Some(s) = self.supervisor.as_mut() {
-            s.filter(t, &self.position, &mut self.full_cmd, dt);
+            self.full_pos.clear();
+            self.full_pos
+                .extend(self.position.iter().map(|p| Point3::from(*p)));
+            s.filter(t, &self.full_pos, &mut self.full_cmd, dt);
         }
         self.setpoints.clear();
         self.setpoints.extend((0..n).map(|i| {
@@ -1017,7 +1037,7 @@ impl<'b, 's, 'o, 'a> Engine<'b, 's, 'o, 'a> {
                 let v = self.full_cmd[i];
                 // The supervisor already guarantees this; a setpoint is never non-finite.
                 Setpoint::Velocity(if v.iter().all(|x| x.is_finite()) {
-                    v
+                    v.into()
                 } else {
                     [0.0; 3]
                 })
@@ -1047,10 +1067,10 @@ impl<'b, 's, 'o, 'a> Engine<'b, 's, 'o, 'a> {
                 self.tick(None, never)?;
             }
         } else {
-            let down: Vec<Point> = self
+            let down: Vec<Point3<f64>> = self
                 .active
                 .iter()
-                .map(|&i| [self.position[i][0], self.position[i][1], 0.0])
+                .map(|&i| Point3::new(self.position[i][0], self.position[i][1], 0.0))
                 .collect();
             // The floor is the target, so the arena's floor wall must not push back.
             let params = self.guidance().params_mut();
