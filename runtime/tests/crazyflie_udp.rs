@@ -13,6 +13,7 @@ use flock_runtime::backend::crazyflie::packets::{self, CrtpPacket, VelocityWorld
 use flock_runtime::backend::crazyflie::udp::UdpConnection;
 use flock_runtime::backend::crazyflie::{CrazyflieBackend, CrazyflieConfig, dry_run_line};
 use flock_runtime::backend::{Backend, BackendError, Setpoint};
+use flock_runtime::nalgebra::Vector3;
 
 mod common;
 
@@ -433,7 +434,10 @@ fn the_backend_flies_fake_firmware_over_udp() {
     let t0 = backend.now_s();
     for k in 0..25 {
         backend
-            .send(&[Setpoint::Velocity([0.4, 0.0, 0.0]), Setpoint::Idle])
+            .send(&[
+                Setpoint::Velocity(Vector3::new(0.4, 0.0, 0.0)),
+                Setpoint::Idle,
+            ])
             .unwrap();
         backend.sleep_until(t0 + 0.02 * (k + 1) as f64);
     }
@@ -463,8 +467,8 @@ fn the_backend_flies_fake_firmware_over_udp() {
     let sent_a = a.velocities().len();
     let sent_b = b.velocities().len();
     let r = backend.send(&[
-        Setpoint::Velocity([f64::NAN, 0.0, 0.0]),
-        Setpoint::Velocity([0.0, 0.1, 0.0]),
+        Setpoint::Velocity(Vector3::new(f64::NAN, 0.0, 0.0)),
+        Setpoint::Velocity(Vector3::new(0.0, 0.1, 0.0)),
     ]);
     assert!(
         matches!(r, Err(BackendError::Drone { index: 0, .. })),
@@ -477,7 +481,10 @@ fn the_backend_flies_fake_firmware_over_udp() {
     assert_eq!(a.velocities().len(), sent_a);
     assert!(a.velocities().iter().all(|v| v.vx_mps.is_finite()));
     // A finite f64 too large for an f32 is refused too.
-    let r = backend.send(&[Setpoint::Velocity([1e300, 0.0, 0.0]), Setpoint::Idle]);
+    let r = backend.send(&[
+        Setpoint::Velocity(Vector3::new(1e300, 0.0, 0.0)),
+        Setpoint::Idle,
+    ]);
     assert!(
         matches!(r, Err(BackendError::Drone { index: 0, .. })),
         "{r:?}"
@@ -515,7 +522,7 @@ fn the_backend_flies_fake_firmware_over_udp() {
     wait_for("emergency stops", Duration::from_secs(2), || {
         a.received().contains(&stop) && b.received().contains(&stop)
     });
-    let r = backend.send(&[Setpoint::Velocity([0.0; 3]), Setpoint::Idle]);
+    let r = backend.send(&[Setpoint::Velocity(Vector3::zeros()), Setpoint::Idle]);
     assert!(r.is_err(), "nothing flies after an emergency stop");
 }
 
@@ -527,7 +534,7 @@ fn setpoints_are_rate_limited_newest_first() {
     let t = Instant::now();
     for k in 0..50 {
         backend
-            .send(&[Setpoint::Velocity([0.01 * k as f64, 0.0, 0.0])])
+            .send(&[Setpoint::Velocity(Vector3::new(0.01 * k as f64, 0.0, 0.0))])
             .unwrap();
         std::thread::sleep(Duration::from_millis(1));
     }
@@ -554,7 +561,7 @@ fn a_dead_link_is_reported_for_that_drone_only() {
     let t = Instant::now();
     let mut last = Ok(());
     while t.elapsed() < Duration::from_secs(3) {
-        last = backend.send(&[Setpoint::Velocity([0.0; 3]); 2]);
+        last = backend.send(&[Setpoint::Velocity(Vector3::zeros()); 2]);
         if last.is_err() {
             break;
         }
@@ -571,7 +578,7 @@ fn a_dead_link_is_reported_for_that_drone_only() {
     assert!(backend.poses().is_ok());
     assert!(
         backend
-            .send(&[Setpoint::Velocity([0.0; 3]), Setpoint::Idle])
+            .send(&[Setpoint::Velocity(Vector3::zeros()), Setpoint::Idle])
             .is_ok()
     );
 }
@@ -612,13 +619,13 @@ fn high_level_commands_keep_their_order_with_setpoints() {
     // A setpoint, then at once a landing: the setpoint may go out or be dropped, but never
     // after the landing.
     backend
-        .send(&[Setpoint::Velocity([0.2, 0.0, 0.0])])
+        .send(&[Setpoint::Velocity(Vector3::new(0.2, 0.0, 0.0))])
         .unwrap();
     backend.land(&[0], 1.0).unwrap();
     // A take-off, then at once a setpoint: the take-off goes first.
     backend.takeoff(&[0], 0.5, 1.0).unwrap();
     backend
-        .send(&[Setpoint::Velocity([0.0, 0.3, 0.0])])
+        .send(&[Setpoint::Velocity(Vector3::new(0.0, 0.3, 0.0))])
         .unwrap();
     wait_for("every packet", Duration::from_secs(2), || {
         a.velocities()

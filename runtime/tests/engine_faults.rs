@@ -173,7 +173,7 @@ impl Backend for Wrapped {
             && self.inner.now_s() >= from_s
             && let Some(Some(s)) = p.get_mut(i)
         {
-            s.position_m = [1e9, -1e9, 1e9];
+            s.position_m = Point3::new(1e9, -1e9, 1e9);
         }
         Ok(p)
     }

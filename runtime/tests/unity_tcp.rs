@@ -19,6 +19,7 @@ use flock_runtime::backend::unity::{
     Coordinates, Protocol, UnityBackend, UnityConfig, UnityDrones, UnityServer,
 };
 use flock_runtime::backend::{Backend, BackendError, Setpoint};
+use flock_runtime::nalgebra::Vector3;
 
 mod common;
 
@@ -420,10 +421,10 @@ fn fly_to(backend: &mut UnityBackend, goals: &[Point], seconds: f64) {
     let mut t = t0;
     loop {
         let poses = backend.poses().unwrap();
-        let arrived = poses
-            .iter()
-            .zip(goals)
-            .all(|(p, g)| p.as_ref().is_some_and(|p| dist(p.position_m, *g) < 0.03));
+        let arrived = poses.iter().zip(goals).all(|(p, g)| {
+            p.as_ref()
+                .is_some_and(|p| dist(p.position_m.into(), *g) < 0.03)
+        });
         if t - t0 >= seconds && (arrived || t - t0 >= seconds + 10.0) {
             break;
         }
@@ -433,7 +434,7 @@ fn fly_to(backend: &mut UnityBackend, goals: &[Point], seconds: f64) {
             .map(|(p, g)| {
                 let p = p.expect("every drone has a pose").position_m;
                 let v = [0, 1, 2].map(|a| (1.5 * (g[a] - p[a])).clamp(-1.0, 1.0));
-                Setpoint::Velocity(v)
+                Setpoint::Velocity(v.into())
             })
             .collect();
         backend.send(&setpoints).unwrap();
@@ -474,7 +475,7 @@ fn discovered_drones_fly_in_unity_coordinates_with_twist_and_pose_arrays() {
     let poses = backend.poses().unwrap();
     for (p, g) in poses.iter().zip(&goals) {
         let p = p.unwrap();
-        assert!(dist(p.position_m, *g) < 0.05, "{p:?} vs {g:?}");
+        assert!(dist(p.position_m.into(), *g) < 0.05, "{p:?} vs {g:?}");
         assert!(p.stamp_s > first[0].unwrap().stamp_s);
         assert!(backend.now_s() - p.stamp_s < 0.2, "stale pose {p:?}");
     }
@@ -482,7 +483,7 @@ fn discovered_drones_fly_in_unity_coordinates_with_twist_and_pose_arrays() {
     // Emergency stop: zero velocity to all, and an error in Unity's console.
     backend.emergency_stop().unwrap();
     backend
-        .send(&[Setpoint::Velocity([1.0, 0.0, 0.0]); 3])
+        .send(&[Setpoint::Velocity(Vector3::x()); 3])
         .unwrap();
     std::thread::sleep(Duration::from_millis(300));
     let seen = unity.seen();
@@ -657,7 +658,7 @@ fn a_dropped_connection_is_a_link_error_and_a_reconnect_resumes() {
     let positions = unity.quit();
     let deadline = Instant::now() + Duration::from_secs(2);
     let err = loop {
-        match backend.send(&[Setpoint::Velocity([0.0; 3]); 2]) {
+        match backend.send(&[Setpoint::Velocity(Vector3::zeros()); 2]) {
             Err(e) => break e,
             Ok(()) if Instant::now() < deadline => std::thread::sleep(Duration::from_millis(10)),
             Ok(()) => panic!("send kept succeeding after the disconnect"),
@@ -684,7 +685,7 @@ fn a_dropped_connection_is_a_link_error_and_a_reconnect_resumes() {
     fly_to(&mut backend, &[[0.0, 0.0, 1.0], [0.6, 0.0, 1.0]], 2.0);
     let poses = backend.poses().unwrap();
     assert!(
-        dist(poses[0].unwrap().position_m, [0.0, 0.0, 1.0]) < 0.08,
+        dist(poses[0].unwrap().position_m.into(), [0.0, 0.0, 1.0]) < 0.08,
         "{poses:?}"
     );
 
@@ -697,7 +698,9 @@ fn a_dropped_connection_is_a_link_error_and_a_reconnect_resumes() {
         std::thread::sleep(Duration::from_millis(10));
     }
     assert_eq!(backend.connections_accepted(), 3);
-    backend.send(&[Setpoint::Velocity([0.0; 3]); 2]).unwrap();
+    backend
+        .send(&[Setpoint::Velocity(Vector3::zeros()); 2])
+        .unwrap();
     drop(third);
 }
 

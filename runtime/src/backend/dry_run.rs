@@ -12,6 +12,7 @@
 //! use flock_runtime::backend::dry_run::DryRun;
 //! use flock_runtime::backend::sim::SimBackend;
 //! use flock_runtime::backend::{Backend, Setpoint};
+//! use flock_runtime::nalgebra::Vector3;
 //! use flock_runtime::sim::SimParams;
 //!
 //! let sim = SimBackend::new(SimParams::default(), vec![[0.0; 3]]);
@@ -23,7 +24,7 @@
 //!         Box::new(|name: &str, v: [f64; 3]| format!("/{name}/cmd_velocity_world vx={:.2}", v[0])),
 //!         &mut out,
 //!     );
-//!     dry.send(&[Setpoint::Velocity([0.25, 0.0, 0.0])]).unwrap();
+//!     dry.send(&[Setpoint::Velocity(Vector3::new(0.25, 0.0, 0.0))]).unwrap();
 //! }
 //! assert!(String::from_utf8(out).unwrap().contains("/cf1/cmd_velocity_world vx=0.25"));
 //! ```
@@ -122,7 +123,7 @@ impl<B: Backend> Backend for DryRun<'_, B> {
                 .iter()
                 .zip(&self.names)
                 .filter_map(|(s, name)| match s {
-                    Setpoint::Velocity(v) => Some((self.describe)(name, *v)),
+                    Setpoint::Velocity(v) => Some((self.describe)(name, (*v).into())),
                     Setpoint::Idle => None,
                 })
                 .collect();

@@ -25,23 +25,23 @@ pub mod msgs;
 #[cfg(feature = "unity")]
 pub mod unity;
 
-use crate::field::Point;
+use nalgebra::{Point3, Vector3};
 
 /// Where a drone was last seen, on the back end's clock.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct PoseSample {
     /// The position in world coordinates (metres, z up).
-    pub position_m: Point,
+    pub position_m: Point3<f64>,
     /// When the position was measured, in seconds on [`Backend::now_s`]'s clock.
     pub stamp_s: f64,
     /// The velocity in m/s, if the back end knows it (a simulator does); otherwise the engine
     /// estimates it from consecutive positions.
-    pub velocity_mps: Option<Point>,
+    pub velocity_mps: Option<Vector3<f64>>,
 }
 
 impl PoseSample {
     /// A position measured at `stamp_s`, with no velocity.
-    pub fn at(position_m: Point, stamp_s: f64) -> Self {
+    pub fn at(position_m: Point3<f64>, stamp_s: f64) -> Self {
         PoseSample {
             position_m,
             stamp_s,
@@ -55,7 +55,7 @@ impl PoseSample {
 pub enum Setpoint {
     /// Fly at this world-frame velocity in m/s, yaw rate zero. The engine only ever sends
     /// finite velocities within the safety limits.
-    Velocity(Point),
+    Velocity(Vector3<f64>),
     /// Send nothing to this drone: it is on the ground, landing under its own high-level
     /// commander, or has been released.
     Idle,

@@ -178,9 +178,9 @@ impl Backend for SimBackend {
                 // A failed drone is no longer tracked: its pose goes stale and the engine's
                 // watchdog drops it.
                 (!failed).then_some(PoseSample {
-                    position_m: position_m.into(),
+                    position_m,
                     stamp_s: t,
-                    velocity_mps: Some((*v).into()),
+                    velocity_mps: Some(*v),
                 })
             })
             .collect();
@@ -190,7 +190,7 @@ impl Backend for SimBackend {
         {
             let frozen = *self
                 .frozen
-                .get_or_insert(slot.unwrap_or(PoseSample::at([0.0; 3], t)));
+                .get_or_insert(slot.unwrap_or(PoseSample::at(Point3::origin(), t)));
             *slot = Some(frozen);
         }
         Ok(out)
@@ -215,7 +215,7 @@ impl Backend for SimBackend {
                     if !v.iter().all(|x| x.is_finite()) {
                         self.cut[i] = true;
                     }
-                    self.commands[i] = v.into();
+                    self.commands[i] = v;
                     self.streaming[i] = true;
                     self.last_setpoint_s[i] = t;
                     self.high_level[i] = HighLevel::Idle;
@@ -301,7 +301,7 @@ mod tests {
         assert!(z.iter().all(|z| (z - 1.0).abs() < 0.05), "{z:?}");
         // Streaming keeps them up well past the timeout.
         for k in 0..200 {
-            b.send(&[Setpoint::Velocity([0.0; 3]); 2]).unwrap();
+            b.send(&[Setpoint::Velocity(Vector3::zeros()); 2]).unwrap();
             b.sleep_until(3.0 + k as f64 * 0.05);
         }
         assert!(!b.motors_cut().iter().any(|c| *c));
@@ -318,9 +318,9 @@ mod tests {
         b.sleep_until(1.5);
         // Streaming preempts the high-level commander; stopping without handing back (no
         // `land`) leaves drone 1 with nothing to follow.
-        b.send(&[Setpoint::Velocity([0.0; 3]); 2]).unwrap();
+        b.send(&[Setpoint::Velocity(Vector3::zeros()); 2]).unwrap();
         for k in 0..100 {
-            b.send(&[Setpoint::Velocity([0.0; 3]), Setpoint::Idle])
+            b.send(&[Setpoint::Velocity(Vector3::zeros()), Setpoint::Idle])
                 .unwrap();
             b.sleep_until(1.5 + k as f64 * 0.05);
         }

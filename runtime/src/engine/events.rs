@@ -30,6 +30,7 @@
 use super::report::{FlightReport, LostDrone};
 use crate::field::Point;
 use crate::safety::SafetyStats;
+use nalgebra::{Point3, Vector3};
 use serde::{Deserialize, Serialize};
 use std::io::Write;
 use std::sync::Arc;
@@ -91,12 +92,12 @@ pub struct Tick<'a> {
     /// The indices of the drones still flying, ascending.
     pub drones: &'a [usize],
     /// Every drone's last known position (full index; lost drones keep their last one).
-    pub positions_m: &'a [Point],
+    pub positions_m: &'a [Point3<f64>],
     /// Every drone's velocity (full index): the back end's, or estimated from the poses.
-    pub velocities_mps: &'a [Point],
+    pub velocities_mps: &'a [Vector3<f64>],
     /// The flying drones' goals, one per entry of `drones` (empty while the high-level
     /// commander flies them).
-    pub goals_m: &'a [Point],
+    pub goals_m: &'a [Point3<f64>],
     /// The share of flying drones within 5 cm of their goals.
     pub at_goal_fraction: f64,
 }
@@ -153,7 +154,7 @@ pub enum FlightEvent<'a> {
         /// The flying drones.
         drones: &'a [usize],
         /// Their goals on the shape, one per entry of `drones`.
-        goals_m: &'a [Point],
+        goals_m: &'a [Point3<f64>],
     },
     /// The back end reported an error; the loop goes on until the link timeout.
     LinkError {
@@ -198,11 +199,11 @@ pub struct TickFrame {
     /// See [`Tick::drones`].
     pub drones: Vec<usize>,
     /// See [`Tick::positions_m`].
-    pub positions_m: Vec<Point>,
+    pub positions_m: Vec<Point3<f64>>,
     /// See [`Tick::velocities_mps`].
-    pub velocities_mps: Vec<Point>,
+    pub velocities_mps: Vec<Vector3<f64>>,
     /// See [`Tick::goals_m`].
-    pub goals_m: Vec<Point>,
+    pub goals_m: Vec<Point3<f64>>,
     /// See [`Tick::at_goal_fraction`].
     pub at_goal_fraction: f64,
 }
@@ -239,7 +240,7 @@ pub enum Event {
         time_to_form_s: Option<f64>,
         final_max_abs_sdf_m: f64,
         drones: Vec<usize>,
-        goals_m: Vec<Point>,
+        goals_m: Vec<Point3<f64>>,
     },
     /// See [`FlightEvent::LinkError`].
     LinkError { t_s: f64, message: String },
@@ -416,6 +417,9 @@ pub fn channel(capacity: usize) -> (Publisher, Subscription) {
 }
 
 /// One recorded drone state.
+///
+/// Plain `[f64; 3]` arrays, as in a [`Recording`]: the picture code reads them (its rewrite
+/// takes `Point3` at this boundary next).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Sample {
     /// The time, on the back end's clock.
@@ -500,8 +504,8 @@ fn fill_frame(out: &mut Vec<Sample>, t: &Tick<'_>) {
             .map(|(i, (p, v))| Sample {
                 t_s: t.t_s,
                 id: i as u32,
-                position: *p,
-                velocity: *v,
+                position: (*p).into(),
+                velocity: (*v).into(),
             }),
     );
 }
@@ -527,7 +531,9 @@ impl Observer for Recorder {
                 }
                 self.ticks += 1;
             }
-            FlightEvent::ShapeDone { goals_m, .. } => self.shape_goals.push(goals_m.to_vec()),
+            FlightEvent::ShapeDone { goals_m, .. } => self
+                .shape_goals
+                .push(goals_m.iter().map(|&g| g.into()).collect()),
             _ => {}
         }
     }

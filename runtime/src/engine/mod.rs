@@ -348,9 +348,10 @@ pub fn fly_with_guidance(
         .map(|s| plan_shape(s, n, &options.fly))
         .collect::<Result<Vec<_>, _>>()?;
     let altitude = options.fly.takeoff_altitude_m;
+    let ground: Vec<Point> = start.iter().map(|&p| p.into()).collect();
     let (control, limits) = arena_and_limits(
         &options.fly.control,
-        &start,
+        &ground,
         shapes,
         altitude,
         options.fly.flight_volume,
@@ -419,8 +420,8 @@ struct Engine<'b, 's, 'o, 'a> {
     /// Indices of the drones still flying (or on the ground, waiting to), ascending.
     active: Vec<usize>,
     /// Latest position and velocity per drone (full index).
-    position: Vec<Point>,
-    velocity: Vec<Point>,
+    position: Vec<Point3<f64>>,
+    velocity: Vec<Vector3<f64>>,
     stamp_s: Vec<f64>,
     /// Per-drone time of the first of a run of link errors.
     drone_errors_since: Vec<Option<f64>>,
@@ -441,9 +442,7 @@ struct Engine<'b, 's, 'o, 'a> {
     compact_pos: Vec<Point3<f64>>,
     compact_vel: Vec<Vector3<f64>>,
     compact_cmd: Vec<Vector3<f64>>,
-    full_pos: Vec<Point3<f64>>,
     full_cmd: Vec<Vector3<f64>>,
-    tick_goals: Vec<Point>,
     setpoints: Vec<Setpoint>,
 }
 
@@ -472,8 +471,8 @@ impl<'b, 's, 'o, 'a> Engine<'b, 's, 'o, 'a> {
             supervisor: None,
             names,
             active: (0..n).collect(),
-            position: vec![[0.0; 3]; n],
-            velocity: vec![[0.0; 3]; n],
+            position: vec![Point3::origin(); n],
+            velocity: vec![Vector3::zeros(); n],
             stamp_s: vec![f64::NEG_INFINITY; n],
             drone_errors_since: vec![None; n],
             link_down_since: None,
@@ -491,9 +490,7 @@ impl<'b, 's, 'o, 'a> Engine<'b, 's, 'o, 'a> {
             compact_pos: Vec::new(),
             compact_vel: Vec::new(),
             compact_cmd: Vec::new(),
-            full_pos: Vec::new(),
             full_cmd: Vec::new(),
-            tick_goals: Vec::new(),
             setpoints: Vec::new(),
         }
     }
@@ -553,10 +550,8 @@ impl<'b, 's, 'o, 'a> Engine<'b, 's, 'o, 'a> {
                     if self.stamp_s[i].is_finite() && dt < 1.0 {
                         // A first-order filter of the finite difference of the positions.
                         let alpha = 0.5;
-                        for a in 0..3 {
-                            let v = (p.position_m[a] - self.position[i][a]) / dt;
-                            self.velocity[i][a] = alpha * v + (1.0 - alpha) * self.velocity[i][a];
-                        }
+                        let v = (p.position_m - self.position[i]) / dt;
+                        self.velocity[i] = v * alpha + self.velocity[i] * (1.0 - alpha);
                     }
                 }
             }
@@ -565,7 +560,7 @@ impl<'b, 's, 'o, 'a> Engine<'b, 's, 'o, 'a> {
         }
     }
 
-    fn wait_for_poses(&mut self) -> Result<Vec<Point>, FlightError> {
+    fn wait_for_poses(&mut self) -> Result<Vec<Point3<f64>>, FlightError> {
         let t_start = self.backend.now_s();
         self.set_phase(Phase::WaitForPoses, None);
         loop {
@@ -604,12 +599,15 @@ impl<'b, 's, 'o, 'a> Engine<'b, 's, 'o, 'a> {
     fn flight(
         &mut self,
         targets: &[Vec<Point>],
-        start: &[Point],
+        start: &[Point3<f64>],
         stop: &dyn StopSource,
     ) -> Result<(), FlightError> {
         let altitude = self.options.fly.takeoff_altitude_m;
         let timeout = self.options.fly.form_timeout_s;
-        let above_start: Vec<Point> = start.iter().map(|p| [p[0], p[1], altitude]).collect();
+        let above_start: Vec<Point3<f64>> = start
+            .iter()
+            .map(|p| Point3::new(p.x, p.y, altitude))
+            .collect();
         self.bus.publish(&FlightEvent::TakeOff {
             t_s: self.backend.now_s(),
             drones: self.active.len(),
@@ -634,7 +632,7 @@ impl<'b, 's, 'o, 'a> Engine<'b, 's, 'o, 'a> {
         for &i in &self.active {
             self.streaming[i] = true;
         }
-        let lifted: Vec<Point3<f64>> = self.active.iter().map(|&i| above_start[i].into()).collect();
+        let lifted: Vec<Point3<f64>> = self.active.iter().map(|&i| above_start[i]).collect();
         self.set_goals(lifted);
         if self
             .run(Phase::TakeOff, Goals::PerDrone, timeout, true, stop)?
@@ -662,14 +660,9 @@ impl<'b, 's, 'o, 'a> Engine<'b, 's, 'o, 'a> {
             let final_max_abs_sdf_m = self
                 .active
                 .iter()
-                .map(|&i| field.distance(self.position[i]).abs())
+                .map(|&i| field.distance(self.position[i].into()).abs())
                 .fold(0.0, f64::max);
-            let goals: Vec<Point> = self
-                .guidance()
-                .goals()
-                .iter()
-                .map(|g| (*g).into())
-                .collect();
+            let goals = self.guidance().goals().to_vec();
             self.bus.publish(&FlightEvent::ShapeDone {
                 t_s: self.backend.now_s(),
                 shape: self.shapes[k].name,
@@ -681,7 +674,7 @@ impl<'b, 's, 'o, 'a> Engine<'b, 's, 'o, 'a> {
         }
         self.shape = None;
         // Return above the start positions (any drone to any free slot), then land.
-        let slots: Vec<Point> = self.active.iter().map(|&i| above_start[i]).collect();
+        let slots: Vec<Point> = self.active.iter().map(|&i| above_start[i].into()).collect();
         let goals = self.assign_to(&slots)?;
         self.set_goals(goals);
         if self
@@ -711,7 +704,7 @@ impl<'b, 's, 'o, 'a> Engine<'b, 's, 'o, 'a> {
     fn fill_compact(&mut self) {
         self.compact_pos.clear();
         self.compact_pos
-            .extend(self.active.iter().map(|&i| Point3::from(self.position[i])));
+            .extend(self.active.iter().map(|&i| self.position[i]));
     }
 
     fn set_goals(&mut self, goals: Vec<Point3<f64>>) {
@@ -955,12 +948,10 @@ impl<'b, 's, 'o, 'a> Engine<'b, 's, 'o, 'a> {
     fn publish_tick(&mut self, t_s: f64, guided: bool) {
         let at_goal_fraction = if guided { self.at_goal().0 } else { 0.0 };
         let shape = self.shape_name();
-        self.tick_goals.clear();
-        if let (Some(g), true) = (&self.guidance, guided) {
-            self.tick_goals
-                .extend(g.goals().iter().map(|g| Point::from(*g)));
-        }
-        let goals = &self.tick_goals;
+        let goals: &[Point3<f64>] = match (&self.guidance, guided) {
+            (Some(g), true) => g.goals(),
+            _ => &[],
+        };
         self.bus.publish(&FlightEvent::Tick(Tick {
             t_s,
             phase: self.phase,
@@ -1006,7 +997,7 @@ impl<'b, 's, 'o, 'a> Engine<'b, 's, 'o, 'a> {
         self.fill_compact();
         self.compact_vel.clear();
         self.compact_vel
-            .extend(self.active.iter().map(|&i| Vector3::from(self.velocity[i])));
+            .extend(self.active.iter().map(|&i| self.velocity[i]));
         let mut out = std::mem::take(&mut self.compact_cmd);
         let (pos, vel) = (
             std::mem::take(&mut self.compact_pos),
@@ -1026,10 +1017,7 @@ impl<'b, 's, 'o, 'a> Engine<'b, 's, 'o, 'a> {
         self.compact_cmd = out;
         let dt = self.dt_s();
         if let Some(s) = self.supervisor.as_mut() {
-            self.full_pos.clear();
-            self.full_pos
-                .extend(self.position.iter().map(|p| Point3::from(*p)));
-            s.filter(t, &self.full_pos, &mut self.full_cmd, dt);
+            s.filter(t, &self.position, &mut self.full_cmd, dt);
         }
         self.setpoints.clear();
         self.setpoints.extend((0..n).map(|i| {
@@ -1037,9 +1025,9 @@ impl<'b, 's, 'o, 'a> Engine<'b, 's, 'o, 'a> {
                 let v = self.full_cmd[i];
                 // The supervisor already guarantees this; a setpoint is never non-finite.
                 Setpoint::Velocity(if v.iter().all(|x| x.is_finite()) {
-                    v.into()
+                    v
                 } else {
-                    [0.0; 3]
+                    Vector3::zeros()
                 })
             } else {
                 Setpoint::Idle
@@ -1070,7 +1058,7 @@ impl<'b, 's, 'o, 'a> Engine<'b, 's, 'o, 'a> {
             let down: Vec<Point3<f64>> = self
                 .active
                 .iter()
-                .map(|&i| Point3::new(self.position[i][0], self.position[i][1], 0.0))
+                .map(|&i| Point3::new(self.position[i].x, self.position[i].y, 0.0))
                 .collect();
             // The floor is the target, so the arena's floor wall must not push back.
             let params = self.guidance().params_mut();
@@ -1082,7 +1070,7 @@ impl<'b, 's, 'o, 'a> Engine<'b, 's, 'o, 'a> {
             self.set_phase(Phase::Landing, None);
             let end = self.backend.now_s() + self.options.fly.form_timeout_s;
             while self.backend.now_s() < end {
-                let landed = self.active.iter().all(|&i| self.position[i][2] < AT_GOAL_M);
+                let landed = self.active.iter().all(|&i| self.position[i].z < AT_GOAL_M);
                 if landed {
                     break;
                 }

@@ -6,9 +6,9 @@
 //! one and publishes its result in [`FlightEvent::End`].
 
 use super::events::{FlightEvent, Observer, Tick};
-use crate::field::Point;
-use crate::grid::{Grid, dist2, min_pair_distance};
+use crate::grid::{Grid, min_pair_distance};
 use crate::safety::SafetyStats;
+use nalgebra::{Point3, Vector3};
 use serde::{Deserialize, Serialize};
 use std::collections::HashSet;
 
@@ -169,9 +169,9 @@ pub struct ReportBuilder {
     close_pairs: HashSet<(usize, usize)>,
     colliding_pairs: HashSet<(usize, usize)>,
     /// The previous tick's time and velocities (full index), for accelerations.
-    last_velocities: Option<(f64, Vec<Point>)>,
+    last_velocities: Option<(f64, Vec<Vector3<f64>>)>,
     /// Scratch: the flying drones' positions.
-    compact: Vec<Point>,
+    compact: Vec<Point3<f64>>,
 }
 
 impl ReportBuilder {
@@ -240,14 +240,14 @@ impl ReportBuilder {
             .filter(|dt| *dt > 1e-9);
         for &i in tick.drones {
             let v = tick.velocities_mps[i];
-            let speed = dist2(v, [0.0; 3]).sqrt();
+            let speed = v.norm();
             if speed.is_finite() {
                 self.running.max_speed_mps = self.running.max_speed_mps.max(speed);
             }
             if let (Some(dt), Some((_, last))) = (dt, self.last_velocities.as_ref())
                 && let Some(prev) = last.get(i)
             {
-                let a = dist2(v, *prev).sqrt() / dt;
+                let a = (v - prev).norm() / dt;
                 if a.is_finite() {
                     self.running.max_accel_mps2 = self.running.max_accel_mps2.max(a);
                 }

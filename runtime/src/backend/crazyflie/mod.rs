@@ -314,7 +314,7 @@ async fn pose_task(stream: LogStream, shared: Arc<Shared>, clock: WallClock) {
                 // A sample with a missing or non-finite coordinate is skipped: the stamp
                 // then stops advancing and the engine's watchdog sees a stale pose.
                 if ok && let Ok(mut s) = shared.state.lock() {
-                    s.pose = Some(PoseSample::at(p, clock.now_s()));
+                    s.pose = Some(PoseSample::at(p.into(), clock.now_s()));
                 }
             }
             Err(e) => {
@@ -701,7 +701,7 @@ impl Backend for CrazyflieBackend {
         let mut first = None;
         for (i, s) in setpoints.iter().enumerate() {
             let Setpoint::Velocity(v) = *s else { continue };
-            let v = VelocityWorld::from_mps(v);
+            let v = VelocityWorld::from_mps(v.into());
             let r = match v.check_finite() {
                 Ok(()) => self.set_velocity(i, v),
                 Err(e) => Err(self.drone_error(i, e.to_string())),

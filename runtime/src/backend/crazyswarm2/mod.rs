@@ -338,7 +338,7 @@ fn record(table: &PoseTable, clock: &WallClock, index: usize, position: Point) {
     if position.iter().all(|c| c.is_finite())
         && let Some(slot) = lock(table).get_mut(index)
     {
-        *slot = Some(PoseSample::at(position, clock.now_s()));
+        *slot = Some(PoseSample::at(position.into(), clock.now_s()));
     }
 }
 
@@ -689,7 +689,7 @@ impl Backend for Crazyswarm2Backend {
         let mut failures: Vec<(usize, String)> = Vec::new();
         for (i, setpoint) in setpoints.iter().enumerate() {
             let velocity = match (setpoint, &mut self.commands) {
-                (Setpoint::Velocity(v), _) => *v,
+                (Setpoint::Velocity(v), _) => (*v).into(),
                 (Setpoint::Idle, Commands::FullState(drones)) => {
                     drones[i].1.reset();
                     continue;
@@ -715,7 +715,7 @@ impl Backend for Crazyswarm2Backend {
                     }),
                 Commands::FullState(drones) => {
                     let (publisher, integrator) = &mut drones[i];
-                    let measured = poses.get(i).copied().flatten().map(|p| p.position_m);
+                    let measured = poses.get(i).copied().flatten().map(|p| p.position_m.into());
                     match integrator.step(now_s, velocity, measured) {
                         None => Err("no pose yet, so no position for cmd_full_state".to_owned()),
                         Some(position) => publisher

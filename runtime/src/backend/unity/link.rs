@@ -771,7 +771,7 @@ fn topic_message(frame: &Frame, conn: &Connection, shared: &Shared) {
                 if !p.iter().all(|x| x.is_finite()) {
                     trouble = Some(format!("Flock: non-finite position for `{name}` dropped"));
                 } else if state.admit(&name) {
-                    state.poses.insert(name, PoseSample::at(p, now));
+                    state.poses.insert(name, PoseSample::at(p.into(), now));
                 }
             }
             trouble

@@ -620,7 +620,7 @@ impl Backend for UnityBackend {
             .map(|s| match s {
                 // After an emergency stop every drone is held at zero velocity.
                 Setpoint::Velocity(_) if self.stopped => Some([0.0; 3]),
-                Setpoint::Velocity(v) => Some(*v),
+                Setpoint::Velocity(v) => Some((*v).into()),
                 Setpoint::Idle => None,
             })
             .collect();
