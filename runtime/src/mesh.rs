@@ -22,6 +22,7 @@ use std::sync::OnceLock;
 use rayon::prelude::*;
 
 use crate::field::{Aabb, Field, Point};
+use nalgebra::Vector3;
 
 /// fogleman/sdf's default sample count within the bounds: 2^22.
 pub const DEFAULT_SAMPLES: u64 = 1 << 22;
@@ -337,10 +338,9 @@ fn build_case(config: usize) -> Case {
             }
             for (ea, eb, g) in segs {
                 // The surface's boundary runs along g x n, g pointing from inside to outside.
-                let t = cross(g, n);
-                let (pa, pb) = (edge_mid(ea), edge_mid(eb));
-                let d = [pb[0] - pa[0], pb[1] - pa[1], pb[2] - pa[2]];
-                if dot(d, t) > 0.0 {
+                let t = Vector3::from(g).cross(&Vector3::from(n));
+                let (pa, pb) = (Vector3::from(edge_mid(ea)), Vector3::from(edge_mid(eb)));
+                if (pb - pa).dot(&t) > 0.0 {
                     next[ea] = eb;
                 } else {
                     next[eb] = ea;
@@ -718,21 +718,9 @@ fn weld(parts: Vec<SlabMesh>) -> Mesh {
 // ---------------------------------------------------------------------------------------------
 // Mesh measures and files.
 
-fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
-    [
-        a[1] * b[2] - a[2] * b[1],
-        a[2] * b[0] - a[0] * b[2],
-        a[0] * b[1] - a[1] * b[0],
-    ]
-}
-
-fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
-    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
-}
-
 impl Mesh {
-    fn corners(&self, t: &[u32; 3]) -> [[f64; 3]; 3] {
-        t.map(|i| self.vertices[i as usize].map(f64::from))
+    fn corners(&self, t: &[u32; 3]) -> [Vector3<f64>; 3] {
+        t.map(|i| Vector3::from(self.vertices[i as usize].map(f64::from)))
     }
 
     /// The surface area, in square metres.
@@ -741,8 +729,7 @@ impl Mesh {
             .iter()
             .map(|t| {
                 let [a, b, c] = self.corners(t);
-                let n = cross(sub(b, a), sub(c, a));
-                0.5 * dot(n, n).sqrt()
+                0.5 * (b - a).cross(&(c - a)).norm()
             })
             .sum()
     }
@@ -754,7 +741,7 @@ impl Mesh {
             .iter()
             .map(|t| {
                 let [a, b, c] = self.corners(t);
-                dot(a, cross(b, c)) / 6.0
+                a.dot(&b.cross(&c)) / 6.0
             })
             .sum()
     }
@@ -818,14 +805,10 @@ impl Mesh {
             w.write_all(&count.to_le_bytes())?;
             for t in &self.triangles {
                 let [a, b, c] = self.corners(t);
-                let n = cross(sub(b, a), sub(c, a));
-                let len = dot(n, n).sqrt();
-                let n = if len > 0.0 {
-                    n.map(|x| x / len)
-                } else {
-                    [0.0; 3]
-                };
-                for x in n {
+                let n = (b - a).cross(&(c - a));
+                let len = n.norm();
+                let n = if len > 0.0 { n / len } else { Vector3::zeros() };
+                for &x in n.iter() {
                     w.write_all(&(x as f32).to_le_bytes())?;
                 }
                 for &i in t {
@@ -897,10 +880,6 @@ impl Mesh {
     }
 }
 
-fn sub(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
-    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
-}
-
 // ---------------------------------------------------------------------------------------------
 // Bounds by sampling.
 
@@ -965,7 +944,7 @@ pub fn bounds_from_samples(field: &dyn Field, search: Aabb, grid: usize) -> Opti
     let cell = size.map(|s| s / n as f64);
     const LEVELS: u32 = 4;
     let half_diag =
-        |level: u32| 0.5 * dot(cell, cell).sqrt() / f64::from(1u32 << level) * (1.0 + 1e-6);
+        |level: u32| 0.5 * Vector3::from(cell).norm() / f64::from(1u32 << level) * (1.0 + 1e-6);
     // Coarse pass, parallel over z layers.
     let candidates: Vec<SearchCell> = (0..n)
         .into_par_iter()
@@ -1076,16 +1055,16 @@ mod tests {
                 p[2].abs() - half[2],
             ];
             let out = q.map(|v| v.max(0.0));
-            dot(out, out).sqrt() + q[0].max(q[1]).max(q[2]).min(0.0)
+            Vector3::from(out).norm() + q[0].max(q[1]).max(q[2]).min(0.0)
         }
     }
 
     /// fogleman/sdf's README example: sphere(1) & box(1.5) - three cylinders of radius 0.5.
     pub(crate) fn readme_field(p: Point) -> f64 {
-        let sphere = dot(p, p).sqrt() - 1.0;
+        let sphere = Vector3::from(p).norm() - 1.0;
         let q = p.map(|v| v.abs() - 0.75);
         let out = q.map(|v| v.max(0.0));
-        let cube = dot(out, out).sqrt() + q[0].max(q[1]).max(q[2]).min(0.0);
+        let cube = Vector3::from(out).norm() + q[0].max(q[1]).max(q[2]).min(0.0);
         let cx = (p[1] * p[1] + p[2] * p[2]).sqrt() - 0.5;
         let cy = (p[0] * p[0] + p[2] * p[2]).sqrt() - 0.5;
         let cz = (p[0] * p[0] + p[1] * p[1]).sqrt() - 0.5;
@@ -1115,9 +1094,9 @@ mod tests {
         let case = &cases()[1];
         assert_eq!(case.len, 1);
         let t = case.tris[0];
-        let [a, b, c] = t.map(|e| edge_mid(e as usize));
-        let n = cross(sub(b, a), sub(c, a));
-        assert!(dot(n, [1.0, 1.0, 1.0]) > 0.0);
+        let [a, b, c] = t.map(|e| Vector3::from(edge_mid(e as usize)));
+        let n = (b - a).cross(&(c - a));
+        assert!(n.dot(&Vector3::repeat(1.0)) > 0.0);
     }
 
     #[test]
@@ -1318,7 +1297,7 @@ mod tests {
             if p[0] > 0.0 {
                 f64::NAN
             } else {
-                dot(p, p).sqrt() - 0.5
+                Vector3::from(p).norm() - 0.5
             }
         });
         let _ = mesh(&f, cube_bounds(1.0), MeshResolution::Step(0.05), None);

@@ -408,15 +408,15 @@ pub(crate) fn hull_volume_and_gradient(points: &[Point]) -> (f64, Vec<Point>) {
         ids.get(usize::try_from(face[k]).ok()?).copied()
     };
     let mut volume = 0.0;
-    let mut parts: Vec<([usize; 3], [Point; 3])> = Vec::with_capacity(faces.len());
+    let mut parts: Vec<([usize; 3], [nalgebra::Vector3<f64>; 3])> = Vec::with_capacity(faces.len());
     for face in &faces {
         let (Some(ia), Some(ib), Some(ic)) = (corner(face, 0), corner(face, 1), corner(face, 2))
         else {
             return (0.0, grad);
         };
-        let (a, b, c) = (rel[ia], rel[ib], rel[ic]);
-        volume += dot(a, cross(b, c)) / 6.0;
-        parts.push(([ia, ib, ic], [cross(b, c), cross(c, a), cross(a, b)]));
+        let [a, b, c] = [rel[ia], rel[ib], rel[ic]].map(nalgebra::Vector3::from);
+        volume += a.dot(&b.cross(&c)) / 6.0;
+        parts.push(([ia, ib, ic], [b.cross(&c), c.cross(&a), a.cross(&b)]));
     }
     // A flat set gives a two-sided hull of zero volume; its volume is not differentiable.
     let extent = points
@@ -436,18 +436,6 @@ pub(crate) fn hull_volume_and_gradient(points: &[Point]) -> (f64, Vec<Point>) {
         }
     }
     (volume.abs(), grad)
-}
-
-fn cross(a: Point, b: Point) -> Point {
-    [
-        a[1] * b[2] - a[2] * b[1],
-        a[2] * b[0] - a[0] * b[2],
-        a[0] * b[1] - a[1] * b[0],
-    ]
-}
-
-fn dot(a: Point, b: Point) -> f64 {
-    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 }
 
 /// The sign of `f` (0 on the surface, where `|f|` has a kink), `None` if `f` is not finite.
