@@ -63,11 +63,12 @@ use crate::assign::assign;
 use crate::backend::{Backend, BackendError, PoseSample, Setpoint};
 use crate::control::{ControlParams, Controller};
 use crate::field::Point;
-use crate::grid::dist2;
+use crate::grid::{Coords, dist2};
 use crate::mission::{
     FlyError, FlyOptions, ShapeSpec, arena_and_limits, check_options, plan_shape,
 };
 use crate::safety::{SafetyStats, Supervisor};
+use nalgebra::{Point3, Vector3};
 use report::Closing;
 use serde::{Deserialize, Serialize};
 use std::sync::atomic::{AtomicBool, AtomicU8, Ordering};
@@ -89,7 +90,7 @@ pub const FORMED_WITHIN_M: f64 = 0.15;
 /// let (fraction, formed) = formation(&[[0.0; 3], [1.0, 0.0, 0.0]], &[[0.01, 0.0, 0.0], [1.0; 3]]);
 /// assert_eq!((fraction, formed), (0.5, false));
 /// ```
-pub fn formation(positions: &[Point], goals: &[Point]) -> (f64, bool) {
+pub fn formation<P: Coords>(positions: &[P], goals: &[P]) -> (f64, bool) {
     if goals.len() != positions.len() || positions.is_empty() {
         return (0.0, false);
     }
@@ -272,16 +273,16 @@ pub trait Guidance {
     /// The same, to change (the engine lowers the arena's floor for landing).
     fn params_mut(&mut self) -> &mut ControlParams;
     /// The current goals, one per flying drone.
-    fn goals(&self) -> &[Point];
+    fn goals(&self) -> &[Point3<f64>];
     /// New goals (already assigned) for drones now at `positions`.
-    fn retarget(&mut self, goals: Vec<Point>, positions: &[Point], t_s: f64);
+    fn retarget(&mut self, goals: Vec<Point3<f64>>, positions: &[Point3<f64>], t_s: f64);
     /// Desired velocities for drones at `positions` moving at `velocities`.
     fn command(
         &mut self,
         t_s: f64,
-        positions: &[Point],
-        velocities: &[Point],
-        out: &mut Vec<Point>,
+        positions: &[Point3<f64>],
+        velocities: &[Vector3<f64>],
+        out: &mut Vec<Vector3<f64>>,
     );
 }
 
@@ -292,18 +293,18 @@ impl Guidance for Controller {
     fn params_mut(&mut self) -> &mut ControlParams {
         &mut self.params
     }
-    fn goals(&self) -> &[Point] {
+    fn goals(&self) -> &[Point3<f64>] {
         Controller::goals(self)
     }
-    fn retarget(&mut self, goals: Vec<Point>, positions: &[Point], t_s: f64) {
+    fn retarget(&mut self, goals: Vec<Point3<f64>>, positions: &[Point3<f64>], t_s: f64) {
         Controller::retarget(self, goals, positions, t_s)
     }
     fn command(
         &mut self,
         t_s: f64,
-        positions: &[Point],
-        velocities: &[Point],
-        out: &mut Vec<Point>,
+        positions: &[Point3<f64>],
+        velocities: &[Vector3<f64>],
+        out: &mut Vec<Vector3<f64>>,
     ) {
         Controller::command(self, t_s, positions, velocities, out)
     }
@@ -347,9 +348,10 @@ pub fn fly_with_guidance(
         .map(|s| plan_shape(s, n, &options.fly))
         .collect::<Result<Vec<_>, _>>()?;
     let altitude = options.fly.takeoff_altitude_m;
+    let ground: Vec<Point> = start.iter().map(|&p| p.into()).collect();
     let (control, limits) = arena_and_limits(
         &options.fly.control,
-        &start,
+        &ground,
         shapes,
         altitude,
         options.fly.flight_volume,
@@ -418,8 +420,8 @@ struct Engine<'b, 's, 'o, 'a> {
     /// Indices of the drones still flying (or on the ground, waiting to), ascending.
     active: Vec<usize>,
     /// Latest position and velocity per drone (full index).
-    position: Vec<Point>,
-    velocity: Vec<Point>,
+    position: Vec<Point3<f64>>,
+    velocity: Vec<Vector3<f64>>,
     stamp_s: Vec<f64>,
     /// Per-drone time of the first of a run of link errors.
     drone_errors_since: Vec<Option<f64>>,
@@ -437,10 +439,10 @@ struct Engine<'b, 's, 'o, 'a> {
     shape: Option<usize>,
     wall: std::time::Instant,
     // Scratch buffers, reused every tick.
-    compact_pos: Vec<Point>,
-    compact_vel: Vec<Point>,
-    compact_cmd: Vec<Point>,
-    full_cmd: Vec<Point>,
+    compact_pos: Vec<Point3<f64>>,
+    compact_vel: Vec<Vector3<f64>>,
+    compact_cmd: Vec<Vector3<f64>>,
+    full_cmd: Vec<Vector3<f64>>,
     setpoints: Vec<Setpoint>,
 }
 
@@ -469,8 +471,8 @@ impl<'b, 's, 'o, 'a> Engine<'b, 's, 'o, 'a> {
             supervisor: None,
             names,
             active: (0..n).collect(),
-            position: vec![[0.0; 3]; n],
-            velocity: vec![[0.0; 3]; n],
+            position: vec![Point3::origin(); n],
+            velocity: vec![Vector3::zeros(); n],
             stamp_s: vec![f64::NEG_INFINITY; n],
             drone_errors_since: vec![None; n],
             link_down_since: None,
@@ -548,10 +550,8 @@ impl<'b, 's, 'o, 'a> Engine<'b, 's, 'o, 'a> {
                     if self.stamp_s[i].is_finite() && dt < 1.0 {
                         // A first-order filter of the finite difference of the positions.
                         let alpha = 0.5;
-                        for a in 0..3 {
-                            let v = (p.position_m[a] - self.position[i][a]) / dt;
-                            self.velocity[i][a] = alpha * v + (1.0 - alpha) * self.velocity[i][a];
-                        }
+                        let v = (p.position_m - self.position[i]) / dt;
+                        self.velocity[i] = v * alpha + self.velocity[i] * (1.0 - alpha);
                     }
                 }
             }
@@ -560,7 +560,7 @@ impl<'b, 's, 'o, 'a> Engine<'b, 's, 'o, 'a> {
         }
     }
 
-    fn wait_for_poses(&mut self) -> Result<Vec<Point>, FlightError> {
+    fn wait_for_poses(&mut self) -> Result<Vec<Point3<f64>>, FlightError> {
         let t_start = self.backend.now_s();
         self.set_phase(Phase::WaitForPoses, None);
         loop {
@@ -599,12 +599,15 @@ impl<'b, 's, 'o, 'a> Engine<'b, 's, 'o, 'a> {
     fn flight(
         &mut self,
         targets: &[Vec<Point>],
-        start: &[Point],
+        start: &[Point3<f64>],
         stop: &dyn StopSource,
     ) -> Result<(), FlightError> {
         let altitude = self.options.fly.takeoff_altitude_m;
         let timeout = self.options.fly.form_timeout_s;
-        let above_start: Vec<Point> = start.iter().map(|p| [p[0], p[1], altitude]).collect();
+        let above_start: Vec<Point3<f64>> = start
+            .iter()
+            .map(|p| Point3::new(p.x, p.y, altitude))
+            .collect();
         self.bus.publish(&FlightEvent::TakeOff {
             t_s: self.backend.now_s(),
             drones: self.active.len(),
@@ -629,7 +632,7 @@ impl<'b, 's, 'o, 'a> Engine<'b, 's, 'o, 'a> {
         for &i in &self.active {
             self.streaming[i] = true;
         }
-        let lifted: Vec<Point> = self.active.iter().map(|&i| above_start[i]).collect();
+        let lifted: Vec<Point3<f64>> = self.active.iter().map(|&i| above_start[i]).collect();
         self.set_goals(lifted);
         if self
             .run(Phase::TakeOff, Goals::PerDrone, timeout, true, stop)?
@@ -657,7 +660,7 @@ impl<'b, 's, 'o, 'a> Engine<'b, 's, 'o, 'a> {
             let final_max_abs_sdf_m = self
                 .active
                 .iter()
-                .map(|&i| field.distance(self.position[i]).abs())
+                .map(|&i| field.distance(self.position[i].into()).abs())
                 .fold(0.0, f64::max);
             let goals = self.guidance().goals().to_vec();
             self.bus.publish(&FlightEvent::ShapeDone {
@@ -671,7 +674,7 @@ impl<'b, 's, 'o, 'a> Engine<'b, 's, 'o, 'a> {
         }
         self.shape = None;
         // Return above the start positions (any drone to any free slot), then land.
-        let slots: Vec<Point> = self.active.iter().map(|&i| above_start[i]).collect();
+        let slots: Vec<Point> = self.active.iter().map(|&i| above_start[i].into()).collect();
         let goals = self.assign_to(&slots)?;
         self.set_goals(goals);
         if self
@@ -704,7 +707,7 @@ impl<'b, 's, 'o, 'a> Engine<'b, 's, 'o, 'a> {
             .extend(self.active.iter().map(|&i| self.position[i]));
     }
 
-    fn set_goals(&mut self, goals: Vec<Point>) {
+    fn set_goals(&mut self, goals: Vec<Point3<f64>>) {
         self.fill_compact();
         let t = self.backend.now_s();
         let pos = std::mem::take(&mut self.compact_pos);
@@ -712,16 +715,21 @@ impl<'b, 's, 'o, 'a> Engine<'b, 's, 'o, 'a> {
         self.compact_pos = pos;
     }
 
-    fn assign_to(&mut self, targets: &[Point]) -> Result<Vec<Point>, FlightError> {
+    fn assign_to(&mut self, targets: &[Point]) -> Result<Vec<Point3<f64>>, FlightError> {
         self.fill_compact();
-        let a = assign(&self.compact_pos, targets, self.options.fly.assign)
+        let starts: Vec<Point> = self.compact_pos.iter().map(|p| (*p).into()).collect();
+        let a = assign(&starts, targets, self.options.fly.assign)
             .map_err(|e| FlightError::Plan(e.into()))?;
-        Ok(a.goal_of.iter().map(|&j| targets[j]).collect())
+        Ok(a.goal_of.iter().map(|&j| targets[j].into()).collect())
     }
 
     /// Goals on shape `k` for the flying drones: its plan, or a new one if drones were lost
     /// since it was made.
-    fn assign_shape(&mut self, k: usize, targets: &[Point]) -> Result<Vec<Point>, FlightError> {
+    fn assign_shape(
+        &mut self,
+        k: usize,
+        targets: &[Point],
+    ) -> Result<Vec<Point3<f64>>, FlightError> {
         if targets.len() == self.active.len() {
             self.assign_to(targets)
         } else {
@@ -744,7 +752,7 @@ impl<'b, 's, 'o, 'a> Engine<'b, 's, 'o, 'a> {
                     all
                 };
                 let old_goals = self.guidance().goals().to_vec();
-                let kept: Vec<Point> = old_active
+                let kept: Vec<Point3<f64>> = old_active
                     .iter()
                     .zip(old_goals)
                     .filter(|(i, _)| !lost.contains(i))
@@ -940,7 +948,7 @@ impl<'b, 's, 'o, 'a> Engine<'b, 's, 'o, 'a> {
     fn publish_tick(&mut self, t_s: f64, guided: bool) {
         let at_goal_fraction = if guided { self.at_goal().0 } else { 0.0 };
         let shape = self.shape_name();
-        let goals: &[Point] = match (&self.guidance, guided) {
+        let goals: &[Point3<f64>] = match (&self.guidance, guided) {
             (Some(g), true) => g.goals(),
             _ => &[],
         };
@@ -1002,9 +1010,9 @@ impl<'b, 's, 'o, 'a> Engine<'b, 's, 'o, 'a> {
         }
         (self.compact_pos, self.compact_vel) = (pos, vel);
         self.full_cmd.clear();
-        self.full_cmd.resize(n, [0.0; 3]);
+        self.full_cmd.resize(n, Vector3::zeros());
         for (k, &i) in self.active.iter().enumerate() {
-            self.full_cmd[i] = out.get(k).copied().unwrap_or([0.0; 3]);
+            self.full_cmd[i] = out.get(k).copied().unwrap_or_else(Vector3::zeros);
         }
         self.compact_cmd = out;
         let dt = self.dt_s();
@@ -1019,7 +1027,7 @@ impl<'b, 's, 'o, 'a> Engine<'b, 's, 'o, 'a> {
                 Setpoint::Velocity(if v.iter().all(|x| x.is_finite()) {
                     v
                 } else {
-                    [0.0; 3]
+                    Vector3::zeros()
                 })
             } else {
                 Setpoint::Idle
@@ -1047,10 +1055,10 @@ impl<'b, 's, 'o, 'a> Engine<'b, 's, 'o, 'a> {
                 self.tick(None, never)?;
             }
         } else {
-            let down: Vec<Point> = self
+            let down: Vec<Point3<f64>> = self
                 .active
                 .iter()
-                .map(|&i| [self.position[i][0], self.position[i][1], 0.0])
+                .map(|&i| Point3::new(self.position[i].x, self.position[i].y, 0.0))
                 .collect();
             // The floor is the target, so the arena's floor wall must not push back.
             let params = self.guidance().params_mut();
@@ -1062,7 +1070,7 @@ impl<'b, 's, 'o, 'a> Engine<'b, 's, 'o, 'a> {
             self.set_phase(Phase::Landing, None);
             let end = self.backend.now_s() + self.options.fly.form_timeout_s;
             while self.backend.now_s() < end {
-                let landed = self.active.iter().all(|&i| self.position[i][2] < AT_GOAL_M);
+                let landed = self.active.iter().all(|&i| self.position[i].z < AT_GOAL_M);
                 if landed {
                     break;
                 }

@@ -180,7 +180,7 @@ impl Observer for Film {
                     s.label.clear();
                     s.label.push_str(&t.phase.label(t.shape));
                     s.positions_m.clear();
-                    s.positions_m.extend_from_slice(t.positions_m);
+                    s.positions_m.extend(t.positions_m.iter().map(|p| [p.x, p.y, p.z]));
                     s
                 };
                 if t.t_s >= self.next_t_s {
@@ -456,7 +456,11 @@ mod tests {
         assert_eq!((back.width(), back.height()), (320, 240));
     }
 
-    fn tick<'a>(t_s: f64, shape: Option<&'a str>, positions: &'a [Point]) -> FlightEvent<'a> {
+    fn tick<'a>(
+        t_s: f64,
+        shape: Option<&'a str>,
+        positions: &'a [nalgebra::Point3<f64>],
+    ) -> FlightEvent<'a> {
         FlightEvent::Tick(Tick {
             t_s,
             phase: if shape.is_some() {
@@ -467,7 +471,7 @@ mod tests {
             shape,
             drones: &[],
             positions_m: positions,
-            velocities_mps: positions,
+            velocities_mps: &[],
             goals_m: &[],
             at_goal_fraction: 0.0,
         })
@@ -480,7 +484,7 @@ mod tests {
             max_frames: 50,
             ..PictureOptions::default()
         });
-        let pts = on_sign(4);
+        let pts: Vec<nalgebra::Point3<f64>> = on_sign(4).into_iter().map(Into::into).collect();
         // 50 Hz ticks for 4 s: 40 frames at 10 fps.
         for k in 0..=200 {
             let t = f64::from(k) * 0.02;
@@ -504,7 +508,7 @@ mod tests {
     #[test]
     fn the_gif_has_the_size_asked_for_and_captions() {
         let mut film = Film::new(&PictureOptions::default());
-        let pts = on_sign(8);
+        let pts: Vec<nalgebra::Point3<f64>> = on_sign(8).into_iter().map(Into::into).collect();
         for k in 0..20 {
             film.on_event(&tick(f64::from(k) * 0.1, Some("sign"), &pts));
         }
