@@ -251,6 +251,8 @@ fn fly_reports_json_and_writes_pictures() {
         "max_speed_mps",
         "max_accel_mps2",
         "final_max_abs_sdf_m",
+        "min_scaled_distance",
+        "downwash_violations",
     ] {
         assert!(s.get(key).is_some(), "shape report lacks {key}");
     }

@@ -12,6 +12,7 @@ use flock_runtime::field::{Aabb, Point, Sphere};
 use flock_runtime::grid::min_pair_distance;
 use flock_runtime::mission::takeoff_grid;
 use flock_runtime::safety::{SafetyLimits, Supervisor};
+use flock_runtime::separation::Separation;
 use flock_runtime::sim::{Sim, SimParams, VehicleModel};
 use std::time::Instant;
 
@@ -59,7 +60,11 @@ fn main() {
         let mut controller = Controller::new(ControlParams::default());
         // Goals in drone order without an assignment (the benchmark is the loop, not the plan).
         controller.retarget(goals, &start, 0.0);
-        let mut supervisor = Supervisor::new(SafetyLimits::default());
+        // The supervisor as a flight runs it: with the Crazyflie's downwash ellipsoid.
+        let mut supervisor = Supervisor::new(SafetyLimits {
+            separation: Some(Separation::CRAZYFLIE),
+            ..SafetyLimits::default()
+        });
         let mut cmd = Vec::new();
         let steps = (10.0 / dt).round() as usize;
         let (mut t_control, mut t_sim) = (0.0, 0.0);

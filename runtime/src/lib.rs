@@ -48,6 +48,7 @@ pub mod quad;
 pub mod render;
 pub mod rng;
 pub mod safety;
+pub mod separation;
 pub mod sim;
 
 pub use field::{Aabb, Field, Placed, Point};

@@ -15,6 +15,7 @@ use crate::engine::{self, EngineOptions, FlightError, FlightReport, Observer};
 use crate::field::{Aabb, Field, Point};
 use crate::grid::dist2;
 use crate::safety::SafetyLimits;
+use crate::separation::{Separation, spread_on_surface};
 use crate::sim::SimParams;
 use serde::{Deserialize, Serialize};
 use std::sync::atomic::AtomicBool;
@@ -45,6 +46,11 @@ pub struct FlyOptions {
     /// Centre distance below which two drones collide (default 0.1 m, Crazyflie 2.1 with
     /// prop guards).
     pub collision_distance_m: f64,
+    /// The downwash ellipsoid two drones must stay out of (default
+    /// [`Separation::CRAZYFLIE`]; the show preset uses [`Separation::SHOW_DRONE`]): the
+    /// supervisor keeps drones from closing inside it, goals are spread out of it before
+    /// take-off, and the report states the worst scaled distance.
+    pub separation: Separation,
     /// Take-off grid spacing, at least twice the safety distance; `None` means exactly twice
     /// (the default).
     pub takeoff_spacing_m: Option<f64>,
@@ -74,10 +80,19 @@ pub struct FlyOptions {
 
 impl FlyOptions {
     /// The spacing goal points must keep: `min_goal_spacing_m`, or by default the controller's
-    /// repulsion range / 0.8, so that drones at their goals do not push each other away.
+    /// repulsion range / 0.8, so that drones at their goals do not push each other away — and
+    /// never less than the downwash ellipsoid's larger radius ([`Separation::reach_m`]), so
+    /// that goals this far apart cannot be inside each other's ellipsoid in any direction.
+    /// docs/backends.md ("Spacings") explains the three distances.
     pub fn goal_spacing_m(&self) -> f64 {
-        self.min_goal_spacing_m
-            .unwrap_or(self.control.repulsion_range_m / 0.8)
+        let spacing = self
+            .min_goal_spacing_m
+            .unwrap_or(self.control.repulsion_range_m / 0.8);
+        if self.separation.is_valid() {
+            spacing.max(self.separation.reach_m())
+        } else {
+            spacing
+        }
     }
 }
 
@@ -101,6 +116,7 @@ impl FlyOptions {
                 ..d.sim.clone()
             },
             collision_distance_m: 0.5,
+            separation: Separation::SHOW_DRONE,
             takeoff_altitude_m: 3.0,
             form_timeout_s: 300.0,
             hold_s: 5.0,
@@ -117,6 +133,7 @@ impl Default for FlyOptions {
             distribute: DistributeOptions::default(),
             assign: AssignMethod::Auto,
             collision_distance_m: 0.1,
+            separation: Separation::CRAZYFLIE,
             takeoff_spacing_m: None,
             takeoff_altitude_m: 1.0,
             min_goal_spacing_m: None,
@@ -170,6 +187,24 @@ pub enum FlyError {
     /// The given start positions do not fit the swarm.
     #[error("start positions: {0}")]
     BadStart(String),
+    /// Goals on a shape are inside each other's downwash ellipsoid, even after spreading.
+    #[error(
+        "shape `{shape}` puts two drones {vertical_m:.2} m above each other and {horizontal_m:.2} m apart sideways, inside the downwash ellipsoid ({radius_h_m:.2} m horizontally, {radius_v_m:.2} m vertically; scaled distance {scaled:.2} < 1)\nhint: scale the shape up (`--fit`), fly fewer drones, or raise `min_goal_spacing_m`; docs/backends.md explains the spacings"
+    )]
+    Downwash {
+        /// The shape's name.
+        shape: String,
+        /// The pair's horizontal distance.
+        horizontal_m: f64,
+        /// The pair's vertical distance.
+        vertical_m: f64,
+        /// The ellipsoid's horizontal radius.
+        radius_h_m: f64,
+        /// The ellipsoid's vertical radius.
+        radius_v_m: f64,
+        /// The pair's scaled distance.
+        scaled: f64,
+    },
     /// A shape reaches below the floor.
     #[error(
         "shape `{shape}` reaches below the floor (z = {min_z_m:.2} m); shapes stand above z = 0"
@@ -203,6 +238,12 @@ pub(crate) fn check_options(o: &FlyOptions) -> Result<(), FlyError> {
     }
     if !(o.collision_distance_m.is_finite() && o.collision_distance_m >= 0.0) {
         return bad("collision_distance_m", "finite and not negative");
+    }
+    if !o.separation.is_valid() {
+        return bad(
+            "separation",
+            "finite positive `horizontal_m` and `vertical_m` radii",
+        );
     }
     if o.takeoff_spacing_m
         .is_some_and(|s| !(s.is_finite() && s >= 2.0 * c.safety_distance_m))
@@ -344,12 +385,51 @@ pub(crate) fn plan_shape(
         min_spacing_m: Some(options.goal_spacing_m()),
         ..options.distribute.clone()
     };
-    distribute(shape.field, &shape.bounds, n, &opts)
+    let mut goals = distribute(shape.field, &shape.bounds, n, &opts)
         .map(|d| d.points)
         .map_err(|source| FlyError::Distribute {
             shape: shape.name.to_string(),
             source,
-        })
+        })?;
+    check_downwash(shape, &mut goals, &options.separation)?;
+    Ok(goals)
+}
+
+/// Rounds of [`spread_on_surface`] tried before goals inside each other's downwash ellipsoid
+/// are refused.
+const SPREAD_ROUNDS: usize = 200;
+
+/// Spreads `goals` on `shape` out of each other's downwash ellipsoid, or refuses the shape
+/// with the closest pair's numbers.
+fn check_downwash(
+    shape: &ShapeSpec<'_>,
+    goals: &mut [Point],
+    separation: &Separation,
+) -> Result<(), FlyError> {
+    let Some(worst) = separation.closest_pair(goals) else {
+        return Ok(());
+    };
+    if worst.scaled >= 1.0 {
+        return Ok(());
+    }
+    let spread = spread_on_surface(shape.field, goals, separation, SPREAD_ROUNDS);
+    let in_bounds = goals.iter().all(|p| {
+        (0..3).all(|a| p[a] >= shape.bounds.min[a] - 1e-6 && p[a] <= shape.bounds.max[a] + 1e-6)
+    });
+    match spread {
+        Some(after) if after.scaled >= 1.0 && in_bounds => Ok(()),
+        after => {
+            let w = after.filter(|_| in_bounds).unwrap_or(worst);
+            Err(FlyError::Downwash {
+                shape: shape.name.to_string(),
+                horizontal_m: w.horizontal_m,
+                vertical_m: w.vertical_m,
+                radius_h_m: separation.horizontal_m,
+                radius_v_m: separation.vertical_m,
+                scaled: w.scaled,
+            })
+        }
+    }
 }
 
 /// The controller parameters with an arena and the supervisor's limits for a flight from
@@ -401,6 +481,7 @@ pub(crate) fn arena_and_limits(
         max_accel_mps2: control.max_accel_mps2 * 1.5,
         geofence,
         fence_margin_m: 0.2,
+        ..SafetyLimits::default()
     };
     (control, limits)
 }
@@ -468,6 +549,76 @@ pub fn start_positions(n: usize, options: &FlyOptions) -> Result<Vec<Point>, Fly
 mod tests {
     use super::*;
     use crate::field::Sphere;
+
+    #[test]
+    fn goals_stacked_inside_the_ellipsoid_are_refused_with_the_numbers() {
+        // A "surface" of two tiny balls 0.1 m above each other: spreading cannot move the goals
+        // off them, so the shape is refused.
+        let two_points = crate::field::FnField(|p: Point| {
+            let a = (p[0].powi(2) + p[1].powi(2) + (p[2] - 1.5).powi(2)).sqrt();
+            let b = (p[0].powi(2) + p[1].powi(2) + (p[2] - 1.6).powi(2)).sqrt();
+            a.min(b) - 0.001
+        });
+        let shape = ShapeSpec {
+            name: "stack",
+            field: &two_points,
+            bounds: Aabb::new([-0.01, -0.01, 1.49], [0.01, 0.01, 1.61]),
+        };
+        let mut goals = vec![[0.0, 0.0, 1.501], [0.0, 0.0, 1.601]];
+        let err = check_downwash(&shape, &mut goals, &Separation::CRAZYFLIE).unwrap_err();
+        assert!(matches!(err, FlyError::Downwash { .. }), "{err:?}");
+        let text = err.to_string();
+        assert!(
+            text.starts_with(
+                "shape `stack` puts two drones 0.10 m above each other and 0.00 m apart sideways, \
+                 inside the downwash ellipsoid (0.12 m horizontally, 0.30 m vertically; scaled \
+                 distance 0.3"
+            ),
+            "{text}"
+        );
+        // A smaller ellipsoid lets the same goals pass untouched.
+        let mut goals = vec![[0.0, 0.0, 1.501], [0.0, 0.0, 1.601]];
+        let small = Separation {
+            horizontal_m: 0.01,
+            vertical_m: 0.05,
+        };
+        assert!(check_downwash(&shape, &mut goals, &small).is_ok());
+        assert_eq!(goals, vec![[0.0, 0.0, 1.501], [0.0, 0.0, 1.601]]);
+    }
+
+    #[test]
+    fn goals_inside_the_ellipsoid_on_a_real_surface_are_spread_apart() {
+        let ball = Sphere {
+            center: [0.0, 0.0, 2.0],
+            radius_m: 1.0,
+        };
+        let shape = ShapeSpec {
+            name: "ball",
+            field: &ball,
+            bounds: Aabb::new([-1.0, -1.0, 1.0], [1.0, 1.0, 3.0]),
+        };
+        // Two goals on the side 0.15 m above each other, one far away.
+        let z = 2.15f64;
+        let mut goals = vec![
+            [1.0, 0.0, 2.0],
+            [(1.0 - (z - 2.0).powi(2)).sqrt(), 0.0, z],
+            [-1.0, 0.0, 2.0],
+        ];
+        check_downwash(&shape, &mut goals, &Separation::CRAZYFLIE).unwrap();
+        let after = Separation::CRAZYFLIE.closest_pair(&goals).unwrap();
+        assert!(after.scaled >= 1.0, "{after:?}");
+        assert!(goals.iter().all(|g| ball.distance(*g).abs() < 1e-3));
+    }
+
+    #[test]
+    fn the_goal_spacing_is_never_below_the_ellipsoids_larger_radius() {
+        let mut o = FlyOptions::default();
+        assert!((o.goal_spacing_m() - 0.5625).abs() < 1e-12);
+        o.min_goal_spacing_m = Some(0.1);
+        assert_eq!(o.goal_spacing_m(), 0.3);
+        o.separation = Separation::SHOW_DRONE;
+        assert_eq!(o.goal_spacing_m(), 1.5);
+    }
 
     fn sphere_flight(n: usize, radius_m: f64) -> Flight {
         let center = [0.0, 0.0, 1.5 + radius_m];

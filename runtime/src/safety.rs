@@ -3,9 +3,13 @@
 //! Whatever a controller produces, the supervisor passes on only finite commands within the
 //! speed and acceleration limits that do not carry a drone out of the geofence: a non-finite
 //! command becomes a hover (zero velocity) and is counted, too-fast or too-abrupt commands are
-//! scaled down, and near a fence wall the outward component of the velocity is removed.
+//! scaled down, near a fence wall the outward component of the velocity is removed, and near
+//! another drone's downwash ellipsoid ([`Separation`]) the velocity toward it is removed.
 
 use crate::field::{Aabb, Point};
+use crate::grid::Grid;
+use crate::separation::Separation;
+use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 /// The limits the supervisor enforces.
@@ -21,6 +25,16 @@ pub struct SafetyLimits {
     /// Within this distance of a fence wall, or beyond it, outward velocity is removed
     /// (default 0.2 m).
     pub fence_margin_m: f64,
+    /// The downwash ellipsoid drones must not close inside (default none: not enforced).
+    pub separation: Option<Separation>,
+    /// Within this many times the ellipsoid (scaled distance), a drone's velocity toward a
+    /// neighbour is limited (default 1.5: 0.18 m beside, 0.45 m above a Crazyflie).
+    pub separation_guard: f64,
+    /// Inside the guard, a drone closes the gap to a neighbour's ellipsoid at most at this
+    /// fraction of the gap per second, and backs out of it at the same rate (default 0.5 /s:
+    /// the two drones of a pair close at 1 /s together, critically damped for a Crazyflie's
+    /// velocity response of about 0.25 s).
+    pub separation_rate_per_s: f64,
 }
 
 impl Default for SafetyLimits {
@@ -30,6 +44,9 @@ impl Default for SafetyLimits {
             max_accel_mps2: 3.0,
             geofence: None,
             fence_margin_m: 0.2,
+            separation: None,
+            separation_guard: 1.5,
+            separation_rate_per_s: 0.5,
         }
     }
 }
@@ -45,6 +62,9 @@ pub struct SafetyStats {
     pub accel_clamped: u64,
     /// Commands whose outward velocity at the fence was removed.
     pub fence_clamped: u64,
+    /// Commands whose velocity toward a neighbour's downwash ellipsoid was removed.
+    #[serde(default)]
+    pub separation_clamped: u64,
 }
 
 /// One replaced non-finite command, for the log.
@@ -142,6 +162,98 @@ impl Supervisor {
             }
             self.last[i] = *c;
         }
+        if let Some(sep) = l.separation.filter(Separation::is_valid) {
+            self.keep_separation(&sep, positions, commands);
+        }
+    }
+
+    /// Removes from each command its velocity toward any neighbour within the guard zone of
+    /// the downwash ellipsoid beyond what the gap allows, then the fence's outward velocity
+    /// again.
+    ///
+    /// The direction is the gradient of the scaled distance, which is opposite for the two
+    /// drones of a pair, so when neither closes along it their scaled distance cannot shrink
+    /// (to first order). This runs last and overrides the acceleration limit: a drone about to
+    /// fly into another's downwash stops closing at once.
+    fn keep_separation(&mut self, sep: &Separation, positions: &[Point], commands: &mut [Point]) {
+        let guard = if self.limits.separation_guard.is_finite() {
+            self.limits.separation_guard.max(1.0)
+        } else {
+            1.5
+        };
+        let reach_m = guard * sep.reach_m();
+        let n = commands.len().min(positions.len());
+        let grid = Grid::new(&positions[..n], reach_m);
+        let (h2, v2) = (sep.horizontal_m.powi(2), sep.vertical_m.powi(2));
+        let rate = if self.limits.separation_rate_per_s.is_finite() {
+            self.limits.separation_rate_per_s.max(0.0)
+        } else {
+            0.0
+        };
+        let fence = self.limits.geofence;
+        let margin = self.limits.fence_margin_m;
+        let clamped: u64 = commands[..n]
+            .par_iter_mut()
+            .zip(self.last[..n].par_iter_mut())
+            .enumerate()
+            .with_min_len(256)
+            .map(|(i, (c, last))| {
+                let p = positions[i];
+                if !p.iter().all(|x| x.is_finite()) {
+                    return 0;
+                }
+                let mut changed = false;
+                grid.for_each_within(positions, p, reach_m, |j, _| {
+                    if j == i {
+                        return;
+                    }
+                    let d = [
+                        p[0] - positions[j][0],
+                        p[1] - positions[j][1],
+                        p[2] - positions[j][2],
+                    ];
+                    let s = sep.scaled_norm(d);
+                    if s >= guard || s <= 0.0 {
+                        return;
+                    }
+                    // Outward normal of the ellipsoid through `p`, centred on the neighbour.
+                    let g = [d[0] / h2, d[1] / h2, d[2] / v2];
+                    let gn = (g[0] * g[0] + g[1] * g[1] + g[2] * g[2]).sqrt();
+                    if !gn.is_finite() || gn <= 0.0 {
+                        return;
+                    }
+                    let n = [g[0] / gn, g[1] / gn, g[2] / gn];
+                    // The gap to the ellipsoid along `d`, in metres (negative inside), closed
+                    // by each drone at most at `rate` per second: together they approach the
+                    // surface exponentially and never reach it, and inside they back out.
+                    let r = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
+                    let gap_m = (s - 1.0) * r / s;
+                    let allowed = rate * gap_m;
+                    let closing = -(c[0] * n[0] + c[1] * n[1] + c[2] * n[2]);
+                    if closing > allowed {
+                        for k in 0..3 {
+                            c[k] += (closing - allowed) * n[k];
+                        }
+                        changed = true;
+                    }
+                });
+                if !changed {
+                    return 0;
+                }
+                if let Some(fence) = fence {
+                    for a in 0..3 {
+                        if (p[a] > fence.max[a] - margin && c[a] > 0.0)
+                            || (p[a] < fence.min[a] + margin && c[a] < 0.0)
+                        {
+                            c[a] = 0.0;
+                        }
+                    }
+                }
+                *last = *c;
+                1
+            })
+            .sum();
+        self.stats.separation_clamped += clamped;
     }
 }
 
@@ -199,6 +311,52 @@ mod tests {
         }
         assert!((norm(c[0]) - 1.0).abs() < 1e-12);
         assert!(s.stats.speed_clamped > 0 && s.stats.accel_clamped > 0);
+    }
+
+    #[test]
+    fn velocity_into_a_neighbours_downwash_is_removed_and_sideways_kept() {
+        let limits = SafetyLimits {
+            separation: Some(Separation::CRAZYFLIE),
+            max_accel_mps2: f64::INFINITY,
+            ..Default::default()
+        };
+        let mut s = Supervisor::new(limits);
+        // Drone 0 is 0.35 m above drone 1 (scaled 1.17, inside the 1.5 guard) and descends
+        // while drifting sideways; drone 1 climbs. Drone 2, 0.35 m beside drone 1, is far
+        // outside the guard horizontally and keeps its command.
+        let pos = [[0.0, 0.0, 1.35], [0.0, 0.0, 1.0], [0.35, 0.0, 1.0]];
+        let mut c = vec![[0.3, 0.0, -0.5], [0.0, 0.0, 0.4], [-0.2, 0.0, 0.0]];
+        s.filter(0.0, &pos, &mut c, 0.02);
+        // 0.05 m from the ellipsoid: each may close at 0.5 /s × 0.05 m = 0.025 m/s.
+        assert!((c[0][2] + 0.025).abs() < 1e-12, "{:?}", c[0]);
+        assert!((c[0][0] - 0.3).abs() < 1e-12, "{:?}", c[0]);
+        assert!((c[1][2] - 0.025).abs() < 1e-12, "{:?}", c[1]);
+        assert_eq!(c[2], [-0.2, 0.0, 0.0]);
+        assert_eq!(s.stats.separation_clamped, 2);
+        // Moving apart is never touched.
+        let mut c = vec![[0.0, 0.0, 0.5], [0.0, 0.0, -0.5], [0.0; 3]];
+        s.filter(0.02, &pos, &mut c, 0.02);
+        assert_eq!(c[0], [0.0, 0.0, 0.5]);
+        assert_eq!(c[1], [0.0, 0.0, -0.5]);
+        assert_eq!(s.stats.separation_clamped, 2);
+        // Inside the ellipsoid (0.2 m above), hovering drones are made to back out.
+        let inside = [[0.0, 0.0, 1.2], [0.0, 0.0, 1.0]];
+        let mut c = vec![[0.0; 3], [0.0; 3]];
+        s.filter(0.04, &inside, &mut c, 0.02);
+        assert!((c[0][2] - 0.05).abs() < 1e-12, "{c:?}");
+        assert!((c[1][2] + 0.05).abs() < 1e-12, "{c:?}");
+    }
+
+    #[test]
+    fn without_a_separation_the_supervisor_ignores_neighbours() {
+        let mut s = Supervisor::new(SafetyLimits {
+            max_accel_mps2: f64::INFINITY,
+            ..Default::default()
+        });
+        let mut c = vec![[0.0, 0.0, -0.5], [0.0, 0.0, 0.4]];
+        s.filter(0.0, &[[0.0, 0.0, 1.2], [0.0, 0.0, 1.0]], &mut c, 0.02);
+        assert_eq!(c, vec![[0.0, 0.0, -0.5], [0.0, 0.0, 0.4]]);
+        assert_eq!(s.stats.separation_clamped, 0);
     }
 
     #[test]

@@ -502,17 +502,32 @@ fn print_report(r: &FlightReport) -> std::io::Result<()> {
             s.drones
         )?;
     }
+    if let Some(worst) = r
+        .shapes
+        .iter()
+        .min_by(|a, b| a.min_scaled_distance.total_cmp(&b.min_scaled_distance))
+    {
+        let inside: u64 = r.shapes.iter().map(|s| s.downwash_violations).sum();
+        outln!(
+            "downwash: worst scaled distance {:.2} (1 is the edge of the {:.2} m x {:.2} m ellipsoid), {inside} approaches inside it",
+            worst.min_scaled_distance,
+            worst.separation.horizontal_m,
+            worst.separation.vertical_m
+        )?;
+    }
     for l in &r.lost {
         outln!("lost: `{}` at t={:.1}s ({:?})", l.name, l.t_s, l.reason)?;
     }
     let s = &r.safety;
-    if s.non_finite + s.speed_clamped + s.accel_clamped + s.fence_clamped > 0 {
+    if s.non_finite + s.speed_clamped + s.accel_clamped + s.fence_clamped + s.separation_clamped > 0
+    {
         outln!(
-            "supervisor: {} non-finite commands replaced by hover, {} speed / {} acceleration / {} fence clamps",
+            "supervisor: {} non-finite commands replaced by hover, {} speed / {} acceleration / {} fence / {} downwash clamps",
             s.non_finite,
             s.speed_clamped,
             s.accel_clamped,
-            s.fence_clamped
+            s.fence_clamped,
+            s.separation_clamped
         )?;
     }
     Ok(())

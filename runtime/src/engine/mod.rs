@@ -347,13 +347,14 @@ pub fn fly_with_guidance(
         .map(|s| plan_shape(s, n, &options.fly))
         .collect::<Result<Vec<_>, _>>()?;
     let altitude = options.fly.takeoff_altitude_m;
-    let (control, limits) = arena_and_limits(
+    let (control, mut limits) = arena_and_limits(
         &options.fly.control,
         &start,
         shapes,
         altitude,
         options.fly.flight_volume,
     );
+    limits.separation = Some(options.fly.separation);
     engine.supervisor = Some(Supervisor::new(limits));
     engine.guidance = Some(make(control));
     let result = engine.flight(&targets, &start, stop);
@@ -462,7 +463,8 @@ impl<'b, 's, 'o, 'a> Engine<'b, 's, 'o, 'a> {
                 report: ReportBuilder::new(
                     options.fly.control.safety_distance_m,
                     options.fly.collision_distance_m,
-                ),
+                )
+                .with_separation(options.fly.separation),
                 observers,
             },
             guidance: None,
@@ -1092,6 +1094,9 @@ fn stats_since(before: &SafetyStats, after: &SafetyStats) -> SafetyStats {
         speed_clamped: after.speed_clamped.saturating_sub(before.speed_clamped),
         accel_clamped: after.accel_clamped.saturating_sub(before.accel_clamped),
         fence_clamped: after.fence_clamped.saturating_sub(before.fence_clamped),
+        separation_clamped: after
+            .separation_clamped
+            .saturating_sub(before.separation_clamped),
     }
 }
 

@@ -9,6 +9,7 @@ use super::events::{FlightEvent, Observer, Tick};
 use crate::field::Point;
 use crate::grid::{Grid, dist2, min_pair_distance};
 use crate::safety::SafetyStats;
+use crate::separation::Separation;
 use serde::{Deserialize, Serialize};
 use std::collections::HashSet;
 
@@ -33,6 +34,15 @@ pub struct ShapeReport {
     pub safety_violations: u64,
     /// Times a pair came closer than the collision distance (each approach counts once).
     pub collisions: u64,
+    /// The downwash ellipsoid the scaled distances are measured with.
+    pub separation: Separation,
+    /// The smallest scaled distance between two flying drones, `sqrt((dx² + dy²) / h² +
+    /// dz² / v²)` for the ellipsoid's radii `h` and `v`: below 1, two drones were inside each
+    /// other's downwash ellipsoid.
+    pub min_scaled_distance: f64,
+    /// Times a pair came inside each other's ellipsoid (scaled distance below 1; each
+    /// approach counts once).
+    pub downwash_violations: u64,
     /// The highest speed of any flying drone.
     pub max_speed_mps: f64,
     /// The highest acceleration of any flying drone (from the velocities of consecutive ticks).
@@ -134,6 +144,8 @@ struct Running {
     min_distance_m: f64,
     safety_violations: u64,
     collisions: u64,
+    min_scaled_distance: f64,
+    downwash_violations: u64,
     max_speed_mps: f64,
     max_accel_mps2: f64,
 }
@@ -144,6 +156,8 @@ impl Running {
             min_distance_m: f64::INFINITY,
             safety_violations: 0,
             collisions: 0,
+            min_scaled_distance: f64::INFINITY,
+            downwash_violations: 0,
             max_speed_mps: 0.0,
             max_accel_mps2: 0.0,
         }
@@ -154,6 +168,8 @@ impl Running {
         s.min_distance_m = s.min_distance_m.min(self.min_distance_m);
         s.safety_violations += self.safety_violations;
         s.collisions += self.collisions;
+        s.min_scaled_distance = s.min_scaled_distance.min(self.min_scaled_distance);
+        s.downwash_violations += self.downwash_violations;
         s.max_speed_mps = s.max_speed_mps.max(self.max_speed_mps);
         s.max_accel_mps2 = s.max_accel_mps2.max(self.max_accel_mps2);
     }
@@ -164,10 +180,12 @@ impl Running {
 pub struct ReportBuilder {
     safety_distance_m: f64,
     collision_distance_m: f64,
+    separation: Separation,
     running: Running,
     shapes: Vec<ShapeReport>,
     close_pairs: HashSet<(usize, usize)>,
     colliding_pairs: HashSet<(usize, usize)>,
+    downwash_pairs: HashSet<(usize, usize)>,
     /// The previous tick's time and velocities (full index), for accelerations.
     last_velocities: Option<(f64, Vec<Point>)>,
     /// Scratch: the flying drones' positions.
@@ -176,18 +194,30 @@ pub struct ReportBuilder {
 
 impl ReportBuilder {
     /// A builder counting approaches closer than `safety_distance_m` and
-    /// `collision_distance_m`.
+    /// `collision_distance_m`, and inside the Crazyflie's downwash ellipsoid (see
+    /// [`ReportBuilder::with_separation`]).
     pub fn new(safety_distance_m: f64, collision_distance_m: f64) -> Self {
         ReportBuilder {
             safety_distance_m,
             collision_distance_m,
+            separation: Separation::CRAZYFLIE,
             running: Running::new(),
             shapes: Vec::new(),
             close_pairs: HashSet::new(),
             colliding_pairs: HashSet::new(),
+            downwash_pairs: HashSet::new(),
             last_velocities: None,
             compact: Vec::new(),
         }
+    }
+
+    /// The same builder measuring scaled distances with `separation` (an invalid one is
+    /// ignored).
+    pub fn with_separation(mut self, separation: Separation) -> Self {
+        if separation.is_valid() {
+            self.separation = separation;
+        }
+        self
     }
 
     /// The shapes closed so far.
@@ -203,12 +233,16 @@ impl ReportBuilder {
         let pos = &self.compact;
         // One fixed-radius pass finds close pairs and the tick's minimum distance; only if no
         // pair is within the radius is a nearest-neighbour pass needed for the minimum.
-        let reach = safety.max(collision).max(1.0);
+        let sep = self.separation;
+        // The reach covers the ellipsoid, so every pair inside it is found in the same pass.
+        let reach = safety.max(collision).max(1.0).max(sep.reach_m());
         if pos.len() > 1 {
             let grid = Grid::new(pos, reach);
             let mut close = HashSet::new();
             let mut colliding = HashSet::new();
+            let mut downwash = HashSet::new();
             let mut min_d2 = f64::INFINITY;
+            let mut min_scaled = f64::INFINITY;
             for (k, p) in pos.iter().enumerate() {
                 grid.for_each_within(pos, *p, reach, |j, d2| {
                     if j > k {
@@ -220,18 +254,31 @@ impl ReportBuilder {
                         if d2 < collision * collision {
                             colliding.insert(key);
                         }
+                        let scaled = sep.scaled_distance(*p, pos[j]);
+                        min_scaled = min_scaled.min(scaled);
+                        if scaled < 1.0 {
+                            downwash.insert(key);
+                        }
                     }
                 });
             }
             if min_d2.is_infinite() {
                 min_d2 = min_pair_distance(pos, reach).0.powi(2);
             }
+            // A pair farther apart than the reach has a scaled distance above
+            // reach / larger radius; only above that is a search of the scaled frame needed.
+            if min_scaled > reach / sep.reach_m() {
+                min_scaled = sep.closest_pair(pos).map_or(f64::INFINITY, |c| c.scaled);
+            }
             let r = &mut self.running;
             r.min_distance_m = r.min_distance_m.min(min_d2.sqrt());
+            r.min_scaled_distance = r.min_scaled_distance.min(min_scaled);
             r.safety_violations += close.difference(&self.close_pairs).count() as u64;
             r.collisions += colliding.difference(&self.colliding_pairs).count() as u64;
+            r.downwash_violations += downwash.difference(&self.downwash_pairs).count() as u64;
             self.close_pairs = close;
             self.colliding_pairs = colliding;
+            self.downwash_pairs = downwash;
         }
         let dt = self
             .last_velocities
@@ -320,6 +367,9 @@ impl Observer for ReportBuilder {
                     safety_distance_m: self.safety_distance_m,
                     safety_violations: r.safety_violations,
                     collisions: r.collisions,
+                    separation: self.separation,
+                    min_scaled_distance: r.min_scaled_distance,
+                    downwash_violations: r.downwash_violations,
                     max_speed_mps: r.max_speed_mps,
                     max_accel_mps2: r.max_accel_mps2,
                     final_max_abs_sdf_m: *final_max_abs_sdf_m,
