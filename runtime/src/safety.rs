@@ -9,7 +9,6 @@
 use crate::field::{Aabb, Point};
 use crate::grid::Grid;
 use crate::separation::Separation;
-use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 /// The limits the supervisor enforces.
@@ -89,6 +88,8 @@ pub struct Supervisor {
     /// The first [`MAX_LOGGED_EVENTS`] non-finite commands replaced.
     pub events: Vec<HoverEvent>,
     last: Vec<Point>,
+    neighbours: NeighbourList,
+    changed: Vec<bool>,
 }
 
 impl Supervisor {
@@ -99,6 +100,8 @@ impl Supervisor {
             stats: SafetyStats::default(),
             events: Vec::new(),
             last: Vec::new(),
+            neighbours: NeighbourList::default(),
+            changed: Vec::new(),
         }
     }
 
@@ -167,93 +170,128 @@ impl Supervisor {
         }
     }
 
-    /// Removes from each command its velocity toward any neighbour within the guard zone of
-    /// the downwash ellipsoid beyond what the gap allows, then the fence's outward velocity
+    /// Limits each command's velocity toward any neighbour within the guard zone of the
+    /// downwash ellipsoid to what the gap allows, then removes the fence's outward velocity
     /// again.
     ///
-    /// The direction is the gradient of the scaled distance, which is opposite for the two
-    /// drones of a pair, so when neither closes along it their scaled distance cannot shrink
-    /// (to first order). This runs last and overrides the acceleration limit: a drone about to
-    /// fly into another's downwash stops closing at once.
+    /// The direction is the ellipsoid's outward normal, opposite for the two drones of a pair,
+    /// so when neither closes faster than the gap allows their gap cannot close faster than
+    /// twice that (to first order). This runs last and overrides the acceleration limit: a drone
+    /// about to fly into another's downwash slows at once.
+    ///
+    /// Neighbours come from a Verlet list: the pairs within the guard plus a skin, rebuilt with
+    /// the hash grid only once some drone has moved half the skin since the last build. At
+    /// 10,000 drones a grid query per drone per tick cost a tenth of the control step; the
+    /// list is rebuilt every few ticks and a tick only walks its pairs (docs/performance.md).
     fn keep_separation(&mut self, sep: &Separation, positions: &[Point], commands: &mut [Point]) {
         let guard = if self.limits.separation_guard.is_finite() {
             self.limits.separation_guard.max(1.0)
         } else {
             1.5
         };
-        let reach_m = guard * sep.reach_m();
-        let n = commands.len().min(positions.len());
-        let grid = Grid::new(&positions[..n], reach_m);
-        let (h2, v2) = (sep.horizontal_m.powi(2), sep.vertical_m.powi(2));
         let rate = if self.limits.separation_rate_per_s.is_finite() {
             self.limits.separation_rate_per_s.max(0.0)
         } else {
             0.0
         };
+        let n = commands.len().min(positions.len());
+        let positions = &positions[..n];
+        let reach_m = guard * sep.reach_m();
+        let skin_m = 0.5 * reach_m;
+        self.neighbours
+            .refresh(positions, reach_m + skin_m, 0.5 * skin_m);
+        let (h2, v2) = (sep.horizontal_m.powi(2), sep.vertical_m.powi(2));
+        self.changed.clear();
+        self.changed.resize(n, false);
+        for &(i, j) in &self.neighbours.pairs {
+            let (i, j) = (i as usize, j as usize);
+            let (pi, pj) = (positions[i], positions[j]);
+            let d = [pi[0] - pj[0], pi[1] - pj[1], pi[2] - pj[2]];
+            let s = sep.scaled_norm(d);
+            if !(s < guard && s > 0.0) {
+                continue;
+            }
+            // Outward normal of the ellipsoid through drone i, centred on drone j.
+            let g = [d[0] / h2, d[1] / h2, d[2] / v2];
+            let gn = (g[0] * g[0] + g[1] * g[1] + g[2] * g[2]).sqrt();
+            if !gn.is_finite() || gn <= 0.0 {
+                continue;
+            }
+            let nrm = [g[0] / gn, g[1] / gn, g[2] / gn];
+            // The gap to the ellipsoid along `d`, in metres (negative inside), closed by each
+            // drone at most at `rate` per second: together they approach the surface
+            // exponentially and never reach it, and inside they back out.
+            let r = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
+            let allowed = rate * (s - 1.0) * r / s;
+            for (k, sign) in [(i, 1.0), (j, -1.0)] {
+                let c = &mut commands[k];
+                let closing = -sign * (c[0] * nrm[0] + c[1] * nrm[1] + c[2] * nrm[2]);
+                if closing > allowed {
+                    for a in 0..3 {
+                        c[a] += sign * (closing - allowed) * nrm[a];
+                    }
+                    self.changed[k] = true;
+                }
+            }
+        }
         let fence = self.limits.geofence;
         let margin = self.limits.fence_margin_m;
-        let clamped: u64 = commands[..n]
-            .par_iter_mut()
-            .zip(self.last[..n].par_iter_mut())
-            .enumerate()
-            .with_min_len(256)
-            .map(|(i, (c, last))| {
-                let p = positions[i];
-                if !p.iter().all(|x| x.is_finite()) {
-                    return 0;
-                }
-                let mut changed = false;
-                grid.for_each_within(positions, p, reach_m, |j, _| {
-                    if j == i {
-                        return;
-                    }
-                    let d = [
-                        p[0] - positions[j][0],
-                        p[1] - positions[j][1],
-                        p[2] - positions[j][2],
-                    ];
-                    let s = sep.scaled_norm(d);
-                    if s >= guard || s <= 0.0 {
-                        return;
-                    }
-                    // Outward normal of the ellipsoid through `p`, centred on the neighbour.
-                    let g = [d[0] / h2, d[1] / h2, d[2] / v2];
-                    let gn = (g[0] * g[0] + g[1] * g[1] + g[2] * g[2]).sqrt();
-                    if !gn.is_finite() || gn <= 0.0 {
-                        return;
-                    }
-                    let n = [g[0] / gn, g[1] / gn, g[2] / gn];
-                    // The gap to the ellipsoid along `d`, in metres (negative inside), closed
-                    // by each drone at most at `rate` per second: together they approach the
-                    // surface exponentially and never reach it, and inside they back out.
-                    let r = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
-                    let gap_m = (s - 1.0) * r / s;
-                    let allowed = rate * gap_m;
-                    let closing = -(c[0] * n[0] + c[1] * n[1] + c[2] * n[2]);
-                    if closing > allowed {
-                        for k in 0..3 {
-                            c[k] += (closing - allowed) * n[k];
-                        }
-                        changed = true;
-                    }
-                });
-                if !changed {
-                    return 0;
-                }
-                if let Some(fence) = fence {
-                    for a in 0..3 {
-                        if (p[a] > fence.max[a] - margin && c[a] > 0.0)
-                            || (p[a] < fence.min[a] + margin && c[a] < 0.0)
-                        {
-                            c[a] = 0.0;
-                        }
+        let mut clamped = 0;
+        for (k, _) in self.changed.iter().enumerate().filter(|(_, c)| **c) {
+            let (p, c) = (positions[k], &mut commands[k]);
+            if let Some(fence) = fence {
+                for a in 0..3 {
+                    if (p[a] > fence.max[a] - margin && c[a] > 0.0)
+                        || (p[a] < fence.min[a] + margin && c[a] < 0.0)
+                    {
+                        c[a] = 0.0;
                     }
                 }
-                *last = *c;
-                1
-            })
-            .sum();
+            }
+            self.last[k] = *c;
+            clamped += 1;
+        }
         self.stats.separation_clamped += clamped;
+    }
+}
+
+/// Pairs of drones within a radius plus a skin, kept until some drone has moved too far.
+#[derive(Clone, Debug, Default)]
+struct NeighbourList {
+    /// The positions at the last build.
+    anchor: Vec<Point>,
+    /// The radius the list was built with.
+    radius_m: f64,
+    /// Pairs `(i, j)`, `i < j`, within `radius_m` at the last build.
+    pairs: Vec<(u32, u32)>,
+}
+
+impl NeighbourList {
+    /// Rebuilds the list for `radius_m` unless it was built for it and no drone has moved more
+    /// than `slack_m` since (then every pair now within `radius_m - 2 slack_m` is listed).
+    fn refresh(&mut self, positions: &[Point], radius_m: f64, slack_m: f64) {
+        let slack2 = slack_m * slack_m;
+        let fresh = self.radius_m == radius_m
+            && self.anchor.len() == positions.len()
+            && self.anchor.iter().zip(positions).all(|(a, p)| {
+                let d2 = (a[0] - p[0]).powi(2) + (a[1] - p[1]).powi(2) + (a[2] - p[2]).powi(2);
+                d2 <= slack2
+            });
+        if fresh {
+            return;
+        }
+        self.anchor.clear();
+        self.anchor.extend_from_slice(positions);
+        self.radius_m = radius_m;
+        self.pairs.clear();
+        let grid = Grid::new(positions, radius_m);
+        for (i, p) in positions.iter().enumerate() {
+            grid.for_each_within(positions, *p, radius_m, |j, _| {
+                if j > i {
+                    self.pairs.push((i as u32, j as u32));
+                }
+            });
+        }
     }
 }
 
@@ -345,6 +383,23 @@ mod tests {
         s.filter(0.04, &inside, &mut c, 0.02);
         assert!((c[0][2] - 0.05).abs() < 1e-12, "{c:?}");
         assert!((c[1][2] + 0.05).abs() < 1e-12, "{c:?}");
+    }
+
+    #[test]
+    fn a_neighbour_that_arrives_after_the_list_was_built_is_seen() {
+        let mut s = Supervisor::new(SafetyLimits {
+            separation: Some(Separation::CRAZYFLIE),
+            max_accel_mps2: f64::INFINITY,
+            ..Default::default()
+        });
+        let mut c = vec![[0.0, 0.0, -0.5], [0.0; 3]];
+        s.filter(0.0, &[[3.0, 0.0, 1.3], [0.0, 0.0, 1.0]], &mut c, 0.02);
+        assert_eq!(c[0], [0.0, 0.0, -0.5]);
+        // Drone 0 is now 0.3 m above drone 1 and descending: the list is stale and rebuilt.
+        let mut c = vec![[0.0, 0.0, -0.5], [0.0; 3]];
+        s.filter(0.02, &[[0.0, 0.0, 1.3], [0.0, 0.0, 1.0]], &mut c, 0.02);
+        assert!(c[0][2].abs() < 1e-12, "{c:?}");
+        assert_eq!(s.stats.separation_clamped, 1);
     }
 
     #[test]
