@@ -259,7 +259,10 @@ fn fly_reports_json_and_writes_pictures() {
     assert_eq!(s["collisions"], 0);
     assert!(std::fs::metadata(&png).expect("png").len() > 1000);
     let csv = std::fs::read_to_string(&traj).expect("trajectory");
-    assert_eq!(csv.lines().next(), Some("t,id,x,y,z,vx,vy,vz"));
+    assert_eq!(
+        csv.lines().next(),
+        Some("t,id,x,y,z,vx,vy,vz,cmd_vx,cmd_vy,cmd_vz")
+    );
 }
 
 #[test]
@@ -793,7 +796,16 @@ fn a_crazyswarm2_dry_run_writes_the_recording_and_the_picture() {
         String::from_utf8_lossy(&out.stderr)
     );
     let csv = std::fs::read_to_string(&r).expect("r.csv");
-    assert!(csv.starts_with("t,id,x,y,z,vx,vy,vz\n") && csv.lines().count() > 8);
+    assert!(
+        csv.starts_with("t,id,x,y,z,vx,vy,vz,cmd_vx,cmd_vy,cmd_vz\n") && csv.lines().count() > 8
+    );
+    // The dry run's recording holds the commands that would be sent: some are not zero.
+    let commanded = csv.lines().skip(1).any(|row| {
+        row.split(',')
+            .skip(8)
+            .any(|x| x.parse::<f64>().is_ok_and(|v| v.abs() > 0.05))
+    });
+    assert!(commanded, "no command in the recording");
     let png = std::fs::read(&p).expect("p.png");
     assert!(png.starts_with(b"\x89PNG"));
 }

@@ -247,3 +247,53 @@ fn a_simulator_flight_and_a_dry_run_report_the_same_keys() {
         assert!(a.contains(key), "{key} missing from {a:?}");
     }
 }
+
+#[test]
+fn the_recording_holds_the_commanded_velocities_beside_the_measured_ones() {
+    // #18 part 3: a flight's CSV holds the measured poses plus the commands as extra columns.
+    let (small, large) = balls();
+    let shapes = shapes(&small, &large);
+    let mut backend = swarm();
+    let mut recorder = flock_runtime::engine::events::Recorder::new(5);
+    let report = engine::fly(
+        &mut backend,
+        &shapes,
+        &options(),
+        &AtomicBool::new(false),
+        &mut [&mut recorder],
+    )
+    .expect("flown");
+    let (recording, _, commands) = recorder.finish_with_commands();
+    assert_eq!(commands.frames.len(), recording.frames.len());
+    let limit = options().fly.control.max_speed_mps + 1e-9;
+    let mut moving = 0;
+    for (frame, cmds) in recording.frames.iter().zip(&commands.frames) {
+        assert_eq!(cmds.len(), frame.len());
+        for c in cmds {
+            let speed = (c[0] * c[0] + c[1] * c[1] + c[2] * c[2]).sqrt();
+            assert!(speed.is_finite() && speed <= limit, "{c:?}");
+            moving += usize::from(speed > 0.05);
+        }
+    }
+    assert!(moving > 100, "only {moving} moving commands recorded");
+    // The last frame is the ground: nothing is commanded after touchdown.
+    let last = commands.frames.last().expect("frames");
+    assert!(
+        last.iter().all(|c| c.iter().all(|x| x.abs() < 0.2)),
+        "{last:?}"
+    );
+    let mut csv = Vec::new();
+    recording
+        .write_csv_with_commands(&commands, &mut csv)
+        .expect("in memory");
+    let text = String::from_utf8(csv).expect("UTF-8");
+    let mut lines = text.lines();
+    assert_eq!(
+        lines.next(),
+        Some("t,id,x,y,z,vx,vy,vz,cmd_vx,cmd_vy,cmd_vz")
+    );
+    let rows: Vec<&str> = lines.collect();
+    assert_eq!(rows.len(), recording.frames.len() * N);
+    assert!(rows.iter().all(|r| r.split(',').count() == 11));
+    assert!(report.setpoints_sent > 0);
+}

@@ -5,7 +5,7 @@ use anyhow::{Context as _, bail};
 use clap::ValueEnum;
 use flock_runtime::Point;
 use flock_runtime::backend::open::{BackendConfig, BackendPlan};
-use flock_runtime::engine::events::{Recorder, Recording};
+use flock_runtime::engine::events::{CommandLog, Recorder, Recording};
 use flock_runtime::engine::{
     self, EngineOptions, FlightEvent, FlightReport, Observer, StopRequest, StopSignal, StopSource,
 };
@@ -406,8 +406,15 @@ pub fn fly(
     progress.bar.finish_and_clear();
     let report = result.context("the flight failed")?;
     drop(backend);
-    let (recording, goals) = recorder.finish();
-    write_outputs(outputs, &report, &recording, goals.last(), shapes.last())?;
+    let (recording, goals, commands) = recorder.finish_with_commands();
+    write_outputs(
+        outputs,
+        &report,
+        &recording,
+        &commands,
+        goals.last(),
+        shapes.last(),
+    )?;
     if stop.requested() != StopRequest::None {
         return Ok(Status::Errors);
     }
@@ -423,6 +430,7 @@ fn write_outputs(
     outputs: &Outputs,
     report: &FlightReport,
     recording: &Recording,
+    commands: &CommandLog,
     last_goals: Option<&Vec<Point>>,
     last_shape: Option<&ShapeSpec<'_>>,
 ) -> anyhow::Result<()> {
@@ -433,7 +441,7 @@ fn write_outputs(
     if let Some(path) = &outputs.record {
         let mut out = Output::create(path)?;
         recording
-            .write_csv(&mut out)
+            .write_csv_with_commands(commands, &mut out)
             .with_context(|| format!("writing {path}"))?;
         out.commit()?;
         eprintln!("wrote {path}");

@@ -94,6 +94,9 @@ pub struct Tick<'a> {
     pub positions_m: &'a [Point],
     /// Every drone's velocity (full index): the back end's, or estimated from the poses.
     pub velocities_mps: &'a [Point],
+    /// The velocity setpoint each drone was sent this tick, after the supervisor (full
+    /// index); zero for a drone sent none (landed, or flown by its high-level commander).
+    pub commands_mps: &'a [Point],
     /// The flying drones' goals, one per entry of `drones` (empty while the high-level
     /// commander flies them).
     pub goals_m: &'a [Point],
@@ -201,6 +204,8 @@ pub struct TickFrame {
     pub positions_m: Vec<Point>,
     /// See [`Tick::velocities_mps`].
     pub velocities_mps: Vec<Point>,
+    /// See [`Tick::commands_mps`].
+    pub commands_mps: Vec<Point>,
     /// See [`Tick::goals_m`].
     pub goals_m: Vec<Point>,
     /// See [`Tick::at_goal_fraction`].
@@ -273,6 +278,7 @@ impl From<&FlightEvent<'_>> for Event {
                 drones: t.drones.to_vec(),
                 positions_m: t.positions_m.to_vec(),
                 velocities_mps: t.velocities_mps.to_vec(),
+                commands_mps: t.commands_mps.to_vec(),
                 goals_m: t.goals_m.to_vec(),
                 at_goal_fraction: t.at_goal_fraction,
             })),
@@ -451,6 +457,42 @@ impl Recording {
         }
         Ok(())
     }
+
+    /// Writes CSV with the measured poses and velocities and, as three more columns, the
+    /// velocity each drone was commanded at that tick: the header is
+    /// `t,id,x,y,z,vx,vy,vz,cmd_vx,cmd_vy,cmd_vz`. A frame or drone that `commands` lacks
+    /// gets empty command columns.
+    pub fn write_csv_with_commands(
+        &self,
+        commands: &CommandLog,
+        w: &mut dyn Write,
+    ) -> std::io::Result<()> {
+        writeln!(w, "t,id,x,y,z,vx,vy,vz,cmd_vx,cmd_vy,cmd_vz")?;
+        for (k, frame) in self.frames.iter().enumerate() {
+            let cmds = commands.frames.get(k);
+            for s in frame {
+                let (p, v) = (s.position, s.velocity);
+                write!(
+                    w,
+                    "{:.3},{},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},",
+                    s.t_s, s.id, p[0], p[1], p[2], v[0], v[1], v[2]
+                )?;
+                match cmds.and_then(|c| c.get(s.id as usize)) {
+                    Some(c) => writeln!(w, "{:.4},{:.4},{:.4}", c[0], c[1], c[2])?,
+                    None => writeln!(w, ",,")?,
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
+/// The commanded velocities of a [`Recording`], one list per frame (full drone index), kept
+/// in step with its frames by the [`Recorder`].
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct CommandLog {
+    /// Per frame, the velocity setpoint sent to each drone (zero if none was).
+    pub frames: Vec<Vec<Point>>,
 }
 
 /// Records every drone's trajectory (the CSV, the GIF) and each shape's goals (the PNG): a
@@ -461,9 +503,11 @@ pub struct Recorder {
     pub recording: Recording,
     /// The goals of each shape at the end of its hold, in the order of its flying drones.
     pub shape_goals: Vec<Vec<Point>>,
+    /// The commanded velocities of each frame of `recording`.
+    pub commands: CommandLog,
     every_ticks: u64,
     ticks: u64,
-    last: Option<Vec<Sample>>,
+    last: Option<(Vec<Sample>, Vec<Point>)>,
     frames: bool,
 }
 
@@ -483,11 +527,18 @@ impl Recorder {
     }
 
     /// The recording, with the flight's last tick as its last frame.
-    pub fn finish(mut self) -> (Recording, Vec<Vec<Point>>) {
-        if let Some(last) = self.last.take() {
+    pub fn finish(self) -> (Recording, Vec<Vec<Point>>) {
+        let (recording, goals, _) = self.finish_with_commands();
+        (recording, goals)
+    }
+
+    /// [`Recorder::finish`], and the commanded velocities of each frame.
+    pub fn finish_with_commands(mut self) -> (Recording, Vec<Vec<Point>>, CommandLog) {
+        if let Some((last, commands)) = self.last.take() {
             self.recording.frames.push(last);
+            self.commands.frames.push(commands);
         }
-        (self.recording, self.shape_goals)
+        (self.recording, self.shape_goals, self.commands)
     }
 }
 
@@ -518,12 +569,15 @@ impl Observer for Recorder {
             FlightEvent::Tick(t) if self.frames => {
                 if self.ticks.is_multiple_of(self.every_ticks) {
                     self.recording.frames.push(frame(t));
+                    self.commands.frames.push(t.commands_mps.to_vec());
                     self.last = None;
                 } else {
                     // Kept so the recording ends where the flight did.
-                    let last = self.last.get_or_insert_with(Vec::new);
+                    let (last, commands) = self.last.get_or_insert_with(Default::default);
                     last.clear();
                     fill_frame(last, t);
+                    commands.clear();
+                    commands.extend_from_slice(t.commands_mps);
                 }
                 self.ticks += 1;
             }

@@ -953,6 +953,7 @@ impl<'b, 's, 'o, 'a> Engine<'b, 's, 'o, 'a> {
             drones: &self.active,
             positions_m: &self.position,
             velocities_mps: &self.velocity,
+            commands_mps: &self.full_cmd,
             goals_m: goals,
             at_goal_fraction,
         }));
@@ -1012,6 +1013,12 @@ impl<'b, 's, 'o, 'a> Engine<'b, 's, 'o, 'a> {
         let dt = self.dt_s();
         if let Some(s) = self.supervisor.as_mut() {
             s.filter(t, &self.position, &mut self.full_cmd, dt);
+        }
+        // What is recorded as commanded is what is sent: nothing to a drone not streaming.
+        for (c, &streaming) in self.full_cmd.iter_mut().zip(&self.streaming) {
+            if !streaming {
+                *c = [0.0; 3];
+            }
         }
         self.setpoints.clear();
         self.setpoints.extend((0..n).map(|i| {
