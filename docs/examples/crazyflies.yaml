@@ -4,6 +4,11 @@
 #   flockc fly pawn --fit --backend crazyswarm2 --config docs/examples/crazyflies.yaml --dry-run
 fileversion: 3
 
+# Flock's own key (Crazyswarm2 ignores it): the room, [x0, y0, z0, x1, y1, z1] in metres, z up,
+# the origin on the floor. `--fit` scales shapes into it and the supervisor fences it;
+# `--volume` and `--ceiling` override it.
+flight_volume: [-2.0, -2.0, 0.0, 2.0, 2.0, 2.5]
+
 robots:
   cf1:
     enabled: true

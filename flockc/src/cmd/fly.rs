@@ -82,7 +82,8 @@ pub struct Args {
     /// scale down and move in one that leaves the flight volume.
     #[arg(long)]
     fit: bool,
-    /// Write the trajectories as CSV: `t,id,x,y,z,vx,vy,vz` with a header line.
+    /// Write the trajectories as CSV with a header line: `t,id,x,y,z,vx,vy,vz` measured, then
+    /// `cmd_vx,cmd_vy,cmd_vz`, the velocity setpoint sent at that tick.
     #[arg(long, value_name = "traj.csv")]
     record: Option<String>,
     /// Write the flight report as JSON.
@@ -226,7 +227,7 @@ pub fn fly_shapes(args: &Args, loaded: &[FieldShape]) -> anyhow::Result<Status> 
     let n = swarm.drones;
     let mut volume = match &args.volume {
         Some(text) => parse_box(text, "--volume")?,
-        None => backend.default_volume(),
+        None => backend.volume()?,
     };
     if let Some(z) = args.ceiling {
         volume.max[2] = z;

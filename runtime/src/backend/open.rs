@@ -140,6 +140,26 @@ impl BackendPlan {
         }
     }
 
+    /// The flight volume the back end's configuration declares (`flight_volume` in
+    /// `crazyflies.yaml`), if any.
+    pub fn configured_volume(&self) -> Result<Option<Aabb>, BackendError> {
+        match &self.config {
+            #[cfg(feature = "crazyswarm2")]
+            BackendConfig::Crazyswarm2(c) => {
+                super::crazyswarm2::read_flight_volume(&c.crazyflies_yaml)
+            }
+            _ => Ok(None),
+        }
+    }
+
+    /// The flight volume when `--volume` is not given: the configuration's
+    /// ([`BackendPlan::configured_volume`]), else [`BackendPlan::default_volume`].
+    pub fn volume(&self) -> Result<Aabb, BackendError> {
+        Ok(self
+            .configured_volume()?
+            .unwrap_or_else(|| self.default_volume()))
+    }
+
     /// Whether the real drones take off and land with an on-board high-level commander.
     fn high_level_commander(&self) -> bool {
         match &self.config {

@@ -8,6 +8,7 @@ use serde::{Deserialize, Serialize};
 use serde_yaml_ng::Value;
 
 use crate::backend::BackendError;
+use crate::field::Aabb;
 
 /// The `crazyflies.yaml` layout Flock reads (Crazyswarm2's current one).
 pub const SUPPORTED_FILEVERSION: u64 = 3;
@@ -222,9 +223,8 @@ pub struct Robot {
     pub initial_position_m: Option<[f64; 3]>,
 }
 
-/// Reads `crazyflies.yaml` and returns its enabled robots, sorted by name, with their
-/// `initial_position`s.
-pub fn read_crazyflies_robots(path: &Path) -> Result<Vec<Robot>, BackendError> {
+/// Reads `crazyflies.yaml` as text, bounded in size, and checks its robot list.
+fn read_robot_list(path: &Path) -> Result<String, BackendError> {
     let source_name = path.display().to_string();
     // A robot list is a few kilobytes; reading stops past the limit (a FIFO or /dev/zero named
     // by mistake cannot exhaust memory).
@@ -246,7 +246,52 @@ pub fn read_crazyflies_robots(path: &Path) -> Result<Vec<Robot>, BackendError> {
     }
     let text = String::from_utf8(bytes)
         .map_err(|_| fail("the robot list is not UTF-8 text".to_string()))?;
-    parse_crazyflies_robots(&text, &source_name)
+    parse_crazyflies_robots(&text, &source_name)?;
+    Ok(text)
+}
+
+/// Reads `crazyflies.yaml` and returns its enabled robots, sorted by name, with their
+/// `initial_position`s.
+pub fn read_crazyflies_robots(path: &Path) -> Result<Vec<Robot>, BackendError> {
+    parse_crazyflies_robots(&read_robot_list(path)?, &path.display().to_string())
+}
+
+/// Reads the flight volume of `crazyflies.yaml` (see [`parse_flight_volume`]).
+pub fn read_flight_volume(path: &Path) -> Result<Option<Aabb>, BackendError> {
+    parse_flight_volume(&read_robot_list(path)?, &path.display().to_string())
+}
+
+/// The room a `crazyflies.yaml` text declares, from Flock's own top-level key
+/// `flight_volume: [x0, y0, z0, x1, y1, z1]` (metres, the same order as `--volume`); `None`
+/// if it has none. Crazyswarm2 ignores the key.
+pub fn parse_flight_volume(text: &str, source_name: &str) -> Result<Option<Aabb>, BackendError> {
+    let bad = |reason: String| BackendError::Config {
+        source_name: source_name.to_owned(),
+        reason,
+    };
+    let doc: Value =
+        serde_yaml_ng::from_str(text).map_err(|e| bad(format!("not valid YAML: {e}")))?;
+    let Some(v) = doc.get("flight_volume") else {
+        return Ok(None);
+    };
+    let numbers: Option<Vec<f64>> = v
+        .as_sequence()
+        .map(|s| s.iter().map(Value::as_f64).collect::<Option<Vec<f64>>>())
+        .unwrap_or(None);
+    match numbers.as_deref() {
+        Some(&[x0, y0, z0, x1, y1, z1])
+            if [x0, y0, z0, x1, y1, z1].iter().all(|x| x.is_finite())
+                && x0 < x1
+                && y0 < y1
+                && z0 < z1 =>
+        {
+            Ok(Some(Aabb::new([x0, y0, z0], [x1, y1, z1])))
+        }
+        _ => Err(bad(
+            "`flight_volume` must be six numbers [x0, y0, z0, x1, y1, z1] in metres, each minimum below its maximum (e.g. [-2, -2, 0, 2, 2, 2.5])"
+                .into(),
+        )),
+    }
 }
 
 /// The enabled robots of a `crazyflies.yaml` text, sorted by name. Robots whose type has a
@@ -363,6 +408,39 @@ fn check_ros_name(name: &str) -> Result<(), &'static str> {
 
 #[cfg(test)]
 mod tests {
+    #[test]
+    fn the_flight_volume_is_read_from_crazyflies_yaml() {
+        let example = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../docs/examples/crazyflies.yaml");
+        let v = super::read_flight_volume(&example).expect("the example reads");
+        assert_eq!(
+            v,
+            Some(crate::field::Aabb::new([-2.0, -2.0, 0.0], [2.0, 2.0, 2.5]))
+        );
+        let head = "fileversion: 3\nrobots: {}\n";
+        assert_eq!(super::parse_flight_volume(head, "t.yaml").unwrap(), None);
+        let text = format!("{head}flight_volume: [-3, -1.5, 0, 3, 1.5, 3]\n");
+        assert_eq!(
+            super::parse_flight_volume(&text, "t.yaml").unwrap(),
+            Some(crate::field::Aabb::new([-3.0, -1.5, 0.0], [3.0, 1.5, 3.0]))
+        );
+        for bad in [
+            "[1, 2, 3]",
+            "[0, 0, 0, -1, 1, 1]",
+            "tall",
+            "[0, 0, 0, 1, 1, .nan]",
+        ] {
+            let text = format!("{head}flight_volume: {bad}\n");
+            let err = super::parse_flight_volume(&text, "t.yaml")
+                .unwrap_err()
+                .to_string();
+            assert!(
+                err.contains("`flight_volume` must be six numbers"),
+                "{bad}: {err}"
+            );
+        }
+    }
+
     use super::*;
 
     const GOOD: &str = r#"

@@ -26,8 +26,8 @@ mod full_state;
 
 pub use config::{
     CommandMode, Crazyswarm2Config, MAX_DOMAIN_ID, PoseSource, Robot, SUPPORTED_FILEVERSION,
-    ServiceMappingKind, parse_crazyflies_robots, parse_crazyflies_yaml, read_crazyflies_robots,
-    read_crazyflies_yaml, resolve_domain_id,
+    ServiceMappingKind, parse_crazyflies_robots, parse_crazyflies_yaml, parse_flight_volume,
+    read_crazyflies_robots, read_crazyflies_yaml, read_flight_volume, resolve_domain_id,
 };
 pub use full_state::{FullStateIntegrator, LEASH_M, MAX_STEP_S};
 
