@@ -942,3 +942,20 @@ fn fit_scales_a_shape_down_under_the_ceiling() {
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(stderr.contains("cannot fit both 200 drones"), "{stderr}");
 }
+
+/// #18: `flockc prompt` states the flight volume it is given (the lab's room), not a fixed
+/// 40 x 40 x 30 m one.
+#[test]
+fn the_prompt_states_the_flight_volume() {
+    let out = flockc(&["prompt", "-n", "8", "--volume", "-2,-2,0,2,2,2.5"], None);
+    assert_eq!(out.status.code(), Some(0));
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        text.contains("x within -1.7..1.7 m, y within -1.7..1.7 m, z within 0.3..2.2 m"),
+        "{text}"
+    );
+    // A volume with no room for a shape is refused as `fly` refuses it.
+    let out = flockc(&["prompt", "--ceiling", "0.4"], None);
+    assert_ne!(out.status.code(), Some(0));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("volume"));
+}

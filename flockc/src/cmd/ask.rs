@@ -105,6 +105,16 @@ pub fn swarm_for_flags(
     Ok(flock_runtime::plan::swarm(&backend, requested, default)?)
 }
 
+/// The flight volume a flight with the extra `flockc fly` flags `flags` (the REPL's
+/// `:backend`) uses: `--volume`, else the back end's configuration's, else its default.
+pub fn volume_for_flags(flags: &[String]) -> anyhow::Result<flock_runtime::field::Aabb> {
+    let mut argv = vec!["fly".to_string(), "sphere".to_string()];
+    argv.extend(flags.iter().cloned());
+    let cli = FlyCli::try_parse_from(argv).context("reading the back end's flags")?;
+    let backend = cli.args.backend_plan(0)?;
+    cli.args.flight_volume(&backend)
+}
+
 /// A fresh path in this process's temporary directory: `flock-PID/STEM-N.EXT`.
 pub fn temp_path(stem: &str, ext: &str) -> std::path::PathBuf {
     use std::sync::atomic::{AtomicUsize, Ordering};

@@ -116,6 +116,20 @@ impl Args {
     pub fn backend_plan(&self, n: usize) -> anyhow::Result<BackendPlan> {
         super::live::backend_plan(&self.backend, n)
     }
+
+    /// The flight volume these flags give for `backend`: `--volume`, else the back end's
+    /// (its configuration's `flight_volume`, else its default), with `--ceiling` applied.
+    pub fn flight_volume(&self, backend: &BackendPlan) -> anyhow::Result<Aabb> {
+        let mut volume = match &self.volume {
+            Some(text) => parse_box(text, "--volume")?,
+            None => backend.volume()?,
+        };
+        if let Some(z) = self.ceiling {
+            volume.max[2] = z;
+        }
+        plan::check_volume(&volume)?;
+        Ok(volume)
+    }
 }
 
 /// Drones in a simulator flight when `-n` is not given.
@@ -134,7 +148,7 @@ fn parse_point(text: &str, flag: &str) -> anyhow::Result<Point> {
 }
 
 /// `x0,y0,z0,x1,y1,z1` as a box.
-fn parse_box(text: &str, flag: &str) -> anyhow::Result<Aabb> {
+pub(crate) fn parse_box(text: &str, flag: &str) -> anyhow::Result<Aabb> {
     let v: Vec<f64> = text
         .split(',')
         .map(|s| s.trim().parse::<f64>())
@@ -225,14 +239,7 @@ pub fn fly_shapes(args: &Args, loaded: &[FieldShape]) -> anyhow::Result<Status> 
     let backend = super::live::backend_plan(&args.backend, requested.unwrap_or(0))?;
     let swarm = plan::swarm(&backend, requested, DEFAULT_DRONES)?;
     let n = swarm.drones;
-    let mut volume = match &args.volume {
-        Some(text) => parse_box(text, "--volume")?,
-        None => backend.volume()?,
-    };
-    if let Some(z) = args.ceiling {
-        volume.max[2] = z;
-    }
-    plan::check_volume(&volume)?;
+    let volume = args.flight_volume(&backend)?;
     options.flight_volume = Some(volume);
     options.start_positions_m = match (swarm.start_positions_m, from) {
         (Some(configured), _) => Some(configured),

@@ -1,7 +1,7 @@
 //! `flockc prompt`: print the system prompt sent to the language model.
 
 use crate::Status;
-use crate::llm::prompt::system_prompt;
+use crate::llm::prompt::system_prompt_in;
 
 /// Arguments of `flockc prompt`.
 #[derive(clap::Args)]
@@ -9,10 +9,25 @@ pub struct Args {
     /// The number of drones the prompt states.
     #[arg(short, default_value_t = 64)]
     n: usize,
+    /// The flight volume the prompt states, `x0,y0,z0,x1,y1,z1` in metres, as `flockc fly
+    /// --volume` takes it (default: the simulator's, 200 x 200 x 100 m).
+    #[arg(long, value_name = "x0,y0,z0,x1,y1,z1", allow_hyphen_values = true)]
+    volume: Option<String>,
+    /// The ceiling of that volume, metres.
+    #[arg(long, value_name = "Z")]
+    ceiling: Option<f64>,
 }
 
 /// Prints the prompt.
 pub fn run(args: Args) -> anyhow::Result<Status> {
-    out!("{}", system_prompt(args.n))?;
+    let mut volume = match &args.volume {
+        Some(text) => super::fly::parse_box(text, "--volume")?,
+        None => flock_runtime::backend::open::OUTDOOR_VOLUME,
+    };
+    if let Some(z) = args.ceiling {
+        volume.max[2] = z;
+    }
+    flock_runtime::plan::check_volume(&volume)?;
+    out!("{}", system_prompt_in(args.n, &volume))?;
     Ok(Status::Ok)
 }

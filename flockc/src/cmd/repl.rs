@@ -341,6 +341,9 @@ impl Repl {
                     let flags = backend_flags(arg)?;
                     let was = self.session.drones;
                     let n = super::ask::swarm_for_flags(&flags, None, was)?.drones;
+                    // The model is told the room this back end flies in.
+                    self.session
+                        .set_volume(super::ask::volume_for_flags(&flags)?);
                     self.backend = flags;
                     if n != was {
                         self.session.set_drones(n);

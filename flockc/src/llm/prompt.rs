@@ -85,7 +85,16 @@ const EXAMPLES: &[(&str, &str)] = &[
 ];
 
 /// The system prompt for `drones` drones.
+#[cfg(test)]
 pub fn system_prompt(drones: usize) -> String {
+    system_prompt_in(drones, &flock_runtime::backend::open::OUTDOOR_VOLUME)
+}
+
+/// The system prompt for `drones` drones flying in `volume` (the flight volume): the bounds
+/// it states are the part of the volume a shape may fill ([`flock_runtime::plan::usable_volume`]:
+/// inside the walls and ceiling by a margin, above the floor by the floor clearance).
+pub fn system_prompt_in(drones: usize, volume: &flock_runtime::field::Aabb) -> String {
+    let u = flock_runtime::plan::usable_volume(volume);
     let mut p = String::new();
     let _ = writeln!(
         p,
@@ -107,8 +116,8 @@ pub fn system_prompt(drones: usize) -> String {
         p,
         "- Size: about 3-5 m across for 64 drones (drones keep 0.3 m apart; scale the size with \
          the square root of the drone count). There are {drones} drones now.\n\
-         - Keep the shape bounded and inside the flight volume: x and y within -20..20 m, z \
-         within 0..30 m.\n\
+         - Keep the shape bounded and inside the flight volume: x within {:.1}..{:.1} m, y \
+         within {:.1}..{:.1} m, z within {:.1}..{:.1} m.\n\
          - Prefer smooth unions (`a | b.k(0.1)`) and simple primitives; thin details below \
          0.3 m cannot be shown by drones.\n\
          - If the answer is text rather than an object (a word, a number, a greeting), write it \
@@ -116,7 +125,8 @@ pub fn system_prompt(drones: usize) -> String {
          - When the user asks for a change (\"make it taller\", \"add a hat\"), reply with the \
          whole changed program.\n\
          - If you are told about compile errors, fix them and reply with the whole corrected \
-         program.\n"
+         program.\n",
+        u.min[0], u.max[0], u.min[1], u.max[1], u.min[2], u.max[2]
     );
     p.push_str(
         "Operators: `a | b` union, `a & b` intersection, `a - b` difference; `.k(r)` on the \
@@ -207,6 +217,27 @@ mod tests {
         assert!(prompt.contains("text('Flock'"));
         assert!(prompt.contains("Saturn"));
         assert!(prompt.contains("capped_cone"));
+    }
+
+    #[test]
+    fn the_prompt_states_the_volume_the_flight_uses() {
+        // #18: the prompt spoke of a 40 x 40 x 30 m volume whatever the flight's.
+        let room = flock_runtime::backend::open::INDOOR_VOLUME;
+        let prompt = system_prompt_in(8, &room);
+        assert!(
+            prompt.contains("x within -1.7..1.7 m, y within -1.7..1.7 m, z within 0.3..2.2 m"),
+            "{}",
+            prompt
+                .lines()
+                .find(|l| l.contains("flight volume"))
+                .unwrap_or("")
+        );
+        assert!(!prompt.contains("-20..20"));
+        let outdoor = system_prompt(64);
+        assert!(
+            outdoor.contains("x within -99.7..99.7 m"),
+            "the simulator's volume"
+        );
     }
 
     #[test]

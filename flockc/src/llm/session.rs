@@ -6,7 +6,7 @@ use serde::Serialize;
 
 use super::client::{Chat, Message};
 use super::error::LlmError;
-use super::prompt::system_prompt;
+use super::prompt::system_prompt_in;
 
 /// Attempts per request, the first included.
 pub const MAX_ATTEMPTS: usize = 3;
@@ -181,18 +181,28 @@ pub struct Session {
     undo: Vec<(usize, Option<Good>, bool)>,
     /// Number of drones, stated in the system prompt.
     pub drones: usize,
+    /// The flight volume, stated in the system prompt.
+    volume: flock_runtime::field::Aabb,
 }
 
 impl Session {
     /// A new dialogue for `drones` drones.
     pub fn new(drones: usize) -> Self {
+        let volume = flock_runtime::backend::open::OUTDOOR_VOLUME;
         Session {
-            messages: vec![Message::new("system", system_prompt(drones))],
+            messages: vec![Message::new("system", system_prompt_in(drones, &volume))],
             current: None,
             model_knows_current: false,
             undo: Vec::new(),
             drones,
+            volume,
         }
+    }
+
+    /// Changes the flight volume (the system prompt is regenerated).
+    pub fn set_volume(&mut self, volume: flock_runtime::field::Aabb) {
+        self.volume = volume;
+        self.messages[0] = Message::new("system", system_prompt_in(self.drones, &volume));
     }
 
     /// The dialogue so far (the system prompt first).
@@ -203,7 +213,7 @@ impl Session {
     /// Changes the drone count (the system prompt is regenerated).
     pub fn set_drones(&mut self, n: usize) {
         self.drones = n;
-        self.messages[0] = Message::new("system", system_prompt(n));
+        self.messages[0] = Message::new("system", system_prompt_in(n, &self.volume));
     }
 
     fn snapshot(&mut self) {
