@@ -959,3 +959,20 @@ fn the_prompt_states_the_flight_volume() {
     assert_ne!(out.status.code(), Some(0));
     assert!(String::from_utf8_lossy(&out.stderr).contains("volume"));
 }
+
+/// #18: `--bounds` with z0 = 0 said "`pawn` reaches 0.00 m" (the box's floor, not the
+/// shape's), and cut the pawn's head off without a word.
+#[test]
+fn given_bounds_report_the_shapes_floor_and_say_where_they_cut_it() {
+    let out = flockc(
+        &["fly", "pawn", "-n", "8", "--bounds=-1.2,-1.2,0,1.2,1.2,3"],
+        None,
+    );
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(0), "{stderr}");
+    assert!(!stderr.contains("reaches 0.00 m"), "{stderr}");
+    assert!(
+        stderr.contains("`pawn` reaches the faces of `--bounds` at z = 3.00 m"),
+        "{stderr}"
+    );
+}

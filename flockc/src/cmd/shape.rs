@@ -97,7 +97,7 @@ fn with_bounds(
     use_jit: bool,
 ) -> anyhow::Result<Result<FieldShape, Status>> {
     let (bounds, found) = match bounds {
-        Some(text) => (parse_bounds(text)?, None),
+        Some(text) => (given_bounds(&loaded, parse_bounds(text)?, &name), None),
         None => {
             let found = shape_bounds(&loaded.shape.tape, SEARCH_MIN, SEARCH_MAX);
             (bounded(&found, &loaded.file.name)?, Some(found))
@@ -134,6 +134,40 @@ impl FieldShape {
             _ => self.bounds.min[2],
         }
     }
+}
+
+/// `--bounds` as given, with its floor raised to the lowest solid found inside it (so that the
+/// floor check speaks of the shape, not of an empty part of the box: #18, "`pawn` reaches
+/// 0.00 m" for `--bounds` with z0 = 0), and a note for each face the solid reaches, where the
+/// box cuts the shape off.
+fn given_bounds(loaded: &super::Loaded, given: Aabb, name: &str) -> Aabb {
+    let found = shape_bounds(&loaded.shape.tape, given.min, given.max);
+    let (lo, hi) = (found.inner_min, found.inner_max);
+    if !(lo.iter().chain(&hi).all(|x| x.is_finite())) {
+        return given;
+    }
+    let tol = found.tolerance_m();
+    let mut out = given;
+    if lo[2] - tol > given.min[2] {
+        out.min[2] = lo[2] - tol;
+    }
+    let axes = ["x", "y", "z"];
+    let mut cut = Vec::new();
+    for a in 0..3 {
+        if lo[a] <= given.min[a] + tol && !(a == 2 && given.min[2] <= 0.0) {
+            cut.push(format!("{} = {:.2} m", axes[a], given.min[a]));
+        }
+        if hi[a] >= given.max[a] - tol {
+            cut.push(format!("{} = {:.2} m", axes[a], given.max[a]));
+        }
+    }
+    if !cut.is_empty() {
+        eprintln!(
+            "note: `{name}` reaches the faces of `--bounds` at {}: the part beyond is not flown\nhint: widen `--bounds`, or leave it out to have the bounds found",
+            cut.join(", ")
+        );
+    }
+    out
 }
 
 /// The box of a bounded shape, or the error that says why it has none.
