@@ -975,4 +975,22 @@ fn given_bounds_report_the_shapes_floor_and_say_where_they_cut_it() {
         stderr.contains("`pawn` reaches the faces of `--bounds` at z = 3.00 m"),
         "{stderr}"
     );
+    // 8 drones are fewer than the pawn's header asks for ("drones: 30-150").
+    assert!(
+        stderr.contains("warning: `pawn` is drawn well by 30-150 drones"),
+        "{stderr}"
+    );
+}
+
+/// #18: `flockc shapes` shows each shape's size and drone range, as the docs say.
+#[test]
+fn the_shape_list_shows_sizes_and_drone_ranges() {
+    let out = flockc(&["shapes"], None);
+    let text = String::from_utf8_lossy(&out.stdout);
+    let pawn = text
+        .lines()
+        .find(|l| l.starts_with("pawn "))
+        .expect("pawn is listed");
+    assert!(pawn.contains("2.2 x 2.2 x 3.3 m"), "{pawn}");
+    assert!(pawn.contains("30-150 drones"), "{pawn}");
 }

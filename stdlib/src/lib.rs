@@ -40,6 +40,41 @@ pub fn shape_description(source: &str) -> &str {
     first.split_once(':').map_or(first, |(_, d)| d.trim())
 }
 
+/// A library shape's size as its header states it (`# size: about 2.2 x 2.2 x 3.3 m (...)`):
+/// the text after `about` up to the metres, e.g. `"2.2 x 2.2 x 3.3 m"`.
+pub fn shape_size(source: &str) -> Option<&str> {
+    let line = header_line(source, "size:")?;
+    let rest = line.split_once("size:")?.1.trim();
+    let rest = rest.strip_prefix("about").unwrap_or(rest).trim();
+    let end = rest.find(" m").map(|i| i + 2)?;
+    Some(&rest[..end])
+}
+
+/// The drone counts a library shape is drawn well by, from its header's `drones: 30-150`.
+pub fn shape_drone_range(source: &str) -> Option<(usize, usize)> {
+    let line = header_line(source, "drones:")?;
+    let rest = line.split_once("drones:")?.1.trim();
+    let (lo, hi) = rest.split_once('-')?;
+    let digits = |s: &str| -> Option<usize> {
+        s.trim()
+            .chars()
+            .take_while(char::is_ascii_digit)
+            .collect::<String>()
+            .parse()
+            .ok()
+    };
+    let (lo, hi) = (digits(lo)?, digits(hi)?);
+    (lo <= hi).then_some((lo, hi))
+}
+
+/// The first line of the leading comment block that contains `key`.
+fn header_line<'a>(source: &'a str, key: &str) -> Option<&'a str> {
+    source
+        .lines()
+        .take_while(|l| l.starts_with('#'))
+        .find(|l| l.contains(key))
+}
+
 /// The Flock source of each standard-library module: (name, namespace, source).
 pub const MODULES: &[(&str, Option<&str>, &str)] = &[
     ("ease", Some("ease"), include_str!("prelude/ease.flock")),
@@ -84,6 +119,26 @@ pub fn compile_with_limits(
 
 #[cfg(test)]
 mod tests {
+    #[test]
+    fn every_library_shape_states_its_size_and_drone_range() {
+        for (name, src) in super::SHAPES {
+            let size = super::shape_size(src);
+            assert!(size.is_some_and(|s| s.ends_with(" m")), "{name}: {size:?}");
+            let range = super::shape_drone_range(src);
+            assert!(
+                range.is_some_and(|(lo, hi)| 0 < lo && lo <= hi),
+                "{name}: {range:?}"
+            );
+        }
+        let pawn = super::shape_source("pawn").unwrap_or("");
+        assert_eq!(super::shape_size(pawn), Some("2.2 x 2.2 x 3.3 m"));
+        assert_eq!(super::shape_drone_range(pawn), Some((30, 150)));
+        assert_eq!(
+            super::shape_drone_range("# drones: many\nf = sphere(1)"),
+            None
+        );
+    }
+
     use super::*;
 
     fn eval(src: &str, p: [f64; 3]) -> f64 {

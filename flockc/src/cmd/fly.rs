@@ -79,7 +79,9 @@ pub struct Args {
     #[arg(long, value_name = "X,Y,Z", allow_hyphen_values = true)]
     offset: Option<String>,
     /// Lift a shape that dips below the floor, scale up one too small for the drones, and
-    /// scale down and move in one that leaves the flight volume.
+    /// scale down and move in one that leaves the flight volume. "Too small" is the goal
+    /// spacing (0.5625 m for Crazyflies), not the 0.3 m safety distance: docs/backends.md,
+    /// "Spacings", explains both and the downwash ellipsoid.
     #[arg(long)]
     fit: bool,
     /// Write the trajectories as CSV with a header line: `t,id,x,y,z,vx,vy,vz` measured, then
@@ -129,6 +131,23 @@ impl Args {
         }
         plan::check_volume(&volume)?;
         Ok(volume)
+    }
+}
+
+/// Warns when a library shape is flown with fewer drones than its header's range: too few
+/// leave gaps that no longer read as the shape (#18).
+fn warn_few_drones(shape: &FieldShape, n: usize) {
+    let Some((lo, hi)) = flock_stdlib::shape_source(&shape.name)
+        .filter(|src| *src == shape.loaded.file.text.as_str())
+        .and_then(flock_stdlib::shape_drone_range)
+    else {
+        return;
+    };
+    if n < lo {
+        eprintln!(
+            "warning: `{}` is drawn well by {lo}-{hi} drones (its library header); {n} will leave gaps\nhint: fly at least {lo} drones (`-n {lo}`), or pick a simpler shape; docs/backends.md (\"Spacings\") explains the drone range",
+            shape.name
+        );
     }
 }
 
@@ -239,6 +258,9 @@ pub fn fly_shapes(args: &Args, loaded: &[FieldShape]) -> anyhow::Result<Status> 
     let backend = super::live::backend_plan(&args.backend, requested.unwrap_or(0))?;
     let swarm = plan::swarm(&backend, requested, DEFAULT_DRONES)?;
     let n = swarm.drones;
+    for s in loaded {
+        warn_few_drones(s, n);
+    }
     let volume = args.flight_volume(&backend)?;
     options.flight_volume = Some(volume);
     options.start_positions_m = match (swarm.start_positions_m, from) {
