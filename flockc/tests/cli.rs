@@ -994,3 +994,31 @@ fn the_shape_list_shows_sizes_and_drone_ranges() {
     assert!(pawn.contains("2.2 x 2.2 x 3.3 m"), "{pawn}");
     assert!(pawn.contains("30-150 drones"), "{pawn}");
 }
+
+/// #18 part 6: Unity's TCP port already taken is one plain message with the fix, exit code 2,
+/// no panic.
+#[test]
+fn a_unity_port_in_use_is_one_message_with_the_fix() {
+    let taken = std::net::TcpListener::bind("127.0.0.1:0").expect("a port");
+    let addr = taken.local_addr().expect("its address").to_string();
+    let out = flockc(
+        &[
+            "fly",
+            "sphere",
+            "-n",
+            "2",
+            "--fit",
+            "--backend",
+            "unity",
+            "--bind",
+            &addr,
+        ],
+        None,
+    );
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{stderr}");
+    assert!(stderr.contains("is in use"), "{stderr}");
+    assert!(stderr.contains("hint: stop it"), "{stderr}");
+    assert!(!stderr.contains("panicked"), "{stderr}");
+    drop(taken);
+}

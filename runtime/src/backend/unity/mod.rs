@@ -288,9 +288,19 @@ impl UnityServer {
     pub fn bind(config: &UnityConfig) -> Result<Self, BackendError> {
         let (names, expected) = config.check()?;
         let target = config.bind.to_string();
-        let listener = TcpListener::bind(config.bind).map_err(|e| BackendError::Connect {
-            target: target.clone(),
-            reason: e.to_string(),
+        let listener = TcpListener::bind(config.bind).map_err(|e| match e.kind() {
+            std::io::ErrorKind::AddrInUse => BackendError::Config {
+                source_name: format!("--bind {target}"),
+                reason: format!(
+                    "port {} is in use: another ROS-TCP-Endpoint, or an earlier flockc, is listening there\nhint: stop it (`ss -ltnp 'sport = :{}'` names it), or listen elsewhere with `--bind 0.0.0.0:10001` and set that port in Unity's Robotics > ROS Settings",
+                    config.bind.port(),
+                    config.bind.port()
+                ),
+            },
+            _ => BackendError::Connect {
+                target: target.clone(),
+                reason: e.to_string(),
+            },
         })?;
         let addr = listener.local_addr().map_err(|e| BackendError::Connect {
             target,
@@ -722,6 +732,19 @@ mod tests {
         let t = Twist::from_cdr(&bytes).unwrap();
         assert_eq!(t.linear, Vector3::from([0.5, -1.0, 0.25]));
         assert_eq!("ROS1".parse::<Protocol>(), Ok(Protocol::Ros1));
+    }
+
+    #[test]
+    fn a_port_in_use_is_one_plain_message_with_the_fix() {
+        let taken = TcpListener::bind("127.0.0.1:0").unwrap();
+        let mut c = UnityConfig::with_names(vec!["cf1".into()]);
+        c.bind = taken.local_addr().unwrap();
+        let err = UnityServer::bind(&c).err().expect("the port is taken");
+        assert!(matches!(err, BackendError::Config { .. }), "{err:?}");
+        let text = err.to_string();
+        let port = c.bind.port();
+        assert!(text.contains(&format!("port {port} is in use")), "{text}");
+        assert!(text.contains("hint: stop it"), "{text}");
     }
 
     #[test]
