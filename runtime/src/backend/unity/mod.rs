@@ -739,7 +739,9 @@ mod tests {
         let taken = TcpListener::bind("127.0.0.1:0").unwrap();
         let mut c = UnityConfig::with_names(vec!["cf1".into()]);
         c.bind = taken.local_addr().unwrap();
-        let err = UnityServer::bind(&c).err().expect("the port is taken");
+        let Err(err) = UnityServer::bind(&c) else {
+            panic!("the port is taken, yet the server listens");
+        };
         assert!(matches!(err, BackendError::Config { .. }), "{err:?}");
         let text = err.to_string();
         let port = c.bind.port();
