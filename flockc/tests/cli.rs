@@ -251,13 +251,18 @@ fn fly_reports_json_and_writes_pictures() {
         "max_speed_mps",
         "max_accel_mps2",
         "final_max_abs_sdf_m",
+        "min_scaled_distance",
+        "downwash_violations",
     ] {
         assert!(s.get(key).is_some(), "shape report lacks {key}");
     }
     assert_eq!(s["collisions"], 0);
     assert!(std::fs::metadata(&png).expect("png").len() > 1000);
     let csv = std::fs::read_to_string(&traj).expect("trajectory");
-    assert_eq!(csv.lines().next(), Some("t,id,x,y,z,vx,vy,vz"));
+    assert_eq!(
+        csv.lines().next(),
+        Some("t,id,x,y,z,vx,vy,vz,cmd_vx,cmd_vy,cmd_vz")
+    );
 }
 
 #[test]
@@ -830,7 +835,16 @@ fn a_crazyswarm2_dry_run_writes_the_recording_and_the_picture() {
         String::from_utf8_lossy(&out.stderr)
     );
     let csv = std::fs::read_to_string(&r).expect("r.csv");
-    assert!(csv.starts_with("t,id,x,y,z,vx,vy,vz\n") && csv.lines().count() > 8);
+    assert!(
+        csv.starts_with("t,id,x,y,z,vx,vy,vz,cmd_vx,cmd_vy,cmd_vz\n") && csv.lines().count() > 8
+    );
+    // The dry run's recording holds the commands that would be sent: some are not zero.
+    let commanded = csv.lines().skip(1).any(|row| {
+        row.split(',')
+            .skip(8)
+            .any(|x| x.parse::<f64>().is_ok_and(|v| v.abs() > 0.05))
+    });
+    assert!(commanded, "no command in the recording");
     let png = std::fs::read(&p).expect("p.png");
     assert!(png.starts_with(b"\x89PNG"));
 }
@@ -1121,4 +1135,84 @@ fn render_chooses_the_front_view_for_text() {
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
+}
+
+/// #18: `flockc prompt` states the flight volume it is given (the lab's room), not a fixed
+/// 40 x 40 x 30 m one.
+#[test]
+fn the_prompt_states_the_flight_volume() {
+    let out = flockc(&["prompt", "-n", "8", "--volume", "-2,-2,0,2,2,2.5"], None);
+    assert_eq!(out.status.code(), Some(0));
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        text.contains("x within -1.7..1.7 m, y within -1.7..1.7 m, z within 0.3..2.2 m"),
+        "{text}"
+    );
+    // A volume with no room for a shape is refused as `fly` refuses it.
+    let out = flockc(&["prompt", "--ceiling", "0.4"], None);
+    assert_ne!(out.status.code(), Some(0));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("volume"));
+}
+
+/// #18: `--bounds` with z0 = 0 said "`pawn` reaches 0.00 m" (the box's floor, not the
+/// shape's), and cut the pawn's head off without a word.
+#[test]
+fn given_bounds_report_the_shapes_floor_and_say_where_they_cut_it() {
+    let out = flockc(
+        &["fly", "pawn", "-n", "8", "--bounds=-1.2,-1.2,0,1.2,1.2,3"],
+        None,
+    );
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(0), "{stderr}");
+    assert!(!stderr.contains("reaches 0.00 m"), "{stderr}");
+    assert!(
+        stderr.contains("`pawn` reaches the faces of `--bounds` at z = 3.00 m"),
+        "{stderr}"
+    );
+    // 8 drones are fewer than the pawn's header asks for ("drones: 30-150").
+    assert!(
+        stderr.contains("warning: `pawn` is drawn well by 30-150 drones"),
+        "{stderr}"
+    );
+}
+
+/// #18: `flockc shapes` shows each shape's size and drone range, as the docs say.
+#[test]
+fn the_shape_list_shows_sizes_and_drone_ranges() {
+    let out = flockc(&["shapes"], None);
+    let text = String::from_utf8_lossy(&out.stdout);
+    let pawn = text
+        .lines()
+        .find(|l| l.starts_with("pawn "))
+        .expect("pawn is listed");
+    assert!(pawn.contains("2.2 x 2.2 x 3.3 m"), "{pawn}");
+    assert!(pawn.contains("30-150 drones"), "{pawn}");
+}
+
+/// #18 part 6: Unity's TCP port already taken is one plain message with the fix, exit code 2,
+/// no panic.
+#[test]
+fn a_unity_port_in_use_is_one_message_with_the_fix() {
+    let taken = std::net::TcpListener::bind("127.0.0.1:0").expect("a port");
+    let addr = taken.local_addr().expect("its address").to_string();
+    let out = flockc(
+        &[
+            "fly",
+            "sphere",
+            "-n",
+            "2",
+            "--fit",
+            "--backend",
+            "unity",
+            "--bind",
+            &addr,
+        ],
+        None,
+    );
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{stderr}");
+    assert!(stderr.contains("is in use"), "{stderr}");
+    assert!(stderr.contains("hint: stop it"), "{stderr}");
+    assert!(!stderr.contains("panicked"), "{stderr}");
+    drop(taken);
 }

@@ -69,6 +69,13 @@ pub fn swarm_for(
     Ok(flock_runtime::plan::swarm(&plan, requested, default)?)
 }
 
+/// The flight volume a flight on `backend` uses (its configuration's, else its default), as
+/// `flockc fly` decides it with no `--volume`.
+pub fn volume_for(backend: &BackendArgs) -> anyhow::Result<flock_runtime::field::Aabb> {
+    let plan = super::live::backend_plan(backend, 0)?;
+    super::fly::Args::fitted(None, None, backend.clone()).flight_volume(&plan)
+}
+
 /// A fresh path in this process's temporary directory: `flock-PID/STEM-N.EXT`.
 pub fn temp_path(stem: &str, ext: &str) -> std::path::PathBuf {
     use std::sync::atomic::{AtomicUsize, Ordering};

@@ -3,6 +3,7 @@
 use anyhow::{Context as _, bail};
 use clap::ValueEnum;
 use flock_runtime::Point;
+use flock_runtime::backend::open::BackendPlan;
 use flock_runtime::control::ControllerKind;
 use flock_runtime::distribute::{self, DistributeError, DistributeOptions, Method};
 use flock_runtime::field::Aabb;
@@ -79,10 +80,13 @@ pub struct Args {
     #[arg(long, value_name = "X,Y,Z", allow_hyphen_values = true)]
     offset: Option<String>,
     /// Lift a shape that dips below the floor, scale up one too small for the drones, and
-    /// scale down and move in one that leaves the flight volume.
+    /// scale down and move in one that leaves the flight volume. "Too small" is the goal
+    /// spacing (0.5625 m for Crazyflies), not the 0.3 m safety distance: docs/backends.md,
+    /// "Spacings", explains both and the downwash ellipsoid.
     #[arg(long)]
     fit: bool,
-    /// Write the trajectories as CSV: `t,id,x,y,z,vx,vy,vz` with a header line.
+    /// Write the trajectories as CSV with a header line: `t,id,x,y,z,vx,vy,vz` measured, then
+    /// `cmd_vx,cmd_vy,cmd_vz`, the velocity setpoint sent at that tick.
     #[arg(long, value_name = "traj.csv")]
     record: Option<String>,
     /// Write the flight report as JSON.
@@ -178,6 +182,37 @@ impl Args {
             backend,
         }
     }
+
+    /// The flight volume these flags give for `backend`: `--volume`, else the back end's
+    /// (its configuration's `flight_volume`, else its default), with `--ceiling` applied.
+    pub fn flight_volume(&self, backend: &BackendPlan) -> anyhow::Result<Aabb> {
+        let mut volume = match &self.volume {
+            Some(text) => parse_box(text, "--volume")?,
+            None => backend.volume()?,
+        };
+        if let Some(z) = self.ceiling {
+            volume.max[2] = z;
+        }
+        plan::check_volume(&volume)?;
+        Ok(volume)
+    }
+}
+
+/// Warns when a library shape is flown with fewer drones than its header's range: too few
+/// leave gaps that no longer read as the shape (#18).
+fn warn_few_drones(shape: &FieldShape, n: usize) {
+    let Some((lo, hi)) = flock_stdlib::shape_source(&shape.name)
+        .filter(|src| *src == shape.loaded.file.text.as_str())
+        .and_then(flock_stdlib::shape_drone_range)
+    else {
+        return;
+    };
+    if n < lo {
+        eprintln!(
+            "warning: `{}` is drawn well by {lo}-{hi} drones (its library header); {n} will leave gaps\nhint: fly at least {lo} drones (`-n {lo}`), or pick a simpler shape; docs/backends.md (\"Spacings\") explains the drone range",
+            shape.name
+        );
+    }
 }
 
 /// Drones in a simulator flight when `-n` is not given.
@@ -196,7 +231,7 @@ fn parse_point(text: &str, flag: &str) -> anyhow::Result<Point> {
 }
 
 /// `x0,y0,z0,x1,y1,z1` as a box.
-fn parse_box(text: &str, flag: &str) -> anyhow::Result<Aabb> {
+pub(crate) fn parse_box(text: &str, flag: &str) -> anyhow::Result<Aabb> {
     let v: Vec<f64> = text
         .split(',')
         .map(|s| s.trim().parse::<f64>())
@@ -290,14 +325,10 @@ pub fn fly_shapes(args: &Args, loaded: &[FieldShape]) -> anyhow::Result<Status> 
     let backend = super::live::backend_plan(&args.backend, requested.unwrap_or(0))?;
     let swarm = plan::swarm(&backend, requested, DEFAULT_DRONES)?;
     let n = swarm.drones;
-    let mut volume = match &args.volume {
-        Some(text) => parse_box(text, "--volume")?,
-        None => backend.default_volume(),
-    };
-    if let Some(z) = args.ceiling {
-        volume.max[2] = z;
+    for s in loaded {
+        warn_few_drones(s, n);
     }
-    plan::check_volume(&volume)?;
+    let volume = args.flight_volume(&backend)?;
     options.flight_volume = Some(volume);
     options.start_positions_m = match (swarm.start_positions_m, from) {
         (Some(configured), _) => Some(configured),

@@ -5,7 +5,7 @@ use anyhow::{Context as _, bail};
 use clap::ValueEnum;
 use flock_runtime::Point;
 use flock_runtime::backend::open::{BackendConfig, BackendPlan};
-use flock_runtime::engine::events::{Recorder, Recording};
+use flock_runtime::engine::events::{CommandLog, Recorder, Recording};
 use flock_runtime::engine::{
     self, EngineOptions, FlightEvent, FlightReport, Observer, StopRequest, StopSignal, StopSource,
 };
@@ -469,11 +469,12 @@ pub fn fly(
     progress.bar.finish_and_clear();
     let report = result.context("the flight failed")?;
     drop(backend);
-    let (recording, goals) = recorder.finish();
+    let (recording, goals, commands) = recorder.finish_with_commands();
     write_outputs(
         outputs,
         &report,
         &recording,
+        &commands,
         film.as_ref(),
         goals.last(),
         shapes,
@@ -493,6 +494,7 @@ fn write_outputs(
     outputs: &Outputs,
     report: &FlightReport,
     recording: &Recording,
+    commands: &CommandLog,
     film: Option<&Film>,
     last_goals: Option<&Vec<Point>>,
     shapes: &[ShapeSpec<'_>],
@@ -504,7 +506,7 @@ fn write_outputs(
     if let Some(path) = &outputs.record {
         let mut out = Output::create(path)?;
         recording
-            .write_csv(&mut out)
+            .write_csv_with_commands(commands, &mut out)
             .with_context(|| format!("writing {path}"))?;
         out.commit()?;
         eprintln!("wrote {path}");
@@ -578,17 +580,32 @@ fn print_report(r: &FlightReport) -> std::io::Result<()> {
             s.drones
         )?;
     }
+    if let Some(worst) = r
+        .shapes
+        .iter()
+        .min_by(|a, b| a.min_scaled_distance.total_cmp(&b.min_scaled_distance))
+    {
+        let inside: u64 = r.shapes.iter().map(|s| s.downwash_violations).sum();
+        outln!(
+            "downwash: worst scaled distance {:.2} (1 is the edge of the {:.2} m x {:.2} m ellipsoid), {inside} approaches inside it",
+            worst.min_scaled_distance,
+            worst.separation.horizontal_m,
+            worst.separation.vertical_m
+        )?;
+    }
     for l in &r.lost {
         outln!("lost: `{}` at t={:.1}s ({:?})", l.name, l.t_s, l.reason)?;
     }
     let s = &r.safety;
-    if s.non_finite + s.speed_clamped + s.accel_clamped + s.fence_clamped > 0 {
+    if s.non_finite + s.speed_clamped + s.accel_clamped + s.fence_clamped + s.separation_clamped > 0
+    {
         outln!(
-            "supervisor: {} non-finite commands replaced by hover, {} speed / {} acceleration / {} fence clamps",
+            "supervisor: {} non-finite commands replaced by hover, {} speed / {} acceleration / {} fence / {} downwash clamps",
             s.non_finite,
             s.speed_clamped,
             s.accel_clamped,
-            s.fence_clamped
+            s.fence_clamped,
+            s.separation_clamped
         )?;
     }
     Ok(())

@@ -343,6 +343,8 @@ impl Repl {
                     let backend = chosen.clone().unwrap_or_default();
                     let was = self.session.drones;
                     let n = swarm_for(&backend, None, was)?.drones;
+                    // The model is told the room this back end flies in.
+                    self.session.set_volume(super::ask::volume_for(&backend)?);
                     self.backend = backend;
                     self.backend_words =
                         chosen.map(|_| arg.split_whitespace().collect::<Vec<_>>().join(" "));

@@ -308,7 +308,8 @@ pub fn run(args: Args) -> anyhow::Result<Status> {
                 r.attempts,
                 r.iou,
                 if r.geometry_ok { "yes" } else { "no" },
-                r.chamfer.map_or_else(|| "-".to_string(), |c| format!("{c:.3}"))
+                r.chamfer
+                    .map_or_else(|| "-".to_string(), |c| format!("{c:.3}"))
             )?;
             results.push(r);
         }

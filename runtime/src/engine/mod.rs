@@ -349,13 +349,14 @@ pub fn fly_with_guidance(
         .collect::<Result<Vec<_>, _>>()?;
     let altitude = options.fly.takeoff_altitude_m;
     let ground: Vec<Point> = start.iter().map(|&p| p.into()).collect();
-    let (control, limits) = arena_and_limits(
+    let (control, mut limits) = arena_and_limits(
         &options.fly.control,
         &ground,
         shapes,
         altitude,
         options.fly.flight_volume,
     );
+    limits.separation = Some(options.fly.separation);
     engine.supervisor = Some(Supervisor::new(limits));
     engine.guidance = Some(make(control));
     let result = engine.flight(&targets, &start, stop);
@@ -464,7 +465,8 @@ impl<'b, 's, 'o, 'a> Engine<'b, 's, 'o, 'a> {
                 report: ReportBuilder::new(
                     options.fly.control.safety_distance_m,
                     options.fly.collision_distance_m,
-                ),
+                )
+                .with_separation(options.fly.separation),
                 observers,
             },
             guidance: None,
@@ -959,6 +961,7 @@ impl<'b, 's, 'o, 'a> Engine<'b, 's, 'o, 'a> {
             drones: &self.active,
             positions_m: &self.position,
             velocities_mps: &self.velocity,
+            commands_mps: &self.full_cmd,
             goals_m: goals,
             at_goal_fraction,
         }));
@@ -1018,6 +1021,12 @@ impl<'b, 's, 'o, 'a> Engine<'b, 's, 'o, 'a> {
         let dt = self.dt_s();
         if let Some(s) = self.supervisor.as_mut() {
             s.filter(t, &self.position, &mut self.full_cmd, dt);
+        }
+        // What is recorded as commanded is what is sent: nothing to a drone not streaming.
+        for (c, &streaming) in self.full_cmd.iter_mut().zip(&self.streaming) {
+            if !streaming {
+                *c = Vector3::zeros();
+            }
         }
         self.setpoints.clear();
         self.setpoints.extend((0..n).map(|i| {
@@ -1100,6 +1109,9 @@ fn stats_since(before: &SafetyStats, after: &SafetyStats) -> SafetyStats {
         speed_clamped: after.speed_clamped.saturating_sub(before.speed_clamped),
         accel_clamped: after.accel_clamped.saturating_sub(before.accel_clamped),
         fence_clamped: after.fence_clamped.saturating_sub(before.fence_clamped),
+        separation_clamped: after
+            .separation_clamped
+            .saturating_sub(before.separation_clamped),
     }
 }
 

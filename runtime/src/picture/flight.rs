@@ -180,7 +180,8 @@ impl Observer for Film {
                     s.label.clear();
                     s.label.push_str(&t.phase.label(t.shape));
                     s.positions_m.clear();
-                    s.positions_m.extend(t.positions_m.iter().map(|p| [p.x, p.y, p.z]));
+                    s.positions_m
+                        .extend(t.positions_m.iter().map(|p| [p.x, p.y, p.z]));
                     s
                 };
                 if t.t_s >= self.next_t_s {
@@ -472,6 +473,7 @@ mod tests {
             drones: &[],
             positions_m: positions,
             velocities_mps: &[],
+            commands_mps: &[],
             goals_m: &[],
             at_goal_fraction: 0.0,
         })
