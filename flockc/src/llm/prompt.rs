@@ -79,12 +79,98 @@ const NATIVE: &[(&str, &str)] = &[
     ),
 ];
 
-/// The few-shot examples: library shapes with a request that would produce them.
-const EXAMPLES: &[(&str, &str)] = &[
-    ("a chess pawn", "pawn"),
-    ("the planet Saturn with its ring", "saturn"),
-    ("write HELLO in the sky", "hello"),
+/// A few-shot example: a library shape, a request that would produce it, and its measured
+/// surface area and size (at the library's scale; a test measures them again).
+struct Example {
+    request: &'static str,
+    shape: &'static str,
+    area_m2: f64,
+    size_m: [f64; 3],
+}
+
+/// The few-shot examples. Each stands 0.5 m above the floor, and each ends with `f = ...`.
+const EXAMPLES: &[Example] = &[
+    Example {
+        request: "a chess pawn",
+        shape: "pawn",
+        area_m2: 20.9,
+        size_m: [2.23, 2.23, 3.37],
+    },
+    Example {
+        request: "the planet Saturn with its ring",
+        shape: "saturn",
+        area_m2: 34.4,
+        size_m: [4.53, 4.38, 2.44],
+    },
+    Example {
+        request: "write HELLO in the sky",
+        shape: "hello",
+        area_m2: 5.97,
+        size_m: [3.13, 0.23, 1.03],
+    },
 ];
+
+/// The surface of the text rule's `text('Flock', 'HI', height=1).extrude(0.2)`, m² (a test
+/// measures it again); with the depth a fifth of the height it grows with the height squared.
+const HI_AREA_AT_1_M_M2: f64 = 2.41;
+
+/// Rounds up to a tenth.
+fn up_to_tenth(x: f64) -> f64 {
+    (x * 10.0).ceil() / 10.0
+}
+
+/// The surface `drones` drones need, m², by the rule `fly` refuses on (with its margin).
+fn needed_area_m2(drones: usize) -> f64 {
+    let spacing_m = flock_runtime::mission::FlyOptions::default().goal_spacing_m();
+    flock_runtime::placement::area_per_drone_m2(spacing_m)
+        * drones as f64
+        * flock_runtime::placement::FIT_MARGIN
+}
+
+/// The text rule's example for `drones` drones: tall enough to hold them.
+fn text_rule(drones: usize) -> String {
+    let h = up_to_tenth((needed_area_m2(drones) / HI_AREA_AT_1_M_M2).sqrt().max(1.0) * 1.05);
+    format!(
+        "f = text('Flock', 'HI', height={h:.1}).extrude({:.2}).rotate(pi / 2, X).translate((0, 0, {:.2}))",
+        0.2 * h,
+        0.5 * h + 0.6
+    )
+}
+
+/// An example's program for `drones` drones: the library source without its header comments,
+/// scaled up (about the floor's centre, so it stays above the floor) when its surface is too
+/// small for the drones, and a comment with its measured size.
+fn example_program(example: &Example, drones: usize) -> Option<String> {
+    let src = flock_stdlib::shape_source(example.shape)?;
+    let body: Vec<&str> = src.lines().skip_while(|l| l.starts_with('#')).collect();
+    let scale = (needed_area_m2(drones) / example.area_m2).sqrt();
+    let mut out = String::new();
+    let (k, note) = if scale > 1.0 {
+        let k = up_to_tenth(scale * 1.02);
+        (k, format!("scaled by {k:.1} for {drones} drones"))
+    } else {
+        (
+            1.0,
+            format!(
+                "holds up to {} drones",
+                (example.area_m2 / (needed_area_m2(1))).floor()
+            ),
+        )
+    };
+    let [w, d, h] = example.size_m.map(|v| v * k);
+    let _ = writeln!(
+        out,
+        "# {w:.1} x {d:.1} x {h:.1} m, {:.0} m² of surface ({note})",
+        example.area_m2 * k * k
+    );
+    for line in body {
+        let _ = writeln!(out, "{line}");
+    }
+    if k > 1.0 {
+        let _ = writeln!(out, "f = f.scale({k:.1})");
+    }
+    Some(out)
+}
 
 /// The system prompt for `drones` drones.
 #[cfg(test)]
@@ -114,21 +200,36 @@ pub fn system_prompt_in(drones: usize, volume: &flock_runtime::field::Aabb) -> S
          - Units are metres, z is up, the floor is z = 0. Shapes stand 0.5 m above the floor \
          (their lowest point at z = 0.5).\n",
     );
+    // The size rule `fly` refuses on, stated with the numbers it uses.
+    let spacing_m = flock_runtime::mission::FlyOptions::default().goal_spacing_m();
+    let per_drone_m2 = flock_runtime::placement::area_per_drone_m2(spacing_m);
+    let needed_m2 = per_drone_m2 * drones as f64 * flock_runtime::placement::FIT_MARGIN;
+    let ball_m = (needed_m2 / std::f64::consts::PI).sqrt();
+    let cube_m = (needed_m2 / 6.0).sqrt();
     let _ = writeln!(
         p,
-        "- Size: about 3-5 m across for 64 drones (drones keep 0.3 m apart; scale the size with \
-         the square root of the drone count). There are {drones} drones now.\n\
+        "- Size: the drones spread over the surface {spacing_m:.2} m apart, so it needs at \
+         least {per_drone_m2:.2} m² per drone: {needed_m2:.0} m² for the {drones} drones, for \
+         example a ball at least {ball_m:.1} m across or a cube {cube_m:.1} m on a side. Flat \
+         shapes such as text count both faces. Bigger is fine within the flight volume.\n\
          - Keep the shape bounded and inside the flight volume: x within {:.1}..{:.1} m, y \
          within {:.1}..{:.1} m, z within {:.1}..{:.1} m.\n\
-         - Prefer smooth unions (`a | b.k(0.1)`) and simple primitives; thin details below \
-         0.3 m cannot be shown by drones.\n\
+         - Prefer smooth unions (`a | b.k(0.1)`) and simple primitives; details thinner than \
+         the drone spacing cannot be shown by drones.\n\
          - If the answer is text rather than an object (a word, a number, a greeting), write it \
-         in the sky: `f = text('Flock', 'HI', height=1).extrude(0.2).rotate(pi / 2, X).translate((0, 0, 1.5))`.\n\
+         in the sky, tall enough for the drones: `{}` (for a longer word, a smaller height \
+         will do).\n\
          - When the user asks for a change (\"make it taller\", \"add a hat\"), reply with the \
          whole changed program.\n\
          - If you are told about compile errors, fix them and reply with the whole corrected \
          program.\n",
-        u.min[0], u.max[0], u.min[1], u.max[1], u.min[2], u.max[2]
+        u.min[0],
+        u.max[0],
+        u.min[1],
+        u.max[1],
+        u.min[2],
+        u.max[2],
+        text_rule(drones)
     );
     p.push_str(
         "Operators: `a | b` union, `a & b` intersection, `a - b` difference; `.k(r)` on the \
@@ -164,12 +265,13 @@ pub fn system_prompt_in(drones: usize, volume: &flock_runtime::field::Aabb) -> S
         let _ = writeln!(p, "- {sig}: {doc}");
     }
     p.push_str("\n## Examples\n");
-    for (request, shape) in EXAMPLES {
-        if let Some(src) = flock_stdlib::shape_source(shape) {
+    for example in EXAMPLES {
+        if let Some(program) = example_program(example, drones) {
             let _ = writeln!(
                 p,
-                "Request: {request}\n```python\n{}\n```\n",
-                src.trim_end()
+                "Request: {}\n```python\n{}\n```\n",
+                example.request,
+                program.trim_end()
             );
         }
     }
@@ -215,7 +317,7 @@ mod tests {
         let prompt = system_prompt(100);
         assert!(prompt.contains("100 drones"));
         assert!(prompt.contains("0.5 m above the floor"));
-        assert!(prompt.contains("3-5 m across for 64 drones"));
+        assert!(prompt.contains("0.56 m apart") && prompt.contains("0.27 m² per drone"));
         assert!(prompt.contains("text('Flock'"));
         assert!(prompt.contains("Saturn"));
         assert!(prompt.contains("capped_cone"));
@@ -240,6 +342,76 @@ mod tests {
             outdoor.contains("x within -99.7..99.7 m"),
             "the simulator's volume"
         );
+    }
+
+    /// Measures a program as `fly` does: its surface and its tight bounds.
+    fn measure(src: &str) -> (f64, flock_runtime::Aabb) {
+        use flock_compiler::interval::Bounds;
+        let shape = flock_stdlib::compile(src, "example.flock").expect("compiles");
+        let found = flock_compiler::bounds::shape_bounds(
+            &shape.tape,
+            crate::cmd::shape::SEARCH_MIN,
+            crate::cmd::shape::SEARCH_MAX,
+        );
+        let Bounds::Finite { min, max } = found.bounds else {
+            panic!("unbounded: {src}");
+        };
+        let bounds = flock_runtime::Aabb::new(min, max);
+        let (field, _) = crate::field::CompiledField::new(shape.tape, true);
+        let area = flock_runtime::placement::surface_area_m2(&field, &bounds).expect("area");
+        (area, bounds)
+    }
+
+    /// #13: every example in the prompt, and the text rule, flies at the prompt's drone count
+    /// without `--fit` (the surface holds the drones, the lowest point clears the floor), and
+    /// the sizes the prompt states are measured ones.
+    #[test]
+    fn every_prompt_example_flies_at_the_prompts_drone_count() {
+        use flock_runtime::placement::{FLOOR_CLEARANCE_M, fit_for};
+        let spacing_m = flock_runtime::mission::FlyOptions::default().goal_spacing_m();
+        for ex in EXAMPLES {
+            let (area, b) = measure(flock_stdlib::shape_source(ex.shape).unwrap());
+            assert!(
+                (area - ex.area_m2).abs() < 0.03 * area,
+                "{}: area {area}",
+                ex.shape
+            );
+            for k in 0..3 {
+                let size = b.max[k] - b.min[k];
+                assert!(
+                    (size - ex.size_m[k]).abs() < 0.03 * size.max(0.3),
+                    "{}: size {size}",
+                    ex.shape
+                );
+            }
+        }
+        let (hi, _) = measure("f = text('Flock', 'HI', height=1).extrude(0.2)\n");
+        assert!((hi - HI_AREA_AT_1_M_M2).abs() < 0.03 * hi, "HI: {hi}");
+        for n in [16, 64, 150] {
+            let prompt = system_prompt(n);
+            let mut programs: Vec<String> = EXAMPLES
+                .iter()
+                .filter_map(|e| example_program(e, n))
+                .collect();
+            programs.push(format!("{}\n", text_rule(n)));
+            for program in &programs {
+                assert!(
+                    prompt.contains(program.trim_end()),
+                    "not in the prompt:\n{program}"
+                );
+                let (area, b) = measure(program);
+                let fit = fit_for(area, n, spacing_m);
+                assert!(
+                    fit.fits,
+                    "{n} drones: {area:.1} m² < {:.1} m²\n{program}",
+                    fit.needed_m2
+                );
+                assert!(
+                    b.min[2] >= FLOOR_CLEARANCE_M,
+                    "{n} drones: below the floor\n{program}"
+                );
+            }
+        }
     }
 
     #[test]
