@@ -633,6 +633,43 @@ fn a_simulator_flight_and_a_dry_run_write_reports_with_the_same_keys() {
     assert!(keys[0].contains("shapes.0.collisions") && keys[0].contains("lost"));
 }
 
+/// Issue #18: `info` knows the room. The pawn (3.4 m tall) fits the simulator's volume; under
+/// a 2.5 m ceiling it does not, and `max_scale` says how far `fly --fit` must shrink it.
+#[test]
+fn info_reports_whether_a_shape_fits_the_flight_volume() {
+    let json = |extra: &[&str]| -> serde_json::Value {
+        let mut args = vec!["info", "pawn", "--format", "json"];
+        args.extend_from_slice(extra);
+        let out = flockc(&args, None);
+        assert_eq!(
+            out.status.code(),
+            Some(0),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        serde_json::from_slice(&out.stdout).expect("JSON on stdout")
+    };
+    let outdoors = json(&[]);
+    assert_eq!(outdoors["fits_volume"], true, "{outdoors}");
+    assert!(
+        outdoors["max_scale"].as_f64().unwrap_or(0.0) > 10.0,
+        "{outdoors}"
+    );
+    let room = json(&["--ceiling", "2.5"]);
+    assert_eq!(room["fits_volume"], false, "{room}");
+    let height = room["size_m"][2].as_f64().unwrap_or(f64::NAN);
+    let max_scale = room["max_scale"].as_f64().unwrap_or(f64::NAN);
+    // 2.5 m less the 0.3 m floor clearance and the 0.3 m ceiling margin.
+    assert!(
+        (max_scale * height - 1.9).abs() < 0.01,
+        "{max_scale} x {height}"
+    );
+    assert_eq!(room["volume_max"][2], 2.5);
+    let out = flockc(&["info", "pawn", "--volume", "1,2,3"], None);
+    assert_ne!(out.status.code(), Some(0));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("--volume"));
+}
+
 /// Issue #13: a smooth union of a box standing 0.5 m above the floor with a sphere on top was
 /// refused as "below the floor" (its interval bounds reached 0.17 m). `info` reports the tight
 /// bounds, and `fly -n 64` flies it without `--fit`.

@@ -294,7 +294,7 @@ pub fn check_volume(volume: &Aabb) -> Result<(), PlanError> {
 }
 
 /// The largest scale at which bounds of `size` fit `room` (infinite if any size will do).
-fn largest_scale(size: Point, room: Point) -> f64 {
+pub fn largest_scale(size: Point, room: Point) -> f64 {
     (0..3)
         .filter(|&a| size[a] > 1e-9)
         .map(|a| room[a] / size[a])

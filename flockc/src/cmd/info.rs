@@ -21,6 +21,13 @@ pub struct Args {
     /// `human` (one fact per line) or `json`.
     #[arg(long, value_enum, default_value_t = Format::Human)]
     format: Format,
+    /// The flight volume `x0,y0,z0,x1,y1,z1` in metres, as `fly --volume` takes it (default:
+    /// the simulator's, 200 x 200 x 100 m; a Crazyflie room is `-2,-2,0,2,2,2.5`).
+    #[arg(long, value_name = "BOX", allow_hyphen_values = true)]
+    volume: Option<String>,
+    /// The flight volume's ceiling in metres (the room's height).
+    #[arg(long, value_name = "Z")]
+    ceiling: Option<f64>,
 }
 
 /// What `info` reports. Lengths in metres, areas in m², volumes in m³.
@@ -46,6 +53,16 @@ pub struct Info {
     pub drones_min: usize,
     /// The most drones that fit at the spacing.
     pub drones_max: usize,
+    /// The flight volume the facts below are for (`--volume`, `--ceiling`).
+    pub volume_min: [f64; 3],
+    /// See `volume_min`.
+    pub volume_max: [f64; 3],
+    /// Whether the shape, lifted to clear the floor if it must be, lies inside the part of the
+    /// volume a shape may fill (0.3 m inside the walls and ceiling, above the floor clearance).
+    pub fits_volume: bool,
+    /// The largest scale at which it fits that part of the volume (`fly --fit` scales down to
+    /// it, and cannot scale up past it for the drones).
+    pub max_scale: f64,
     /// Whether the shape moves (always `false`: shapes do not move yet).
     pub dynamic: bool,
     /// With `-n`: whether N drones fit as the shape is.
@@ -59,14 +76,26 @@ pub struct Info {
     pub lift_m: Option<Option<f64>>,
 }
 
-/// The facts about a loaded shape, for `n` drones if given.
-pub fn info(s: &shape::FieldShape, n: Option<usize>) -> anyhow::Result<Info> {
+/// The facts about a loaded shape in the flight volume `volume`, for `n` drones if given.
+pub fn info(
+    s: &shape::FieldShape,
+    n: Option<usize>,
+    volume: &flock_runtime::Aabb,
+) -> anyhow::Result<Info> {
     let spacing_m = FlyOptions::default().goal_spacing_m();
     let area = placement::surface_area_m2(&s.field, &s.bounds)
         .map_err(|e| anyhow::anyhow!("{}: {e}", s.name))?;
     let (drones_min, drones_max) = placement::drone_range(area, spacing_m);
     let lowest_z_m = s.lowest_sure_z_m();
     let fit = n.map(|n| placement::fit_for(area, n, spacing_m));
+    let usable = flock_runtime::plan::usable_volume(volume);
+    let rise = placement::lift_m(lowest_z_m).unwrap_or(0.0);
+    let (lo, hi) = (s.bounds.min, s.bounds.max);
+    let fits_volume = (0..3).all(|a| {
+        let up = if a == 2 { rise } else { 0.0 };
+        lo[a] + up >= usable.min[a] - 1e-9 && hi[a] + up <= usable.max[a] + 1e-9
+    });
+    let max_scale = flock_runtime::plan::largest_scale(s.bounds.size(), usable.size());
     Ok(Info {
         bounds_min: s.bounds.min,
         bounds_max: s.bounds.max,
@@ -78,6 +107,10 @@ pub fn info(s: &shape::FieldShape, n: Option<usize>) -> anyhow::Result<Info> {
         spacing_m,
         drones_min,
         drones_max,
+        volume_min: volume.min,
+        volume_max: volume.max,
+        fits_volume,
+        max_scale,
         dynamic: false,
         fits: fit.map(|f| f.fits),
         scale_to_fit: fit.map(|f| f.scale_to_fit),
@@ -91,7 +124,15 @@ pub fn run(args: Args) -> anyhow::Result<Status> {
         Ok(s) => s,
         Err(status) => return Ok(status),
     };
-    let i = info(&s, args.n)?;
+    let mut volume = match &args.volume {
+        Some(text) => super::fly::parse_box(text, "--volume")?,
+        None => flock_runtime::backend::open::OUTDOOR_VOLUME,
+    };
+    if let Some(z) = args.ceiling {
+        volume.max[2] = z;
+    }
+    flock_runtime::plan::check_volume(&volume)?;
+    let i = info(&s, args.n, &volume)?;
     match args.format {
         Format::Json => outln!("{}", serde_json::to_string_pretty(&i)?)?,
         Format::Human => {
@@ -106,6 +147,9 @@ pub fn run(args: Args) -> anyhow::Result<Status> {
             outln!("spacing_m: {:.4}", i.spacing_m)?;
             outln!("drones_min: {}", i.drones_min)?;
             outln!("drones_max: {}", i.drones_max)?;
+            outln!("volume: {} to {}", v(i.volume_min), v(i.volume_max))?;
+            outln!("fits_volume: {}", i.fits_volume)?;
+            outln!("max_scale: {:.3}", i.max_scale)?;
             outln!("dynamic: {}", i.dynamic)?;
             if let (Some(fits), Some(scale)) = (i.fits, i.scale_to_fit) {
                 outln!("fits: {fits}")?;
