@@ -23,7 +23,11 @@ use serde::{Deserialize, Serialize};
 use std::cmp::Ordering;
 use std::collections::BinaryHeap;
 
+// FlockGPT's pipeline needs argmin and parry3d: the `paper` feature (off in a build for real
+// drones).
+#[cfg(feature = "paper")]
 mod paper;
+#[cfg(feature = "paper")]
 pub use paper::paper;
 
 /// How to place the points.
@@ -95,6 +99,11 @@ pub enum DistributeError {
         /// The uniform scale factor that would make the surface just large enough.
         scale: f64,
     },
+    /// [`Method::Paper`] in a build without the `paper` feature.
+    #[error(
+        "FlockGPT's baseline distribution is not in this build (the runtime's `paper` feature); use the even method"
+    )]
+    PaperNotBuilt,
 }
 
 /// The most points [`distribute`] places (memory and time grow linearly; 200 000 takes about a
@@ -329,7 +338,10 @@ pub fn distribute(
     }
     let points = match options.method {
         Method::Even => even(field, bounds, n, &samples, options),
+        #[cfg(feature = "paper")]
         Method::Paper => paper(field, bounds, n, options.seed),
+        #[cfg(not(feature = "paper"))]
+        Method::Paper => return Err(DistributeError::PaperNotBuilt),
     };
     Ok(Distribution {
         points,
@@ -714,6 +726,7 @@ pub fn relax(field: &dyn Field, bounds: &Aabb, pts: &mut [Point], d_m: f64, iter
     }
 }
 
+#[cfg(feature = "paper")]
 fn kmeans(data: &[Point], k: usize, r: &mut Rng, iterations: usize) -> Vec<Point> {
     if data.len() <= k {
         return (0..k).map(|i| data[i % data.len()]).collect();
@@ -1016,6 +1029,7 @@ pub(crate) mod tests {
         assert_eq!(a, c);
     }
 
+    #[cfg(feature = "paper")]
     #[test]
     fn even_beats_paper() {
         let (s, b) = sphere();
