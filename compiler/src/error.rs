@@ -152,6 +152,8 @@ pub mod codes {
     pub const W_UNBOUNDED: &str = "W0203";
     /// Warning: a zero or negative scale factor turns a shape inside out.
     pub const W_INSIDE_OUT: &str = "W0204";
+    /// Warning (`check -n N`): the shape does not fit the flight volume.
+    pub const W_OUTSIDE_VOLUME: &str = "W0205";
     /// Note: which shape was taken as the result.
     pub const N_RESULT: &str = "N0001";
 }

@@ -665,6 +665,33 @@ fn info_reports_whether_a_shape_fits_the_flight_volume() {
         "{max_scale} x {height}"
     );
     assert_eq!(room["volume_max"][2], 2.5);
+    // `check -n` warns about the same room (W0205), with the scale in its help.
+    let out = flockc(
+        &[
+            "check",
+            "pawn",
+            "-n",
+            "40",
+            "--ceiling",
+            "2.5",
+            "--format",
+            "json",
+        ],
+        None,
+    );
+    assert_eq!(out.status.code(), Some(0));
+    let warnings: serde_json::Value = serde_json::from_slice(&out.stdout).expect("JSON");
+    let room_warning = warnings
+        .as_array()
+        .and_then(|a| a.iter().find(|d| d["code"] == "W0205"))
+        .unwrap_or_else(|| panic!("no W0205 in {warnings}"));
+    assert!(
+        room_warning["help"].as_str().unwrap_or("").contains("0.56"),
+        "{room_warning}"
+    );
+    let out = flockc(&["check", "pawn", "-n", "40", "--format", "json"], None);
+    let outdoors: serde_json::Value = serde_json::from_slice(&out.stdout).expect("JSON");
+    assert!(!outdoors.to_string().contains("W0205"), "{outdoors}");
     let out = flockc(&["info", "pawn", "--volume", "1,2,3"], None);
     assert_ne!(out.status.code(), Some(0));
     assert!(String::from_utf8_lossy(&out.stderr).contains("--volume"));

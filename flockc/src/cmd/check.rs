@@ -16,9 +16,16 @@ pub struct Args {
     #[arg(long, value_enum, default_value_t = Format::Human)]
     format: Format,
     /// Number of drones: also warn about what `fly -n N` would refuse (too small, below the
-    /// floor, unbounded), with the same rules.
+    /// floor, unbounded, outside the flight volume), with the same rules.
     #[arg(short)]
     n: Option<usize>,
+    /// With `-n`: the flight volume `x0,y0,z0,x1,y1,z1` in metres (default: the simulator's,
+    /// 200 x 200 x 100 m).
+    #[arg(long, value_name = "BOX", allow_hyphen_values = true)]
+    volume: Option<String>,
+    /// With `-n`: the flight volume's ceiling in metres (the room's height).
+    #[arg(long, value_name = "Z")]
+    ceiling: Option<f64>,
 }
 
 /// What `fly -n N` would refuse, as warnings (codes `W0201`-`W0203`), decided by the rules of
@@ -27,6 +34,7 @@ fn flight_warnings(
     shape: &flock_compiler::CompiledShape,
     n: usize,
     file: &SourceFile,
+    volume: &flock_runtime::Aabb,
 ) -> Vec<Diagnostic> {
     let tape = &shape.tape;
     use flock_compiler::bounds::shape_bounds;
@@ -119,6 +127,38 @@ fn flight_warnings(
             .with_help(format!("lift it: `f = f.translate((0, 0, {lift:.2}))`")),
         );
     }
+    // The same room rule as `info` and `fly --fit`: the shape, lifted if it must be, inside
+    // the part of the volume a shape may fill.
+    let usable = flock_runtime::plan::usable_volume(volume);
+    let rise = placement::lift_m(lowest_z_m).unwrap_or(0.0);
+    let outside = (0..3).any(|a| {
+        let up = if a == 2 { rise } else { 0.0 };
+        min[a] + up < usable.min[a] - 1e-9 || max[a] + up > usable.max[a] + 1e-9
+    });
+    if outside {
+        let size = [max[0] - min[0], max[1] - min[1], max[2] - min[2]];
+        let room = usable.size();
+        let scale = flock_runtime::plan::largest_scale(size, room);
+        let help = if scale < 1.0 {
+            format!(
+                "scale it by {scale:.2} or less (`f = f.scale({:.2})`), or fly it with `--fit`",
+                (scale * 100.0).floor() / 100.0
+            )
+        } else {
+            "move it into the volume (`.translate(...)`), or fly it with `--fit`".to_string()
+        };
+        out.push(
+            Diagnostic::warning(
+                codes::W_OUTSIDE_VOLUME,
+                format!(
+                    "the shape, {:.1} x {:.1} x {:.1} m, does not fit the flight volume: shapes keep within x {:.1}..{:.1}, y {:.1}..{:.1}, z {:.1}..{:.1} m",
+                    size[0], size[1], size[2], usable.min[0], usable.max[0], usable.min[1], usable.max[1], usable.min[2], usable.max[2]
+                ),
+                detached(),
+            )
+            .with_help(help),
+        );
+    }
     out
 }
 
@@ -142,6 +182,14 @@ fn non_finite_warning(tape: &flock_compiler::ir::Tape) -> Option<Diagnostic> {
 
 /// Checks every file; all diagnostics are reported, then the exit status says whether any failed.
 pub fn run(args: Args) -> anyhow::Result<Status> {
+    let mut volume = match &args.volume {
+        Some(text) => super::fly::parse_box(text, "--volume")?,
+        None => flock_runtime::backend::open::OUTDOOR_VOLUME,
+    };
+    if let Some(z) = args.ceiling {
+        volume.max[2] = z;
+    }
+    flock_runtime::plan::check_volume(&volume)?;
     let mut failed = 0usize;
     let mut all_json = Vec::new();
     for arg in &args.files {
@@ -152,7 +200,7 @@ pub fn run(args: Args) -> anyhow::Result<Status> {
                 let mut d = std::mem::take(&mut shape.diagnostics);
                 d.extend(non_finite_warning(&shape.tape));
                 if let Some(n) = args.n {
-                    d.extend(flight_warnings(&shape, n, &file));
+                    d.extend(flight_warnings(&shape, n, &file, &volume));
                 }
                 d
             }
