@@ -293,8 +293,36 @@ pub fn check_volume(volume: &Aabb) -> Result<(), PlanError> {
     Ok(())
 }
 
+/// Whether a shape fits a flight volume, as `--fit` judges it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Room {
+    /// The shape's bounds, lifted to clear the floor if they must be, lie inside the part of
+    /// the volume a shape may fill ([`usable_volume`]).
+    pub fits: bool,
+    /// The largest scale at which its size fits that part (`--fit` scales down to it).
+    pub max_scale: f64,
+    /// That part of the volume.
+    pub usable: Aabb,
+}
+
+/// Whether `bounds`, whose solid reaches down to `lowest_z_m`, fit `volume` (lifted by
+/// [`crate::placement::lift_m`] first, as `--fit` would).
+pub fn room_for(bounds: &Aabb, lowest_z_m: f64, volume: &Aabb) -> Room {
+    let usable = usable_volume(volume);
+    let rise = crate::placement::lift_m(lowest_z_m).unwrap_or(0.0);
+    let fits = (0..3).all(|a| {
+        let up = if a == 2 { rise } else { 0.0 };
+        bounds.min[a] + up >= usable.min[a] - 1e-9 && bounds.max[a] + up <= usable.max[a] + 1e-9
+    });
+    Room {
+        fits,
+        max_scale: largest_scale(bounds.size(), usable.size()),
+        usable,
+    }
+}
+
 /// The largest scale at which bounds of `size` fit `room` (infinite if any size will do).
-pub fn largest_scale(size: Point, room: Point) -> f64 {
+fn largest_scale(size: Point, room: Point) -> f64 {
     (0..3)
         .filter(|&a| size[a] > 1e-9)
         .map(|a| room[a] / size[a])

@@ -129,16 +129,9 @@ fn flight_warnings(
     }
     // The same room rule as `info` and `fly --fit`: the shape, lifted if it must be, inside
     // the part of the volume a shape may fill.
-    let usable = flock_runtime::plan::usable_volume(volume);
-    let rise = placement::lift_m(lowest_z_m).unwrap_or(0.0);
-    let outside = (0..3).any(|a| {
-        let up = if a == 2 { rise } else { 0.0 };
-        min[a] + up < usable.min[a] - 1e-9 || max[a] + up > usable.max[a] + 1e-9
-    });
-    if outside {
-        let size = [max[0] - min[0], max[1] - min[1], max[2] - min[2]];
-        let room = usable.size();
-        let scale = flock_runtime::plan::largest_scale(size, room);
+    let room = flock_runtime::plan::room_for(&bounds, lowest_z_m, volume);
+    if !room.fits {
+        let (size, usable, scale) = (bounds.size(), room.usable, room.max_scale);
         let help = if scale < 1.0 {
             format!(
                 "scale it by {scale:.2} or less (`f = f.scale({:.2})`), or fly it with `--fit`",
@@ -182,14 +175,9 @@ fn non_finite_warning(tape: &flock_compiler::ir::Tape) -> Option<Diagnostic> {
 
 /// Checks every file; all diagnostics are reported, then the exit status says whether any failed.
 pub fn run(args: Args) -> anyhow::Result<Status> {
-    let mut volume = match &args.volume {
-        Some(text) => super::fly::parse_box(text, "--volume")?,
-        None => flock_runtime::backend::open::OUTDOOR_VOLUME,
-    };
-    if let Some(z) = args.ceiling {
-        volume.max[2] = z;
-    }
-    flock_runtime::plan::check_volume(&volume)?;
+    let volume = super::fly::volume_from_flags(args.volume.as_deref(), args.ceiling, || {
+        Ok(flock_runtime::backend::open::OUTDOOR_VOLUME)
+    })?;
     let mut failed = 0usize;
     let mut all_json = Vec::new();
     for arg in &args.files {

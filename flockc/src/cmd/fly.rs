@@ -186,16 +186,28 @@ impl Args {
     /// The flight volume these flags give for `backend`: `--volume`, else the back end's
     /// (its configuration's `flight_volume`, else its default), with `--ceiling` applied.
     pub fn flight_volume(&self, backend: &BackendPlan) -> anyhow::Result<Aabb> {
-        let mut volume = match &self.volume {
-            Some(text) => parse_box(text, "--volume")?,
-            None => backend.volume()?,
-        };
-        if let Some(z) = self.ceiling {
-            volume.max[2] = z;
-        }
-        plan::check_volume(&volume)?;
-        Ok(volume)
+        volume_from_flags(self.volume.as_deref(), self.ceiling, || {
+            Ok(backend.volume()?)
+        })
     }
+}
+
+/// The flight volume `--volume BOX` and `--ceiling Z` give (`default()` without `--volume`),
+/// checked: how `fly`, `info`, `check` and `prompt` read those two flags.
+pub(crate) fn volume_from_flags(
+    volume: Option<&str>,
+    ceiling: Option<f64>,
+    default: impl FnOnce() -> anyhow::Result<Aabb>,
+) -> anyhow::Result<Aabb> {
+    let mut volume = match volume {
+        Some(text) => parse_box(text, "--volume")?,
+        None => default()?,
+    };
+    if let Some(z) = ceiling {
+        volume.max[2] = z;
+    }
+    plan::check_volume(&volume)?;
+    Ok(volume)
 }
 
 /// Warns when a library shape is flown with fewer drones than its header's range: too few

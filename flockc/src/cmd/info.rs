@@ -88,14 +88,7 @@ pub fn info(
     let (drones_min, drones_max) = placement::drone_range(area, spacing_m);
     let lowest_z_m = s.lowest_sure_z_m();
     let fit = n.map(|n| placement::fit_for(area, n, spacing_m));
-    let usable = flock_runtime::plan::usable_volume(volume);
-    let rise = placement::lift_m(lowest_z_m).unwrap_or(0.0);
-    let (lo, hi) = (s.bounds.min, s.bounds.max);
-    let fits_volume = (0..3).all(|a| {
-        let up = if a == 2 { rise } else { 0.0 };
-        lo[a] + up >= usable.min[a] - 1e-9 && hi[a] + up <= usable.max[a] + 1e-9
-    });
-    let max_scale = flock_runtime::plan::largest_scale(s.bounds.size(), usable.size());
+    let room = flock_runtime::plan::room_for(&s.bounds, lowest_z_m, volume);
     Ok(Info {
         bounds_min: s.bounds.min,
         bounds_max: s.bounds.max,
@@ -109,8 +102,8 @@ pub fn info(
         drones_max,
         volume_min: volume.min,
         volume_max: volume.max,
-        fits_volume,
-        max_scale,
+        fits_volume: room.fits,
+        max_scale: room.max_scale,
         dynamic: false,
         fits: fit.map(|f| f.fits),
         scale_to_fit: fit.map(|f| f.scale_to_fit),
@@ -124,14 +117,9 @@ pub fn run(args: Args) -> anyhow::Result<Status> {
         Ok(s) => s,
         Err(status) => return Ok(status),
     };
-    let mut volume = match &args.volume {
-        Some(text) => super::fly::parse_box(text, "--volume")?,
-        None => flock_runtime::backend::open::OUTDOOR_VOLUME,
-    };
-    if let Some(z) = args.ceiling {
-        volume.max[2] = z;
-    }
-    flock_runtime::plan::check_volume(&volume)?;
+    let volume = super::fly::volume_from_flags(args.volume.as_deref(), args.ceiling, || {
+        Ok(flock_runtime::backend::open::OUTDOOR_VOLUME)
+    })?;
     let i = info(&s, args.n, &volume)?;
     match args.format {
         Format::Json => outln!("{}", serde_json::to_string_pretty(&i)?)?,

@@ -20,14 +20,9 @@ pub struct Args {
 
 /// Prints the prompt.
 pub fn run(args: Args) -> anyhow::Result<Status> {
-    let mut volume = match &args.volume {
-        Some(text) => super::fly::parse_box(text, "--volume")?,
-        None => flock_runtime::backend::open::OUTDOOR_VOLUME,
-    };
-    if let Some(z) = args.ceiling {
-        volume.max[2] = z;
-    }
-    flock_runtime::plan::check_volume(&volume)?;
+    let volume = super::fly::volume_from_flags(args.volume.as_deref(), args.ceiling, || {
+        Ok(flock_runtime::backend::open::OUTDOOR_VOLUME)
+    })?;
     out!("{}", system_prompt_in(args.n, &volume))?;
     Ok(Status::Ok)
 }
