@@ -1,7 +1,7 @@
 //! The parameter presets written out in docs/params/ are exactly the built-in ones, so a lab
 //! can copy a file and change one number. `FLOCK_UPDATE_PRESETS=1` rewrites the files.
 
-use flock_runtime::mission::FlyOptions;
+use flock_runtime::engine::mission::FlyOptions;
 use std::path::PathBuf;
 
 fn check(name: &str, preset: FlyOptions, what: &str) {

@@ -8,9 +8,9 @@
 
 use flock_runtime::backend::sim::SimBackend;
 use flock_runtime::engine::events::{Recorder, channel};
+use flock_runtime::engine::mission::{FlyOptions, ShapeSpec, takeoff_grid};
 use flock_runtime::engine::{self, EngineOptions, FlightEvent, FlightReport, Observer};
 use flock_runtime::field::{Aabb, Sphere};
-use flock_runtime::mission::{FlyOptions, ShapeSpec, takeoff_grid};
 use std::sync::atomic::AtomicBool;
 use std::time::{Duration, Instant};
 

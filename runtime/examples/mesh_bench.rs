@@ -8,8 +8,8 @@ use std::path::Path;
 use std::time::Instant;
 
 use flock_runtime::field::{Aabb, Field, FnField, Point, Sphere};
-use flock_runtime::mesh::{MeshResolution, mesh};
-use flock_runtime::picture::{
+use flock_runtime::visual::mesh::{MeshResolution, mesh};
+use flock_runtime::visual::picture::{
     Axis, RenderOptions, View, render, render_ascii, slice_ascii, slice_image, write_png,
 };
 

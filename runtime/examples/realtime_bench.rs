@@ -6,14 +6,14 @@
 //!
 //! Run with `RAYON_NUM_THREADS=1 cargo run --release -p flock-runtime --example realtime_bench`.
 
+use flock_runtime::control::safety::{SafetyLimits, Supervisor};
+use flock_runtime::control::separation::Separation;
 use flock_runtime::control::{ControlParams, Controller};
-use flock_runtime::distribute::{DistributeOptions, distribute};
+use flock_runtime::engine::mission::takeoff_grid;
 use flock_runtime::field::{Aabb, Sphere};
 use flock_runtime::grid::min_pair_distance;
-use flock_runtime::mission::takeoff_grid;
-use flock_runtime::safety::{SafetyLimits, Supervisor};
-use flock_runtime::separation::Separation;
-use flock_runtime::sim::{Sim, SimParams, VehicleModel};
+use flock_runtime::planning::distribute::{DistributeOptions, distribute};
+use flock_runtime::vehicle::sim::{Sim, SimParams, VehicleModel};
 use nalgebra::Point3;
 use std::time::Instant;
 

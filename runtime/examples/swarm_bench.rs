@@ -3,11 +3,11 @@
 //!
 //! Run with `cargo run --release -p flock-runtime --example swarm_bench [N ...]`.
 
-use flock_runtime::assign::{AssignMethod, assign};
 use flock_runtime::control::{ControlParams, Controller, ControllerKind};
-use flock_runtime::distribute::{DistributeOptions, Method, distribute, metrics};
+use flock_runtime::engine::mission::{FlyOptions, ShapeSpec, fly, takeoff_grid};
 use flock_runtime::field::{Aabb, Field, FnField, Point, Sphere};
-use flock_runtime::mission::{FlyOptions, ShapeSpec, fly, takeoff_grid};
+use flock_runtime::planning::assign::{AssignMethod, assign};
+use flock_runtime::planning::distribute::{DistributeOptions, Method, distribute, metrics};
 use nalgebra::{Point3, Vector3};
 use std::time::Instant;
 

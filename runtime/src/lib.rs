@@ -1,20 +1,28 @@
-//! Flock's swarm runtime: point distribution, assignment, flocking control, simulation, pictures and back ends.
+//! Flock's swarm runtime: planning, control and safety, vehicle models, the flight engine, back
+//! ends, meshes and pictures.
 //!
-//! A shape arrives as a [`Field`] (a signed distance function) with its [`Aabb`]. The runtime
-//! spreads N goal points evenly over its surface ([`distribute`]), assigns drones to them
-//! ([`assign`]), and the flight [`engine`] flies them there with a collision-avoiding
-//! controller ([`control`]) through a safety supervisor ([`safety`]) on any [`backend`] — the
-//! simulator ([`sim`]) or real drones — publishing events that report the flight
-//! ([`engine::FlightReport`]) or draw it (`picture`, with the cargo feature `pictures`). [`mission::fly`] is a simulator flight
-//! in one call.
+//! A shape arrives as a [`Field`] (a signed distance function) with its [`Aabb`]. The modules
+//! follow the jobs, in the order a flight uses them:
+//!
+//! - [`planning`]: spread N goal points evenly over the surface
+//!   ([`planning::distribute`]), assign drones to them ([`planning::assign`]) and build the
+//!   flight plan ([`planning::plan`]);
+//! - [`control`]: the collision-avoiding flocking controllers and the safety supervisor
+//!   ([`control::safety`]) that every command passes through;
+//! - [`vehicle`]: the simulated drones, point mass or quadrotor ([`vehicle::sim`]);
+//! - [`engine`]: the one flight loop, which flies any [`backend`] — the simulator or real
+//!   drones — and publishes the events that report the flight ([`engine::FlightReport`]),
+//!   record it or draw it; [`engine::mission::fly`] is a simulator flight in one call;
+//! - [`backend`]: the simulator, the dry run and the real drones' protocols;
+//! - [`visual`]: meshes and (with the cargo feature `pictures`) pictures.
 //!
 //! Coordinates are metres, z up, with the origin at the floor's centre; shapes stand above the
 //! floor. Every random choice is seeded, so a run is reproducible.
 //!
 //! ```
-//! use flock_runtime::distribute::{distribute, metrics, DistributeOptions};
+//! use flock_runtime::planning::distribute::{distribute, metrics, DistributeOptions};
 //! use flock_runtime::field::{Aabb, Sphere};
-//! use flock_runtime::mission::{fly, FlyOptions, ShapeSpec};
+//! use flock_runtime::engine::mission::{fly, FlyOptions, ShapeSpec};
 //!
 //! let ball = Sphere { center: [0.0, 0.0, 2.5], radius_m: 1.0 };
 //! let bounds = Aabb::new([-1.0, -1.0, 1.5], [1.0, 1.0, 3.5]);
@@ -32,24 +40,15 @@
 //! ```
 #![deny(missing_docs)]
 
-pub mod assign;
 pub mod backend;
 pub mod control;
-pub mod distribute;
 pub mod engine;
 pub mod field;
 pub mod grid;
-pub mod mesh;
-pub mod mission;
-#[cfg(feature = "pictures")]
-pub mod picture;
-pub mod placement;
-pub mod plan;
-pub mod quad;
+pub mod planning;
 pub mod rng;
-pub mod safety;
-pub mod separation;
-pub mod sim;
+pub mod vehicle;
+pub mod visual;
 
 pub use field::{Aabb, Field, Placed, Point};
 /// The geometry types of the runtime's API (`Point3`, `Vector3`, `UnitQuaternion`), re-exported

@@ -2,12 +2,12 @@
 //! flight come inside each other's separation ellipsoid, and the report says how close they
 //! came in scaled distance.
 
-use flock_runtime::assign::AssignMethod;
 use flock_runtime::control::ControllerKind;
+use flock_runtime::control::separation::Separation;
 use flock_runtime::engine::events::Recording;
+use flock_runtime::engine::mission::{FlyOptions, ShapeSpec, fly};
 use flock_runtime::field::{Aabb, FnField, Sphere};
-use flock_runtime::mission::{FlyOptions, ShapeSpec, fly};
-use flock_runtime::separation::Separation;
+use flock_runtime::planning::assign::AssignMethod;
 
 /// The smallest scaled distance between two drones in any frame of `recording`.
 fn worst_scaled(recording: &Recording, separation: &Separation) -> f64 {
@@ -28,7 +28,7 @@ fn ball_then_ring(
     kind: ControllerKind,
     apf_separation_gain_per_s: f64,
     separation: Separation,
-) -> flock_runtime::mission::Flight {
+) -> flock_runtime::engine::mission::Flight {
     let c = [0.0, 0.0, 2.9];
     let ball = Sphere {
         center: c,

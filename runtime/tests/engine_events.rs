@@ -4,9 +4,9 @@
 use flock_runtime::backend::dry_run::DryRun;
 use flock_runtime::backend::sim::SimBackend;
 use flock_runtime::engine::events::{Event, channel};
+use flock_runtime::engine::mission::{self, FlyOptions, ShapeSpec, takeoff_grid};
 use flock_runtime::engine::{self, EngineOptions, FlightEvent, FlightReport, Phase};
 use flock_runtime::field::Sphere;
-use flock_runtime::mission::{self, FlyOptions, ShapeSpec, takeoff_grid};
 use std::collections::BTreeSet;
 use std::sync::atomic::AtomicBool;
 

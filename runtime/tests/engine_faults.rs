@@ -6,14 +6,14 @@ use flock_runtime::backend::sim::{Faults, SimBackend};
 use flock_runtime::backend::{Backend, BackendError, PoseSample, Setpoint};
 use flock_runtime::control::{ControlParams, Controller};
 use flock_runtime::engine::events::Event;
+use flock_runtime::engine::mission::takeoff_grid;
 use flock_runtime::engine::{
     self, EngineOptions, FlightError, FlightEvent, FlightReport, Guidance, LossReason, Phase,
     fly_with_guidance,
 };
 use flock_runtime::field::Sphere;
-use flock_runtime::mission::takeoff_grid;
 use flock_runtime::nalgebra::{Point3, Vector3};
-use flock_runtime::sim::SimParams;
+use flock_runtime::vehicle::sim::SimParams;
 use std::sync::atomic::{AtomicBool, Ordering};
 
 mod common;

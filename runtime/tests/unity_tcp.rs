@@ -137,7 +137,7 @@ impl Scene {
     fn new(n: usize, spacing_m: f64) -> Self {
         Scene {
             names: (1..=n).map(|i| format!("cf{i}")).collect(),
-            start: flock_runtime::mission::takeoff_grid(n, spacing_m),
+            start: flock_runtime::engine::mission::takeoff_grid(n, spacing_m),
             poses: Poses::PerDrone,
             velocities: Velocities::World,
             unity_frame: false,
@@ -805,7 +805,7 @@ fn the_seed_scenes_swarm_topics_in_ros1_mode() {
             br#"{"topic":"/tf","message_name":"tf2_msgs/TFMessage"}"#,
         ));
         s.write_all(&reg).unwrap();
-        let mut positions: Vec<Point> = flock_runtime::mission::takeoff_grid(4, 0.5);
+        let mut positions: Vec<Point> = flock_runtime::engine::mission::takeoff_grid(4, 0.5);
         let cmd = Arc::new(Mutex::new(vec![[0.0; 3]; 4]));
         let mut rx = s.try_clone().unwrap();
         let c = cmd.clone();

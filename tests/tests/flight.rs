@@ -2,7 +2,7 @@
 //! six shapes of FlockGPT's user study at 64 and 256 drones and for a sequence of three shapes
 //! at 1,000 drones (where FlockGPT's pipeline collapsed at 256).
 
-use flock_runtime::mission::{FlyOptions, ShapeSpec, fly};
+use flock_runtime::engine::mission::{FlyOptions, ShapeSpec, fly};
 use flock_runtime::{Aabb, Placed};
 use flock_tests::library_field;
 

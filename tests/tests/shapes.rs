@@ -6,8 +6,8 @@ use std::fmt::Write as _;
 
 use flock_compiler::interval::{Bounds, shape_bounds};
 use flock_compiler::ir::Tape;
-use flock_runtime::mesh::{MeshResolution, mesh};
-use flock_runtime::picture::{Axis, slice_ascii};
+use flock_runtime::visual::mesh::{MeshResolution, mesh};
+use flock_runtime::visual::picture::{Axis, slice_ascii};
 use flock_runtime::{Aabb, Field, Point};
 
 struct TapeField(Tape);

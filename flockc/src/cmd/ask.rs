@@ -41,7 +41,7 @@ pub struct Args {
 
 /// Flies `source` (named `name` in messages) as `flockc fly --fit` does: compiled in memory,
 /// planned by the same library calls, with `n` drones (a back end with its own drones must
-/// agree, see [`flock_runtime::plan::swarm`]) on `backend`.
+/// agree, see [`flock_runtime::planning::plan::swarm`]) on `backend`.
 pub fn fly_program(
     source: &str,
     name: &str,
@@ -58,15 +58,17 @@ pub fn fly_program(
 }
 
 /// The drones a flight on `backend` takes, by the runtime's rule
-/// ([`flock_runtime::plan::swarm`]): the back end's own count, which `requested` must repeat,
+/// ([`flock_runtime::planning::plan::swarm`]): the back end's own count, which `requested` must repeat,
 /// else `requested`, else `default`.
 pub fn swarm_for(
     backend: &BackendArgs,
     requested: Option<usize>,
     default: usize,
-) -> anyhow::Result<flock_runtime::plan::Swarm> {
+) -> anyhow::Result<flock_runtime::planning::plan::Swarm> {
     let plan = super::live::backend_plan(backend, requested.unwrap_or(default))?;
-    Ok(flock_runtime::plan::swarm(&plan, requested, default)?)
+    Ok(flock_runtime::planning::plan::swarm(
+        &plan, requested, default,
+    )?)
 }
 
 /// The flight volume a flight on `backend` uses (its configuration's, else its default), as

@@ -29,7 +29,7 @@ pub struct Args {
 }
 
 /// What `fly -n N` would refuse, as warnings (codes `W0201`-`W0203`), decided by the rules of
-/// `flock_runtime::placement` on the bounds `fly` computes.
+/// `flock_runtime::planning::placement` on the bounds `fly` computes.
 fn flight_warnings(
     shape: &flock_compiler::CompiledShape,
     n: usize,
@@ -40,7 +40,7 @@ fn flight_warnings(
     use flock_compiler::bounds::shape_bounds;
     use flock_compiler::codes;
     use flock_compiler::interval::Bounds;
-    use flock_runtime::placement;
+    use flock_runtime::planning::placement;
     let detached = flock_grammar::Span::detached;
     let found = shape_bounds(tape, super::shape::SEARCH_MIN, super::shape::SEARCH_MAX);
     let (min, max) = match found.bounds {
@@ -85,7 +85,7 @@ fn flight_warnings(
     let (field, _) = crate::field::CompiledField::new(tape.clone(), true);
     let bounds = flock_runtime::Aabb::new(min, max);
     let mut out = Vec::new();
-    let spacing_m = flock_runtime::mission::FlyOptions::default().goal_spacing_m();
+    let spacing_m = flock_runtime::engine::mission::FlyOptions::default().goal_spacing_m();
     if let Ok(area) = placement::surface_area_m2(&field, &bounds) {
         let fit = placement::fit_for(area, n, spacing_m);
         if !fit.fits {
@@ -129,7 +129,7 @@ fn flight_warnings(
     }
     // The same room rule as `info` and `fly --fit`: the shape, lifted if it must be, inside
     // the part of the volume a shape may fill.
-    let room = flock_runtime::plan::room_for(&bounds, lowest_z_m, volume);
+    let room = flock_runtime::planning::plan::room_for(&bounds, lowest_z_m, volume);
     if !room.fits {
         let (size, usable, scale) = (bounds.size(), room.usable, room.max_scale);
         let help = if scale < 1.0 {

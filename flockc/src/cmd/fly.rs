@@ -5,12 +5,12 @@ use clap::ValueEnum;
 use flock_runtime::Point;
 use flock_runtime::backend::open::BackendPlan;
 use flock_runtime::control::ControllerKind;
-use flock_runtime::distribute::{self, DistributeError, DistributeOptions, Method};
+use flock_runtime::engine::mission::{self, FlyOptions, ShapeSpec};
 use flock_runtime::field::Aabb;
-use flock_runtime::mission::{self, FlyOptions, ShapeSpec};
-use flock_runtime::picture::flight::PictureOptions;
-use flock_runtime::plan::{self, Placing};
-use flock_runtime::sim::VehicleModel;
+use flock_runtime::planning::distribute::{self, DistributeError, DistributeOptions, Method};
+use flock_runtime::planning::plan::{self, Placing};
+use flock_runtime::vehicle::sim::VehicleModel;
+use flock_runtime::visual::picture::flight::PictureOptions;
 
 use super::shape::{self, FieldShape};
 use crate::Status;
@@ -281,7 +281,7 @@ pub fn run(args: Args) -> anyhow::Result<Status> {
 }
 
 /// Flies `loaded` (compiled already; `args.shapes` is not read) with the rest of `args`: the
-/// options come from the flags, the plan from [`flock_runtime::plan`], the flight from the
+/// options come from the flags, the plan from [`flock_runtime::planning::plan`], the flight from the
 /// engine.
 pub fn fly_shapes(args: &Args, loaded: &[FieldShape]) -> anyhow::Result<Status> {
     let pictures = args.pictures()?;

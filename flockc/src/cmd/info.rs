@@ -1,8 +1,8 @@
 //! `flockc info FILE [-n N] [--format json]`: a shape's size, floor, area, volume and the drone
 //! counts it suits, the same numbers `fly` decides on.
 
-use flock_runtime::mission::FlyOptions;
-use flock_runtime::placement;
+use flock_runtime::engine::mission::FlyOptions;
+use flock_runtime::planning::placement;
 use serde::Serialize;
 
 use super::shape;
@@ -88,7 +88,7 @@ pub fn info(
     let (drones_min, drones_max) = placement::drone_range(area, spacing_m);
     let lowest_z_m = s.lowest_sure_z_m();
     let fit = n.map(|n| placement::fit_for(area, n, spacing_m));
-    let room = flock_runtime::plan::room_for(&s.bounds, lowest_z_m, volume);
+    let room = flock_runtime::planning::plan::room_for(&s.bounds, lowest_z_m, volume);
     Ok(Info {
         bounds_min: s.bounds.min,
         bounds_max: s.bounds.max,

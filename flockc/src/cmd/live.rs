@@ -6,12 +6,12 @@ use clap::ValueEnum;
 use flock_runtime::Point;
 use flock_runtime::backend::open::{BackendConfig, BackendPlan};
 use flock_runtime::engine::events::{CommandLog, Recorder, Recording};
+use flock_runtime::engine::mission::ShapeSpec;
 use flock_runtime::engine::{
     self, EngineOptions, FlightEvent, FlightReport, Observer, StopRequest, StopSignal, StopSource,
 };
-use flock_runtime::mission::ShapeSpec;
-use flock_runtime::picture::flight::{self, Film, Formation, PictureOptions};
-use flock_runtime::plan::FlightPlan;
+use flock_runtime::planning::plan::FlightPlan;
+use flock_runtime::visual::picture::flight::{self, Film, Formation, PictureOptions};
 use std::sync::{Arc, Mutex};
 
 /// The stop button of the flight in progress, if any: Ctrl-C presses it (see

@@ -3,7 +3,7 @@
 use std::path::Path;
 
 use anyhow::{Context as _, bail};
-use flock_runtime::mesh::{self, MeshResolution};
+use flock_runtime::visual::mesh::{self, MeshResolution};
 
 use super::shape;
 use crate::Status;

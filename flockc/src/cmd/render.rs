@@ -1,7 +1,7 @@
 //! `flockc render FILE -o OUT.png` and `flockc slice FILE --axis z --at 0`
 
 use anyhow::Context as _;
-use flock_runtime::picture::{self as render, Axis, RenderOptions, View};
+use flock_runtime::visual::picture::{self as render, Axis, RenderOptions, View};
 
 use super::shape;
 use crate::Status;

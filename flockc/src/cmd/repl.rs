@@ -7,7 +7,7 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 
 use anyhow::Context as _;
-use flock_runtime::picture::{self as render, RenderOptions};
+use flock_runtime::visual::picture::{self as render, RenderOptions};
 
 use super::ask::{fly_program, print_attempt, swarm_for, temp_path};
 use super::live::BackendArgs;

@@ -178,7 +178,7 @@ pub fn iou(a: &str, b: &str) -> anyhow::Result<f64> {
 const SURFACE_SAMPLES: usize = 1000;
 
 /// The symmetric Chamfer distance between the surfaces of two programs: evenly spread surface
-/// points of each ([`flock_runtime::distribute`]), each shape moved to its bounding box's centre
+/// points of each ([`flock_runtime::planning::distribute`]), each shape moved to its bounding box's centre
 /// and scaled by its largest extent (so position and overall size do not count, proportions
 /// do), then the mean distance from each point to the other surface's nearest point, averaged
 /// over both directions. 0 for the same program; about 0.02 for the same shape sampled apart
@@ -187,9 +187,14 @@ pub fn chamfer(a: &str, b: &str) -> anyhow::Result<f64> {
     let surface = |source: &str, name: &str| -> anyhow::Result<Vec<[f64; 3]>> {
         let (field, b) = field(source, name)?;
         let bounds = flock_runtime::Aabb::new(b[0], b[1]);
-        let options = flock_runtime::distribute::DistributeOptions::default();
-        let d = flock_runtime::distribute::distribute(&field, &bounds, SURFACE_SAMPLES, &options)
-            .with_context(|| format!("sampling the surface of the {name}"))?;
+        let options = flock_runtime::planning::distribute::DistributeOptions::default();
+        let d = flock_runtime::planning::distribute::distribute(
+            &field,
+            &bounds,
+            SURFACE_SAMPLES,
+            &options,
+        )
+        .with_context(|| format!("sampling the surface of the {name}"))?;
         let centre: [f64; 3] = std::array::from_fn(|i| 0.5 * (b[0][i] + b[1][i]));
         let extent = (0..3).map(|i| b[1][i] - b[0][i]).fold(1e-9, f64::max);
         Ok(d.points

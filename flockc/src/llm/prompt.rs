@@ -121,10 +121,10 @@ fn up_to_tenth(x: f64) -> f64 {
 
 /// The surface `drones` drones need, m², by the rule `fly` refuses on (with its margin).
 fn needed_area_m2(drones: usize) -> f64 {
-    let spacing_m = flock_runtime::mission::FlyOptions::default().goal_spacing_m();
-    flock_runtime::placement::area_per_drone_m2(spacing_m)
+    let spacing_m = flock_runtime::engine::mission::FlyOptions::default().goal_spacing_m();
+    flock_runtime::planning::placement::area_per_drone_m2(spacing_m)
         * drones as f64
-        * flock_runtime::placement::FIT_MARGIN
+        * flock_runtime::planning::placement::FIT_MARGIN
 }
 
 /// The text rule's example for `drones` drones: tall enough to hold them.
@@ -179,10 +179,10 @@ pub fn system_prompt(drones: usize) -> String {
 }
 
 /// The system prompt for `drones` drones flying in `volume` (the flight volume): the bounds
-/// it states are the part of the volume a shape may fill ([`flock_runtime::plan::usable_volume`]:
+/// it states are the part of the volume a shape may fill ([`flock_runtime::planning::plan::usable_volume`]:
 /// inside the walls and ceiling by a margin, above the floor by the floor clearance).
 pub fn system_prompt_in(drones: usize, volume: &flock_runtime::field::Aabb) -> String {
-    let u = flock_runtime::plan::usable_volume(volume);
+    let u = flock_runtime::planning::plan::usable_volume(volume);
     let mut p = String::new();
     let _ = writeln!(
         p,
@@ -201,9 +201,9 @@ pub fn system_prompt_in(drones: usize, volume: &flock_runtime::field::Aabb) -> S
          (their lowest point at z = 0.5).\n",
     );
     // The size rule `fly` refuses on, stated with the numbers it uses.
-    let spacing_m = flock_runtime::mission::FlyOptions::default().goal_spacing_m();
-    let per_drone_m2 = flock_runtime::placement::area_per_drone_m2(spacing_m);
-    let needed_m2 = per_drone_m2 * drones as f64 * flock_runtime::placement::FIT_MARGIN;
+    let spacing_m = flock_runtime::engine::mission::FlyOptions::default().goal_spacing_m();
+    let per_drone_m2 = flock_runtime::planning::placement::area_per_drone_m2(spacing_m);
+    let needed_m2 = per_drone_m2 * drones as f64 * flock_runtime::planning::placement::FIT_MARGIN;
     let ball_m = (needed_m2 / std::f64::consts::PI).sqrt();
     let cube_m = (needed_m2 / 6.0).sqrt();
     let _ = writeln!(
@@ -358,7 +358,8 @@ mod tests {
         };
         let bounds = flock_runtime::Aabb::new(min, max);
         let (field, _) = crate::field::CompiledField::new(shape.tape, true);
-        let area = flock_runtime::placement::surface_area_m2(&field, &bounds).expect("area");
+        let area =
+            flock_runtime::planning::placement::surface_area_m2(&field, &bounds).expect("area");
         (area, bounds)
     }
 
@@ -367,8 +368,8 @@ mod tests {
     /// the sizes the prompt states are measured ones.
     #[test]
     fn every_prompt_example_flies_at_the_prompts_drone_count() {
-        use flock_runtime::placement::{FLOOR_CLEARANCE_M, fit_for};
-        let spacing_m = flock_runtime::mission::FlyOptions::default().goal_spacing_m();
+        use flock_runtime::planning::placement::{FLOOR_CLEARANCE_M, fit_for};
+        let spacing_m = flock_runtime::engine::mission::FlyOptions::default().goal_spacing_m();
         for ex in EXAMPLES {
             let (area, b) = measure(flock_stdlib::shape_source(ex.shape).unwrap());
             assert!(

@@ -13,7 +13,7 @@
 //! use flock_runtime::backend::sim::SimBackend;
 //! use flock_runtime::backend::{Backend, Setpoint};
 //! use flock_runtime::nalgebra::Vector3;
-//! use flock_runtime::sim::SimParams;
+//! use flock_runtime::vehicle::sim::SimParams;
 //!
 //! let sim = SimBackend::new(SimParams::default(), vec![[0.0; 3]]);
 //! let mut out = Vec::new();
@@ -177,10 +177,10 @@ impl<B: Backend> Backend for DryRun<'_, B> {
 mod tests {
     use super::*;
     use crate::backend::sim::SimBackend;
+    use crate::engine::mission::{ShapeSpec, takeoff_grid};
     use crate::engine::{self, EngineOptions};
     use crate::field::{Aabb, Sphere};
-    use crate::mission::{ShapeSpec, takeoff_grid};
-    use crate::sim::SimParams;
+    use crate::vehicle::sim::SimParams;
     use std::sync::atomic::AtomicBool;
 
     #[test]

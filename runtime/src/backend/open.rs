@@ -5,8 +5,8 @@
 use super::dry_run::{Describe, DryRun};
 use super::sim::SimBackend;
 use super::{Backend, BackendError};
+use crate::engine::mission::{self, FlyOptions};
 use crate::field::{Aabb, Point};
-use crate::mission::{self, FlyOptions};
 use std::io::Write;
 
 /// Which back end a flight goes to, with its configuration.

@@ -8,7 +8,7 @@
 
 use super::{Backend, BackendError, PoseSample, Setpoint};
 use crate::field::Point;
-use crate::sim::{Sim, SimParams};
+use crate::vehicle::sim::{Sim, SimParams};
 use nalgebra::{Point3, Vector3};
 
 /// How long a flying Crazyflie keeps its motors on without setpoints (firmware: 2 s).

@@ -28,8 +28,8 @@
 //! ```
 
 use super::report::{FlightReport, LostDrone};
+use crate::control::safety::SafetyStats;
 use crate::field::Point;
-use crate::safety::SafetyStats;
 use nalgebra::{Point3, Vector3};
 use serde::{Deserialize, Serialize};
 use std::io::Write;

@@ -26,8 +26,8 @@
 //! use flock_runtime::backend::sim::SimBackend;
 //! use flock_runtime::engine::{self, events::Phase, EngineOptions, FlightEvent};
 //! use flock_runtime::field::{Aabb, Sphere};
-//! use flock_runtime::mission::{takeoff_grid, ShapeSpec};
-//! use flock_runtime::sim::SimParams;
+//! use flock_runtime::engine::mission::{takeoff_grid, ShapeSpec};
+//! use flock_runtime::vehicle::sim::SimParams;
 //! use std::sync::atomic::AtomicBool;
 //!
 //! let ball = Sphere { center: [0.0, 0.0, 2.0], radius_m: 0.8 };
@@ -54,20 +54,21 @@
 //! ```
 
 pub mod events;
+pub mod mission;
 pub mod report;
 
 pub use events::{FlightEvent, Observer, Phase, Tick};
 pub use report::{FlightReport, LossReason, LostDrone, ReportBuilder, ShapeReport};
 
-use crate::assign::assign;
 use crate::backend::{Backend, BackendError, PoseSample, Setpoint};
+use crate::control::safety::{SafetyStats, Supervisor};
 use crate::control::{ControlParams, Controller};
-use crate::field::Point;
-use crate::grid::{Coords, dist2};
-use crate::mission::{
+use crate::engine::mission::{
     FlyError, FlyOptions, ShapeSpec, arena_and_limits, check_options, plan_shape,
 };
-use crate::safety::{SafetyStats, Supervisor};
+use crate::field::Point;
+use crate::grid::{Coords, dist2};
+use crate::planning::assign::assign;
 use nalgebra::{Point3, Vector3};
 use report::Closing;
 use serde::{Deserialize, Serialize};

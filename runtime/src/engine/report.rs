@@ -6,9 +6,9 @@
 //! one and publishes its result in [`FlightEvent::End`].
 
 use super::events::{FlightEvent, Observer, Tick};
+use crate::control::safety::SafetyStats;
+use crate::control::separation::Separation;
 use crate::grid::{Grid, min_pair_distance};
-use crate::safety::SafetyStats;
-use crate::separation::Separation;
 use nalgebra::{Point3, Vector3};
 use serde::{Deserialize, Serialize};
 use std::collections::HashSet;

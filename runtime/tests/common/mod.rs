@@ -3,9 +3,9 @@
 // Each test crate uses some of these.
 #![allow(dead_code)]
 
+use flock_runtime::engine::mission::ShapeSpec;
 use flock_runtime::engine::{EngineOptions, FlightEvent};
 use flock_runtime::field::{Aabb, Sphere};
-use flock_runtime::mission::ShapeSpec;
 
 /// A sphere of `radius_m` centred `center_z_m` above the origin.
 pub fn ball(center_z_m: f64, radius_m: f64) -> Sphere {

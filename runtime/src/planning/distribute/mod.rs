@@ -12,7 +12,7 @@
 //!    away from neighbours closer than 1.5 `d_hex`, moved in the tangent plane and re-projected,
 //!    with a shrinking step.
 //!
-//! [`Method::Paper`] reproduces FlockGPT's pipeline as the baseline to beat ([`paper`]: L-BFGS
+//! [`Method::Paper`] reproduces FlockGPT's pipeline as the baseline to beat (`paper`, with the cargo feature of that name: L-BFGS
 //! projection of 1000 random points, k-means, L-BFGS on FlockGPT's combined cost).
 
 use crate::field::{Aabb, Field, Point};

@@ -1,22 +1,22 @@
 //! What a flight needs before it flies: the shapes, the options, the start positions, the
 //! goals on each shape and the arena — and [`fly`], a simulator flight in one call.
 //!
-//! The flight itself is the [engine](crate::engine)'s: [`fly`] puts the drones on a
+//! The flight itself is the [engine](super)'s: [`fly`] puts the drones on a
 //! [`SimBackend`] at their start positions and hands it to [`engine::fly`], the same loop that
 //! flies real drones. Take-off counts toward the first shape's figures and landing toward the
 //! last's.
 
-use crate::assign::{AssignError, AssignMethod};
 use crate::backend::sim::SimBackend;
 use crate::control::ControlParams;
-use crate::distribute::{DistributeError, DistributeOptions, distribute};
+use crate::control::safety::SafetyLimits;
+use crate::control::separation::{Separation, spread_on_surface};
 use crate::engine::events::{Recorder, Recording};
 use crate::engine::{self, EngineOptions, FlightError, FlightReport, Observer};
 use crate::field::{Aabb, Field, Point};
 use crate::grid::dist2;
-use crate::safety::SafetyLimits;
-use crate::separation::{Separation, spread_on_surface};
-use crate::sim::SimParams;
+use crate::planning::assign::{AssignError, AssignMethod};
+use crate::planning::distribute::{DistributeError, DistributeOptions, distribute};
+use crate::vehicle::sim::SimParams;
 use serde::{Deserialize, Serialize};
 use std::sync::atomic::AtomicBool;
 
@@ -102,7 +102,7 @@ impl FlyOptions {
     /// 5-minute formation timeout. Shapes must be show-sized: `--fit` scales them up.
     ///
     /// ```
-    /// use flock_runtime::mission::FlyOptions;
+    /// use flock_runtime::engine::mission::FlyOptions;
     /// let show = FlyOptions::show_scale();
     /// assert_eq!(show.control.safety_distance_m, 2.0);
     /// assert!(show.goal_spacing_m() > 3.0);
@@ -263,7 +263,7 @@ pub(crate) fn check_options(o: &FlyOptions) -> Result<(), FlyError> {
 /// from every other, in a square about the origin twice the area of the take-off grid.
 ///
 /// ```
-/// use flock_runtime::mission::random_start;
+/// use flock_runtime::engine::mission::random_start;
 /// let p = random_start(50, 0.6, 7);
 /// assert_eq!(p.len(), 50);
 /// for (i, a) in p.iter().enumerate() {
@@ -742,7 +742,7 @@ mod tests {
             hold_s: 1.0,
             ..Default::default()
         };
-        options.sim.model = crate::sim::VehicleModel::Quadrotor;
+        options.sim.model = crate::vehicle::sim::VehicleModel::Quadrotor;
         options.sim.position_noise_m = 0.005;
         options.sim.latency_steps = 2;
         options.sim.gust_mps2 = 0.2;
@@ -755,7 +755,7 @@ mod tests {
 
     /// Sphere, cube, torus in turn, 64 drones; the radii leave room for the goal spacing.
     fn three_shapes(kind: crate::control::ControllerKind, assign: AssignMethod) -> FlightReport {
-        use crate::distribute::tests::{cuboid, torus};
+        use crate::planning::distribute::tests::{cuboid, torus};
         let c = [0.0, 0.0, 2.9];
         let s = Sphere {
             center: c,
@@ -824,8 +824,11 @@ mod tests {
         assert_eq!(o.control.kind, crate::control::ControllerKind::Apf);
         assert_eq!(o.control.max_speed_mps, 0.5);
         assert_eq!(o.control.safety_distance_m, 0.3);
-        assert_eq!(o.sim.model, crate::sim::VehicleModel::Quadrotor);
-        assert_eq!(o.distribute.method, crate::distribute::Method::Paper);
+        assert_eq!(o.sim.model, crate::vehicle::sim::VehicleModel::Quadrotor);
+        assert_eq!(
+            o.distribute.method,
+            crate::planning::distribute::Method::Paper
+        );
         assert_eq!(o.assign, AssignMethod::Greedy);
         assert_eq!(o.hold_s, 3.0);
     }

@@ -6,9 +6,9 @@
 //! scaled down, near a fence wall the outward component of the velocity is removed, and near
 //! another drone's downwash ellipsoid ([`Separation`]) the velocity toward it is removed.
 
+use crate::control::separation::Separation;
 use crate::field::Aabb;
 use crate::grid::Grid;
-use crate::separation::Separation;
 use nalgebra::{Point3, Vector3};
 use serde::{Deserialize, Serialize};
 

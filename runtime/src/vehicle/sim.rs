@@ -6,13 +6,13 @@
 //! command latency of whole steps, wind gusts shared by the swarm, and a drone that fails at a
 //! given time and falls to the floor, where it stays as an obstacle.
 
-use crate::quad::{QuadParams, QuadState};
 use crate::rng::Rng;
+use crate::vehicle::quad::{QuadParams, QuadState};
 use nalgebra::{Point3, Vector3};
 use serde::{Deserialize, Serialize};
 use std::collections::VecDeque;
 
-pub use crate::quad::GRAVITY_MPS2;
+pub use crate::vehicle::quad::GRAVITY_MPS2;
 
 /// A drone that stops responding mid-flight.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -30,7 +30,7 @@ pub enum VehicleModel {
     /// First-order velocity response with an acceleration limit (the default; fast).
     #[default]
     PointMass,
-    /// The Crazyflie 2.1 rigid body with its onboard cascade ([`crate::quad`]); about 20 times
+    /// The Crazyflie 2.1 rigid body with its onboard cascade ([`crate::vehicle::quad`]); about 20 times
     /// slower, for checking that a plan survives real dynamics.
     Quadrotor,
 }

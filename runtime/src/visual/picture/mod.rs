@@ -14,7 +14,7 @@
 //!
 //! ```
 //! use flock_runtime::field::{Aabb, Sphere};
-//! use flock_runtime::picture::{self, RenderOptions, View};
+//! use flock_runtime::visual::picture::{self, RenderOptions, View};
 //!
 //! let ball = Sphere { center: [0.0, 0.0, 1.0], radius_m: 1.0 };
 //! let bounds = Aabb::new([-1.0, -1.0, 0.0], [1.0, 1.0, 2.0]);

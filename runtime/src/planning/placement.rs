@@ -3,7 +3,7 @@
 //! them, `flockc info` and `flockc check -n N` report them; all three call these functions.
 //!
 //! ```
-//! use flock_runtime::placement::{drone_range, fit_for};
+//! use flock_runtime::planning::placement::{drone_range, fit_for};
 //!
 //! // 10 m² of surface, drones 0.5 m apart.
 //! let (fewest, most) = drone_range(10.0, 0.5);
@@ -13,8 +13,8 @@
 //! assert!(fit_for(10.0 * fit.scale_to_fit.powi(2), 64, 0.5).fits);
 //! ```
 
-use crate::distribute::{self, DistributeError};
 use crate::field::{Aabb, Field};
+use crate::planning::distribute::{self, DistributeError};
 
 /// The lowest a shape may reach above the floor, metres.
 pub const FLOOR_CLEARANCE_M: f64 = 0.3;
@@ -146,7 +146,7 @@ mod tests {
     fn fit_agrees_with_the_distributor() {
         for (area, n, spacing) in [(10.0, 64, 0.5), (40.0, 64, 0.5625), (0.0, 4, 0.3)] {
             let fit = fit_for(area, n, spacing);
-            let check = crate::distribute::check_feasible(area, n, spacing);
+            let check = crate::planning::distribute::check_feasible(area, n, spacing);
             assert_eq!(
                 fit.fits,
                 check.is_ok(),

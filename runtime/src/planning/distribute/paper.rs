@@ -473,8 +473,8 @@ fn flatten(points: &[Point]) -> Vec<f64> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::distribute::tests::cuboid;
     use crate::field::Sphere;
+    use crate::planning::distribute::tests::cuboid;
 
     fn sphere() -> (Sphere, Aabb) {
         (

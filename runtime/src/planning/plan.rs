@@ -10,8 +10,8 @@
 //!
 //! ```
 //! use flock_runtime::field::{Aabb, Sphere};
-//! use flock_runtime::mission::{FlyOptions, ShapeSpec};
-//! use flock_runtime::plan::{plan, Placing};
+//! use flock_runtime::engine::mission::{FlyOptions, ShapeSpec};
+//! use flock_runtime::planning::plan::{plan, Placing};
 //!
 //! // A ball resting on the floor, too low and too small for 64 drones.
 //! let ball = Sphere { center: [0.0, 0.0, 0.5], radius_m: 0.5 };
@@ -25,12 +25,12 @@
 
 use crate::backend::BackendError;
 use crate::backend::open::BackendPlan;
-use crate::distribute::{self, DistributeError};
+use crate::engine::mission::{FlyOptions, ShapeSpec};
 use crate::field::{Aabb, Placed, Point};
-use crate::mission::{FlyOptions, ShapeSpec};
-use crate::placement;
+use crate::planning::distribute::{self, DistributeError};
+use crate::planning::placement;
 /// The rules [`place`] decides on, shared with `flockc info` and `flockc check -n`.
-pub use crate::placement::{FIT_MARGIN, FLOOR_CLEARANCE_M, LIFT_TO_M};
+pub use crate::planning::placement::{FIT_MARGIN, FLOOR_CLEARANCE_M, LIFT_TO_M};
 
 /// `bounds` as `placed` moves them.
 pub fn placed_bounds(bounds: &Aabb, placed: &Placed<'_>) -> Aabb {
@@ -222,7 +222,7 @@ pub struct Swarm {
 ///
 /// ```
 /// use flock_runtime::backend::open::{BackendConfig, BackendPlan};
-/// use flock_runtime::plan::swarm;
+/// use flock_runtime::planning::plan::swarm;
 /// let sim = BackendPlan { config: BackendConfig::Sim, dry_run: false };
 /// assert_eq!(swarm(&sim, None, 64).unwrap().drones, 64);
 /// assert_eq!(swarm(&sim, Some(8), 64).unwrap().drones, 8);
@@ -306,10 +306,10 @@ pub struct Room {
 }
 
 /// Whether `bounds`, whose solid reaches down to `lowest_z_m`, fit `volume` (lifted by
-/// [`crate::placement::lift_m`] first, as `--fit` would).
+/// [`crate::planning::placement::lift_m`] first, as `--fit` would).
 pub fn room_for(bounds: &Aabb, lowest_z_m: f64, volume: &Aabb) -> Room {
     let usable = usable_volume(volume);
-    let rise = crate::placement::lift_m(lowest_z_m).unwrap_or(0.0);
+    let rise = crate::planning::placement::lift_m(lowest_z_m).unwrap_or(0.0);
     let fits = (0..3).all(|a| {
         let up = if a == 2 { rise } else { 0.0 };
         bounds.min[a] + up >= usable.min[a] - 1e-9 && bounds.max[a] + up <= usable.max[a] + 1e-9

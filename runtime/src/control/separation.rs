@@ -10,7 +10,7 @@
 //! worst separation, and what the planner checks goals against before take-off.
 //!
 //! ```
-//! use flock_runtime::separation::Separation;
+//! use flock_runtime::control::separation::Separation;
 //! let cf = Separation::CRAZYFLIE;
 //! // 0.2 m beside another drone is clear, 0.2 m above it is not.
 //! assert!(cf.scaled_distance([0.0; 3], [0.2, 0.0, 0.0]) > 1.0);
