@@ -46,7 +46,7 @@ pub mod engine;
 pub mod field;
 pub mod grid;
 pub mod planning;
-pub mod rng;
+mod rng;
 pub mod vehicle;
 pub mod visual;
 

@@ -129,7 +129,7 @@ fn typical_spacing(points: &[Point]) -> f64 {
 ///
 /// A heap holds each free drone's nearest free goal; a popped pair whose goal was taken
 /// meanwhile is refreshed and pushed back, so each pop is the global closest pair.
-pub fn greedy(starts: &[Point], goals: &[Point]) -> Result<Assignment, AssignError> {
+pub(crate) fn greedy(starts: &[Point], goals: &[Point]) -> Result<Assignment, AssignError> {
     check(starts, goals)?;
     let n = starts.len();
     let grid = Grid::new(goals, typical_spacing(goals));
@@ -172,7 +172,7 @@ impl Ord for OrdF64 {
 /// The exact minimum-sum-of-squared-distances assignment (Hungarian method with potentials).
 // The 1-based index loops mirror the textbook algorithm, which is easier to check than iterators.
 #[allow(clippy::needless_range_loop)]
-pub fn optimal(starts: &[Point], goals: &[Point]) -> Result<Assignment, AssignError> {
+pub(crate) fn optimal(starts: &[Point], goals: &[Point]) -> Result<Assignment, AssignError> {
     check(starts, goals)?;
     let n = starts.len();
     // Rows are drones, columns goals, both 1-based with 0 as the sentinel column.
@@ -280,7 +280,11 @@ fn centroid_and_rms(points: &[Point]) -> (Point, f64) {
 /// grid. A drone whose candidates all became dearer than any goal outside its list could be
 /// widens its list, so the result is a valid auction on the full problem; its cost is within
 /// N·ε of the optimum for the final ε.
-pub fn auction(starts: &[Point], goals: &[Point], k: usize) -> Result<Assignment, AssignError> {
+pub(crate) fn auction(
+    starts: &[Point],
+    goals: &[Point],
+    k: usize,
+) -> Result<Assignment, AssignError> {
     check(starts, goals)?;
     let n = starts.len();
     if n == 0 {

@@ -27,7 +27,7 @@
 
 mod codec;
 mod link;
-pub mod wire;
+mod wire;
 
 use std::collections::HashMap;
 use std::net::{SocketAddr, TcpListener};

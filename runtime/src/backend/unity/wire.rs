@@ -20,7 +20,7 @@
 //! assert_eq!(frame.payload, [0, 1, 0, 0]);
 //! ```
 
-use std::io::{self, Read, Write};
+use std::io::{self, Read};
 
 use serde::{Deserialize, Serialize};
 
@@ -49,6 +49,7 @@ pub struct Frame {
 
 impl Frame {
     /// Whether this is a keepalive (empty destination and payload), which both sides ignore.
+    #[cfg(test)]
     pub fn is_keepalive(&self) -> bool {
         self.destination.is_empty() && self.payload.is_empty()
     }
@@ -155,7 +156,8 @@ pub fn encode_frame(destination: &str, payload: &[u8]) -> Vec<u8> {
 }
 
 /// Writes one frame (no NUL after the destination).
-pub fn write_frame(w: &mut impl Write, destination: &str, payload: &[u8]) -> io::Result<()> {
+#[cfg(test)]
+pub fn write_frame(w: &mut impl io::Write, destination: &str, payload: &[u8]) -> io::Result<()> {
     w.write_all(&encode_frame(destination, payload))
 }
 

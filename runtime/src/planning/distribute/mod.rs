@@ -198,7 +198,7 @@ fn inside(b: &Aabb, p: Point) -> bool {
 ///
 /// Jittered-grid points in the bounds are projected onto the surface; the area comes from the
 /// share of those points that start in a thin shell around it.
-pub fn surface_samples(
+pub(crate) fn surface_samples(
     field: &dyn Field,
     bounds: &Aabb,
     count: usize,
@@ -297,7 +297,11 @@ pub fn surface_samples(
 
 /// Fails with [`DistributeError::TooSmall`] if `area_m2` cannot hold `n` drones `spacing_m` apart
 /// (hexagonal packing needs `(√3/2) s² N`).
-pub fn check_feasible(area_m2: f64, n: usize, spacing_m: f64) -> Result<(), DistributeError> {
+pub(crate) fn check_feasible(
+    area_m2: f64,
+    n: usize,
+    spacing_m: f64,
+) -> Result<(), DistributeError> {
     if !(spacing_m.is_finite() && spacing_m > 0.0) {
         return Ok(());
     }
@@ -427,7 +431,13 @@ const FOCUS: f64 = 1.15;
 /// cannot be tiled by equal triangles, balanced forces still leave a few close pairs. This pass
 /// raises the closest distance directly and never lowers it (an accepted move increases the
 /// moved point's nearest-neighbour distance, and others' can only fall to that).
-pub fn maximin(field: &dyn Field, bounds: &Aabb, pts: &mut [Point], d_m: f64, sweeps: usize) {
+pub(crate) fn maximin(
+    field: &dyn Field,
+    bounds: &Aabb,
+    pts: &mut [Point],
+    d_m: f64,
+    sweeps: usize,
+) {
     if pts.len() < 2 || !(d_m.is_finite() && d_m > 0.0) {
         return;
     }
@@ -592,7 +602,7 @@ impl Ord for HeapItem {
 
 /// Yuksel's weighted sample elimination from `pool` down to `n` points on a surface of
 /// `area_m2`.
-pub fn eliminate(pool: &[Point], n: usize, area_m2: f64) -> Vec<Point> {
+pub(crate) fn eliminate(pool: &[Point], n: usize, area_m2: f64) -> Vec<Point> {
     let m = pool.len();
     if m <= n {
         return pool.to_vec();
@@ -657,7 +667,13 @@ pub fn eliminate(pool: &[Point], n: usize, area_m2: f64) -> Vec<Point> {
 
 /// Surface-constrained repulsion toward spacing `d_m`: `iterations` steps of tangential
 /// repulsion from neighbours within 1.5 `d_m`, each followed by re-projection.
-pub fn relax(field: &dyn Field, bounds: &Aabb, pts: &mut [Point], d_m: f64, iterations: usize) {
+pub(crate) fn relax(
+    field: &dyn Field,
+    bounds: &Aabb,
+    pts: &mut [Point],
+    d_m: f64,
+    iterations: usize,
+) {
     if pts.len() < 2 || !(d_m.is_finite() && d_m > 0.0) {
         return;
     }
@@ -808,7 +824,11 @@ pub struct Metrics {
 }
 
 /// Measures `points` against the surface described by `samples` (from [`surface_samples`]).
-pub fn metrics_with(field: &dyn Field, points: &[Point], samples: &SurfaceSamples) -> Metrics {
+pub(crate) fn metrics_with(
+    field: &dyn Field,
+    points: &[Point],
+    samples: &SurfaceSamples,
+) -> Metrics {
     let n = points.len();
     let d = d_hex_m(samples.area_m2, n);
     let max_abs_sdf_m = points

@@ -25,12 +25,12 @@
 //! assert!(png.starts_with(b"\x89PNG"));
 //! ```
 
-pub mod camera;
-pub mod caption;
-pub mod encode;
+mod camera;
+mod caption;
+mod encode;
 pub mod flight;
-pub mod raytrace;
-pub mod slice;
+mod raytrace;
+mod slice;
 
 pub use camera::{Camera, View};
 pub use encode::{GifWriter, write_png};
