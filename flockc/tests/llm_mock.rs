@@ -464,6 +464,29 @@ fn llm_connection_refused() {
     assert!(e.contains("cannot connect") && e.contains("Ollama"), "{e}");
 }
 
+/// Issue #18: `ask` tells the model the room it will fly in. Under a 2.5 m ceiling the prompt
+/// bounds z by the ceiling margin (2.5 - 0.3 m); without one, by the simulator's 100 m.
+#[test]
+fn ask_states_the_flight_volume_in_the_prompt() {
+    let system_prompt = |extra: &[&str]| {
+        let m = mock(vec![Reply::Content(BALL)]);
+        let mut args = vec!["--no-stream"];
+        args.extend_from_slice(extra);
+        let out = ask(&m, &args);
+        assert_eq!(out.status.code(), Some(0), "{}", text(&out.stderr));
+        let bodies = m.bodies.lock().unwrap();
+        let req: serde_json::Value = serde_json::from_str(&bodies[0]).unwrap();
+        req["messages"][0]["content"]
+            .as_str()
+            .unwrap_or_default()
+            .to_string()
+    };
+    let room = system_prompt(&["--ceiling", "2.5"]);
+    assert!(room.contains("z within 0.3..2.2 m"), "{room}");
+    let outdoors = system_prompt(&[]);
+    assert!(outdoors.contains("z within 0.3..99.7 m"), "{outdoors}");
+}
+
 #[test]
 fn llm_prompt_command() {
     let out = flockc(&["prompt", "-n", "128"], "");

@@ -3,6 +3,7 @@
 
 use std::io::{IsTerminal as _, Write as _};
 
+use super::fly::VolumeFlags;
 use super::live::BackendArgs;
 use crate::Status;
 use crate::llm::client::{Chat as _, ChatClient};
@@ -37,6 +38,10 @@ pub struct Args {
     /// Fly without asking.
     #[arg(long)]
     yes: bool,
+    /// The flight volume the model is told and the shape is fitted to (default: the
+    /// simulator's, 200 x 200 x 100 m).
+    #[command(flatten)]
+    volume: super::fly::VolumeFlags,
 }
 
 /// Flies `source` (named `name` in messages) as `flockc fly --fit` does: compiled in memory,
@@ -48,8 +53,10 @@ pub fn fly_program(
     n: Option<usize>,
     gif: Option<&str>,
     backend: &BackendArgs,
+    volume: &VolumeFlags,
 ) -> anyhow::Result<Status> {
-    let args = super::fly::Args::fitted(n, gif.map(str::to_string), backend.clone());
+    let args =
+        super::fly::Args::fitted(n, gif.map(str::to_string), backend.clone(), volume.clone());
     let shape = match super::shape::load_source(name, source, true)? {
         Ok(s) => s,
         Err(status) => return Ok(status),
@@ -71,11 +78,14 @@ pub fn swarm_for(
     )?)
 }
 
-/// The flight volume a flight on `backend` uses (its configuration's, else its default), as
-/// `flockc fly` decides it with no `--volume`.
-pub fn volume_for(backend: &BackendArgs) -> anyhow::Result<flock_runtime::field::Aabb> {
+/// The flight volume a flight on `backend` uses, as `flockc fly` decides it: `volume`'s flags,
+/// else the back end's configuration's, else its default.
+pub fn volume_for(
+    backend: &BackendArgs,
+    volume: &VolumeFlags,
+) -> anyhow::Result<flock_runtime::field::Aabb> {
     let plan = super::live::backend_plan(backend, 0)?;
-    super::fly::Args::fitted(None, None, backend.clone()).flight_volume(&plan)
+    super::fly::Args::fitted(None, None, backend.clone(), volume.clone()).flight_volume(&plan)
 }
 
 /// A fresh path in this process's temporary directory: `flock-PID/STEM-N.EXT`.
@@ -113,6 +123,7 @@ pub fn run(args: Args) -> anyhow::Result<Status> {
         eprintln!("asking {} ...", client.name());
     }
     let mut session = Session::new(args.n);
+    session.set_volume(args.volume.or_simulator()?);
     let mut k = 0;
     let mut on_delta = |d: &str| {
         if human {
@@ -170,6 +181,7 @@ pub fn run(args: Args) -> anyhow::Result<Status> {
             Some(args.n),
             args.gif.as_deref(),
             &BackendArgs::default(),
+            &args.volume,
         )?;
         return Ok(status);
     }

@@ -19,13 +19,9 @@ pub struct Args {
     /// floor, unbounded, outside the flight volume), with the same rules.
     #[arg(short)]
     n: Option<usize>,
-    /// With `-n`: the flight volume `x0,y0,z0,x1,y1,z1` in metres (default: the simulator's,
-    /// 200 x 200 x 100 m).
-    #[arg(long, value_name = "BOX", allow_hyphen_values = true)]
-    volume: Option<String>,
-    /// With `-n`: the flight volume's ceiling in metres (the room's height).
-    #[arg(long, value_name = "Z")]
-    ceiling: Option<f64>,
+    /// The flight volume (default: the simulator's, 200 x 200 x 100 m).
+    #[command(flatten)]
+    volume: super::fly::VolumeFlags,
 }
 
 /// What `fly -n N` would refuse, as warnings (codes `W0201`-`W0203`), decided by the rules of
@@ -175,9 +171,7 @@ fn non_finite_warning(tape: &flock_compiler::ir::Tape) -> Option<Diagnostic> {
 
 /// Checks every file; all diagnostics are reported, then the exit status says whether any failed.
 pub fn run(args: Args) -> anyhow::Result<Status> {
-    let volume = super::fly::volume_from_flags(args.volume.as_deref(), args.ceiling, || {
-        Ok(flock_runtime::backend::open::OUTDOOR_VOLUME)
-    })?;
+    let volume = args.volume.or_simulator()?;
     let mut failed = 0usize;
     let mut all_json = Vec::new();
     for arg in &args.files {

@@ -116,14 +116,8 @@ pub struct Args {
     /// Bounds `x0,y0,z0,x1,y1,z1` for every shape instead of the computed ones.
     #[arg(long, value_name = "BOX", allow_hyphen_values = true)]
     bounds: Option<String>,
-    /// The flight volume `x0,y0,z0,x1,y1,z1` in metres: shapes keep 0.3 m from its walls and
-    /// ceiling (`--fit` scales and moves them in), and the supervisor fences the drones in it
-    /// (default: 4 x 4 x 2.5 m for Crazyflies, 200 x 200 x 100 m for the simulator).
-    #[arg(long, value_name = "BOX", allow_hyphen_values = true)]
-    volume: Option<String>,
-    /// The flight volume's ceiling in metres (the room's height).
-    #[arg(long, value_name = "Z")]
-    ceiling: Option<f64>,
+    #[command(flatten)]
+    volume: VolumeFlags,
     // Last: its options go under their own help heading.
     #[command(flatten)]
     backend: super::live::BackendArgs,
@@ -158,6 +152,7 @@ impl Args {
         n: Option<usize>,
         gif: Option<String>,
         backend: super::live::BackendArgs,
+        volume: VolumeFlags,
     ) -> Args {
         Args {
             shapes: Vec::new(),
@@ -174,8 +169,7 @@ impl Args {
             gif,
             png: None,
             bounds: None,
-            volume: None,
-            ceiling: None,
+            volume,
             gif_size: DEFAULT_GIF_SIZE.to_string(),
             camera: "auto".to_string(),
             no_caption: false,
@@ -186,28 +180,45 @@ impl Args {
     /// The flight volume these flags give for `backend`: `--volume`, else the back end's
     /// (its configuration's `flight_volume`, else its default), with `--ceiling` applied.
     pub fn flight_volume(&self, backend: &BackendPlan) -> anyhow::Result<Aabb> {
-        volume_from_flags(self.volume.as_deref(), self.ceiling, || {
-            Ok(backend.volume()?)
-        })
+        self.volume.resolve(|| Ok(backend.volume()?))
     }
 }
 
-/// The flight volume `--volume BOX` and `--ceiling Z` give (`default()` without `--volume`),
-/// checked: how `fly`, `info`, `check` and `prompt` read those two flags.
-pub(crate) fn volume_from_flags(
-    volume: Option<&str>,
-    ceiling: Option<f64>,
-    default: impl FnOnce() -> anyhow::Result<Aabb>,
-) -> anyhow::Result<Aabb> {
-    let mut volume = match volume {
-        Some(text) => parse_box(text, "--volume")?,
-        None => default()?,
-    };
-    if let Some(z) = ceiling {
-        volume.max[2] = z;
+/// `--volume BOX` and `--ceiling Z`: the flight volume, read the same way by `fly`, `ask`, the
+/// REPL, `info`, `check -n` and `prompt`.
+#[derive(clap::Args, Clone, Debug, Default)]
+pub struct VolumeFlags {
+    /// The flight volume `x0,y0,z0,x1,y1,z1` in metres: shapes keep 0.3 m from its walls and
+    /// ceiling (`--fit` scales and moves them in), the supervisor fences the drones in it, and
+    /// the model is told it (default: the back end's; 4 x 4 x 2.5 m for Crazyflies, 200 x 200 x
+    /// 100 m for the simulator).
+    #[arg(long, value_name = "BOX", allow_hyphen_values = true)]
+    pub volume: Option<String>,
+    /// The flight volume's ceiling in metres (the room's height).
+    #[arg(long, value_name = "Z")]
+    pub ceiling: Option<f64>,
+}
+
+impl VolumeFlags {
+    /// The flight volume these flags give: `--volume`, else `default()`, with `--ceiling`
+    /// applied, checked.
+    pub fn resolve(&self, default: impl FnOnce() -> anyhow::Result<Aabb>) -> anyhow::Result<Aabb> {
+        let mut volume = match &self.volume {
+            Some(text) => parse_box(text, "--volume")?,
+            None => default()?,
+        };
+        if let Some(z) = self.ceiling {
+            volume.max[2] = z;
+        }
+        plan::check_volume(&volume)?;
+        Ok(volume)
     }
-    plan::check_volume(&volume)?;
-    Ok(volume)
+
+    /// The flight volume these flags give for a simulator flight (`--volume`, else the
+    /// simulator's outdoor volume).
+    pub fn or_simulator(&self) -> anyhow::Result<Aabb> {
+        self.resolve(|| Ok(flock_runtime::backend::open::OUTDOOR_VOLUME))
+    }
 }
 
 /// Warns when a library shape is flown with fewer drones than its header's range: too few

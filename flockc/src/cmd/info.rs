@@ -21,13 +21,9 @@ pub struct Args {
     /// `human` (one fact per line) or `json`.
     #[arg(long, value_enum, default_value_t = Format::Human)]
     format: Format,
-    /// The flight volume `x0,y0,z0,x1,y1,z1` in metres, as `fly --volume` takes it (default:
-    /// the simulator's, 200 x 200 x 100 m; a Crazyflie room is `-2,-2,0,2,2,2.5`).
-    #[arg(long, value_name = "BOX", allow_hyphen_values = true)]
-    volume: Option<String>,
-    /// The flight volume's ceiling in metres (the room's height).
-    #[arg(long, value_name = "Z")]
-    ceiling: Option<f64>,
+    /// The flight volume (default: the simulator's, 200 x 200 x 100 m).
+    #[command(flatten)]
+    volume: super::fly::VolumeFlags,
 }
 
 /// What `info` reports. Lengths in metres, areas in m², volumes in m³.
@@ -117,9 +113,7 @@ pub fn run(args: Args) -> anyhow::Result<Status> {
         Ok(s) => s,
         Err(status) => return Ok(status),
     };
-    let volume = super::fly::volume_from_flags(args.volume.as_deref(), args.ceiling, || {
-        Ok(flock_runtime::backend::open::OUTDOOR_VOLUME)
-    })?;
+    let volume = args.volume.or_simulator()?;
     let i = info(&s, args.n, &volume)?;
     match args.format {
         Format::Json => outln!("{}", serde_json::to_string_pretty(&i)?)?,

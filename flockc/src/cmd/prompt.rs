@@ -9,20 +9,14 @@ pub struct Args {
     /// The number of drones the prompt states.
     #[arg(short, default_value_t = 64)]
     n: usize,
-    /// The flight volume the prompt states, `x0,y0,z0,x1,y1,z1` in metres, as `flockc fly
-    /// --volume` takes it (default: the simulator's, 200 x 200 x 100 m).
-    #[arg(long, value_name = "x0,y0,z0,x1,y1,z1", allow_hyphen_values = true)]
-    volume: Option<String>,
-    /// The ceiling of that volume, metres.
-    #[arg(long, value_name = "Z")]
-    ceiling: Option<f64>,
+    /// The flight volume (default: the simulator's, 200 x 200 x 100 m).
+    #[command(flatten)]
+    volume: super::fly::VolumeFlags,
 }
 
 /// Prints the prompt.
 pub fn run(args: Args) -> anyhow::Result<Status> {
-    let volume = super::fly::volume_from_flags(args.volume.as_deref(), args.ceiling, || {
-        Ok(flock_runtime::backend::open::OUTDOOR_VOLUME)
-    })?;
+    let volume = args.volume.or_simulator()?;
     out!("{}", system_prompt_in(args.n, &volume))?;
     Ok(Status::Ok)
 }

@@ -55,6 +55,10 @@ pub struct Args {
     /// Do not render previews after a shape compiles.
     #[arg(long)]
     no_preview: bool,
+    /// The flight volume the model is told and `:fly` fits to (default: the back end's; the
+    /// simulator's is 200 x 200 x 100 m).
+    #[command(flatten)]
+    volume: super::fly::VolumeFlags,
 }
 
 /// What reading a line gave.
@@ -153,6 +157,8 @@ struct Repl {
     backend: BackendArgs,
     /// What the user typed after `:backend`, to show; `None` for the simulator.
     backend_words: Option<String>,
+    /// `--volume`/`--ceiling` as given on the command line, for every back end.
+    volume: super::fly::VolumeFlags,
 }
 
 fn history_path() -> Option<PathBuf> {
@@ -173,7 +179,10 @@ pub fn run(args: Args) -> anyhow::Result<Status> {
         preview: !args.no_preview,
         backend: BackendArgs::default(),
         backend_words: None,
+        volume: args.volume.clone(),
     };
+    repl.session
+        .set_volume(super::ask::volume_for(&repl.backend, &repl.volume)?);
     repl.connect()?;
     // Ctrl-C during a request cancels it; elsewhere (a flight) it stops flockc as usual. While the
     // line editor reads, Ctrl-C is a key it handles itself (it cancels the input line).
@@ -335,7 +344,14 @@ impl Repl {
                         }
                     }
                 }
-                fly_program(&g.source, &g.origin, Some(n), None, &self.backend)?;
+                fly_program(
+                    &g.source,
+                    &g.origin,
+                    Some(n),
+                    None,
+                    &self.backend,
+                    &self.volume,
+                )?;
             }
             "backend" => {
                 if !arg.is_empty() {
@@ -344,7 +360,8 @@ impl Repl {
                     let was = self.session.drones;
                     let n = swarm_for(&backend, None, was)?.drones;
                     // The model is told the room this back end flies in.
-                    self.session.set_volume(super::ask::volume_for(&backend)?);
+                    self.session
+                        .set_volume(super::ask::volume_for(&backend, &self.volume)?);
                     self.backend = backend;
                     self.backend_words =
                         chosen.map(|_| arg.split_whitespace().collect::<Vec<_>>().join(" "));
@@ -611,6 +628,7 @@ mod tests {
             preview: false,
             backend: BackendArgs::default(),
             backend_words: None,
+            volume: crate::cmd::fly::VolumeFlags::default(),
         }
     }
 
