@@ -25,6 +25,7 @@ pub mod bounds;
 pub mod diag;
 mod error;
 pub mod eval;
+pub mod glsl;
 pub mod grid;
 pub mod interval;
 pub mod ir;

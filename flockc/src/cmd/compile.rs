@@ -1,4 +1,4 @@
-//! `flockc compile FILE -o OUT.o [--emit object|header|clif|ir] [--target TRIPLE]`
+//! `flockc compile FILE -o OUT.o [--emit object|header|clif|ir|glsl] [--target TRIPLE]`
 
 use anyhow::{Context as _, bail};
 use clap::ValueEnum;
@@ -18,6 +18,8 @@ pub enum Emit {
     Clif,
     /// Flock's SSA tape, with its size before and after optimisation.
     Ir,
+    /// GLSL ES 3.00: a function `float flock_sdf(vec3 p)` and its helpers, for a shader.
+    Glsl,
 }
 
 /// Arguments of `flockc compile`.
@@ -47,6 +49,11 @@ pub fn run(args: Args) -> anyhow::Result<Status> {
     match args.emit {
         Emit::Header => out!("{}", flock_compiler::jit::c_header())?,
         Emit::Clif => out!("{}", flock_compiler::jit::clif_text(tape))?,
+        Emit::Glsl => {
+            let glsl = flock_compiler::glsl::emit(tape)
+                .with_context(|| format!("writing {} as GLSL", loaded.file.name))?;
+            out!("{glsl}")?;
+        }
         Emit::Ir => {
             outln!(
                 "# {}: {} graph nodes before dead-code elimination, {} instructions after",

@@ -1,0 +1,415 @@
+//! GLSL ES 3.00 from a [`Tape`]: the distance function for a fragment shader.
+//!
+//! [`emit`] writes a function `float flock_sdf(vec3 p)` that computes what the interpreter
+//! ([`Tape::eval`]) computes, in the GPU's `f32`, and the few helpers it calls. A shader
+//! includes the text anywhere at global scope (for example to ray-march the shape):
+//!
+//! ```
+//! use flock_compiler::ir::{Axis, BinaryOp, Graph, UnaryOp};
+//!
+//! let mut g = Graph::new();
+//! let x = g.input(Axis::X);
+//! let half = g.constant(0.5);
+//! let d = g.binary(BinaryOp::Sub, x, half);
+//! let root = g.unary(UnaryOp::Abs, d);
+//! let glsl = flock_compiler::glsl::emit(&g.tape(root)).unwrap();
+//! assert!(glsl.contains("float flock_sdf(vec3 p) {"));
+//! assert!(glsl.contains("float v2 = v0 - 0.5;"));
+//! assert!(glsl.contains("return v3;"));
+//! ```
+//!
+//! # Form
+//! One statement per instruction, named after its tape slot (`float v12 = ...;` is `$12` of
+//! `flockc compile --emit ir`); constants are written into the statements that use them. The
+//! text starts with `precision highp float;`: a distance in `mediump` would be useless, and a
+//! fragment shader has no default float precision. That statement applies to the rest of the
+//! including shader as well.
+//!
+//! # Semantics and tolerance
+//! The operations follow [`crate::ir::eval_unary`] and [`crate::ir::eval_binary`]: Python's
+//! floored modulo (NaN for a zero divisor), rounding half to even (`roundEven`), comparisons
+//! and logic giving `1.0` or `0.0`, `select` on `c != 0`, and `min`/`max` returning their first
+//! operand on ties. Where GLSL leaves a case undefined and the interpreter does not (`sqrt`
+//! and `log` of negatives, `log 0`, `asin`/`acos` outside `[-1, 1]`, `atan(0, 0)`, `pow` of
+//! negative bases, zeros and ones), a helper gives the interpreter's answer explicitly.
+//!
+//! GLSL ES 3.00 does not require NaNs or infinities: on implementations that have them (every
+//! desktop GPU, SwiftShader), NaN propagates through `min`/`max` as in the interpreter; on
+//! others, points where the interpreter gives NaN or an infinity get unspecified values. The
+//! constants are rounded to `f32` once, as the JIT's `f32` kernels round them.
+//!
+//! Values differ from the interpreter's `f64` by `f32` rounding, like the JIT's `f32` kernels,
+//! plus the GPU's accuracy for the built-ins: GLSL ES 3.00 (section 4.5.1) allows 2.5 ulp for
+//! division, 3 ulp for `exp`/`log` and `pow` inherited from `exp2(y log2 x)`, and leaves
+//! `sin`/`cos` accuracy to the implementation (SwiftShader's are within about `1e-6`
+//! absolute). Compilers may also contract `a * b + c` into a fused multiply-add. On the shape
+//! library the emitted code agrees with the interpreter within `1e-3` m at every sampled point,
+//! as the JIT's `f32` kernel does (the test `glsl.rs` in `tests/` measures it in Chromium).
+
+use std::fmt::Write as _;
+
+use crate::ir::{Axis, BinaryOp, Tape, TapeOp, UnaryOp};
+
+/// Why a tape cannot be written as GLSL.
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+pub enum GlslError {
+    /// The tape has no instruction, so there is no result to return.
+    #[error("the tape is empty: there is no distance to return")]
+    EmptyTape,
+    /// An instruction reads a slot that is not computed before it.
+    #[error("instruction ${at} reads ${operand}, which is not computed before it")]
+    ForwardOperand {
+        /// The slot of the instruction.
+        at: usize,
+        /// The slot it reads.
+        operand: u32,
+    },
+}
+
+/// The helpers, each emitted only when an instruction needs it, in this order (later helpers
+/// may call earlier ones).
+#[derive(Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Debug)]
+enum Helper {
+    Nan,
+    Inf,
+    Min,
+    Max,
+    Sqrt,
+    Ln,
+    Asin,
+    Acos,
+    Atan2,
+    Pow,
+    Mod,
+    Sign,
+}
+
+impl Helper {
+    const ALL: [Helper; 12] = [
+        Helper::Nan,
+        Helper::Inf,
+        Helper::Min,
+        Helper::Max,
+        Helper::Sqrt,
+        Helper::Ln,
+        Helper::Asin,
+        Helper::Acos,
+        Helper::Atan2,
+        Helper::Pow,
+        Helper::Mod,
+        Helper::Sign,
+    ];
+
+    /// The helpers this one calls.
+    fn needs(self) -> &'static [Helper] {
+        match self {
+            Helper::Nan | Helper::Inf | Helper::Min | Helper::Max | Helper::Atan2 => &[],
+            Helper::Sqrt | Helper::Asin | Helper::Acos | Helper::Mod => &[Helper::Nan],
+            Helper::Ln | Helper::Pow => &[Helper::Nan, Helper::Inf],
+            Helper::Sign => &[],
+        }
+    }
+
+    /// The GLSL definition.
+    fn source(self) -> &'static str {
+        match self {
+            Helper::Nan => {
+                "// A quiet NaN, for the cases where the interpreter gives one.\n\
+                 float flock_nan() { return uintBitsToFloat(0x7fc00000u); }\n"
+            }
+            Helper::Inf => "float flock_inf() { return uintBitsToFloat(0x7f800000u); }\n",
+            Helper::Min => {
+                "// min and max propagate NaN and return the first operand on ties.\n\
+                 float flock_min(float a, float b) { return isnan(a) || isnan(b) ? a + b : (b < a ? b : a); }\n"
+            }
+            Helper::Max => {
+                "float flock_max(float a, float b) { return isnan(a) || isnan(b) ? a + b : (a < b ? b : a); }\n"
+            }
+            Helper::Sqrt => {
+                "float flock_sqrt(float a) { return a < 0.0 ? flock_nan() : sqrt(a); }\n"
+            }
+            Helper::Ln => {
+                "float flock_ln(float a) {\n    \
+                     return a > 0.0 ? log(a) : (a == 0.0 ? -flock_inf() : flock_nan());\n\
+                 }\n"
+            }
+            Helper::Asin => {
+                "float flock_asin(float a) { return abs(a) > 1.0 ? flock_nan() : asin(a); }\n"
+            }
+            Helper::Acos => {
+                "float flock_acos(float a) { return abs(a) > 1.0 ? flock_nan() : acos(a); }\n"
+            }
+            Helper::Atan2 => {
+                "// atan2(y, x) with the signed zeros of libm, where GLSL's atan(0, 0) is undefined.\n\
+                 float flock_atan2(float y, float x) {\n    \
+                     if (x != 0.0 || y != 0.0) return atan(y, x);\n    \
+                     float r = (floatBitsToUint(x) >> 31) != 0u ? 3.1415927 : 0.0;\n    \
+                     return (floatBitsToUint(y) >> 31) != 0u ? -r : r;\n\
+                 }\n"
+            }
+            Helper::Pow => {
+                "// a^b by libm's rules (negative bases with integer exponents, zeros, ones), where\n\
+                 // GLSL's pow is undefined for a < 0 and for a == 0 with b <= 0.\n\
+                 float flock_pow(float a, float b) {\n    \
+                     if (b == 0.0 || a == 1.0 || (abs(a) == 1.0 && isinf(b))) return 1.0;\n    \
+                     float m = a == 0.0 ? (b < 0.0 ? flock_inf() : (b > 0.0 ? 0.0 : b)) : pow(abs(a), b);\n    \
+                     if ((floatBitsToUint(a) >> 31) == 0u || isnan(a)) return m;\n    \
+                     if (floor(b) != b) return a < 0.0 && !isinf(a) ? flock_nan() : m;\n    \
+                     return floor(b * 0.5) != b * 0.5 ? -m : m;\n\
+                 }\n"
+            }
+            Helper::Mod => {
+                "// Python's floored modulo: the result has the sign of b; NaN when b == 0.\n\
+                 float flock_mod(float a, float b) { return b == 0.0 ? flock_nan() : a - b * floor(a / b); }\n"
+            }
+            Helper::Sign => {
+                "// -1, 0 (positive, for either zero) or 1; NaN stays NaN.\n\
+                 float flock_sign(float a) { return a > 0.0 ? 1.0 : (a < 0.0 ? -1.0 : (isnan(a) ? a : 0.0)); }\n"
+            }
+        }
+    }
+}
+
+/// The GLSL ES 3.00 source of `float flock_sdf(vec3 p)` computing `tape`, with the helpers it
+/// calls; see the [module docs](self) for its form and accuracy.
+///
+/// # Errors
+/// [`GlslError`] if the tape is empty or reads a slot before computing it (tapes from
+/// [`crate::ir::Graph::tape`] never do).
+pub fn emit(tape: &Tape) -> Result<String, GlslError> {
+    if tape.ops.is_empty() {
+        return Err(GlslError::EmptyTape);
+    }
+    let mut used = [false; Helper::ALL.len()];
+    let mut body = String::new();
+    for (at, op) in tape.ops.iter().enumerate() {
+        let read = |s: u32| -> Result<String, GlslError> {
+            match tape.ops.get(s as usize) {
+                Some(_) if (s as usize) >= at => Err(GlslError::ForwardOperand { at, operand: s }),
+                None => Err(GlslError::ForwardOperand { at, operand: s }),
+                Some(TapeOp::Const(c)) => Ok(literal(*c)),
+                Some(_) => Ok(format!("v{s}")),
+            }
+        };
+        let (expr, helper) = match *op {
+            // Constants are written where they are used.
+            TapeOp::Const(_) if at + 1 < tape.ops.len() => continue,
+            TapeOp::Const(c) => (literal(c), None),
+            TapeOp::Input(axis) => (
+                match axis {
+                    Axis::X => "p.x",
+                    Axis::Y => "p.y",
+                    Axis::Z => "p.z",
+                }
+                .to_string(),
+                None,
+            ),
+            TapeOp::Unary(op, a) => unary(op, &read(a)?),
+            TapeOp::Binary(op, a, b) => binary(op, &read(a)?, &read(b)?),
+            TapeOp::Select(c, a, b) => (
+                format!("{} != 0.0 ? {} : {}", read(c)?, read(a)?, read(b)?),
+                None,
+            ),
+        };
+        if let Some(h) = helper {
+            used[h as usize] = true;
+        }
+        // Writing to a `String` cannot fail.
+        let _ = writeln!(body, "    float v{at} = {expr};");
+    }
+    // Helpers of helpers: `needs` only points to earlier helpers, so one backward pass closes.
+    for h in Helper::ALL.iter().rev() {
+        if used[*h as usize] {
+            for n in h.needs() {
+                used[*n as usize] = true;
+            }
+        }
+    }
+    let mut out = String::from(
+        "// Generated by flockc from a Flock shape (GLSL ES 3.00). Distances in metres.\n\
+         precision highp float;\n\n",
+    );
+    for h in Helper::ALL {
+        if used[h as usize] {
+            out.push_str(h.source());
+        }
+    }
+    if used.iter().any(|&u| u) {
+        out.push('\n');
+    }
+    out.push_str("float flock_sdf(vec3 p) {\n");
+    out.push_str(&body);
+    let _ = writeln!(out, "    return v{};\n}}", tape.ops.len() - 1);
+    Ok(out)
+}
+
+/// A unary operation on the GLSL expression `a`, and the helper it calls.
+fn unary(op: UnaryOp, a: &str) -> (String, Option<Helper>) {
+    let call = |f: &str| format!("{f}({a})");
+    match op {
+        UnaryOp::Neg => (format!("-{a}"), None),
+        UnaryOp::Abs => (call("abs"), None),
+        UnaryOp::Sqrt => (call("flock_sqrt"), Some(Helper::Sqrt)),
+        UnaryOp::Square => (format!("{a} * {a}"), None),
+        UnaryOp::Sin => (call("sin"), None),
+        UnaryOp::Cos => (call("cos"), None),
+        UnaryOp::Tan => (call("tan"), None),
+        UnaryOp::Asin => (call("flock_asin"), Some(Helper::Asin)),
+        UnaryOp::Acos => (call("flock_acos"), Some(Helper::Acos)),
+        UnaryOp::Atan => (call("atan"), None),
+        UnaryOp::Exp => (call("exp"), None),
+        UnaryOp::Ln => (call("flock_ln"), Some(Helper::Ln)),
+        UnaryOp::Floor => (call("floor"), None),
+        UnaryOp::Ceil => (call("ceil"), None),
+        UnaryOp::Round => (call("roundEven"), None),
+        UnaryOp::Sign => (call("flock_sign"), Some(Helper::Sign)),
+        UnaryOp::Not => (format!("float({a} == 0.0)"), None),
+    }
+}
+
+/// A binary operation on the GLSL expressions `a` and `b`, and the helper it calls.
+fn binary(op: BinaryOp, a: &str, b: &str) -> (String, Option<Helper>) {
+    let infix = |o: &str| (format!("{a} {o} {b}"), None);
+    let call = |f: &str, h: Helper| (format!("{f}({a}, {b})"), Some(h));
+    let test = |o: &str| (format!("float({a} {o} {b})"), None);
+    match op {
+        BinaryOp::Add => infix("+"),
+        BinaryOp::Sub => infix("-"),
+        BinaryOp::Mul => infix("*"),
+        BinaryOp::Div => infix("/"),
+        BinaryOp::Min => call("flock_min", Helper::Min),
+        BinaryOp::Max => call("flock_max", Helper::Max),
+        BinaryOp::Atan2 => call("flock_atan2", Helper::Atan2),
+        BinaryOp::Pow => call("flock_pow", Helper::Pow),
+        BinaryOp::Mod => call("flock_mod", Helper::Mod),
+        BinaryOp::Lt => test("<"),
+        BinaryOp::Le => test("<="),
+        BinaryOp::Eq => test("=="),
+        BinaryOp::Ne => test("!="),
+        BinaryOp::And => (format!("float({a} != 0.0 && {b} != 0.0)"), None),
+        BinaryOp::Or => (format!("float({a} != 0.0 || {b} != 0.0)"), None),
+    }
+}
+
+/// A constant as a GLSL expression of the same `f32` value.
+///
+/// Finite values are the shortest decimal that reads back as the `f32` (Rust's `{:?}` of
+/// `f32`, which always has a `.` or an exponent, as a GLSL float literal must). A negative one
+/// is parenthesised so that it can follow any operator. NaN, the infinities (including `f64`
+/// constants beyond the `f32` range) and `-0.0` have no literal, and are written by their bits.
+fn literal(c: f64) -> String {
+    let v = c as f32;
+    if v.is_nan() {
+        return "uintBitsToFloat(0x7fc00000u)".to_string();
+    }
+    if v.is_infinite() || (v == 0.0 && v.is_sign_negative()) {
+        return format!("uintBitsToFloat(0x{:08x}u)", v.to_bits());
+    }
+    if v < 0.0 {
+        format!("({v:?})")
+    } else {
+        format!("{v:?}")
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::ir::Graph;
+
+    #[test]
+    fn literals_are_glsl_float_literals_of_the_f32_value() {
+        assert_eq!(literal(0.5), "0.5");
+        assert_eq!(literal(2.0), "2.0");
+        assert_eq!(literal(-0.25), "(-0.25)");
+        assert_eq!(literal(1e-7), "1e-7");
+        assert_eq!(literal(1e30), "1e30");
+        assert_eq!(literal(1e300), "uintBitsToFloat(0x7f800000u)");
+        assert_eq!(literal(-1e300), "uintBitsToFloat(0xff800000u)");
+        assert_eq!(literal(f64::NAN), "uintBitsToFloat(0x7fc00000u)");
+        assert_eq!(literal(-0.0), "uintBitsToFloat(0x80000000u)");
+        // The shortest decimal of the f32 rounding of 0.1 (f64), which reads back exactly.
+        let text = literal(0.1);
+        assert_eq!(text.parse::<f32>(), Ok(0.1f64 as f32));
+        assert_eq!(literal(f64::from(f32::MAX)), "3.4028235e38");
+    }
+
+    #[test]
+    fn only_the_helpers_in_use_are_emitted_with_their_dependencies() {
+        let mut g = Graph::new();
+        let x = g.input(Axis::X);
+        let y = g.input(Axis::Y);
+        let m = g.binary(BinaryOp::Min, x, y);
+        let plain = emit(&g.tape(m)).unwrap_or_default();
+        assert!(plain.contains("float flock_min("), "{plain}");
+        assert!(!plain.contains("flock_nan"), "{plain}");
+        assert!(!plain.contains("flock_max"), "{plain}");
+        let l = g.unary(UnaryOp::Ln, m);
+        let with_ln = emit(&g.tape(l)).unwrap_or_default();
+        for f in ["flock_min", "flock_ln", "flock_nan", "flock_inf"] {
+            assert!(with_ln.contains(&format!("float {f}(")), "{f} in {with_ln}");
+        }
+        // Definitions come before their first use.
+        let def = |f: &str| with_ln.find(&format!("float {f}(")).unwrap_or(usize::MAX);
+        assert!(def("flock_nan") < def("flock_ln") && def("flock_ln") < def("flock_sdf"));
+    }
+
+    #[test]
+    fn statements_follow_the_tape_slots_with_constants_inlined() {
+        let mut g = Graph::new();
+        let x = g.input(Axis::X);
+        let z = g.input(Axis::Z);
+        let k = g.constant(-3.0);
+        let m = g.binary(BinaryOp::Mod, x, k);
+        let c = g.binary(BinaryOp::Lt, m, z);
+        let s = g.select(c, x, z);
+        let text = emit(&g.tape(s)).unwrap_or_default();
+        let body: Vec<&str> = text
+            .lines()
+            .skip_while(|l| !l.starts_with("float flock_sdf"))
+            .collect();
+        assert_eq!(
+            body,
+            [
+                "float flock_sdf(vec3 p) {",
+                "    float v0 = p.x;",
+                "    float v1 = p.z;",
+                "    float v3 = flock_mod(v0, (-3.0));",
+                "    float v4 = float(v3 < v1);",
+                "    float v5 = v4 != 0.0 ? v0 : v1;",
+                "    return v5;",
+                "}",
+            ]
+        );
+    }
+
+    #[test]
+    fn a_constant_shape_returns_its_literal() {
+        let mut g = Graph::new();
+        let k = g.constant(1e300);
+        let text = emit(&g.tape(k)).unwrap_or_default();
+        assert!(
+            text.contains("float v0 = uintBitsToFloat(0x7f800000u);\n    return v0;"),
+            "{text}"
+        );
+    }
+
+    #[test]
+    fn malformed_tapes_are_errors() {
+        assert_eq!(emit(&Tape::default()), Err(GlslError::EmptyTape));
+        let forward = Tape {
+            ops: vec![TapeOp::Input(Axis::X), TapeOp::Binary(BinaryOp::Add, 0, 1)],
+        };
+        assert_eq!(
+            emit(&forward),
+            Err(GlslError::ForwardOperand { at: 1, operand: 1 })
+        );
+        let missing = Tape {
+            ops: vec![TapeOp::Unary(UnaryOp::Neg, 7)],
+        };
+        assert_eq!(
+            emit(&missing),
+            Err(GlslError::ForwardOperand { at: 0, operand: 7 })
+        );
+    }
+}
