@@ -39,12 +39,20 @@
 //! constants are rounded to `f32` once, as the JIT's `f32` kernels round them.
 //!
 //! Values differ from the interpreter's `f64` by `f32` rounding, like the JIT's `f32` kernels,
-//! plus the GPU's accuracy for the built-ins: GLSL ES 3.00 (section 4.5.1) allows 2.5 ulp for
-//! division, 3 ulp for `exp`/`log` and `pow` inherited from `exp2(y log2 x)`, and leaves
-//! `sin`/`cos` accuracy to the implementation (SwiftShader's are within about `1e-6`
-//! absolute). Compilers may also contract `a * b + c` into a fused multiply-add. On the shape
-//! library the emitted code agrees with the interpreter within `1e-3` m at every sampled point,
-//! as the JIT's `f32` kernel does (the test `glsl.rs` in `tests/` measures it in Chromium).
+//! plus the GPU's accuracy for the built-ins it calls: GLSL ES 3.00 (section 4.5.1) allows
+//! 2.5 ulp for division, 3 ulp for `exp`/`log`, `pow` inherited from `exp2(y log2 x)`, and
+//! leaves the trigonometric functions to the implementation. Vulkan's bound for `sin`/`cos` is
+//! `2^-11` absolute, and SwiftShader is that coarse (`cos(-1.2071414)` is off by `2.2e-5`), so
+//! `sin`, `cos` and `tan` are not the built-ins: they use the JIT's method (Cody-Waite
+//! reduction, Cephes polynomials), within `1e-7` of `libm` for `|x| <= 1000`. `atan`, `asin`,
+//! `acos`, `exp` and `log` are the built-ins. Compilers may also contract `a * b + c` into a
+//! fused multiply-add.
+//!
+//! Measured in Chromium's WebGL2 on SwiftShader (`tests/tests/glsl.rs`, 643 points on each of
+//! the 59 library shapes): every distance within `1.8e-4` m of the interpreter's (the worst
+//! where a square root of a cancelling sum of squares meets `f32`, on a shape's axis, as for
+//! the JIT), and 79 % bit for bit the JIT's `f32` kernel. The test's bound is the JIT's:
+//! `1e-3` m everywhere and `1e-5` m (plus `1e-6` relative) at 95 % of the points.
 
 use std::fmt::Write as _;
 
@@ -82,10 +90,12 @@ enum Helper {
     Pow,
     Mod,
     Sign,
+    SinCos,
+    Tan,
 }
 
 impl Helper {
-    const ALL: [Helper; 12] = [
+    const ALL: [Helper; 14] = [
         Helper::Nan,
         Helper::Inf,
         Helper::Min,
@@ -98,6 +108,8 @@ impl Helper {
         Helper::Pow,
         Helper::Mod,
         Helper::Sign,
+        Helper::SinCos,
+        Helper::Tan,
     ];
 
     /// The helpers this one calls.
@@ -106,11 +118,12 @@ impl Helper {
             Helper::Nan | Helper::Inf | Helper::Min | Helper::Max | Helper::Atan2 => &[],
             Helper::Sqrt | Helper::Asin | Helper::Acos | Helper::Mod => &[Helper::Nan],
             Helper::Ln | Helper::Pow => &[Helper::Nan, Helper::Inf],
-            Helper::Sign => &[],
+            Helper::Sign | Helper::SinCos => &[],
+            Helper::Tan => &[Helper::SinCos],
         }
     }
 
-    /// The GLSL definition.
+    /// The GLSL definition. Helpers may only call helpers listed before them in [`Helper::ALL`].
     fn source(self) -> &'static str {
         match self {
             Helper::Nan => {
@@ -140,9 +153,10 @@ impl Helper {
                 "float flock_acos(float a) { return abs(a) > 1.0 ? flock_nan() : acos(a); }\n"
             }
             Helper::Atan2 => {
-                "// atan2(y, x) with the signed zeros of libm, where GLSL's atan(0, 0) is undefined.\n\
+                "// atan2(y, x) with libm's signed zeros: GLSL leaves atan(0, 0) undefined, and\n\
+                 // SwiftShader's atan(-0.0, 1.0) is pi. A zero y gives 0 or pi by the sign of x.\n\
                  float flock_atan2(float y, float x) {\n    \
-                     if (x != 0.0 || y != 0.0) return atan(y, x);\n    \
+                     if (y != 0.0 || isnan(x)) return atan(y, x);\n    \
                      float r = (floatBitsToUint(x) >> 31) != 0u ? 3.1415927 : 0.0;\n    \
                      return (floatBitsToUint(y) >> 31) != 0u ? -r : r;\n\
                  }\n"
@@ -161,6 +175,26 @@ impl Helper {
             Helper::Mod => {
                 "// Python's floored modulo: the result has the sign of b; NaN when b == 0.\n\
                  float flock_mod(float a, float b) { return b == 0.0 ? flock_nan() : a - b * floor(a / b); }\n"
+            }
+            Helper::SinCos => {
+                "// (sin x, cos x) by the JIT's f32 method (jit/math.rs): Cody-Waite reduction by pi/2\n\
+                 // and Cephes' polynomials, within 1e-7 of libm for |x| <= 1000. GPU built-ins may be\n\
+                 // off by 2^-11 (Vulkan's bound, which SwiftShader reaches).\n\
+                 vec2 flock_sincos(float x) {\n    \
+                     float j = roundEven(x * 0.63661975);\n    \
+                     float r = j * (-1.5703125) + x;\n    \
+                     r = j * (-4.837513e-4) + r;\n    \
+                     r = j * (-7.54979e-8) + r;\n    \
+                     float z = r * r;\n    \
+                     float s = r * z * ((-1.9515296e-4 * z + 8.332161e-3) * z - 0.16666655) + r;\n    \
+                     float c = z * z * ((2.4433157e-5 * z - 1.3887316e-3) * z + 4.1666646e-2) + (z * -0.5 + 1.0);\n    \
+                     float q = j - 4.0 * floor(j * 0.25);\n    \
+                     vec2 sc = q == 1.0 || q == 3.0 ? vec2(c, -s) : vec2(s, c);\n    \
+                     return q >= 2.0 ? -sc : sc;\n\
+                 }\n"
+            }
+            Helper::Tan => {
+                "float flock_tan(float x) { vec2 sc = flock_sincos(x); return sc.x / sc.y; }\n"
             }
             Helper::Sign => {
                 "// -1, 0 (positive, for either zero) or 1; NaN stays NaN.\n\
@@ -251,9 +285,9 @@ fn unary(op: UnaryOp, a: &str) -> (String, Option<Helper>) {
         UnaryOp::Abs => (call("abs"), None),
         UnaryOp::Sqrt => (call("flock_sqrt"), Some(Helper::Sqrt)),
         UnaryOp::Square => (format!("{a} * {a}"), None),
-        UnaryOp::Sin => (call("sin"), None),
-        UnaryOp::Cos => (call("cos"), None),
-        UnaryOp::Tan => (call("tan"), None),
+        UnaryOp::Sin => (format!("flock_sincos({a}).x"), Some(Helper::SinCos)),
+        UnaryOp::Cos => (format!("flock_sincos({a}).y"), Some(Helper::SinCos)),
+        UnaryOp::Tan => (call("flock_tan"), Some(Helper::Tan)),
         UnaryOp::Asin => (call("flock_asin"), Some(Helper::Asin)),
         UnaryOp::Acos => (call("flock_acos"), Some(Helper::Acos)),
         UnaryOp::Atan => (call("atan"), None),
