@@ -44,9 +44,16 @@
 //! leaves the trigonometric functions to the implementation. Vulkan's bound for `sin`/`cos` is
 //! `2^-11` absolute, and SwiftShader is that coarse (`cos(-1.2071414)` is off by `2.2e-5`), so
 //! `sin`, `cos` and `tan` are not the built-ins: they use the JIT's method (Cody-Waite
-//! reduction, Cephes polynomials), within `1e-7` of `libm` for `|x| <= 1000`. `atan`, `asin`,
-//! `acos`, `exp` and `log` are the built-ins. Compilers may also contract `a * b + c` into a
-//! fused multiply-add.
+//! reduction, Cephes polynomials), within `1e-7` of `libm` for `|x| <= 1000`; so do `asin`
+//! and `acos` (SwiftShader's `acos` is off by `7e-5`). `atan`, `exp` and `log` are the
+//! built-ins, with NaN and the domain edges handled around them (SwiftShader's `exp(NaN)`,
+//! `pow(x, NaN)` and `atan(y, NaN)` are not NaN). Compilers may also contract `a * b + c`
+//! into a fused multiply-add.
+//!
+//! Each operation is checked in Chromium on signed zeros, halves, infinities, NaN and the
+//! domain edges: the exact ones (arithmetic but division, `min`/`max`, rounding, comparisons,
+//! logic, `select`) agree bit for bit with the interpreter rounded to `f32`, the others within
+//! `1e-6` relative (measured at most `3.6e-7`, `pow`) of it or of the JIT's `f32` kernel.
 //!
 //! Measured in Chromium's WebGL2 on SwiftShader (`tests/tests/glsl.rs`, 643 points on each of
 //! the 59 library shapes): every distance within `1.8e-4` m of the interpreter's (the worst
@@ -83,7 +90,9 @@ enum Helper {
     Min,
     Max,
     Sqrt,
+    Exp,
     Ln,
+    AsinCore,
     Asin,
     Acos,
     Atan2,
@@ -95,13 +104,15 @@ enum Helper {
 }
 
 impl Helper {
-    const ALL: [Helper; 14] = [
+    const ALL: [Helper; 16] = [
         Helper::Nan,
         Helper::Inf,
         Helper::Min,
         Helper::Max,
         Helper::Sqrt,
+        Helper::Exp,
         Helper::Ln,
+        Helper::AsinCore,
         Helper::Asin,
         Helper::Acos,
         Helper::Atan2,
@@ -116,7 +127,9 @@ impl Helper {
     fn needs(self) -> &'static [Helper] {
         match self {
             Helper::Nan | Helper::Inf | Helper::Min | Helper::Max | Helper::Atan2 => &[],
-            Helper::Sqrt | Helper::Asin | Helper::Acos | Helper::Mod => &[Helper::Nan],
+            Helper::Exp | Helper::AsinCore => &[],
+            Helper::Sqrt | Helper::Mod => &[Helper::Nan],
+            Helper::Asin | Helper::Acos => &[Helper::Nan, Helper::AsinCore],
             Helper::Ln | Helper::Pow => &[Helper::Nan, Helper::Inf],
             Helper::Sign | Helper::SinCos => &[],
             Helper::Tan => &[Helper::SinCos],
@@ -146,17 +159,44 @@ impl Helper {
                      return a > 0.0 ? log(a) : (a == 0.0 ? -flock_inf() : flock_nan());\n\
                  }\n"
             }
+            Helper::Exp => {
+                "// SwiftShader's exp(NaN) is inf.\n\
+                 float flock_exp(float a) { return isnan(a) ? a : exp(a); }\n"
+            }
+            Helper::AsinCore => {
+                "// asin and acos by the JIT's method (jit/math.rs, Cephes): SwiftShader's acos is off\n\
+                 // by 7e-5. For a = |x| <= 0.5 this is asin a; above, asin sqrt((1 - a) / 2).\n\
+                 float flock_asin_core(float a) {\n    \
+                     bool big = a > 0.5;\n    \
+                     float z = big ? (1.0 - a) * 0.5 : a * a;\n    \
+                     float s = big ? sqrt(z) : a;\n    \
+                     float q = (((4.21632e-2 * z + 2.4181312e-2) * z + 4.5470025e-2) * z + 7.4953005e-2) * z + 0.16666752;\n    \
+                     return s * z * q + s;\n\
+                 }\n"
+            }
             Helper::Asin => {
-                "float flock_asin(float a) { return abs(a) > 1.0 ? flock_nan() : asin(a); }\n"
+                "float flock_asin(float x) {\n    \
+                     if (abs(x) > 1.0) return flock_nan();\n    \
+                     float r = flock_asin_core(abs(x));\n    \
+                     r = abs(x) > 0.5 ? 1.5707964 - (r + r) : r;\n    \
+                     return (floatBitsToUint(x) >> 31) != 0u ? -r : r;\n\
+                 }\n"
             }
             Helper::Acos => {
-                "float flock_acos(float a) { return abs(a) > 1.0 ? flock_nan() : acos(a); }\n"
+                "float flock_acos(float x) {\n    \
+                     if (abs(x) > 1.0) return flock_nan();\n    \
+                     float r = flock_asin_core(abs(x));\n    \
+                     bool negative = (floatBitsToUint(x) >> 31) != 0u;\n    \
+                     if (abs(x) > 0.5) return x < 0.0 ? 3.1415927 - (r + r) : r + r;\n    \
+                     return 1.5707964 - (negative ? -r : r);\n\
+                 }\n"
             }
             Helper::Atan2 => {
                 "// atan2(y, x) with libm's signed zeros: GLSL leaves atan(0, 0) undefined, and\n\
                  // SwiftShader's atan(-0.0, 1.0) is pi. A zero y gives 0 or pi by the sign of x.\n\
                  float flock_atan2(float y, float x) {\n    \
-                     if (y != 0.0 || isnan(x)) return atan(y, x);\n    \
+                     if (isnan(x) || isnan(y)) return x + y;\n    \
+                     if (y != 0.0) return atan(y, x);\n    \
                      float r = (floatBitsToUint(x) >> 31) != 0u ? 3.1415927 : 0.0;\n    \
                      return (floatBitsToUint(y) >> 31) != 0u ? -r : r;\n\
                  }\n"
@@ -166,6 +206,7 @@ impl Helper {
                  // GLSL's pow is undefined for a < 0 and for a == 0 with b <= 0.\n\
                  float flock_pow(float a, float b) {\n    \
                      if (b == 0.0 || a == 1.0 || (abs(a) == 1.0 && isinf(b))) return 1.0;\n    \
+                     if (isnan(a) || isnan(b)) return a + b;\n    \
                      float m = a == 0.0 ? (b < 0.0 ? flock_inf() : (b > 0.0 ? 0.0 : b)) : pow(abs(a), b);\n    \
                      if ((floatBitsToUint(a) >> 31) == 0u || isnan(a)) return m;\n    \
                      if (floor(b) != b) return a < 0.0 && !isinf(a) ? flock_nan() : m;\n    \
@@ -291,7 +332,7 @@ fn unary(op: UnaryOp, a: &str) -> (String, Option<Helper>) {
         UnaryOp::Asin => (call("flock_asin"), Some(Helper::Asin)),
         UnaryOp::Acos => (call("flock_acos"), Some(Helper::Acos)),
         UnaryOp::Atan => (call("atan"), None),
-        UnaryOp::Exp => (call("exp"), None),
+        UnaryOp::Exp => (call("flock_exp"), Some(Helper::Exp)),
         UnaryOp::Ln => (call("flock_ln"), Some(Helper::Ln)),
         UnaryOp::Floor => (call("floor"), None),
         UnaryOp::Ceil => (call("ceil"), None),

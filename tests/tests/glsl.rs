@@ -7,7 +7,8 @@
 //! - Headless Chromium runs the GLSL of every library shape in WebGL2 on SwiftShader (a CPU
 //!   implementation of the GPU pipeline, so no result depends on this machine's graphics) at
 //!   643 points each, and the distances read back agree with the interpreter's within the JIT's
-//!   `f32` tolerance.
+//!   `f32` tolerance; and every tape operation follows the interpreter on the values that
+//!   exercise its rules (signed zeros, halves, infinities, NaN, domain edges).
 //!
 //! A tool that is missing makes its test print a loud skip, unless `FLOCK_REQUIRE_GLSL=1`
 //! (glslangValidator) or `FLOCK_REQUIRE_CHROMIUM=1` (Chromium) is set, as `.ci/run` does, when
@@ -375,6 +376,11 @@ fn uniform() -> impl FnMut() -> f64 {
     }
 }
 
+/// Error 0 for a match, infinite for a mismatch.
+fn exactly(same: bool) -> f64 {
+    if same { 0.0 } else { f64::INFINITY }
+}
+
 /// The GLSL of every library shape, run by Chromium's WebGL2, agrees with the interpreter at
 /// a 7 x 7 x 7 grid over the shape's bounds and 300 random points in them, within the JIT's
 /// `f32` tolerance (`shapes.rs`): 1e-3 m everywhere, and 1e-5 m (plus 1e-6 relative) at 95 %
@@ -455,5 +461,152 @@ fn glsl_distances_in_chromium_match_the_interpreter_on_the_library() {
          {worst:.3e} m ({worst_at}); {same_as_jit} bit for bit the JIT's f32, largest \
          difference from it {worst_vs_jit:.3e} m",
         library.len()
+    );
+}
+
+/// Every operation of the tape, run by Chromium's WebGL2 on values that exercise its rules
+/// (halves for `roundEven`, signs for the floored `mod` and for `atan2` of zeros, negative
+/// bases of `pow`, signed zeros, infinities and NaN), against the interpreter rounded to
+/// `f32`. The operations GLSL computes exactly (arithmetic but division, `min`/`max`,
+/// rounding, comparisons, `select`, ...) must agree bit for bit, signed zeros included; the
+/// others within the accuracy stated in `flock_compiler::glsl` (relative, or absolute below
+/// 1) of the interpreter or of the JIT's `f32` kernel, whichever is nearer, and every NaN and
+/// infinity must be one on both sides. Measured on SwiftShader: the largest relative error is
+/// `3.6e-7` (`pow`), so the bound is `1e-6`.
+#[test]
+fn every_tape_operation_in_chromium_follows_the_interpreter() {
+    use flock_compiler::ir::{Axis, BinaryOp, Graph, UnaryOp};
+    let values: Vec<f32> = vec![
+        -3.0,
+        -2.5,
+        -2.0,
+        -1.5,
+        -1.0,
+        -0.75,
+        -0.5,
+        -0.0,
+        0.0,
+        0.3,
+        0.5,
+        1.0,
+        1.5,
+        2.0,
+        2.5,
+        3.0,
+        7.25,
+        100.0,
+        f32::INFINITY,
+        f32::NEG_INFINITY,
+        f32::NAN,
+    ];
+    // (name, tape, points, tolerance: None for exact)
+    let mut cases = Vec::new();
+    let unary = [
+        (UnaryOp::Neg, None),
+        (UnaryOp::Abs, None),
+        (UnaryOp::Sqrt, Some(1e-6)),
+        (UnaryOp::Square, None),
+        (UnaryOp::Sin, Some(1e-6)),
+        (UnaryOp::Cos, Some(1e-6)),
+        (UnaryOp::Tan, Some(1e-6)),
+        (UnaryOp::Asin, Some(1e-6)),
+        (UnaryOp::Acos, Some(1e-6)),
+        (UnaryOp::Atan, Some(1e-6)),
+        (UnaryOp::Exp, Some(1e-6)),
+        (UnaryOp::Ln, Some(1e-6)),
+        (UnaryOp::Floor, None),
+        (UnaryOp::Ceil, None),
+        (UnaryOp::Round, None),
+        (UnaryOp::Sign, None),
+        (UnaryOp::Not, None),
+    ];
+    for (op, tolerance) in unary {
+        let mut g = Graph::new();
+        let x = g.input(Axis::X);
+        let root = g.unary(op, x);
+        let points = values.iter().map(|&v| [v, 0.0, 0.0]).collect();
+        cases.push((format!("{op:?}"), g.tape(root), points, tolerance));
+    }
+    let binary = [
+        (BinaryOp::Add, None),
+        (BinaryOp::Sub, None),
+        (BinaryOp::Mul, None),
+        (BinaryOp::Div, Some(1e-6)),
+        (BinaryOp::Min, None),
+        (BinaryOp::Max, None),
+        (BinaryOp::Atan2, Some(1e-6)),
+        (BinaryOp::Pow, Some(1e-6)),
+        (BinaryOp::Mod, Some(1e-6)),
+        (BinaryOp::Lt, None),
+        (BinaryOp::Le, None),
+        (BinaryOp::Eq, None),
+        (BinaryOp::Ne, None),
+        (BinaryOp::And, None),
+        (BinaryOp::Or, None),
+    ];
+    let pairs: Vec<[f32; 3]> = values
+        .iter()
+        .flat_map(|&a| values.iter().map(move |&b| [a, b, 0.0]))
+        .collect();
+    for (op, tolerance) in binary {
+        let mut g = Graph::new();
+        let (x, y) = (g.input(Axis::X), g.input(Axis::Y));
+        let root = g.binary(op, x, y);
+        cases.push((format!("{op:?}"), g.tape(root), pairs.clone(), tolerance));
+    }
+    let mut g = Graph::new();
+    let (x, y, z) = (g.input(Axis::X), g.input(Axis::Y), g.input(Axis::Z));
+    let root = g.select(x, y, z);
+    let triples = values.iter().map(|&c| [c, 1.5, -2.5]).collect();
+    cases.push(("Select".to_string(), g.tape(root), triples, None));
+
+    let jobs: Vec<Job> = cases
+        .iter()
+        .map(|(name, tape, points, _)| Job {
+            name: name.clone(),
+            glsl: flock_compiler::glsl::emit(tape).unwrap_or_else(|e| panic!("{name}: {e}")),
+            points: points.clone(),
+        })
+        .collect();
+    let Some((renderer, values)) = run_in_chromium("operations", &jobs) else {
+        return;
+    };
+    let mut problems = Vec::new();
+    let mut worst = Vec::new();
+    for ((name, tape, points, tolerance), got) in cases.iter().zip(&values) {
+        let jit =
+            flock_compiler::jit::JitFunction::new(tape).unwrap_or_else(|e| panic!("{name}: {e}"));
+        let mut op_worst = 0.0f64;
+        for (p, &g) in points.iter().zip(got) {
+            // The interpreter rounded to f32, or the JIT's f32 kernel: where f32 arithmetic
+            // itself decides differently (`1.5 % 0.3`: the f32 quotient rounds up to 5), the
+            // GLSL may follow the JIT.
+            let interpreted = tape.eval(p.map(f64::from)) as f32;
+            let native = jit.eval(p[0], p[1], p[2]);
+            // The error from one reference: 0 or infinite where exactness is required.
+            let err_of = |want: f32| match tolerance {
+                _ if want.is_nan() || g.is_nan() => exactly(want.is_nan() && g.is_nan()),
+                _ if want.is_infinite() || g.is_infinite() => exactly(want == g),
+                None => exactly(want.to_bits() == g.to_bits()),
+                Some(_) => f64::from((g - want).abs()) / f64::from(want.abs()).max(1.0),
+            };
+            let err = err_of(interpreted).min(err_of(native));
+            if tolerance.is_some() && err.is_finite() {
+                op_worst = op_worst.max(err);
+            }
+            if err > tolerance.unwrap_or(0.0) {
+                problems.push(format!(
+                    "{name} at {p:?}: GLSL {g:?}, interpreter {interpreted:?}, JIT {native:?}"
+                ));
+            }
+        }
+        if tolerance.is_some() {
+            worst.push(format!("{name} {op_worst:.1e}"));
+        }
+    }
+    assert!(problems.is_empty(), "{renderer}:\n{}", problems.join("\n"));
+    eprintln!(
+        "{renderer}: every operation follows the interpreter; largest errors: {}",
+        worst.join(", ")
     );
 }
