@@ -155,6 +155,45 @@ fn library_shapes_are_listed_and_usable_by_name() {
 /// `flockc shapes | head` and the like: a reader that goes away ends the command quietly and
 /// successfully, as with other Unix tools, instead of a panic. The pipe's read end is closed
 /// before flockc starts, so every write it makes to standard output fails.
+/// `compile --emit glsl` writes one GLSL statement for each instruction `--emit ir` lists
+/// (constants are written into their uses) and returns the last one.
+#[test]
+fn emit_glsl_has_a_statement_per_instruction_of_the_tape() {
+    let program = "f = (sphere(1.2) - box(1.5)).rotate(pi / 7, Z).translate((0, 0, 2))";
+    let run = |emit: &str| {
+        let out = flockc(&["compile", "-", "--emit", emit], Some(program));
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        String::from_utf8_lossy(&out.stdout).into_owned()
+    };
+    let ir = run("ir");
+    let glsl = run("glsl");
+    assert!(glsl.contains("precision highp float;"), "{glsl}");
+    assert!(glsl.contains("float flock_sdf(vec3 p) {"), "{glsl}");
+    let mut last = None;
+    let mut statements = 0;
+    for line in ir.lines().filter(|l| l.starts_with('$')) {
+        let Some((slot, op)) = line[1..].split_once(" = ") else {
+            panic!("unexpected line `{line}` in {ir}");
+        };
+        last = Some(slot.to_string());
+        if !op.starts_with("const") {
+            statements += 1;
+            assert!(
+                glsl.contains(&format!("    float v{slot} = ")),
+                "${slot} ({op}) in {glsl}"
+            );
+        }
+    }
+    assert!(statements > 10, "{ir}");
+    assert_eq!(glsl.matches("    float v").count(), statements, "{glsl}");
+    let last = last.unwrap_or_default();
+    assert!(glsl.contains(&format!("    return v{last};\n}}")), "{glsl}");
+}
+
 #[test]
 fn a_closed_output_pipe_ends_quietly() {
     for args in [
@@ -163,6 +202,7 @@ fn a_closed_output_pipe_ends_quietly() {
         &["prompt"],
         &["compile", "pawn", "--emit", "ir"],
         &["compile", "pawn", "--emit", "header"],
+        &["compile", "pawn", "--emit", "glsl"],
         &["eval", "sphere", "--at", "0,0,2"],
     ] {
         let (reader, writer) = std::io::pipe().expect("a pipe");
