@@ -429,6 +429,32 @@ mod tests {
         assert!(def("flock_nan") < def("flock_ln") && def("flock_ln") < def("flock_sdf"));
     }
 
+    /// The order of [`Helper::ALL`] is the order of definition, so a helper may only call the
+    /// helpers it lists in `needs`, and those must come before it.
+    #[test]
+    fn helpers_call_only_earlier_helpers_they_declare() {
+        let name = |h: Helper| {
+            let src = h.source();
+            let start = src.find("flock_").unwrap_or(0);
+            let end = src[start..].find('(').map_or(src.len(), |i| start + i);
+            src[start..end].to_string()
+        };
+        for (i, h) in Helper::ALL.iter().enumerate() {
+            assert_eq!(*h as usize, i, "{h:?} is out of place in ALL");
+            let own = name(*h);
+            for (j, other) in Helper::ALL.iter().enumerate() {
+                let called = h.source().contains(&format!("{}(", name(*other)));
+                if name(*other) != own && called {
+                    assert!(
+                        h.needs().contains(other),
+                        "{h:?} calls {other:?} undeclared"
+                    );
+                    assert!(j < i, "{h:?} calls {other:?}, defined after it");
+                }
+            }
+        }
+    }
+
     #[test]
     fn statements_follow_the_tape_slots_with_constants_inlined() {
         let mut g = Graph::new();
