@@ -33,8 +33,8 @@
 //! and `log` of negatives, `log 0`, `asin`/`acos` outside `[-1, 1]`, `atan(0, 0)`, `pow` of
 //! negative bases, zeros and ones), a helper gives the interpreter's answer explicitly.
 //!
-//! GLSL ES 3.00 does not require NaNs or infinities: on implementations that have them (every
-//! desktop GPU, SwiftShader), NaN propagates through `min`/`max` as in the interpreter; on
+//! GLSL ES 3.00 does not require NaNs or infinities: on implementations that have them (IEEE
+//! GPUs, SwiftShader), NaN propagates through `min`/`max` as in the interpreter; on
 //! others, points where the interpreter gives NaN or an infinity get unspecified values. The
 //! constants are rounded to `f32` once, as the JIT's `f32` kernels round them.
 //!
@@ -42,8 +42,8 @@
 //! plus the GPU's accuracy for the built-ins it calls: GLSL ES 3.00 (section 4.5.1) allows
 //! 2.5 ulp for division, 3 ulp for `exp`/`log`, `pow` inherited from `exp2(y log2 x)`, and
 //! leaves the trigonometric functions to the implementation. Vulkan's bound for `sin`/`cos` is
-//! `2^-11` absolute, and SwiftShader is that coarse (`cos(-1.2071414)` is off by `2.2e-5`), so
-//! `sin`, `cos` and `tan` are not the built-ins: they use the JIT's method (Cody-Waite
+//! `2^-11` absolute, and SwiftShader's are off by about `1e-4` (`sin(-1.2071414)` by `9.6e-5`),
+//! so `sin`, `cos` and `tan` are not the built-ins: they use the JIT's method (Cody-Waite
 //! reduction, Cephes polynomials), within `1e-7` of `libm` for `|x| <= 1000`; so do `asin`
 //! and `acos` (SwiftShader's `acos` is off by `7e-5`). `atan`, `exp` and `log` are the
 //! built-ins, with NaN and the domain edges handled around them (SwiftShader's `exp(NaN)`,
@@ -220,7 +220,7 @@ impl Helper {
             Helper::SinCos => {
                 "// (sin x, cos x) by the JIT's f32 method (jit/math.rs): Cody-Waite reduction by pi/2\n\
                  // and Cephes' polynomials, within 1e-7 of libm for |x| <= 1000. GPU built-ins may be\n\
-                 // off by 2^-11 (Vulkan's bound, which SwiftShader reaches).\n\
+                 // off by 2^-11 (Vulkan's bound; SwiftShader's by about 1e-4).\n\
                  vec2 flock_sincos(float x) {\n    \
                      float j = roundEven(x * 0.63661975);\n    \
                      float r = j * (-1.5703125) + x;\n    \
