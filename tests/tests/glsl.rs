@@ -469,9 +469,9 @@ fn glsl_distances_in_chromium_match_the_interpreter_on_the_library() {
 /// bases of `pow`, signed zeros, infinities and NaN), against the interpreter rounded to
 /// `f32`. The operations GLSL computes exactly (arithmetic but division, `min`/`max`,
 /// rounding, comparisons, `select`, ...) must agree bit for bit, signed zeros included; the
-/// others within the accuracy stated in `flock_compiler::glsl` (relative, or absolute below
-/// 1) of the interpreter or of the JIT's `f32` kernel, whichever is nearer, and every NaN and
-/// infinity must be one on both sides. Measured on SwiftShader: the largest relative error is
+/// others within the accuracy stated in `flock_compiler::glsl` (relative error, absolute
+/// below one) of the interpreter or of the JIT's `f32` kernel, whichever is nearer, and every
+/// NaN and infinity must be one on both sides. Measured on SwiftShader: the largest relative error is
 /// `3.6e-7` (`pow`), so the bound is `1e-6`.
 #[test]
 fn every_tape_operation_in_chromium_follows_the_interpreter() {
