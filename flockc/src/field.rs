@@ -3,7 +3,8 @@
 
 use flock_compiler::ir::Tape;
 use flock_compiler::jit::JitFunction;
-use flock_runtime::{Field, Point};
+use flock_runtime::Field;
+use flock_runtime::nalgebra::{Point3, Vector3};
 
 /// A shape the runtime can query.
 pub struct CompiledField {
@@ -39,21 +40,22 @@ impl CompiledField {
 }
 
 impl Field for CompiledField {
-    fn distance(&self, p: Point) -> f64 {
+    fn distance(&self, p: Point3<f64>) -> f64 {
         match &self.jit {
-            Some(j) => j.eval_grad_f64(p).0,
-            None => self.tape.eval(p),
+            Some(j) => j.eval_grad_f64(p.into()).0,
+            None => self.tape.eval(p.into()),
         }
     }
 
-    fn distance_and_gradient(&self, p: Point) -> (f64, Point) {
-        match &self.jit {
-            Some(j) => j.eval_grad_f64(p),
-            None => self.tape.eval_grad(p),
-        }
+    fn distance_and_gradient(&self, p: Point3<f64>) -> (f64, Vector3<f64>) {
+        let (d, g) = match &self.jit {
+            Some(j) => j.eval_grad_f64(p.into()),
+            None => self.tape.eval_grad(p.into()),
+        };
+        (d, g.into())
     }
 
-    fn distance_batch(&self, points: &[Point], out: &mut [f64]) {
+    fn distance_batch(&self, points: &[Point3<f64>], out: &mut [f64]) {
         match &self.jit {
             Some(j) => {
                 const CHUNK: usize = 1024;
@@ -77,7 +79,7 @@ impl Field for CompiledField {
             None => {
                 let mut slots = Vec::new();
                 for (p, o) in points.iter().zip(out.iter_mut()) {
-                    *o = self.tape.eval_into(*p, &mut slots);
+                    *o = self.tape.eval_into((*p).into(), &mut slots);
                 }
             }
         }

@@ -22,10 +22,7 @@ fn main() {
     // Goals 0.56 m apart on the sphere, as in the other benchmarks.
     let r = (n as f64 * 0.866 * 0.5625f64.powi(2) / (4.0 * std::f64::consts::PI)).sqrt() * 1.15;
     let center = [0.0, 0.0, 1.5 + r];
-    let sphere = Sphere {
-        center,
-        radius_m: r,
-    };
+    let sphere = Sphere::new(center, r);
     let shape = ShapeSpec {
         name: "sphere",
         field: &sphere,

@@ -4,21 +4,22 @@
 //! with `out_dir`, writes the mesh and the pictures there. Set `FLOCK_BENCH_RENDER_ONLY=1` to
 //! skip meshing.
 
+use nalgebra::Point3;
 use std::path::Path;
 use std::time::Instant;
 
-use flock_runtime::field::{Aabb, Field, FnField, Point, Sphere};
+use flock_runtime::field::{Aabb, Field, FnField, Sphere};
 use flock_runtime::visual::mesh::{MeshResolution, mesh};
 use flock_runtime::visual::picture::{
     Axis, RenderOptions, View, render, render_ascii, slice_ascii, slice_image, write_png,
 };
 
-fn length(p: Point) -> f64 {
+fn length(p: Point3<f64>) -> f64 {
     (p[0] * p[0] + p[1] * p[1] + p[2] * p[2]).sqrt()
 }
 
 /// sphere(1) & box(1.5) - (cylinder(0.5) along x, y and z).
-fn readme(p: Point) -> f64 {
+fn readme(p: Point3<f64>) -> f64 {
     let sphere = length(p) - 1.0;
     let q = p.map(|v| v.abs() - 0.75);
     let out = length(q.map(|v| v.max(0.0)));
@@ -33,11 +34,11 @@ fn readme(p: Point) -> f64 {
 struct Counting<'a>(&'a dyn Field, std::sync::atomic::AtomicU64);
 
 impl Field for Counting<'_> {
-    fn distance(&self, p: Point) -> f64 {
+    fn distance(&self, p: Point3<f64>) -> f64 {
         self.1.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
         self.0.distance(p)
     }
-    fn distance_batch(&self, points: &[Point], out: &mut [f64]) {
+    fn distance_batch(&self, points: &[Point3<f64>], out: &mut [f64]) {
         self.1
             .fetch_add(points.len() as u64, std::sync::atomic::Ordering::Relaxed);
         self.0.distance_batch(points, out)
@@ -72,10 +73,7 @@ fn main() {
     let out_dir = std::env::args().nth(1);
     let out_dir = out_dir.as_deref().map(Path::new);
     let field = FnField(readme);
-    let sphere = Sphere {
-        center: [0.0; 3],
-        radius_m: 1.0,
-    };
+    let sphere = Sphere::new([0.0; 3], 1.0);
     if std::env::var_os("FLOCK_BENCH_RENDER_ONLY").is_none() {
         bench_mesh(&field, &sphere, out_dir);
     }
@@ -166,12 +164,12 @@ fn bench_render(field: &dyn Field, sphere: &Sphere, out_dir: Option<&Path>) {
     }
     // A drone show: 400 drones on the sphere (golden spiral).
     let n = 400;
-    let drones: Vec<Point> = (0..n)
+    let drones: Vec<Point3<f64>> = (0..n)
         .map(|i| {
             let z = 1.0 - 2.0 * (i as f64 + 0.5) / n as f64;
             let r = (1.0 - z * z).sqrt();
             let a = i as f64 * std::f64::consts::PI * (3.0 - 5f64.sqrt());
-            [r * a.cos(), r * a.sin(), z]
+            Point3::new(r * a.cos(), r * a.sin(), z)
         })
         .collect();
     let opts = RenderOptions {

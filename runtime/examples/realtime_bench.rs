@@ -36,14 +36,11 @@ fn main() {
         // Drones hover on the take-off grid at 1 m and fly to a sphere sized so that its
         // goals are 0.56 m apart: a formation transition in full swing.
         let r = (n as f64 * 0.866 * 0.5625f64.powi(2) / (4.0 * std::f64::consts::PI)).sqrt() * 1.1;
-        let sphere = Sphere {
-            center: [0.0, 0.0, 1.5 + r],
-            radius_m: r,
-        };
+        let sphere = Sphere::new([0.0, 0.0, 1.5 + r], r);
         let bounds = Aabb::new([-r, -r, 1.5], [r, r, 1.5 + 2.0 * r]);
         let goals: Vec<Point3<f64>> =
             match distribute(&sphere, &bounds, n, &DistributeOptions::default()) {
-                Ok(d) => d.points.into_iter().map(Point3::from).collect(),
+                Ok(d) => d.points.into_iter().collect(),
                 Err(e) => {
                     println!("{model:?} N={n}: cannot distribute: {e}");
                     continue;

@@ -5,14 +5,14 @@
 
 use flock_runtime::control::{ControlParams, Controller, ControllerKind};
 use flock_runtime::engine::mission::{FlyOptions, ShapeSpec, fly, takeoff_grid};
-use flock_runtime::field::{Aabb, Field, FnField, Point, Sphere};
+use flock_runtime::field::{Aabb, Field, FnField, Sphere};
 use flock_runtime::planning::assign::{AssignMethod, assign};
 use flock_runtime::planning::distribute::{DistributeOptions, Method, distribute, metrics};
 use nalgebra::{Point3, Vector3};
 use std::time::Instant;
 
-fn cube(c: Point, h: f64) -> impl Field {
-    FnField(move |p: Point| {
+fn cube(c: [f64; 3], h: f64) -> impl Field {
+    FnField(move |p: Point3<f64>| {
         let q = [
             (p[0] - c[0]).abs() - h,
             (p[1] - c[1]).abs() - h,
@@ -33,10 +33,7 @@ fn main() {
     } else {
         sizes
     };
-    let sphere = Sphere {
-        center: [0.0, 0.0, 2.0],
-        radius_m: 1.0,
-    };
+    let sphere = Sphere::new([0.0, 0.0, 2.0], 1.0);
     let sphere_b = Aabb::new([-1.0, -1.0, 1.0], [1.0, 1.0, 3.0]);
     let boxf = cube([0.0, 0.0, 2.0], 0.75);
     let box_b = Aabb::new([-0.75, -0.75, 1.25], [0.75, 0.75, 2.75]);
@@ -75,17 +72,14 @@ fn main() {
     println!("## assign: take-off grid to sphere goals (cost m², time)");
     for &n in &sizes {
         let r = (n as f64 * 0.866 * 0.5625f64.powi(2) / (4.0 * std::f64::consts::PI)).sqrt() * 1.1;
-        let s = Sphere {
-            center: [0.0, 0.0, 1.5 + r],
-            radius_m: r,
-        };
+        let s = Sphere::new([0.0, 0.0, 1.5 + r], r);
         let b = Aabb::new([-r, -r, 1.5], [r, r, 1.5 + 2.0 * r]);
         let Ok(d) = distribute(&s, &b, n, &DistributeOptions::default()) else {
             continue;
         };
-        let starts: Vec<Point> = takeoff_grid(n, 0.6)
+        let starts: Vec<Point3<f64>> = takeoff_grid(n, 0.6)
             .into_iter()
-            .map(|p| [p[0], p[1], 1.0])
+            .map(|p| Point3::new(p.x, p.y, 1.0))
             .collect();
         for m in [
             AssignMethod::Greedy,
@@ -139,10 +133,7 @@ fn main() {
     for &n in &sizes {
         let r = (n as f64 * 0.866 * 0.5625f64.powi(2) / (4.0 * std::f64::consts::PI)).sqrt() * 1.15;
         let center = [0.0, 0.0, 1.5 + r];
-        let s = Sphere {
-            center,
-            radius_m: r,
-        };
+        let s = Sphere::new(center, r);
         let b = Aabb::new([-r, -r, center[2] - r], [r, r, center[2] + r]);
         let shape = ShapeSpec {
             name: "sphere",

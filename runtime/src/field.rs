@@ -3,8 +3,7 @@
 //! The runtime does not know how a field was made. `flockc` adapts a compiled Flock program to
 //! [`Field`]; tests use the analytic fields in this module.
 
-/// A point or vector in metres, `[x, y, z]`, z up.
-pub type Point = [f64; 3];
+use nalgebra::{Point3, Vector3};
 
 /// A signed distance field: negative inside, positive outside, zero on the surface.
 ///
@@ -12,27 +11,25 @@ pub type Point = [f64; 3];
 /// from several threads at once.
 pub trait Field: Send + Sync {
     /// The signed distance at `p`, in metres.
-    fn distance(&self, p: Point) -> f64;
+    fn distance(&self, p: Point3<f64>) -> f64;
 
     /// The signed distance and its gradient at `p`.
     ///
     /// The default uses central differences; compiled fields override it with exact gradients.
-    fn distance_and_gradient(&self, p: Point) -> (f64, Point) {
+    fn distance_and_gradient(&self, p: Point3<f64>) -> (f64, Vector3<f64>) {
         const H: f64 = 1e-6;
         let d = self.distance(p);
-        let mut g = [0.0; 3];
-        for (axis, slot) in g.iter_mut().enumerate() {
-            let mut a = p;
-            let mut b = p;
-            a[axis] += H;
-            b[axis] -= H;
-            *slot = (self.distance(a) - self.distance(b)) / (2.0 * H);
+        let mut g = Vector3::zeros();
+        for axis in 0..3 {
+            let mut step = Vector3::zeros();
+            step[axis] = H;
+            g[axis] = (self.distance(p + step) - self.distance(p - step)) / (2.0 * H);
         }
         (d, g)
     }
 
     /// Distances for many points at once; compiled fields override it with a SIMD kernel.
-    fn distance_batch(&self, points: &[Point], out: &mut [f64]) {
+    fn distance_batch(&self, points: &[Point3<f64>], out: &mut [f64]) {
         for (p, o) in points.iter().zip(out.iter_mut()) {
             *o = self.distance(*p);
         }
@@ -43,48 +40,43 @@ pub trait Field: Send + Sync {
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Aabb {
     /// The corner with the smallest coordinates.
-    pub min: Point,
+    pub min: Point3<f64>,
     /// The corner with the largest coordinates.
-    pub max: Point,
+    pub max: Point3<f64>,
 }
 
 impl Aabb {
-    /// The box from `min` to `max`.
-    pub fn new(min: Point, max: Point) -> Self {
-        Aabb { min, max }
+    /// The box from `min` to `max` (points, or `[x, y, z]` arrays).
+    ///
+    /// ```
+    /// use flock_runtime::field::Aabb;
+    /// let b = Aabb::new([-1.0, -1.0, 0.0], [1.0, 1.0, 2.0]);
+    /// assert_eq!(b.size().z, 2.0);
+    /// assert_eq!(b.center().z, 1.0);
+    /// ```
+    pub fn new(min: impl Into<Point3<f64>>, max: impl Into<Point3<f64>>) -> Self {
+        Aabb {
+            min: min.into(),
+            max: max.into(),
+        }
     }
 
     /// The size along each axis.
-    pub fn size(&self) -> Point {
-        [
-            self.max[0] - self.min[0],
-            self.max[1] - self.min[1],
-            self.max[2] - self.min[2],
-        ]
+    pub fn size(&self) -> Vector3<f64> {
+        self.max - self.min
     }
 
     /// The centre point.
-    pub fn center(&self) -> Point {
-        [
-            0.5 * (self.min[0] + self.max[0]),
-            0.5 * (self.min[1] + self.max[1]),
-            0.5 * (self.min[2] + self.max[2]),
-        ]
+    pub fn center(&self) -> Point3<f64> {
+        nalgebra::center(&self.min, &self.max)
     }
 
     /// The box grown by `margin` on every side.
     pub fn expanded(&self, margin: f64) -> Self {
+        let m = Vector3::repeat(margin);
         Aabb {
-            min: [
-                self.min[0] - margin,
-                self.min[1] - margin,
-                self.min[2] - margin,
-            ],
-            max: [
-                self.max[0] + margin,
-                self.max[1] + margin,
-                self.max[2] + margin,
-            ],
+            min: self.min - m,
+            max: self.max + m,
         }
     }
 }
@@ -92,8 +84,8 @@ impl Aabb {
 /// A field given by a closure, for tests and analytic shapes.
 pub struct FnField<F>(pub F);
 
-impl<F: Fn(Point) -> f64 + Send + Sync> Field for FnField<F> {
-    fn distance(&self, p: Point) -> f64 {
+impl<F: Fn(Point3<f64>) -> f64 + Send + Sync> Field for FnField<F> {
+    fn distance(&self, p: Point3<f64>) -> f64 {
         (self.0)(p)
     }
 }
@@ -102,19 +94,24 @@ impl<F: Fn(Point) -> f64 + Send + Sync> Field for FnField<F> {
 #[derive(Clone, Copy, Debug)]
 pub struct Sphere {
     /// The centre.
-    pub center: Point,
+    pub center: Point3<f64>,
     /// The radius in metres.
     pub radius_m: f64,
 }
 
+impl Sphere {
+    /// The sphere of `radius_m` around `center` (a point, or an `[x, y, z]` array).
+    pub fn new(center: impl Into<Point3<f64>>, radius_m: f64) -> Self {
+        Sphere {
+            center: center.into(),
+            radius_m,
+        }
+    }
+}
+
 impl Field for Sphere {
-    fn distance(&self, p: Point) -> f64 {
-        let d = [
-            p[0] - self.center[0],
-            p[1] - self.center[1],
-            p[2] - self.center[2],
-        ];
-        (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt() - self.radius_m
+    fn distance(&self, p: Point3<f64>) -> f64 {
+        (p - self.center).norm() - self.radius_m
     }
 }
 
@@ -125,42 +122,34 @@ pub struct Placed<'a> {
     /// The uniform scale factor.
     pub scale: f64,
     /// The point the scale is about.
-    pub pivot: Point,
+    pub pivot: Point3<f64>,
     /// The translation applied after scaling, metres.
-    pub offset_m: Point,
+    pub offset_m: Vector3<f64>,
 }
 
 impl Placed<'_> {
-    fn source_point(&self, p: Point) -> Point {
-        let mut q = [0.0; 3];
-        for i in 0..3 {
-            q[i] = (p[i] - self.offset_m[i] - self.pivot[i]) / self.scale + self.pivot[i];
-        }
-        q
+    fn source_point(&self, p: Point3<f64>) -> Point3<f64> {
+        self.pivot + (p - self.offset_m - self.pivot) / self.scale
     }
 
     /// Where a point of the original field ends up.
-    pub fn place(&self, p: Point) -> Point {
-        let mut q = [0.0; 3];
-        for i in 0..3 {
-            q[i] = (p[i] - self.pivot[i]) * self.scale + self.pivot[i] + self.offset_m[i];
-        }
-        q
+    pub fn place(&self, p: Point3<f64>) -> Point3<f64> {
+        self.pivot + (p - self.pivot) * self.scale + self.offset_m
     }
 }
 
 impl Field for Placed<'_> {
-    fn distance(&self, p: Point) -> f64 {
+    fn distance(&self, p: Point3<f64>) -> f64 {
         self.inner.distance(self.source_point(p)) * self.scale
     }
 
-    fn distance_and_gradient(&self, p: Point) -> (f64, Point) {
+    fn distance_and_gradient(&self, p: Point3<f64>) -> (f64, Vector3<f64>) {
         let (d, g) = self.inner.distance_and_gradient(self.source_point(p));
         (d * self.scale, g)
     }
 
-    fn distance_batch(&self, points: &[Point], out: &mut [f64]) {
-        let moved: Vec<Point> = points.iter().map(|&p| self.source_point(p)).collect();
+    fn distance_batch(&self, points: &[Point3<f64>], out: &mut [f64]) {
+        let moved: Vec<Point3<f64>> = points.iter().map(|&p| self.source_point(p)).collect();
         self.inner.distance_batch(&moved, out);
         for o in out.iter_mut() {
             *o *= self.scale;

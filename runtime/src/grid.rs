@@ -432,7 +432,6 @@ pub fn min_pair_distance<P: Coords>(points: &[P], cell_m: f64) -> (f64, Option<(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::field::Point;
 
     #[test]
     fn absurd_and_non_finite_points_neither_panic_nor_hang() {
@@ -456,7 +455,7 @@ mod tests {
     }
     use crate::rng::Rng;
 
-    fn cloud(n: usize, seed: u64) -> Vec<Point> {
+    fn cloud(n: usize, seed: u64) -> Vec<[f64; 3]> {
         let mut r = Rng::new(seed);
         (0..n)
             .map(|_| [r.range(-3.0, 3.0), r.range(-3.0, 3.0), r.range(0.0, 2.0)])
@@ -520,7 +519,7 @@ mod tests {
     #[test]
     fn sparse_point_sets_use_the_hashed_cells_correctly() {
         // Spread so wide that the direct table would be huge: the hash map path.
-        let pts: Vec<Point> = cloud(300, 8)
+        let pts: Vec<[f64; 3]> = cloud(300, 8)
             .iter()
             .map(|p| [p[0] * 300.0, p[1] * 300.0, p[2]])
             .collect();

@@ -24,7 +24,7 @@
 //! use flock_runtime::field::{Aabb, Sphere};
 //! use flock_runtime::engine::mission::{fly, FlyOptions, ShapeSpec};
 //!
-//! let ball = Sphere { center: [0.0, 0.0, 2.5], radius_m: 1.0 };
+//! let ball = Sphere::new([0.0, 0.0, 2.5], 1.0 );
 //! let bounds = Aabb::new([-1.0, -1.0, 1.5], [1.0, 1.0, 3.5]);
 //!
 //! // 32 evenly spread points on the sphere.
@@ -50,7 +50,7 @@ mod rng;
 pub mod vehicle;
 pub mod visual;
 
-pub use field::{Aabb, Field, Placed, Point};
+pub use field::{Aabb, Field, Placed};
 /// The geometry types of the runtime's API (`Point3`, `Vector3`, `UnitQuaternion`), re-exported
 /// so that callers use the same nalgebra.
 pub use nalgebra;

@@ -7,6 +7,7 @@ use flock_runtime::control::separation::Separation;
 use flock_runtime::engine::events::Recording;
 use flock_runtime::engine::mission::{FlyOptions, ShapeSpec, fly};
 use flock_runtime::field::{Aabb, FnField, Sphere};
+use flock_runtime::nalgebra::Point3;
 use flock_runtime::planning::assign::AssignMethod;
 
 /// The smallest scaled distance between two drones in any frame of `recording`.
@@ -30,11 +31,8 @@ fn ball_then_ring(
     separation: Separation,
 ) -> flock_runtime::engine::mission::Flight {
     let c = [0.0, 0.0, 2.9];
-    let ball = Sphere {
-        center: c,
-        radius_m: 1.4,
-    };
-    let ring = FnField(move |p: [f64; 3]| {
+    let ball = Sphere::new(c, 1.4);
+    let ring = FnField(move |p: Point3<f64>| {
         let q = ((p[0] - c[0]).hypot(p[1] - c[1]) - 1.4).hypot(p[2] - c[2]);
         q - 0.63
     });

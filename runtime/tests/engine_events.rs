@@ -7,6 +7,7 @@ use flock_runtime::engine::events::{Event, channel};
 use flock_runtime::engine::mission::{self, FlyOptions, ShapeSpec, takeoff_grid};
 use flock_runtime::engine::{self, EngineOptions, FlightEvent, FlightReport, Phase};
 use flock_runtime::field::Sphere;
+use flock_runtime::nalgebra::Vector3;
 use std::collections::BTreeSet;
 use std::sync::atomic::AtomicBool;
 
@@ -206,7 +207,7 @@ fn a_simulator_flight_and_a_dry_run_report_the_same_keys() {
     let mut dry = DryRun::new(
         swarm(),
         (1..=N).map(|i| format!("cf{i}")).collect(),
-        Box::new(|name: &str, v: [f64; 3]| format!("{name} <- {v:?}")),
+        Box::new(|name: &str, v: Vector3<f64>| format!("{name} <- {v:?}")),
         &mut out,
     );
     let dry = engine::fly(&mut dry, &[shape], &o, &AtomicBool::new(false), &mut []).unwrap();

@@ -10,7 +10,6 @@ use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
-use flock_runtime::Point;
 use flock_runtime::backend::msgs::{
     Header, NamedPose, NamedPoseArray, Pose, PoseStamped, Quaternion, RosMessage, Time, Twist,
     VelocityWorld,
@@ -123,7 +122,7 @@ enum Velocities {
 #[derive(Clone, Debug)]
 struct Scene {
     names: Vec<String>,
-    start: Vec<Point>,
+    start: Vec<[f64; 3]>,
     poses: Poses,
     velocities: Velocities,
     /// Send and expect Unity's own coordinates (x right, y up, z forward).
@@ -137,7 +136,10 @@ impl Scene {
     fn new(n: usize, spacing_m: f64) -> Self {
         Scene {
             names: (1..=n).map(|i| format!("cf{i}")).collect(),
-            start: flock_runtime::engine::mission::takeoff_grid(n, spacing_m),
+            start: flock_runtime::engine::mission::takeoff_grid(n, spacing_m)
+                .into_iter()
+                .map(Into::into)
+                .collect(),
             poses: Poses::PerDrone,
             velocities: Velocities::World,
             unity_frame: false,
@@ -149,8 +151,8 @@ impl Scene {
 /// What the fake Unity saw.
 #[derive(Debug, Default)]
 struct Seen {
-    positions: Vec<Point>,
-    commands: Vec<Point>,
+    positions: Vec<[f64; 3]>,
+    commands: Vec<[f64; 3]>,
     velocity_frames: usize,
     keepalives: usize,
     logs: Vec<(String, String)>,
@@ -185,7 +187,7 @@ impl FakeUnity {
     }
 
     /// Disconnects (the scene stops) and returns where the drones were.
-    fn quit(mut self) -> Vec<Point> {
+    fn quit(mut self) -> Vec<[f64; 3]> {
         self.stop.store(true, Ordering::SeqCst);
         if let Some(h) = self.handle.take() {
             h.join().expect("fake Unity panicked");
@@ -203,11 +205,11 @@ impl Drop for FakeUnity {
     }
 }
 
-fn unity_to_flu(u: Point) -> Point {
+fn unity_to_flu(u: [f64; 3]) -> [f64; 3] {
     [u[2], -u[0], u[1]]
 }
 
-fn flu_to_unity(p: Point) -> Point {
+fn flu_to_unity(p: [f64; 3]) -> [f64; 3] {
     [-p[1], p[2], p[0]]
 }
 
@@ -341,7 +343,7 @@ fn run_scene(addr: SocketAddr, scene: Scene, stop: &AtomicBool, seen: &Mutex<See
                     p[2] = p[2].max(0.0);
                 }
                 let stamp = Time::from_secs_f64(t);
-                let wire = |p: Point| {
+                let wire = |p: [f64; 3]| {
                     if scene.unity_frame {
                         flu_to_unity(p)
                     } else {
@@ -408,7 +410,7 @@ fn run_scene(addr: SocketAddr, scene: Scene, stop: &AtomicBool, seen: &Mutex<See
     });
 }
 
-fn dist(a: Point, b: Point) -> f64 {
+fn dist(a: [f64; 3], b: [f64; 3]) -> f64 {
     ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
 }
 
@@ -416,7 +418,7 @@ fn dist(a: Point, b: Point) -> f64 {
 /// Flies towards `goals` for `seconds`, and on (up to 10 s more) until every drone is within
 /// 3 cm of its goal: the fake scene integrates on its own wall-clock thread, which a loaded
 /// machine slows down.
-fn fly_to(backend: &mut UnityBackend, goals: &[Point], seconds: f64) {
+fn fly_to(backend: &mut UnityBackend, goals: &[[f64; 3]], seconds: f64) {
     let t0 = backend.now_s();
     let mut t = t0;
     loop {
@@ -745,7 +747,7 @@ fn ros1_frame(destination: &str, payload: &[u8]) -> Vec<u8> {
 }
 
 /// `llm_swarm_nav/Vector3StampedArray` in ROS 1 serialization, as the seed scene sends it.
-fn ros1_vector3_array(seq: u32, v: &[Point]) -> Vec<u8> {
+fn ros1_vector3_array(seq: u32, v: &[[f64; 3]]) -> Vec<u8> {
     let mut out = Vec::new();
     out.extend(seq.to_le_bytes());
     out.extend([0u8; 8]); // stamp
@@ -760,7 +762,7 @@ fn ros1_vector3_array(seq: u32, v: &[Point]) -> Vec<u8> {
     out
 }
 
-fn parse_ros1_vector3_array(b: &[u8]) -> Vec<Point> {
+fn parse_ros1_vector3_array(b: &[u8]) -> Vec<[f64; 3]> {
     let u32_at = |i: usize| u32::from_le_bytes(b[i..i + 4].try_into().unwrap()) as usize;
     let frame_len = u32_at(12);
     let mut at = 16 + frame_len;
@@ -805,7 +807,10 @@ fn the_seed_scenes_swarm_topics_in_ros1_mode() {
             br#"{"topic":"/tf","message_name":"tf2_msgs/TFMessage"}"#,
         ));
         s.write_all(&reg).unwrap();
-        let mut positions: Vec<Point> = flock_runtime::engine::mission::takeoff_grid(4, 0.5);
+        let mut positions: Vec<[f64; 3]> = flock_runtime::engine::mission::takeoff_grid(4, 0.5)
+            .into_iter()
+            .map(Into::into)
+            .collect();
         let cmd = Arc::new(Mutex::new(vec![[0.0; 3]; 4]));
         let mut rx = s.try_clone().unwrap();
         let c = cmd.clone();

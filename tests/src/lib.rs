@@ -3,7 +3,8 @@
 use flock_compiler::interval::{Bounds, shape_bounds};
 use flock_compiler::ir::Tape;
 use flock_compiler::jit::JitFunction;
-use flock_runtime::{Aabb, Field, Point};
+use flock_runtime::nalgebra::{Point3, Vector3};
+use flock_runtime::{Aabb, Field};
 
 /// A compiled shape as a runtime field: native code for speed, the tape for reference.
 pub struct CompiledField {
@@ -12,11 +13,12 @@ pub struct CompiledField {
 }
 
 impl Field for CompiledField {
-    fn distance(&self, p: Point) -> f64 {
-        self.jit.eval_grad_f64(p).0
+    fn distance(&self, p: Point3<f64>) -> f64 {
+        self.jit.eval_grad_f64(p.into()).0
     }
-    fn distance_and_gradient(&self, p: Point) -> (f64, Point) {
-        self.jit.eval_grad_f64(p)
+    fn distance_and_gradient(&self, p: Point3<f64>) -> (f64, Vector3<f64>) {
+        let (d, g) = self.jit.eval_grad_f64(p.into());
+        (d, g.into())
     }
 }
 

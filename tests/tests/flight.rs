@@ -3,6 +3,7 @@
 //! at 1,000 drones (where FlockGPT's pipeline collapsed at 256).
 
 use flock_runtime::engine::mission::{FlyOptions, ShapeSpec, fly};
+use flock_runtime::nalgebra::{Point3, Vector3};
 use flock_runtime::{Aabb, Placed};
 use flock_tests::library_field;
 
@@ -17,12 +18,12 @@ fn check(names: &[&str], n: usize) {
         .map(|(f, b)| Placed {
             inner: f,
             scale,
-            pivot: [
+            pivot: Point3::new(
                 0.5 * (b.min[0] + b.max[0]),
                 0.5 * (b.min[1] + b.max[1]),
                 b.min[2],
-            ],
-            offset_m: [0.0; 3],
+            ),
+            offset_m: Vector3::zeros(),
         })
         .collect();
     let specs: Vec<ShapeSpec<'_>> = names

@@ -6,18 +6,20 @@ use std::fmt::Write as _;
 
 use flock_compiler::interval::{Bounds, shape_bounds};
 use flock_compiler::ir::Tape;
+use flock_runtime::nalgebra::{Point3, Vector3};
 use flock_runtime::visual::mesh::{MeshResolution, mesh};
 use flock_runtime::visual::picture::{Axis, slice_ascii};
-use flock_runtime::{Aabb, Field, Point};
+use flock_runtime::{Aabb, Field};
 
 struct TapeField(Tape);
 
 impl Field for TapeField {
-    fn distance(&self, p: Point) -> f64 {
-        self.0.eval(p)
+    fn distance(&self, p: Point3<f64>) -> f64 {
+        self.0.eval(p.into())
     }
-    fn distance_and_gradient(&self, p: Point) -> (f64, Point) {
-        self.0.eval_grad(p)
+    fn distance_and_gradient(&self, p: Point3<f64>) -> (f64, Vector3<f64>) {
+        let (d, g) = self.0.eval_grad(p.into());
+        (d, g.into())
     }
 }
 
@@ -63,7 +65,7 @@ fn describe(name: &str, source: &str) -> String {
             p[0],
             p[1],
             p[2],
-            field.distance(p)
+            field.distance(p.into())
         );
     }
     let bounds = Aabb::new(min, max).expanded(0.05);

@@ -109,7 +109,7 @@ pub fn run(args: Args) -> anyhow::Result<Status> {
         .map(super::shape::parse_bounds)
         .transpose()?;
     let (lo, hi) = match given {
-        Some(b) => (b.min, b.max),
+        Some(b) => (b.min.into(), b.max.into()),
         None => match flock_compiler::interval::shape_bounds(
             &shape.tape,
             [-50.0, -50.0, -50.0],

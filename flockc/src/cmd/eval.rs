@@ -89,10 +89,10 @@ pub fn run(args: Args) -> anyhow::Result<Status> {
     let mut out = std::io::BufWriter::new(stdout.lock());
     for p in points {
         if args.gradient {
-            let (d, g) = field.distance_and_gradient(p);
+            let (d, g) = field.distance_and_gradient(p.into());
             writeln!(out, "{d},{},{},{}", g[0], g[1], g[2])?;
         } else {
-            writeln!(out, "{}", field.distance(p))?;
+            writeln!(out, "{}", field.distance(p.into()))?;
         }
     }
     out.flush()?;

@@ -2,11 +2,11 @@
 
 use anyhow::{Context as _, bail};
 use clap::ValueEnum;
-use flock_runtime::Point;
 use flock_runtime::backend::open::BackendPlan;
 use flock_runtime::control::ControllerKind;
 use flock_runtime::engine::mission::{self, FlyOptions, ShapeSpec};
 use flock_runtime::field::Aabb;
+use flock_runtime::nalgebra::Vector3;
 use flock_runtime::planning::distribute::{self, DistributeError, DistributeOptions, Method};
 use flock_runtime::planning::plan::{self, Placing};
 use flock_runtime::vehicle::sim::VehicleModel;
@@ -241,7 +241,8 @@ fn warn_few_drones(shape: &FieldShape, n: usize) {
 /// Drones in a simulator flight when `-n` is not given.
 const DEFAULT_DRONES: usize = 64;
 
-fn parse_point(text: &str, flag: &str) -> anyhow::Result<Point> {
+/// `x,y,z` as a vector (an offset, metres).
+fn parse_vector(text: &str, flag: &str) -> anyhow::Result<Vector3<f64>> {
     let v: Vec<f64> = text
         .split(',')
         .map(|s| s.trim().parse::<f64>())
@@ -250,7 +251,7 @@ fn parse_point(text: &str, flag: &str) -> anyhow::Result<Point> {
     if v.len() != 3 || v.iter().any(|x| !x.is_finite()) {
         bail!("`{flag} {text}`: expected three finite numbers `x,y,z`");
     }
-    Ok([v[0], v[1], v[2]])
+    Ok(Vector3::new(v[0], v[1], v[2]))
 }
 
 /// `x0,y0,z0,x1,y1,z1` as a box.
@@ -299,9 +300,9 @@ pub fn fly_shapes(args: &Args, loaded: &[FieldShape]) -> anyhow::Result<Status> 
     let offset = args
         .offset
         .as_deref()
-        .map(|o| parse_point(o, "--offset"))
+        .map(|o| parse_vector(o, "--offset"))
         .transpose()?
-        .unwrap_or([0.0; 3]);
+        .unwrap_or_else(Vector3::zeros);
     let mut options = match &args.params {
         Some(preset) if preset == "crazyflie" => FlyOptions::default(),
         Some(preset) if preset == "show" => FlyOptions::show_scale(),

@@ -86,18 +86,18 @@ pub fn info(
     let fit = n.map(|n| placement::fit_for(area, n, spacing_m));
     let room = flock_runtime::planning::plan::room_for(&s.bounds, lowest_z_m, volume);
     Ok(Info {
-        bounds_min: s.bounds.min,
-        bounds_max: s.bounds.max,
+        bounds_min: s.bounds.min.into(),
+        bounds_max: s.bounds.max.into(),
         bounds_tight: s.found.as_ref().is_none_or(|f| f.is_tight()),
-        size_m: s.bounds.size(),
+        size_m: s.bounds.size().into(),
         lowest_z_m,
         surface_area_m2: area,
         volume_m3: placement::solid_volume_m3(&s.field, &s.bounds, 96),
         spacing_m,
         drones_min,
         drones_max,
-        volume_min: volume.min,
-        volume_max: volume.max,
+        volume_min: volume.min.into(),
+        volume_max: volume.max.into(),
         fits_volume: room.fits,
         max_scale: room.max_scale,
         dynamic: false,

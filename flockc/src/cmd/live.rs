@@ -3,13 +3,13 @@
 
 use anyhow::{Context as _, bail};
 use clap::ValueEnum;
-use flock_runtime::Point;
 use flock_runtime::backend::open::{BackendConfig, BackendPlan};
 use flock_runtime::engine::events::{CommandLog, Recorder, Recording};
 use flock_runtime::engine::mission::ShapeSpec;
 use flock_runtime::engine::{
     self, EngineOptions, FlightEvent, FlightReport, Observer, StopRequest, StopSignal, StopSource,
 };
+use flock_runtime::nalgebra::Point3;
 use flock_runtime::planning::plan::FlightPlan;
 use flock_runtime::visual::picture::flight::{self, Film, Formation, PictureOptions};
 use std::sync::{Arc, Mutex};
@@ -496,7 +496,7 @@ fn write_outputs(
     recording: &Recording,
     commands: &CommandLog,
     film: Option<&Film>,
-    last_goals: Option<&Vec<Point>>,
+    last_goals: Option<&Vec<Point3<f64>>>,
     shapes: &[ShapeSpec<'_>],
 ) -> anyhow::Result<()> {
     if let Some(path) = &outputs.report {

@@ -1,6 +1,7 @@
 //! `flockc render FILE -o OUT.png` and `flockc slice FILE --axis z --at 0`
 
 use anyhow::Context as _;
+use flock_runtime::nalgebra::Point3;
 use flock_runtime::visual::picture::{self as render, Axis, RenderOptions, View};
 
 use super::shape;
@@ -56,7 +57,7 @@ pub fn parse_camera(text: &str) -> anyhow::Result<Option<View>> {
 
 /// Reads a points file: one `x,y,z` per line; blank lines and `#` comments are ignored; a header
 /// line that is not numbers is skipped.
-pub fn read_points(path: &str) -> anyhow::Result<Vec<[f64; 3]>> {
+pub fn read_points(path: &str) -> anyhow::Result<Vec<Point3<f64>>> {
     let text = crate::input::read_text(std::path::Path::new(path), crate::input::MAX_DATA_BYTES)?;
     let mut out = Vec::new();
     for (i, line) in text.lines().enumerate() {
@@ -71,7 +72,7 @@ pub fn read_points(path: &str) -> anyhow::Result<Vec<[f64; 3]>> {
             .collect();
         match v {
             Ok(v) if v.len() == 3 && v.iter().all(|x| x.is_finite()) => {
-                out.push([v[0], v[1], v[2]])
+                out.push(Point3::new(v[0], v[1], v[2]))
             }
             _ if i == 0 => continue,
             _ => anyhow::bail!("{path}:{}: expected `x,y,z`, found `{t}`", i + 1),

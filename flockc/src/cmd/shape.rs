@@ -180,7 +180,7 @@ fn suspects_text(
 /// 0.00 m" for `--bounds` with z0 = 0), and a note for each face the solid reaches, where the
 /// box cuts the shape off.
 fn given_bounds(loaded: &super::Loaded, given: Aabb, name: &str) -> Aabb {
-    let found = shape_bounds(&loaded.shape.tape, given.min, given.max);
+    let found = shape_bounds(&loaded.shape.tape, given.min.into(), given.max.into());
     let (lo, hi) = (found.inner_min, found.inner_max);
     if !(lo.iter().chain(&hi).all(|x| x.is_finite())) {
         return given;

@@ -6,7 +6,8 @@
 
 use anyhow::Context as _;
 use flock_compiler::interval::{Bounds, shape_bounds};
-use flock_runtime::{Field as _, Point};
+use flock_runtime::Field as _;
+use flock_runtime::nalgebra::{Point3, Vector3};
 use serde::{Deserialize, Serialize};
 
 use super::client::{Chat as _, ChatClient};
@@ -99,7 +100,7 @@ fn reference_source(r: &str) -> &str {
 }
 
 /// A compiled field with its bounds.
-fn field(source: &str, name: &str) -> anyhow::Result<(CompiledField, [Point; 2])> {
+fn field(source: &str, name: &str) -> anyhow::Result<(CompiledField, [[f64; 3]; 2])> {
     let shape = flock_stdlib::compile_with_fonts(source, name, &super::config::model_font_access())
         .map_err(|d| anyhow::anyhow!("{name} does not compile ({} errors)", d.len()))?;
     let b = match shape_bounds(&shape.tape, SEARCH_MIN, SEARCH_MAX) {
@@ -121,13 +122,13 @@ fn rng() -> impl FnMut() -> f64 {
 }
 
 /// The centroid of the solid, by sampling its bounding box.
-fn centroid(f: &CompiledField, b: &[Point; 2]) -> Point {
+fn centroid(f: &CompiledField, b: &[[f64; 3]; 2]) -> [f64; 3] {
     let mut rand = rng();
     let mut sum = [0.0; 3];
     let mut k = 0usize;
     for _ in 0..SAMPLES {
-        let p: Point = std::array::from_fn(|i| b[0][i] + rand() * (b[1][i] - b[0][i]));
-        if f.distance(p) < 0.0 {
+        let p: [f64; 3] = std::array::from_fn(|i| b[0][i] + rand() * (b[1][i] - b[0][i]));
+        if f.distance(p.into()) < 0.0 {
             k += 1;
             for i in 0..3 {
                 sum[i] += p[i];
@@ -148,7 +149,7 @@ pub fn iou(a: &str, b: &str) -> anyhow::Result<f64> {
     let (fb, bb) = field(b, "reference")?;
     let ca = centroid(&fa, &ba);
     let cb = centroid(&fb, &bb);
-    let half: Point = std::array::from_fn(|i| {
+    let half: [f64; 3] = std::array::from_fn(|i| {
         [
             ba[1][i] - ca[i],
             ca[i] - ba[0][i],
@@ -161,9 +162,9 @@ pub fn iou(a: &str, b: &str) -> anyhow::Result<f64> {
     let mut rand = rng();
     let (mut both, mut either) = (0usize, 0usize);
     for _ in 0..SAMPLES {
-        let o: Point = std::array::from_fn(|i| (2.0 * rand() - 1.0) * half[i]);
-        let ina = fa.distance(std::array::from_fn(|i| ca[i] + o[i])) < 0.0;
-        let inb = fb.distance(std::array::from_fn(|i| cb[i] + o[i])) < 0.0;
+        let o: [f64; 3] = std::array::from_fn(|i| (2.0 * rand() - 1.0) * half[i]);
+        let ina = fa.distance(Point3::from(ca) + Vector3::from(o)) < 0.0;
+        let inb = fb.distance(Point3::from(cb) + Vector3::from(o)) < 0.0;
         both += usize::from(ina && inb);
         either += usize::from(ina || inb);
     }

@@ -30,11 +30,11 @@
 //! ```
 
 use super::{Backend, BackendError, PoseSample, Setpoint};
-use crate::field::Point;
+use nalgebra::Vector3;
 use std::io::Write;
 
 /// Turns a drone's name and a velocity into the message a real back end would send.
-pub type Describe<'a> = Box<dyn Fn(&str, Point) -> String + 'a>;
+pub type Describe<'a> = Box<dyn Fn(&str, Vector3<f64>) -> String + 'a>;
 
 /// Flies `inner` and prints what a real back end would have sent; see the [module docs](self).
 pub struct DryRun<'a, B: Backend> {
@@ -123,7 +123,7 @@ impl<B: Backend> Backend for DryRun<'_, B> {
                 .iter()
                 .zip(&self.names)
                 .filter_map(|(s, name)| match s {
-                    Setpoint::Velocity(v) => Some((self.describe)(name, (*v).into())),
+                    Setpoint::Velocity(v) => Some((self.describe)(name, *v)),
                     Setpoint::Idle => None,
                 })
                 .collect();
@@ -185,10 +185,7 @@ mod tests {
 
     #[test]
     fn a_dry_run_flight_prints_each_kind_of_command() {
-        let ball = Sphere {
-            center: [0.0, 0.0, 2.0],
-            radius_m: 0.6,
-        };
+        let ball = Sphere::new([0.0, 0.0, 2.0], 0.6);
         let shape = ShapeSpec {
             name: "ball",
             field: &ball,
@@ -200,7 +197,9 @@ mod tests {
         let mut dry = DryRun::new(
             sim,
             names,
-            Box::new(|n: &str, v: Point| format!("{n} <- v=({:.2},{:.2},{:.2})", v[0], v[1], v[2])),
+            Box::new(|n: &str, v: Vector3<f64>| {
+                format!("{n} <- v=({:.2},{:.2},{:.2})", v[0], v[1], v[2])
+            }),
             &mut out,
         );
         let mut options = EngineOptions::default();

@@ -6,7 +6,8 @@ use super::dry_run::{Describe, DryRun};
 use super::sim::SimBackend;
 use super::{Backend, BackendError};
 use crate::engine::mission::{self, FlyOptions};
-use crate::field::{Aabb, Point};
+use crate::field::Aabb;
+use nalgebra::Point3;
 use std::io::Write;
 
 /// Which back end a flight goes to, with its configuration.
@@ -35,21 +36,21 @@ pub struct ConfiguredSwarm {
     pub names: Vec<String>,
     /// Where each stands before take-off, if the configuration says for every one of them
     /// (`initial_position` in `crazyflies.yaml`).
-    pub initial_positions_m: Option<Vec<Point>>,
+    pub initial_positions_m: Option<Vec<Point3<f64>>>,
 }
 
 /// The default flight volume of the Crazyflie back ends: a lab's room, 4 x 4 m and 2.5 m
 /// high, centred over the origin (`--volume`, `--ceiling` change it).
 pub const INDOOR_VOLUME: Aabb = Aabb {
-    min: [-2.0, -2.0, 0.0],
-    max: [2.0, 2.0, 2.5],
+    min: Point3::new(-2.0, -2.0, 0.0),
+    max: Point3::new(2.0, 2.0, 2.5),
 };
 
 /// The default flight volume of the simulator and Unity: 200 x 200 m and 100 m high, room
 /// for show-sized shapes.
 pub const OUTDOOR_VOLUME: Aabb = Aabb {
-    min: [-100.0, -100.0, 0.0],
-    max: [100.0, 100.0, 100.0],
+    min: Point3::new(-100.0, -100.0, 0.0),
+    max: Point3::new(100.0, 100.0, 100.0),
 };
 
 /// Where a flight goes, and whether to send anything.
@@ -107,8 +108,8 @@ impl BackendPlan {
                 let robots = super::crazyswarm2::read_crazyflies_robots(&c.crazyflies_yaml)?;
                 let initial_positions_m = robots
                     .iter()
-                    .map(|r| r.initial_position_m)
-                    .collect::<Option<Vec<Point>>>();
+                    .map(|r| r.initial_position_m.map(Point3::from))
+                    .collect::<Option<Vec<Point3<f64>>>>();
                 Ok(Some(ConfiguredSwarm {
                     source: c.crazyflies_yaml.display().to_string(),
                     names: robots.into_iter().map(|r| r.name).collect(),
@@ -179,17 +180,19 @@ impl BackendPlan {
             #[cfg(feature = "crazyswarm2")]
             BackendConfig::Crazyswarm2(c) => {
                 let mode = c.command_mode;
-                Box::new(move |name: &str, v| super::crazyswarm2::dry_run_line(name, mode, v))
+                Box::new(move |name: &str, v: nalgebra::Vector3<f64>| {
+                    super::crazyswarm2::dry_run_line(name, mode, v.into())
+                })
             }
             #[cfg(feature = "crazyflie")]
-            BackendConfig::Crazyflie(_) => {
-                Box::new(|uri: &str, v| super::crazyflie::dry_run_line(uri, v))
-            }
+            BackendConfig::Crazyflie(_) => Box::new(|uri: &str, v: nalgebra::Vector3<f64>| {
+                super::crazyflie::dry_run_line(uri, v.into())
+            }),
             #[cfg(feature = "unity")]
-            BackendConfig::Unity(_) => {
-                Box::new(|name: &str, v| super::unity::dry_run_line(name, v))
-            }
-            BackendConfig::Sim => Box::new(|name: &str, v: Point| {
+            BackendConfig::Unity(_) => Box::new(|name: &str, v: nalgebra::Vector3<f64>| {
+                super::unity::dry_run_line(name, v.into())
+            }),
+            BackendConfig::Sim => Box::new(|name: &str, v: nalgebra::Vector3<f64>| {
                 format!(
                     "{name} <- velocity ({:.3}, {:.3}, {:.3}) m/s",
                     v[0], v[1], v[2]

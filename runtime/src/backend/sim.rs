@@ -7,7 +7,6 @@
 //! is caught in simulation. Poses carry the simulator's true velocities.
 
 use super::{Backend, BackendError, PoseSample, Setpoint};
-use crate::field::Point;
 use crate::vehicle::sim::{Sim, SimParams};
 use nalgebra::{Point3, Vector3};
 
@@ -57,10 +56,10 @@ pub struct SimBackend {
 
 impl SimBackend {
     /// A simulated swarm at rest on the floor at `positions`.
-    pub fn new(params: SimParams, positions: Vec<Point>) -> Self {
+    pub fn new(params: SimParams, positions: Vec<Point3<f64>>) -> Self {
         let n = positions.len();
         SimBackend {
-            sim: Sim::new(params, positions.into_iter().map(Point3::from).collect()),
+            sim: Sim::new(params, positions.into_iter().collect()),
             names: (0..n).map(|i| format!("sim{i}")).collect(),
             faults: Faults::default(),
             commands: vec![Vector3::zeros(); n],
@@ -289,7 +288,10 @@ mod tests {
     use super::*;
 
     fn backend() -> SimBackend {
-        SimBackend::new(SimParams::default(), vec![[0.0, 0.0, 0.0], [1.0, 0.0, 0.0]])
+        SimBackend::new(
+            SimParams::default(),
+            vec![Point3::origin(), Point3::new(1.0, 0.0, 0.0)],
+        )
     }
 
     #[test]

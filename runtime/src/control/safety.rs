@@ -207,36 +207,36 @@ impl Supervisor {
         let skin_m = 0.5 * reach_m;
         self.neighbours
             .refresh(positions, reach_m + skin_m, 0.5 * skin_m);
-        let (h2, v2) = (sep.horizontal_m.powi(2), sep.vertical_m.powi(2));
+        let radii2 = Vector3::new(
+            sep.horizontal_m.powi(2),
+            sep.horizontal_m.powi(2),
+            sep.vertical_m.powi(2),
+        );
         self.changed.clear();
         self.changed.resize(n, false);
         for &(i, j) in &self.neighbours.pairs {
             let (i, j) = (i as usize, j as usize);
-            let (pi, pj) = (positions[i], positions[j]);
-            let d = [pi[0] - pj[0], pi[1] - pj[1], pi[2] - pj[2]];
+            let d = positions[i] - positions[j];
             let s = sep.scaled_norm(d);
             if !(s < guard && s > 0.0) {
                 continue;
             }
             // Outward normal of the ellipsoid through drone i, centred on drone j.
-            let g = [d[0] / h2, d[1] / h2, d[2] / v2];
-            let gn = (g[0] * g[0] + g[1] * g[1] + g[2] * g[2]).sqrt();
+            let g = d.component_div(&radii2);
+            let gn = g.norm();
             if !gn.is_finite() || gn <= 0.0 {
                 continue;
             }
-            let nrm = [g[0] / gn, g[1] / gn, g[2] / gn];
+            let nrm = g / gn;
             // The gap to the ellipsoid along `d`, in metres (negative inside), closed by each
             // drone at most at `rate` per second: together they approach the surface
             // exponentially and never reach it, and inside they back out.
-            let r = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
-            let allowed = rate * (s - 1.0) * r / s;
+            let allowed = rate * (s - 1.0) * d.norm() / s;
             for (k, sign) in [(i, 1.0), (j, -1.0)] {
                 let c = &mut commands[k];
-                let closing = -sign * (c[0] * nrm[0] + c[1] * nrm[1] + c[2] * nrm[2]);
+                let closing = -sign * c.dot(&nrm);
                 if closing > allowed {
-                    for a in 0..3 {
-                        c[a] += sign * (closing - allowed) * nrm[a];
-                    }
+                    *c += sign * (closing - allowed) * nrm;
                     self.changed[k] = true;
                 }
             }

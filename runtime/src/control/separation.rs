@@ -17,8 +17,9 @@
 //! assert!(cf.scaled_distance([0.0; 3], [0.0, 0.0, 0.2]) < 1.0);
 //! ```
 
-use crate::field::{Field, Point};
+use crate::field::Field;
 use crate::grid::{Coords, Grid, min_pair_distance};
+use nalgebra::{Point3, Vector3};
 use serde::{Deserialize, Serialize};
 
 /// The separation ellipsoid's radii, centre to centre, z up.
@@ -81,7 +82,7 @@ impl Separation {
     }
 
     /// The scaled distance of the offset `d` (`a - b`); below 1 inside the ellipsoid.
-    pub fn scaled_norm(&self, d: Point) -> f64 {
+    pub fn scaled_norm(&self, d: Vector3<f64>) -> f64 {
         let (h, v) = (self.horizontal_m, self.vertical_m);
         ((d[0] * d[0] + d[1] * d[1]) / (h * h) + d[2] * d[2] / (v * v)).sqrt()
     }
@@ -89,17 +90,17 @@ impl Separation {
     /// The scaled distance of `a` and `b`; below 1 when they are inside each other's
     /// ellipsoid.
     pub fn scaled_distance<P: Coords>(&self, a: P, b: P) -> f64 {
-        let (a, b) = (a.xyz(), b.xyz());
-        self.scaled_norm([a[0] - b[0], a[1] - b[1], a[2] - b[2]])
+        self.scaled_norm(Point3::from(a.xyz()) - Point3::from(b.xyz()))
     }
 
     /// `p` in the scaled frame, where the ellipsoid is the unit sphere.
-    pub fn to_scaled(&self, p: Point) -> Point {
-        [
-            p[0] / self.horizontal_m,
-            p[1] / self.horizontal_m,
-            p[2] / self.vertical_m,
-        ]
+    pub fn to_scaled(&self, p: Point3<f64>) -> Point3<f64> {
+        p.coords.component_div(&self.radii()).into()
+    }
+
+    /// The ellipsoid's radii along x, y and z.
+    fn radii(&self) -> Vector3<f64> {
+        Vector3::new(self.horizontal_m, self.horizontal_m, self.vertical_m)
     }
 
     /// The pair of `points` with the smallest scaled distance (`None` below two finite points
@@ -109,7 +110,10 @@ impl Separation {
         if !self.is_valid() {
             return None;
         }
-        let scaled: Vec<Point> = points.iter().map(|p| self.to_scaled(p.xyz())).collect();
+        let scaled: Vec<Point3<f64>> = points
+            .iter()
+            .map(|p| self.to_scaled(p.xyz().into()))
+            .collect();
         let (d, pair) = min_pair_distance(&scaled, 1.0);
         let (i, j) = pair?;
         let (a, b) = (points[i].xyz(), points[j].xyz());
@@ -130,7 +134,7 @@ impl Separation {
 /// rounds (its `scaled` is 1 or more if the spreading succeeded).
 pub fn spread_on_surface(
     field: &dyn Field,
-    points: &mut [Point],
+    points: &mut [Point3<f64>],
     separation: &Separation,
     rounds: usize,
 ) -> Option<ScaledPair> {
@@ -143,9 +147,10 @@ pub fn spread_on_surface(
         if worst.scaled >= TARGET {
             return Some(worst);
         }
-        let scaled: Vec<Point> = points.iter().map(|p| separation.to_scaled(*p)).collect();
+        let scaled: Vec<Point3<f64>> = points.iter().map(|p| separation.to_scaled(*p)).collect();
         let grid = Grid::new(&scaled, TARGET);
-        let mut push = vec![[0.0; 3]; points.len()];
+        let mut push = vec![Vector3::zeros(); points.len()];
+        let radii = separation.radii();
         for (i, q) in scaled.iter().enumerate() {
             grid.for_each_within(&scaled, *q, TARGET, |j, d2| {
                 if j <= i {
@@ -154,40 +159,25 @@ pub fn spread_on_surface(
                 let d = d2.sqrt();
                 // Coincident points separate vertically, by index order.
                 let dir = if d > 1e-9 {
-                    [
-                        (q[0] - scaled[j][0]) / d,
-                        (q[1] - scaled[j][1]) / d,
-                        (q[2] - scaled[j][2]) / d,
-                    ]
+                    (q - scaled[j]) / d
                 } else {
-                    [0.0, 0.0, 1.0]
+                    Vector3::z()
                 };
                 // Half the shortfall each, in metres (the scaled frame stretched back).
-                let s = 0.5 * (TARGET - d);
-                let m = [
-                    s * dir[0] * separation.horizontal_m,
-                    s * dir[1] * separation.horizontal_m,
-                    s * dir[2] * separation.vertical_m,
-                ];
-                for k in 0..3 {
-                    push[i][k] += m[k];
-                    push[j][k] -= m[k];
-                }
+                let m = (0.5 * (TARGET - d) * dir).component_mul(&radii);
+                push[i] += m;
+                push[j] -= m;
             });
         }
         for (p, m) in points.iter_mut().zip(&push) {
-            if *m == [0.0; 3] {
+            if *m == Vector3::zeros() {
                 continue;
             }
-            let moved = [p[0] + m[0], p[1] + m[1], p[2] + m[2]];
+            let moved = *p + m;
             let (f, g) = field.distance_and_gradient(moved);
-            let g2 = g[0] * g[0] + g[1] * g[1] + g[2] * g[2];
+            let g2 = g.norm_squared();
             let back = if f.is_finite() && g2.is_finite() && g2 > 1e-12 {
-                [
-                    moved[0] - f * g[0] / g2,
-                    moved[1] - f * g[1] / g2,
-                    moved[2] - f * g[2] / g2,
-                ]
+                moved - f * g / g2
             } else {
                 moved
             };
@@ -209,7 +199,7 @@ mod tests {
         let s = Separation::CRAZYFLIE;
         assert!((s.scaled_distance([0.0; 3], [0.12, 0.0, 0.0]) - 1.0).abs() < 1e-12);
         assert!((s.scaled_distance([0.0; 3], [0.0, 0.0, -0.3]) - 1.0).abs() < 1e-12);
-        let d = [0.06, 0.0, 0.15];
+        let d = Vector3::new(0.06, 0.0, 0.15);
         assert!((s.scaled_norm(d) - 0.5f64.sqrt()).abs() < 1e-12);
     }
 
@@ -233,15 +223,12 @@ mod tests {
 
     #[test]
     fn spreading_moves_stacked_points_apart_on_the_surface() {
-        let sphere = Sphere {
-            center: [0.0, 0.0, 2.0],
-            radius_m: 1.0,
-        };
+        let sphere = Sphere::new([0.0, 0.0, 2.0], 1.0);
         // Two points on the sphere's side, 0.1 m apart vertically: inside the ellipsoid.
-        let a = [1.0, 0.0, 2.0];
+        let a = Point3::new(1.0, 0.0, 2.0);
         let z = 2.1f64;
-        let b = [(1.0 - (z - 2.0).powi(2)).sqrt(), 0.0, z];
-        let mut pts = vec![a, b, [-1.0, 0.0, 2.0]];
+        let b = Point3::new((1.0 - (z - 2.0).powi(2)).sqrt(), 0.0, z);
+        let mut pts = vec![a, b, Point3::new(-1.0, 0.0, 2.0)];
         let before = Separation::CRAZYFLIE.closest_pair(&pts).unwrap();
         assert!(before.scaled < 1.0);
         let after = spread_on_surface(&sphere, &mut pts, &Separation::CRAZYFLIE, 50).unwrap();

@@ -29,7 +29,6 @@
 
 use super::report::{FlightReport, LostDrone};
 use crate::control::safety::SafetyStats;
-use crate::field::Point;
 use nalgebra::{Point3, Vector3};
 use serde::{Deserialize, Serialize};
 use std::io::Write;
@@ -424,8 +423,6 @@ pub fn channel(capacity: usize) -> (Publisher, Subscription) {
 
 /// One recorded drone state.
 ///
-/// Plain `[f64; 3]` arrays, as in a [`Recording`]: the picture code reads them (its rewrite
-/// takes `Point3` at this boundary next).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Sample {
     /// The time, on the back end's clock.
@@ -433,9 +430,9 @@ pub struct Sample {
     /// The drone.
     pub id: u32,
     /// Position.
-    pub position: Point,
+    pub position: Point3<f64>,
     /// Velocity.
-    pub velocity: Point,
+    pub velocity: Vector3<f64>,
 }
 
 /// Recorded trajectories, grouped into frames of equal time.
@@ -496,7 +493,7 @@ impl Recording {
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct CommandLog {
     /// Per frame, the velocity setpoint sent to each drone (zero if none was).
-    pub frames: Vec<Vec<Point>>,
+    pub frames: Vec<Vec<Vector3<f64>>>,
 }
 
 /// Records every drone's trajectory (the CSV, the GIF) and each shape's goals (the PNG): a
@@ -506,12 +503,12 @@ pub struct Recorder {
     /// The frames so far.
     pub recording: Recording,
     /// The goals of each shape at the end of its hold, in the order of its flying drones.
-    pub shape_goals: Vec<Vec<Point>>,
+    pub shape_goals: Vec<Vec<Point3<f64>>>,
     /// The commanded velocities of each frame of `recording`.
     pub commands: CommandLog,
     every_ticks: u64,
     ticks: u64,
-    last: Option<(Vec<Sample>, Vec<Point>)>,
+    last: Option<(Vec<Sample>, Vec<Vector3<f64>>)>,
     frames: bool,
 }
 
@@ -531,13 +528,13 @@ impl Recorder {
     }
 
     /// The recording, with the flight's last tick as its last frame.
-    pub fn finish(self) -> (Recording, Vec<Vec<Point>>) {
+    pub fn finish(self) -> (Recording, Vec<Vec<Point3<f64>>>) {
         let (recording, goals, _) = self.finish_with_commands();
         (recording, goals)
     }
 
     /// [`Recorder::finish`], and the commanded velocities of each frame.
-    pub fn finish_with_commands(mut self) -> (Recording, Vec<Vec<Point>>, CommandLog) {
+    pub fn finish_with_commands(mut self) -> (Recording, Vec<Vec<Point3<f64>>>, CommandLog) {
         if let Some((last, commands)) = self.last.take() {
             self.recording.frames.push(last);
             self.commands.frames.push(commands);
@@ -555,8 +552,8 @@ fn fill_frame(out: &mut Vec<Sample>, t: &Tick<'_>) {
             .map(|(i, (p, v))| Sample {
                 t_s: t.t_s,
                 id: i as u32,
-                position: (*p).into(),
-                velocity: (*v).into(),
+                position: (*p),
+                velocity: (*v),
             }),
     );
 }
@@ -573,9 +570,7 @@ impl Observer for Recorder {
             FlightEvent::Tick(t) if self.frames => {
                 if self.ticks.is_multiple_of(self.every_ticks) {
                     self.recording.frames.push(frame(t));
-                    self.commands
-                        .frames
-                        .push(t.commands_mps.iter().map(|&c| c.into()).collect());
+                    self.commands.frames.push(t.commands_mps.to_vec());
                     self.last = None;
                 } else {
                     // Kept so the recording ends where the flight did.
@@ -583,13 +578,11 @@ impl Observer for Recorder {
                     last.clear();
                     fill_frame(last, t);
                     commands.clear();
-                    commands.extend(t.commands_mps.iter().map(|&c| <[f64; 3]>::from(c)));
+                    commands.extend_from_slice(t.commands_mps);
                 }
                 self.ticks += 1;
             }
-            FlightEvent::ShapeDone { goals_m, .. } => self
-                .shape_goals
-                .push(goals_m.iter().map(|&g| g.into()).collect()),
+            FlightEvent::ShapeDone { goals_m, .. } => self.shape_goals.push(goals_m.to_vec()),
             _ => {}
         }
     }

@@ -12,11 +12,12 @@ use crate::control::safety::SafetyLimits;
 use crate::control::separation::{Separation, spread_on_surface};
 use crate::engine::events::{Recorder, Recording};
 use crate::engine::{self, EngineOptions, FlightError, FlightReport, Observer};
-use crate::field::{Aabb, Field, Point};
+use crate::field::{Aabb, Field};
 use crate::grid::dist2;
 use crate::planning::assign::{AssignError, AssignMethod};
 use crate::planning::distribute::{DistributeError, DistributeOptions, distribute};
 use crate::vehicle::sim::SimParams;
+use nalgebra::Point3;
 use serde::{Deserialize, Serialize};
 use std::sync::atomic::AtomicBool;
 
@@ -65,7 +66,7 @@ pub struct FlyOptions {
     pub hold_s: f64,
     /// Where the drones stand before take-off; `None` means [`takeoff_grid`] at the take-off
     /// spacing (the default). See [`random_start`] for scattered starts.
-    pub start_positions_m: Option<Vec<Point>>,
+    pub start_positions_m: Option<Vec<Point3<f64>>>,
     /// The flight volume (the room): the supervisor's fence on the walls and at the ceiling.
     /// `None` (the default): the arena around the flight, plus 0.5 m.
     pub flight_volume: Option<Aabb>,
@@ -156,7 +157,7 @@ pub struct Flight {
     /// The trajectories, if asked for ([`FlyOptions::record`]).
     pub recording: Option<Recording>,
     /// The goals of each shape at the end of its hold, in the order of the flying drones.
-    pub goals: Vec<Vec<Point>>,
+    pub goals: Vec<Vec<Point3<f64>>>,
 }
 
 /// Why a flight could not be planned.
@@ -272,7 +273,7 @@ pub(crate) fn check_options(o: &FlyOptions) -> Result<(), FlyError> {
 ///     }
 /// }
 /// ```
-pub fn random_start(n: usize, spacing_m: f64, seed: u64) -> Vec<Point> {
+pub fn random_start(n: usize, spacing_m: f64, seed: u64) -> Vec<Point3<f64>> {
     let spacing_m = if spacing_m.is_finite() && spacing_m > 0.0 {
         spacing_m
     } else {
@@ -280,9 +281,9 @@ pub fn random_start(n: usize, spacing_m: f64, seed: u64) -> Vec<Point> {
     };
     let side = (2.0 * n as f64).sqrt().ceil().max(1.0) * spacing_m;
     let mut rng = crate::rng::Rng::new(seed);
-    let mut points: Vec<Point> = Vec::with_capacity(n);
+    let mut points: Vec<Point3<f64>> = Vec::with_capacity(n);
     let mut grid = std::collections::HashMap::<(i64, i64), Vec<usize>>::new();
-    let cell = |p: Point| {
+    let cell = |p: Point3<f64>| {
         (
             (p[0] / spacing_m).floor() as i64,
             (p[1] / spacing_m).floor() as i64,
@@ -293,11 +294,11 @@ pub fn random_start(n: usize, spacing_m: f64, seed: u64) -> Vec<Point> {
     let mut tries = 0usize;
     while points.len() < n && tries < 1000 * n.max(1) {
         tries += 1;
-        let p = [
+        let p = Point3::new(
             rng.range(-0.5 * side, 0.5 * side),
             rng.range(-0.5 * side, 0.5 * side),
             0.0,
-        ];
+        );
         let (cx, cy) = cell(p);
         let clear = (-1..=1).all(|dx| {
             (-1..=1).all(|dy| {
@@ -320,7 +321,7 @@ pub fn random_start(n: usize, spacing_m: f64, seed: u64) -> Vec<Point> {
 
 /// Checks start positions for `n` drones: the count, finite, not below the floor, and no two
 /// closer than `min_spacing_m`.
-pub fn check_start(points: &[Point], n: usize, min_spacing_m: f64) -> Result<(), FlyError> {
+pub fn check_start(points: &[Point3<f64>], n: usize, min_spacing_m: f64) -> Result<(), FlyError> {
     if points.len() != n {
         return Err(FlyError::BadStart(format!(
             "{} positions for {n} drones",
@@ -352,18 +353,18 @@ pub fn check_start(points: &[Point], n: usize, min_spacing_m: f64) -> Result<(),
 }
 
 /// The take-off grid: `n` points on the floor (z = 0) about the origin, `spacing_m` apart.
-pub fn takeoff_grid(n: usize, spacing_m: f64) -> Vec<Point> {
+pub fn takeoff_grid(n: usize, spacing_m: f64) -> Vec<Point3<f64>> {
     let cols = (n as f64).sqrt().ceil().max(1.0) as usize;
     let rows = n.div_ceil(cols);
     let x0 = -0.5 * (cols as f64 - 1.0) * spacing_m;
     let y0 = -0.5 * (rows as f64 - 1.0) * spacing_m;
     (0..n)
         .map(|i| {
-            [
+            Point3::new(
                 x0 + (i % cols) as f64 * spacing_m,
                 y0 + (i / cols) as f64 * spacing_m,
                 0.0,
-            ]
+            )
         })
         .collect()
 }
@@ -374,7 +375,7 @@ pub(crate) fn plan_shape(
     shape: &ShapeSpec<'_>,
     n: usize,
     options: &FlyOptions,
-) -> Result<Vec<Point>, FlyError> {
+) -> Result<Vec<Point3<f64>>, FlyError> {
     if shape.bounds.min[2] < 0.0 {
         return Err(FlyError::BelowFloor {
             shape: shape.name.to_string(),
@@ -403,7 +404,7 @@ const SPREAD_ROUNDS: usize = 200;
 /// with the closest pair's numbers.
 fn check_downwash(
     shape: &ShapeSpec<'_>,
-    goals: &mut [Point],
+    goals: &mut [Point3<f64>],
     separation: &Separation,
 ) -> Result<(), FlyError> {
     let Some(worst) = separation.closest_pair(goals) else {
@@ -439,12 +440,12 @@ fn check_downwash(
 /// ceiling if there is one, else the arena plus 0.5 m.
 pub(crate) fn arena_and_limits(
     control: &ControlParams,
-    ground: &[Point],
+    ground: &[Point3<f64>],
     shapes: &[ShapeSpec<'_>],
     altitude_m: f64,
     volume: Option<Aabb>,
 ) -> (ControlParams, SafetyLimits) {
-    let first = ground.first().copied().unwrap_or([0.0; 3]);
+    let first = ground.first().copied().unwrap_or_else(Point3::origin);
     let mut arena = Aabb::new(first, first);
     for p in ground {
         for (a, x) in p.iter().enumerate() {
@@ -529,7 +530,7 @@ pub fn fly(
 
 /// Where `n` drones stand before take-off: [`FlyOptions::start_positions_m`], checked, or the
 /// take-off grid at the take-off spacing.
-pub fn start_positions(n: usize, options: &FlyOptions) -> Result<Vec<Point>, FlyError> {
+pub fn start_positions(n: usize, options: &FlyOptions) -> Result<Vec<Point3<f64>>, FlyError> {
     let cp = &options.control;
     match &options.start_positions_m {
         Some(points) => {
@@ -550,11 +551,15 @@ mod tests {
     use super::*;
     use crate::field::Sphere;
 
+    fn points(xyz: &[[f64; 3]]) -> Vec<Point3<f64>> {
+        xyz.iter().copied().map(Point3::from).collect()
+    }
+
     #[test]
     fn goals_stacked_inside_the_ellipsoid_are_refused_with_the_numbers() {
         // A "surface" of two tiny balls 0.1 m above each other: spreading cannot move the goals
         // off them, so the shape is refused.
-        let two_points = crate::field::FnField(|p: Point| {
+        let two_points = crate::field::FnField(|p: Point3<f64>| {
             let a = (p[0].powi(2) + p[1].powi(2) + (p[2] - 1.5).powi(2)).sqrt();
             let b = (p[0].powi(2) + p[1].powi(2) + (p[2] - 1.6).powi(2)).sqrt();
             a.min(b) - 0.001
@@ -564,7 +569,7 @@ mod tests {
             field: &two_points,
             bounds: Aabb::new([-0.01, -0.01, 1.49], [0.01, 0.01, 1.61]),
         };
-        let mut goals = vec![[0.0, 0.0, 1.501], [0.0, 0.0, 1.601]];
+        let mut goals = points(&[[0.0, 0.0, 1.501], [0.0, 0.0, 1.601]]);
         let err = check_downwash(&shape, &mut goals, &Separation::CRAZYFLIE).unwrap_err();
         assert!(matches!(err, FlyError::Downwash { .. }), "{err:?}");
         let text = err.to_string();
@@ -577,21 +582,18 @@ mod tests {
             "{text}"
         );
         // A smaller ellipsoid lets the same goals pass untouched.
-        let mut goals = vec![[0.0, 0.0, 1.501], [0.0, 0.0, 1.601]];
+        let mut goals = points(&[[0.0, 0.0, 1.501], [0.0, 0.0, 1.601]]);
         let small = Separation {
             horizontal_m: 0.01,
             vertical_m: 0.05,
         };
         assert!(check_downwash(&shape, &mut goals, &small).is_ok());
-        assert_eq!(goals, vec![[0.0, 0.0, 1.501], [0.0, 0.0, 1.601]]);
+        assert_eq!(goals, points(&[[0.0, 0.0, 1.501], [0.0, 0.0, 1.601]]));
     }
 
     #[test]
     fn goals_inside_the_ellipsoid_on_a_real_surface_are_spread_apart() {
-        let ball = Sphere {
-            center: [0.0, 0.0, 2.0],
-            radius_m: 1.0,
-        };
+        let ball = Sphere::new([0.0, 0.0, 2.0], 1.0);
         let shape = ShapeSpec {
             name: "ball",
             field: &ball,
@@ -599,11 +601,11 @@ mod tests {
         };
         // Two goals on the side 0.15 m above each other, one far away.
         let z = 2.15f64;
-        let mut goals = vec![
+        let mut goals = points(&[
             [1.0, 0.0, 2.0],
             [(1.0 - (z - 2.0).powi(2)).sqrt(), 0.0, z],
             [-1.0, 0.0, 2.0],
-        ];
+        ]);
         check_downwash(&shape, &mut goals, &Separation::CRAZYFLIE).unwrap();
         let after = Separation::CRAZYFLIE.closest_pair(&goals).unwrap();
         assert!(after.scaled >= 1.0, "{after:?}");
@@ -622,7 +624,7 @@ mod tests {
 
     fn sphere_flight(n: usize, radius_m: f64) -> Flight {
         let center = [0.0, 0.0, 1.5 + radius_m];
-        let s = Sphere { center, radius_m };
+        let s = Sphere::new(center, radius_m);
         let r = radius_m;
         let shape = ShapeSpec {
             name: "sphere",
@@ -649,10 +651,7 @@ mod tests {
     fn show_scale_forms_a_ten_metre_sphere_without_collisions() {
         let r = 10.0;
         let center = [0.0, 0.0, 3.0 + r];
-        let s = Sphere {
-            center,
-            radius_m: r,
-        };
+        let s = Sphere::new(center, r);
         let shape = ShapeSpec {
             name: "sphere",
             field: &s,
@@ -729,10 +728,7 @@ mod tests {
 
     #[test]
     fn quadrotor_dynamics_and_disturbances_stay_collision_free() {
-        let s = Sphere {
-            center: [0.0, 0.0, 2.5],
-            radius_m: 1.0,
-        };
+        let s = Sphere::new([0.0, 0.0, 2.5], 1.0);
         let shape = ShapeSpec {
             name: "ball",
             field: &s,
@@ -757,10 +753,7 @@ mod tests {
     fn three_shapes(kind: crate::control::ControllerKind, assign: AssignMethod) -> FlightReport {
         use crate::planning::distribute::tests::{cuboid, torus};
         let c = [0.0, 0.0, 2.9];
-        let s = Sphere {
-            center: c,
-            radius_m: 1.4,
-        };
+        let s = Sphere::new(c, 1.4);
         let cube = cuboid(c, [1.2, 1.2, 1.2]);
         let ring = torus(c, 1.4, 0.63);
         let shapes = [
@@ -835,10 +828,7 @@ mod tests {
 
     #[test]
     fn bad_options_are_errors() {
-        let s = Sphere {
-            center: [0.0, 0.0, 2.5],
-            radius_m: 1.0,
-        };
+        let s = Sphere::new([0.0, 0.0, 2.5], 1.0);
         let shape = ShapeSpec {
             name: "ball",
             field: &s,
@@ -874,10 +864,7 @@ mod tests {
 
     #[test]
     fn too_small_shape_is_an_error() {
-        let s = Sphere {
-            center: [0.0, 0.0, 2.0],
-            radius_m: 0.3,
-        };
+        let s = Sphere::new([0.0, 0.0, 2.0], 0.3);
         let shape = ShapeSpec {
             name: "tiny",
             field: &s,

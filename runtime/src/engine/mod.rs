@@ -30,7 +30,7 @@
 //! use flock_runtime::vehicle::sim::SimParams;
 //! use std::sync::atomic::AtomicBool;
 //!
-//! let ball = Sphere { center: [0.0, 0.0, 2.0], radius_m: 0.8 };
+//! let ball = Sphere::new([0.0, 0.0, 2.0], 0.8 );
 //! let shape = ShapeSpec {
 //!     name: "ball",
 //!     field: &ball,
@@ -66,7 +66,6 @@ use crate::control::{ControlParams, Controller};
 use crate::engine::mission::{
     FlyError, FlyOptions, ShapeSpec, arena_and_limits, check_options, plan_shape,
 };
-use crate::field::Point;
 use crate::grid::{Coords, dist2};
 use crate::planning::assign::assign;
 use nalgebra::{Point3, Vector3};
@@ -349,7 +348,7 @@ pub fn fly_with_guidance(
         .map(|s| plan_shape(s, n, &options.fly))
         .collect::<Result<Vec<_>, _>>()?;
     let altitude = options.fly.takeoff_altitude_m;
-    let ground: Vec<Point> = start.iter().map(|&p| p.into()).collect();
+    let ground: Vec<Point3<f64>> = start.to_vec();
     let (control, mut limits) = arena_and_limits(
         &options.fly.control,
         &ground,
@@ -601,7 +600,7 @@ impl<'b, 's, 'o, 'a> Engine<'b, 's, 'o, 'a> {
 
     fn flight(
         &mut self,
-        targets: &[Vec<Point>],
+        targets: &[Vec<Point3<f64>>],
         start: &[Point3<f64>],
         stop: &dyn StopSource,
     ) -> Result<(), FlightError> {
@@ -663,7 +662,7 @@ impl<'b, 's, 'o, 'a> Engine<'b, 's, 'o, 'a> {
             let final_max_abs_sdf_m = self
                 .active
                 .iter()
-                .map(|&i| field.distance(self.position[i].into()).abs())
+                .map(|&i| field.distance(self.position[i]).abs())
                 .fold(0.0, f64::max);
             let goals = self.guidance().goals().to_vec();
             self.bus.publish(&FlightEvent::ShapeDone {
@@ -677,7 +676,7 @@ impl<'b, 's, 'o, 'a> Engine<'b, 's, 'o, 'a> {
         }
         self.shape = None;
         // Return above the start positions (any drone to any free slot), then land.
-        let slots: Vec<Point> = self.active.iter().map(|&i| above_start[i].into()).collect();
+        let slots: Vec<Point3<f64>> = self.active.iter().map(|&i| above_start[i]).collect();
         let goals = self.assign_to(&slots)?;
         self.set_goals(goals);
         if self
@@ -718,12 +717,12 @@ impl<'b, 's, 'o, 'a> Engine<'b, 's, 'o, 'a> {
         self.compact_pos = pos;
     }
 
-    fn assign_to(&mut self, targets: &[Point]) -> Result<Vec<Point3<f64>>, FlightError> {
+    fn assign_to(&mut self, targets: &[Point3<f64>]) -> Result<Vec<Point3<f64>>, FlightError> {
         self.fill_compact();
-        let starts: Vec<Point> = self.compact_pos.iter().map(|p| (*p).into()).collect();
+        let starts: Vec<Point3<f64>> = self.compact_pos.to_vec();
         let a = assign(&starts, targets, self.options.fly.assign)
             .map_err(|e| FlightError::Plan(e.into()))?;
-        Ok(a.goal_of.iter().map(|&j| targets[j].into()).collect())
+        Ok(a.goal_of.iter().map(|&j| targets[j]).collect())
     }
 
     /// Goals on shape `k` for the flying drones: its plan, or a new one if drones were lost
@@ -731,7 +730,7 @@ impl<'b, 's, 'o, 'a> Engine<'b, 's, 'o, 'a> {
     fn assign_shape(
         &mut self,
         k: usize,
-        targets: &[Point],
+        targets: &[Point3<f64>],
     ) -> Result<Vec<Point3<f64>>, FlightError> {
         if targets.len() == self.active.len() {
             self.assign_to(targets)

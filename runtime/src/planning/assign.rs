@@ -10,8 +10,8 @@
 //! - [`auction`]: Bertsekas' auction with ε-scaling over k-nearest candidate goals, O(N·k)
 //!   memory, for thousands of drones.
 
-use crate::field::Point;
 use crate::grid::{Grid, dist2};
+use nalgebra::{Point3, Vector3};
 use serde::{Deserialize, Serialize};
 
 /// How to assign drones to goals.
@@ -68,7 +68,7 @@ pub enum AssignError {
     NotFinite,
 }
 
-fn finish(starts: &[Point], goals: &[Point], goal_of: Vec<usize>) -> Assignment {
+fn finish(starts: &[Point3<f64>], goals: &[Point3<f64>], goal_of: Vec<usize>) -> Assignment {
     let mut cost_m2 = 0.0;
     let mut max_d2: f64 = 0.0;
     for (i, &j) in goal_of.iter().enumerate() {
@@ -83,14 +83,14 @@ fn finish(starts: &[Point], goals: &[Point], goal_of: Vec<usize>) -> Assignment 
     }
 }
 
-fn check(starts: &[Point], goals: &[Point]) -> Result<(), AssignError> {
+fn check(starts: &[Point3<f64>], goals: &[Point3<f64>]) -> Result<(), AssignError> {
     if starts.len() != goals.len() {
         return Err(AssignError::CountMismatch {
             drones: starts.len(),
             goals: goals.len(),
         });
     }
-    let finite = |p: &Point| p.iter().all(|v| v.is_finite());
+    let finite = |p: &Point3<f64>| p.iter().all(|v| v.is_finite());
     if !starts.iter().all(finite) || !goals.iter().all(finite) {
         return Err(AssignError::NotFinite);
     }
@@ -99,8 +99,8 @@ fn check(starts: &[Point], goals: &[Point]) -> Result<(), AssignError> {
 
 /// Assigns with `method`.
 pub fn assign(
-    starts: &[Point],
-    goals: &[Point],
+    starts: &[Point3<f64>],
+    goals: &[Point3<f64>],
     method: AssignMethod,
 ) -> Result<Assignment, AssignError> {
     match method {
@@ -111,7 +111,7 @@ pub fn assign(
     }
 }
 
-fn typical_spacing(points: &[Point]) -> f64 {
+fn typical_spacing(points: &[Point3<f64>]) -> f64 {
     let mut lo = [f64::INFINITY; 3];
     let mut hi = [f64::NEG_INFINITY; 3];
     for p in points {
@@ -129,7 +129,10 @@ fn typical_spacing(points: &[Point]) -> f64 {
 ///
 /// A heap holds each free drone's nearest free goal; a popped pair whose goal was taken
 /// meanwhile is refreshed and pushed back, so each pop is the global closest pair.
-pub(crate) fn greedy(starts: &[Point], goals: &[Point]) -> Result<Assignment, AssignError> {
+pub(crate) fn greedy(
+    starts: &[Point3<f64>],
+    goals: &[Point3<f64>],
+) -> Result<Assignment, AssignError> {
     check(starts, goals)?;
     let n = starts.len();
     let grid = Grid::new(goals, typical_spacing(goals));
@@ -172,7 +175,10 @@ impl Ord for OrdF64 {
 /// The exact minimum-sum-of-squared-distances assignment (Hungarian method with potentials).
 // The 1-based index loops mirror the textbook algorithm, which is easier to check than iterators.
 #[allow(clippy::needless_range_loop)]
-pub(crate) fn optimal(starts: &[Point], goals: &[Point]) -> Result<Assignment, AssignError> {
+pub(crate) fn optimal(
+    starts: &[Point3<f64>],
+    goals: &[Point3<f64>],
+) -> Result<Assignment, AssignError> {
     check(starts, goals)?;
     let n = starts.len();
     // Rows are drones, columns goals, both 1-based with 0 as the sentinel column.
@@ -259,14 +265,9 @@ pub(crate) fn optimal(starts: &[Point], goals: &[Point]) -> Result<Assignment, A
     Ok(finish(starts, goals, goal_of))
 }
 
-fn centroid_and_rms(points: &[Point]) -> (Point, f64) {
+fn centroid_and_rms(points: &[Point3<f64>]) -> (Point3<f64>, f64) {
     let n = points.len().max(1) as f64;
-    let mut c = [0.0; 3];
-    for p in points {
-        for a in 0..3 {
-            c[a] += p[a] / n;
-        }
-    }
+    let c = Point3::from(points.iter().map(|p| p.coords).sum::<Vector3<f64>>() / n);
     let rms = (points.iter().map(|p| dist2(*p, c)).sum::<f64>() / n).sqrt();
     (c, rms)
 }
@@ -281,8 +282,8 @@ fn centroid_and_rms(points: &[Point]) -> (Point, f64) {
 /// widens its list, so the result is a valid auction on the full problem; its cost is within
 /// N·ε of the optimum for the final ε.
 pub(crate) fn auction(
-    starts: &[Point],
-    goals: &[Point],
+    starts: &[Point3<f64>],
+    goals: &[Point3<f64>],
     k: usize,
 ) -> Result<Assignment, AssignError> {
     check(starts, goals)?;
@@ -297,10 +298,7 @@ pub(crate) fn auction(
     } else {
         1.0
     };
-    let mapped: Vec<Point> = goals
-        .iter()
-        .map(|g| std::array::from_fn(|a| cs[a] + scale * (g[a] - cg[a])))
-        .collect();
+    let mapped: Vec<Point3<f64>> = goals.iter().map(|g| cs + scale * (g - cg)).collect();
     // Coarse cells (about 16 goals each on a surface) keep k-nearest queries to few lookups.
     let grid = Grid::new(&mapped, 4.0 * typical_spacing(&mapped));
     let mut k_of = vec![k.clamp(1, n); n];
@@ -422,10 +420,10 @@ mod tests {
     use super::*;
     use crate::rng::Rng;
 
-    fn cloud(n: usize, seed: u64, lo: f64, hi: f64) -> Vec<Point> {
+    fn cloud(n: usize, seed: u64, lo: f64, hi: f64) -> Vec<Point3<f64>> {
         let mut r = Rng::new(seed);
         (0..n)
-            .map(|_| [r.range(lo, hi), r.range(lo, hi), r.range(lo, hi)])
+            .map(|_| Point3::new(r.range(lo, hi), r.range(lo, hi), r.range(lo, hi)))
             .collect()
     }
 
@@ -436,8 +434,15 @@ mod tests {
             .all(|&j| j < seen.len() && !std::mem::replace(&mut seen[j], true))
     }
 
-    fn brute(starts: &[Point], goals: &[Point]) -> f64 {
-        fn rec(i: usize, s: &[Point], g: &[Point], used: &mut Vec<bool>, acc: f64, best: &mut f64) {
+    fn brute(starts: &[Point3<f64>], goals: &[Point3<f64>]) -> f64 {
+        fn rec(
+            i: usize,
+            s: &[Point3<f64>],
+            g: &[Point3<f64>],
+            used: &mut Vec<bool>,
+            acc: f64,
+            best: &mut f64,
+        ) {
             if i == s.len() {
                 *best = best.min(acc);
                 return;
@@ -501,8 +506,8 @@ mod tests {
     fn auction_handles_goals_far_from_starts() {
         // A takeoff grid on the floor and a cluster of goals high above one corner: every
         // drone's nearest goals are the same ones, which a plain k-nearest list cannot solve.
-        let s: Vec<Point> = (0..144)
-            .map(|i| [(i % 12) as f64, (i / 12) as f64, 0.0])
+        let s: Vec<Point3<f64>> = (0..144)
+            .map(|i| Point3::new((i % 12) as f64, (i / 12) as f64, 0.0))
             .collect();
         let g = cloud(144, 9, 20.0, 22.0);
         let o = optimal(&s, &g).unwrap();
@@ -518,8 +523,8 @@ mod tests {
 
     #[test]
     fn greedy_takes_closest_pair_first() {
-        let s = vec![[0.0, 0.0, 0.0], [1.0, 0.0, 0.0]];
-        let g = vec![[1.1, 0.0, 0.0], [5.0, 0.0, 0.0]];
+        let s = [[0.0, 0.0, 0.0], [1.0, 0.0, 0.0]].map(Point3::from);
+        let g = [[1.1, 0.0, 0.0], [5.0, 0.0, 0.0]].map(Point3::from);
         let a = greedy(&s, &g).unwrap();
         assert_eq!(a.goal_of, vec![1, 0]);
         let o = optimal(&s, &g).unwrap();
@@ -528,12 +533,12 @@ mod tests {
 
     #[test]
     fn bad_inputs_are_errors() {
-        let s = vec![[0.0; 3]];
+        let s = [Point3::origin()];
         assert!(matches!(
             optimal(&s, &[]),
             Err(AssignError::CountMismatch { .. })
         ));
-        let g = vec![[f64::NAN, 0.0, 0.0]];
+        let g = [Point3::new(f64::NAN, 0.0, 0.0)];
         assert_eq!(auction(&s, &g, 4), Err(AssignError::NotFinite));
         assert!(
             assign(&[], &[], AssignMethod::Auto)

@@ -12,7 +12,7 @@
 //! use flock_runtime::planning::assign::{AssignMethod, assign};
 //! use flock_runtime::planning::distribute::{DistributeOptions, distribute};
 //!
-//! let ball = Sphere { center: [0.0, 0.0, 2.0], radius_m: 1.0 };
+//! let ball = Sphere::new([0.0, 0.0, 2.0], 1.0 );
 //! let bounds = Aabb::new([-1.0, -1.0, 1.0], [1.0, 1.0, 3.0]);
 //! let goals = distribute(&ball, &bounds, 8, &DistributeOptions::default()).unwrap().points;
 //! let drones: Vec<[f64; 3]> = (0..8).map(|i| [i as f64 * 0.5, 0.0, 0.0]).collect();

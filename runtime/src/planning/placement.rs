@@ -15,6 +15,7 @@
 
 use crate::field::{Aabb, Field};
 use crate::planning::distribute::{self, DistributeError};
+use nalgebra::Point3;
 
 /// The lowest a shape may reach above the floor, metres.
 pub const FLOOR_CLEARANCE_M: f64 = 0.3;
@@ -52,11 +53,11 @@ pub fn solid_volume_m3(field: &dyn Field, bounds: &Aabb, side: usize) -> f64 {
         layer.clear();
         for j in 0..side {
             for i in 0..side {
-                layer.push([
+                layer.push(Point3::new(
                     bounds.min[0] + (i as f64 + 0.5) * step[0],
                     bounds.min[1] + (j as f64 + 0.5) * step[1],
                     bounds.min[2] + (k as f64 + 0.5) * step[2],
-                ]);
+                ));
             }
         }
         field.distance_batch(&layer, &mut d);
@@ -157,10 +158,7 @@ mod tests {
 
     #[test]
     fn a_sphere_has_its_area_and_volume() {
-        let ball = crate::field::Sphere {
-            center: [0.0, 0.0, 2.0],
-            radius_m: 1.0,
-        };
+        let ball = crate::field::Sphere::new([0.0, 0.0, 2.0], 1.0);
         let b = Aabb::new([-1.0, -1.0, 1.0], [1.0, 1.0, 3.0]);
         let area = surface_area_m2(&ball, &b).unwrap_or(0.0);
         let exact = 4.0 * std::f64::consts::PI;

@@ -14,7 +14,7 @@
 //! use flock_runtime::planning::plan::{plan, Placing};
 //!
 //! // A ball resting on the floor, too low and too small for 64 drones.
-//! let ball = Sphere { center: [0.0, 0.0, 0.5], radius_m: 0.5 };
+//! let ball = Sphere::new([0.0, 0.0, 0.5], 0.5 );
 //! let shape = ShapeSpec { name: "ball", field: &ball, bounds: Aabb::new([-0.5; 3], [0.5, 0.5, 1.5]) };
 //! let options = FlyOptions::default();
 //! assert!(plan(&[shape], 64, &options, &Placing::default()).is_err());
@@ -26,11 +26,12 @@
 use crate::backend::BackendError;
 use crate::backend::open::BackendPlan;
 use crate::engine::mission::{FlyOptions, ShapeSpec};
-use crate::field::{Aabb, Placed, Point};
+use crate::field::{Aabb, Placed};
 use crate::planning::distribute::{self, DistributeError};
 use crate::planning::placement;
 /// The rules [`place`] decides on, shared with `flockc info` and `flockc check -n`.
 pub use crate::planning::placement::{FIT_MARGIN, FLOOR_CLEARANCE_M, LIFT_TO_M};
+use nalgebra::{Point3, Vector3};
 
 /// `bounds` as `placed` moves them.
 pub fn placed_bounds(bounds: &Aabb, placed: &Placed<'_>) -> Aabb {
@@ -57,7 +58,7 @@ pub enum Fitted {
         /// The shape.
         shape: String,
         /// By how much.
-        by_m: Point,
+        by_m: Vector3<f64>,
     },
     /// Lifted to stand [`LIFT_TO_M`] above the floor.
     Lifted {
@@ -212,7 +213,7 @@ pub struct Swarm {
     pub drones: usize,
     /// Where they stand (the configuration's `initial_position`s); `None` leaves the flight's
     /// options to say.
-    pub start_positions_m: Option<Vec<Point>>,
+    pub start_positions_m: Option<Vec<Point3<f64>>>,
 }
 
 /// The drones of a flight through `backend`. A back end whose configuration names its drones
@@ -257,7 +258,7 @@ pub fn swarm(
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct Placing {
     /// Move every shape by this much.
-    pub offset_m: Point,
+    pub offset_m: Vector3<f64>,
     /// Lift a shape that dips below the floor clearance, scale up one too small for the
     /// drones, and scale down (and move) one that does not fit the volume.
     pub fit: bool,
@@ -286,7 +287,11 @@ pub fn usable_volume(volume: &Aabb) -> Aabb {
 /// Checks a flight volume: finite, and room for a shape in it.
 pub fn check_volume(volume: &Aabb) -> Result<(), PlanError> {
     let u = usable_volume(volume);
-    let finite = volume.min.iter().chain(&volume.max).all(|x| x.is_finite());
+    let finite = volume
+        .min
+        .iter()
+        .chain(volume.max.iter())
+        .all(|x| x.is_finite());
     if !finite || (0..3).any(|a| u.max[a] - u.min[a] <= 0.0) {
         return Err(PlanError::BadVolume { volume: *volume });
     }
@@ -322,7 +327,7 @@ pub fn room_for(bounds: &Aabb, lowest_z_m: f64, volume: &Aabb) -> Room {
 }
 
 /// The largest scale at which bounds of `size` fit `room` (infinite if any size will do).
-fn largest_scale(size: Point, room: Point) -> f64 {
+fn largest_scale(size: Vector3<f64>, room: Vector3<f64>) -> f64 {
     (0..3)
         .filter(|&a| size[a] > 1e-9)
         .map(|a| room[a] / size[a])
@@ -342,11 +347,11 @@ pub fn place<'f>(
     let mut p = Placed {
         inner: shape.field,
         scale: 1.0,
-        pivot: [
+        pivot: Point3::new(
             0.5 * (b.min[0] + b.max[0]),
             0.5 * (b.min[1] + b.max[1]),
             b.min[2],
-        ],
+        ),
         offset_m: placing.offset_m,
     };
     let mut fitted = Vec::new();
@@ -378,11 +383,11 @@ pub fn place<'f>(
         // Room from the lifted height to the ceiling's margin, and between the walls'.
         let u = usable_volume(&volume);
         let size = b.size();
-        let room = [
+        let room = Vector3::new(
             u.max[0] - u.min[0],
             u.max[1] - u.min[1],
             u.max[2] - (floor_m + LIFT_TO_M).max(u.min[2]),
-        ];
+        );
         let largest = largest_scale(size, room);
         if scale > largest {
             // Drones that need the shape larger than the room allows.
@@ -431,7 +436,7 @@ pub fn place<'f>(
         let mut at = placed_bounds(b, &p);
         if placing.fit {
             // Move it in: it fits by size now, so one shift per axis does.
-            let by_m: Point = std::array::from_fn(|a| {
+            let by_m = Vector3::from_fn(|a, _| {
                 if at.max[a] > u.max[a] {
                     u.max[a] - at.max[a]
                 } else if at.min[a] < u.min[a] {
@@ -441,9 +446,7 @@ pub fn place<'f>(
                 }
             });
             if by_m.iter().any(|d| d.abs() > 1e-9) {
-                for (o, d) in p.offset_m.iter_mut().zip(by_m) {
-                    *o += d;
-                }
+                p.offset_m += by_m;
                 fitted.push(Fitted::Moved {
                     shape: name.clone(),
                     by_m,

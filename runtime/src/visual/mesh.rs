@@ -21,8 +21,8 @@ use std::sync::OnceLock;
 
 use rayon::prelude::*;
 
-use crate::field::{Aabb, Field, Point};
-use nalgebra::Vector3;
+use crate::field::{Aabb, Field};
+use nalgebra::{Point3, Vector3};
 
 /// fogleman/sdf's default sample count within the bounds: 2^22.
 pub const DEFAULT_SAMPLES: u64 = 1 << 22;
@@ -83,7 +83,7 @@ pub struct Mesh {
 pub struct MeshGrid {
     /// The position of sample (0, 0, 0), near the bounds' minimum corner: the grid is the
     /// largest whole number of cells that fits, centred in the bounds.
-    pub origin: Point,
+    pub origin: Point3<f64>,
     /// The distance between neighbouring samples, in metres.
     pub step: f64,
     /// Samples along x, y and z (at least 2 each).
@@ -98,7 +98,12 @@ impl MeshGrid {
         cell_limit: u64,
     ) -> Result<MeshGrid, MeshError> {
         let size = bounds.size();
-        if bounds.min.iter().chain(&bounds.max).any(|v| !v.is_finite()) {
+        if bounds
+            .min
+            .iter()
+            .chain(bounds.max.iter())
+            .any(|v| !v.is_finite())
+        {
             return Err(MeshError::InvalidBounds(format!(
                 "{:?} to {:?} is not finite",
                 bounds.min, bounds.max
@@ -140,8 +145,9 @@ impl MeshGrid {
                 limit: cell_limit,
             });
         }
-        let origin: [f64; 3] =
-            std::array::from_fn(|a| bounds.min[a] + 0.5 * (size[a] - cells_f[a] * step));
+        let origin = Point3::from(Vector3::from_fn(|a, _| {
+            bounds.min[a] + 0.5 * (size[a] - cells_f[a] * step)
+        }));
         Ok(MeshGrid {
             origin,
             step,
@@ -158,12 +164,12 @@ impl MeshGrid {
         self.samples.iter().map(|&n| (n - 1) as u64).product()
     }
 
-    fn point(&self, i: usize, j: usize, k: usize) -> Point {
-        [
+    fn point(&self, i: usize, j: usize, k: usize) -> Point3<f64> {
+        Point3::new(
             self.origin[0] + i as f64 * self.step,
             self.origin[1] + j as f64 * self.step,
             self.origin[2] + k as f64 * self.step,
-        ]
+        )
     }
 }
 
@@ -428,7 +434,7 @@ struct Scratch {
     verts: Vec<u32>,
     touched: Vec<usize>,
     vkeys: Vec<usize>,
-    points: Vec<Point>,
+    points: Vec<Point3<f64>>,
     out: Vec<f64>,
 }
 
@@ -470,9 +476,9 @@ fn filter_boxes(
     for chunk in boxes.chunks(BATCH) {
         scratch.points.clear();
         for b in chunk {
-            let p: Point = std::array::from_fn(|a| {
+            let p = Point3::from(Vector3::from_fn(|a, _| {
                 grid.origin[a] + 0.5 * (b.lo[a] + b.hi[a]) as f64 * grid.step
-            });
+            }));
             scratch.points.push(p);
         }
         let out = &mut scratch.out[..chunk.len()];
@@ -898,7 +904,7 @@ pub struct SampledBounds {
 
 #[derive(Clone, Copy)]
 struct SearchCell {
-    centre: Point,
+    centre: Point3<f64>,
     level: u32,
 }
 
@@ -952,11 +958,11 @@ pub fn bounds_from_samples(field: &dyn Field, search: Aabb, grid: usize) -> Opti
             let mut pts = Vec::with_capacity(n * n);
             for j in 0..n {
                 for i in 0..n {
-                    pts.push([
+                    pts.push(Point3::new(
                         search.min[0] + (i as f64 + 0.5) * cell[0],
                         search.min[1] + (j as f64 + 0.5) * cell[1],
                         search.min[2] + (k as f64 + 0.5) * cell[2],
-                    ]);
+                    ));
                 }
             }
             let mut d = vec![0.0; pts.len()];
@@ -984,7 +990,7 @@ pub fn bounds_from_samples(field: &dyn Field, search: Aabb, grid: usize) -> Opti
                 cell: c,
             })
             .collect();
-        let mut pts = [[0.0; 3]; 8];
+        let mut pts = [Point3::origin(); 8];
         let mut d = [0.0; 8];
         while let Some(Ranked { key: k, cell: c }) = heap.pop() {
             if c.level >= LEVELS {
@@ -1037,18 +1043,15 @@ mod tests {
     use std::f64::consts::PI;
 
     fn unit_sphere() -> Sphere {
-        Sphere {
-            center: [0.0; 3],
-            radius_m: 1.0,
-        }
+        Sphere::new([0.0; 3], 1.0)
     }
 
     fn cube_bounds(h: f64) -> Aabb {
         Aabb::new([-h; 3], [h; 3])
     }
 
-    fn box_field(half: [f64; 3]) -> impl Fn(Point) -> f64 + Send + Sync {
-        move |p: Point| {
+    fn box_field(half: [f64; 3]) -> impl Fn(Point3<f64>) -> f64 + Send + Sync {
+        move |p: Point3<f64>| {
             let q = [
                 p[0].abs() - half[0],
                 p[1].abs() - half[1],
@@ -1060,11 +1063,10 @@ mod tests {
     }
 
     /// fogleman/sdf's README example: sphere(1) & box(1.5) - three cylinders of radius 0.5.
-    pub(crate) fn readme_field(p: Point) -> f64 {
-        let sphere = Vector3::from(p).norm() - 1.0;
-        let q = p.map(|v| v.abs() - 0.75);
-        let out = q.map(|v| v.max(0.0));
-        let cube = Vector3::from(out).norm() + q[0].max(q[1]).max(q[2]).min(0.0);
+    pub(crate) fn readme_field(p: Point3<f64>) -> f64 {
+        let sphere = p.coords.norm() - 1.0;
+        let q = p.coords.map(|v| v.abs() - 0.75);
+        let cube = q.map(|v| v.max(0.0)).norm() + q.max().min(0.0);
         let cx = (p[1] * p[1] + p[2] * p[2]).sqrt() - 0.5;
         let cy = (p[0] * p[0] + p[2] * p[2]).sqrt() - 0.5;
         let cz = (p[0] * p[0] + p[1] * p[1]).sqrt() - 0.5;
@@ -1174,10 +1176,7 @@ mod tests {
     #[test]
     fn solid_cut_by_the_bounds_is_capped() {
         // A sphere larger than the bounds: the mesh is the bounds' box itself.
-        let f = Sphere {
-            center: [0.0; 3],
-            radius_m: 5.0,
-        };
+        let f = Sphere::new([0.0; 3], 5.0);
         let m = mesh(&f, cube_bounds(1.0), MeshResolution::Step(0.05), None).unwrap();
         assert!(m.is_watertight());
         assert!(
@@ -1214,10 +1213,7 @@ mod tests {
         let f = FnField(|_| 1.0);
         let e = mesh(&f, cube_bounds(1.0), MeshResolution::Step(0.05), None).unwrap_err();
         assert!(matches!(e, MeshError::NoSurface));
-        let far = Sphere {
-            center: [10.0, 0.0, 0.0],
-            radius_m: 1.0,
-        };
+        let far = Sphere::new([10.0, 0.0, 0.0], 1.0);
         let e = mesh(&far, cube_bounds(1.0), MeshResolution::Step(0.05), None).unwrap_err();
         assert!(matches!(e, MeshError::NoSurface));
     }
@@ -1279,7 +1275,7 @@ mod tests {
     #[test]
     fn random_field_is_watertight() {
         // Tiny random values: no block is skipped and every ambiguous face case occurs.
-        let f = FnField(|p: Point| {
+        let f = FnField(|p: Point3<f64>| {
             let mut h = ((p[0] * 1e3).round() as i64 * 73_856_093)
                 ^ ((p[1] * 1e3).round() as i64 * 19_349_663)
                 ^ ((p[2] * 1e3).round() as i64 * 83_492_791);
@@ -1293,11 +1289,11 @@ mod tests {
 
     #[test]
     fn nan_field_does_not_panic() {
-        let f = FnField(|p: Point| {
+        let f = FnField(|p: Point3<f64>| {
             if p[0] > 0.0 {
                 f64::NAN
             } else {
-                Vector3::from(p).norm() - 0.5
+                p.coords.norm() - 0.5
             }
         });
         let _ = mesh(&f, cube_bounds(1.0), MeshResolution::Step(0.05), None);
@@ -1356,10 +1352,7 @@ mod tests {
 
     #[test]
     fn bounds_of_sphere_and_unbounded_cylinder() {
-        let s = Sphere {
-            center: [0.3, -0.2, 0.5],
-            radius_m: 0.7,
-        };
+        let s = Sphere::new([0.3, -0.2, 0.5], 0.7);
         let b = bounds_from_samples(&s, cube_bounds(5.0), 64).unwrap();
         assert!(!b.touches_search_box);
         for a in 0..3 {
@@ -1374,7 +1367,7 @@ mod tests {
                 "{b:?}"
             );
         }
-        let cyl = FnField(|p: Point| (p[0] * p[0] + p[1] * p[1]).sqrt() - 0.5);
+        let cyl = FnField(|p: Point3<f64>| (p[0] * p[0] + p[1] * p[1]).sqrt() - 0.5);
         let b = bounds_from_samples(&cyl, cube_bounds(5.0), 64).unwrap();
         assert!(b.touches_search_box);
         assert!(b.bounds.max[0] < 0.5 + 2.0 * b.tolerance_m && b.bounds.max[2] > 4.9);

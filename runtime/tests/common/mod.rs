@@ -9,10 +9,7 @@ use flock_runtime::field::{Aabb, Sphere};
 
 /// A sphere of `radius_m` centred `center_z_m` above the origin.
 pub fn ball(center_z_m: f64, radius_m: f64) -> Sphere {
-    Sphere {
-        center: [0.0, 0.0, center_z_m],
-        radius_m,
-    }
+    Sphere::new([0.0, 0.0, center_z_m], radius_m)
 }
 
 /// `ball` as the shape `ball`, with its exact bounds.

@@ -1,8 +1,6 @@
 //! Velocity into position, for Crazyswarm2's `sim` back end, which follows `cmd_full_state`
 //! but ignores `cmd_velocity_world`.
 
-use crate::field::Point;
-
 /// The longest step integrated at once; a longer gap (a stalled loop) counts as this long, so
 /// the position setpoint never jumps.
 pub const MAX_STEP_S: f64 = 0.1;
@@ -17,7 +15,7 @@ pub const LEASH_M: f64 = 0.3;
 /// and stays within [`LEASH_M`] of the latest measured position.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct FullStateIntegrator {
-    state: Option<(Point, f64)>,
+    state: Option<([f64; 3], f64)>,
 }
 
 impl FullStateIntegrator {
@@ -34,7 +32,12 @@ impl FullStateIntegrator {
 
     /// The position setpoint at `now_s` for `velocity` (m/s, finite), given the latest
     /// measured position. `None` until a position has been measured.
-    pub fn step(&mut self, now_s: f64, velocity: Point, measured: Option<Point>) -> Option<Point> {
+    pub fn step(
+        &mut self,
+        now_s: f64,
+        velocity: [f64; 3],
+        measured: Option<[f64; 3]>,
+    ) -> Option<[f64; 3]> {
         let measured = measured.filter(|p| p.iter().all(|c| c.is_finite()));
         let velocity = if velocity.iter().all(|c| c.is_finite()) {
             velocity
@@ -66,7 +69,7 @@ impl FullStateIntegrator {
 mod tests {
     use super::*;
 
-    fn close(a: Point, b: Point) -> bool {
+    fn close(a: [f64; 3], b: [f64; 3]) -> bool {
         (0..3).all(|k| (a[k] - b[k]).abs() < 1e-9)
     }
 

@@ -49,7 +49,6 @@ use super::msgs::{
     PoseStamped, Quaternion, RosMessage, TakeoffRequest, Time, Twist, Vector3, VelocityWorld,
 };
 use super::{Backend, BackendError, PoseSample, Setpoint, WallClock};
-use crate::field::Point;
 
 /// The height Crazyswarm2's land service is asked to descend to (its examples use a few cm).
 pub const LAND_HEIGHT_M: f32 = 0.04;
@@ -137,7 +136,7 @@ pub fn dry_run_line(drone: &str, mode: CommandMode, velocity_mps: [f64; 3]) -> S
 }
 
 /// Replaces a non-finite velocity with zero; the flag says whether it did.
-fn finite_or_zero(v: Point) -> (Point, bool) {
+fn finite_or_zero(v: [f64; 3]) -> ([f64; 3], bool) {
     if v.iter().all(|c| c.is_finite()) {
         (v, false)
     } else {
@@ -334,7 +333,7 @@ fn lock(table: &PoseTable) -> MutexGuard<'_, Vec<Option<PoseSample>>> {
 
 /// Records a received position for drone `index`, stamped now; NaN positions (lost tracking)
 /// are dropped.
-fn record(table: &PoseTable, clock: &WallClock, index: usize, position: Point) {
+fn record(table: &PoseTable, clock: &WallClock, index: usize, position: [f64; 3]) {
     if position.iter().all(|c| c.is_finite())
         && let Some(slot) = lock(table).get_mut(index)
     {

@@ -39,7 +39,6 @@ use std::time::Duration;
 use serde::{Deserialize, Serialize};
 
 use super::{Backend, BackendError, PoseSample, Setpoint, WallClock};
-use crate::field::Point;
 use codec::encode_velocity;
 use link::{LinkSettings, Shared, State, lock, swarm_index};
 
@@ -107,7 +106,7 @@ impl std::str::FromStr for Protocol {
 }
 
 /// A position as Unity sent it, in Flock's coordinates.
-pub fn to_flock(c: Coordinates, p: [f64; 3]) -> Point {
+pub fn to_flock(c: Coordinates, p: [f64; 3]) -> [f64; 3] {
     match c {
         Coordinates::Ros => p,
         Coordinates::Unity => [p[2], -p[0], p[1]],
@@ -115,7 +114,7 @@ pub fn to_flock(c: Coordinates, p: [f64; 3]) -> Point {
 }
 
 /// A vector in Flock's coordinates, as Unity expects it.
-pub fn from_flock(c: Coordinates, v: Point) -> [f64; 3] {
+pub fn from_flock(c: Coordinates, v: [f64; 3]) -> [f64; 3] {
     match c {
         Coordinates::Ros => v,
         Coordinates::Unity => [-v[1], v[2], v[0]],
@@ -542,14 +541,14 @@ impl UnityBackend {
     }
 
     /// Encodes one velocity per drone (`None`: send nothing) into one batch of frames.
-    fn batch(&self, velocities: &[Option<Point>]) -> Vec<u8> {
+    fn batch(&self, velocities: &[Option<[f64; 3]>]) -> Vec<u8> {
         let shared = &self.server.shared;
         let stamp = shared.clock.now_s();
         let coordinates = shared.settings.coordinates;
         let state = lock(&shared.state);
         let mut frames = Vec::new();
         let velocity = |i: usize| velocities.get(i).copied().flatten();
-        let to_unity = |v: Point| from_flock(coordinates, finite_or_zero(v));
+        let to_unity = |v: [f64; 3]| from_flock(coordinates, finite_or_zero(v));
         for topic in state.velocity_topics() {
             let values: Vec<[f64; 3]> = match &topic.drone {
                 Some(drone) => {
@@ -625,7 +624,7 @@ impl Backend for UnityBackend {
         let Some(conn) = self.live_connection() else {
             return Err(self.link_down());
         };
-        let velocities: Vec<Option<Point>> = setpoints
+        let velocities: Vec<Option<[f64; 3]>> = setpoints
             .iter()
             .map(|s| match s {
                 // After an emergency stop every drone is held at zero velocity.

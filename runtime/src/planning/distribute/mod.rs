@@ -15,9 +15,10 @@
 //! [`Method::Paper`] reproduces FlockGPT's pipeline as the baseline to beat (`paper`, with the cargo feature of that name: L-BFGS
 //! projection of 1000 random points, k-means, L-BFGS on FlockGPT's combined cost).
 
-use crate::field::{Aabb, Field, Point};
+use crate::field::{Aabb, Field};
 use crate::grid::{Grid, dist2};
 use crate::rng::Rng;
+use nalgebra::{Point3, Vector3};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::cmp::Ordering;
@@ -119,7 +120,7 @@ pub struct SurfaceSamples {
     /// (dense where much space lies closest to the surface, e.g. on convex bulges — a
     /// fallback, only computed when the shell holds fewer than an eighth of the samples asked
     /// for).
-    pub points: Vec<Point>,
+    pub points: Vec<Point3<f64>>,
     /// How many of [`points`](SurfaceSamples::points) come from the shell.
     pub even_count: usize,
     /// The estimated surface area in m².
@@ -130,7 +131,7 @@ pub struct SurfaceSamples {
 #[derive(Clone, Debug, PartialEq)]
 pub struct Distribution {
     /// Exactly N points on the surface.
-    pub points: Vec<Point>,
+    pub points: Vec<Point3<f64>>,
     /// The estimated surface area in m².
     pub area_m2: f64,
 }
@@ -160,11 +161,11 @@ fn valid_bounds(bounds: &Aabb) -> bool {
 /// `tol_m` in `steps` steps.
 pub fn project(
     field: &dyn Field,
-    mut p: Point,
+    mut p: Point3<f64>,
     tol_m: f64,
     steps: usize,
     max_step_m: f64,
-) -> Option<Point> {
+) -> Option<Point3<f64>> {
     for _ in 0..steps {
         let (f, g) = field.distance_and_gradient(p);
         if !f.is_finite() {
@@ -173,7 +174,7 @@ pub fn project(
         if f.abs() < tol_m {
             return Some(p);
         }
-        let gg = g[0] * g[0] + g[1] * g[1] + g[2] * g[2];
+        let gg = g.norm_squared();
         if !(gg.is_finite() && gg > 1e-18) {
             return None;
         }
@@ -182,15 +183,24 @@ pub fn project(
         if len > max_step_m {
             s *= max_step_m / len;
         }
-        for a in 0..3 {
-            p[a] -= s * g[a];
-        }
+        p -= s * g;
     }
     let f = field.distance(p);
     (f.abs() < tol_m).then_some(p)
 }
 
-fn inside(b: &Aabb, p: Point) -> bool {
+/// `v` without its component along the surface normal `g` (a gradient, not necessarily of unit
+/// length); `v` itself where the gradient is degenerate.
+pub(crate) fn tangential(v: Vector3<f64>, g: Vector3<f64>) -> Vector3<f64> {
+    let gg = g.norm_squared();
+    if gg.is_finite() && gg > 1e-18 {
+        v - (v.dot(&g) / gg) * g
+    } else {
+        v
+    }
+}
+
+fn inside(b: &Aabb, p: Point3<f64>) -> bool {
     (0..3).all(|a| p[a] >= b.min[a] && p[a] <= b.max[a])
 }
 
@@ -237,7 +247,7 @@ pub(crate) fn surface_samples(
     // First the distance at every jittered grid point (one evaluation each); then only the
     // points near the surface are projected (a dozen evaluations each), and the far ones only
     // if the near ones are too few.
-    let starts: Vec<(Point, f64)> = (0..total)
+    let starts: Vec<(Point3<f64>, f64)> = (0..total)
         .into_par_iter()
         .map(|i| {
             let mut r = root.fork(i as u64);
@@ -246,13 +256,13 @@ pub(crate) fn surface_samples(
                 (i / dims[0]) % dims[1],
                 i / (dims[0] * dims[1]),
             );
-            let p = [
+            let p = Point3::new(
                 sample_box.min[0] + (ix as f64 + r.uniform()) * cell[0],
                 sample_box.min[1] + (iy as f64 + r.uniform()) * cell[1],
                 sample_box.min[2] + (iz as f64 + r.uniform()) * cell[2],
-            ];
+            );
             let (f, g) = field.distance_and_gradient(p);
-            let gn = (g[0] * g[0] + g[1] * g[1] + g[2] * g[2]).sqrt();
+            let gn = g.norm();
             let dist = if f.is_finite() && gn > 1e-9 {
                 (f / gn).abs()
             } else {
@@ -262,7 +272,7 @@ pub(crate) fn surface_samples(
         })
         .collect();
     let shell = starts.iter().filter(|(_, d)| *d < eps).count();
-    let project_all = |keep: &(dyn Fn(f64) -> bool + Sync)| -> Vec<Point> {
+    let project_all = |keep: &(dyn Fn(f64) -> bool + Sync)| -> Vec<Point3<f64>> {
         starts
             .par_iter()
             .filter(|(_, d)| keep(*d))
@@ -368,12 +378,12 @@ fn even(
     n: usize,
     samples: &SurfaceSamples,
     options: &DistributeOptions,
-) -> Vec<Point> {
+) -> Vec<Point3<f64>> {
     let d = d_hex_m(samples.area_m2, n);
     let iterations = options
         .relax_iterations
         .unwrap_or(if n <= 2000 { 150 } else { 100 });
-    let refine = |k: usize| -> Vec<Point> {
+    let refine = |k: usize| -> Vec<Point3<f64>> {
         let mut pts = if samples.points.len() <= n {
             // Fewer samples than drones (a tiny surface): reuse samples cyclically;
             // relaxation then spreads the copies apart.
@@ -384,7 +394,7 @@ fn even(
             // Each candidate eliminates from its own pool of even samples where there are
             // enough, else from a reshuffled one.
             let want = 5 * n;
-            let pool: Vec<Point> = if samples.even_count >= want * (k + 1) {
+            let pool: Vec<Point3<f64>> = if samples.even_count >= want * (k + 1) {
                 samples.points[want * k..want * (k + 1)].to_vec()
             } else {
                 let m = samples.points.len().min(want.max(samples.even_count));
@@ -406,15 +416,18 @@ fn even(
         maximin(field, bounds, &mut pts, d, 30);
         pts
     };
-    let runs: Vec<Vec<Point>> = (0..candidates(n)).into_par_iter().map(refine).collect();
+    let runs: Vec<Vec<Point3<f64>>> = (0..candidates(n)).into_par_iter().map(refine).collect();
     // The candidate whose closest pair is farthest apart; ties go to the lowest index, so
     // the choice is deterministic.
     runs.into_iter()
         .map(|p| (crate::grid::min_pair_distance(&p, d).0, p))
-        .fold(None, |best: Option<(f64, Vec<Point>)>, (r, p)| match best {
-            Some((b, _)) if b >= r => best,
-            _ => Some((r, p)),
-        })
+        .fold(
+            None,
+            |best: Option<(f64, Vec<Point3<f64>>)>, (r, p)| match best {
+                Some((b, _)) if b >= r => best,
+                _ => Some((r, p)),
+            },
+        )
         .map(|(_, p)| p)
         .unwrap_or_default()
 }
@@ -434,7 +447,7 @@ const FOCUS: f64 = 1.15;
 pub(crate) fn maximin(
     field: &dyn Field,
     bounds: &Aabb,
-    pts: &mut [Point],
+    pts: &mut [Point3<f64>],
     d_m: f64,
     sweeps: usize,
 ) {
@@ -452,7 +465,7 @@ pub(crate) fn maximin(
         // current neighbour within `reach`.
         // Cells as large as the search radius: a query visits 27 cells.
         let grid = Grid::new(pts, reach + max_move);
-        let nearest = |pts: &[Point], i: usize, p: Point| -> Option<(usize, f64)> {
+        let nearest = |pts: &[Point3<f64>], i: usize, p: Point3<f64>| -> Option<(usize, f64)> {
             let mut best: Option<(usize, f64)> = None;
             grid.for_each_within(pts, p, reach + max_move, |j, d2| {
                 if j != i && best.is_none_or(|(_, b)| d2 < b) {
@@ -484,29 +497,19 @@ pub(crate) fn maximin(
             // Two directions: away from every neighbour closer than 1.25 r, weighted by
             // closeness (which escapes a squeeze between two), and straight away from the
             // nearest one.
-            let q = pts[j];
-            let away = [(p[0] - q[0]) / r, (p[1] - q[1]) / r, (p[2] - q[2]) / r];
-            let mut push = [0.0; 3];
+            let away = (p - pts[j]) / r;
+            let mut push = Vector3::zeros();
             grid.for_each_within(pts, p, 1.25 * r + max_move, |k, d2| {
                 let rk = d2.sqrt();
                 if k != i && rk > 1e-12 && rk < 1.25 * r {
-                    let w = 1.25 * r - rk;
-                    for a in 0..3 {
-                        push[a] += w * (p[a] - pts[k][a]) / rk;
-                    }
+                    push += (1.25 * r - rk) * (p - pts[k]) / rk;
                 }
             });
             let (_, g) = field.distance_and_gradient(p);
-            let gg = g[0] * g[0] + g[1] * g[1] + g[2] * g[2];
-            let tangent = |mut v: Point| {
-                if gg.is_finite() && gg > 1e-18 {
-                    let dot = (v[0] * g[0] + v[1] * g[1] + v[2] * g[2]) / gg;
-                    for a in 0..3 {
-                        v[a] -= dot * g[a];
-                    }
-                }
-                let len = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
-                (len > 1e-12).then(|| v.map(|x| x / len))
+            let tangent = |v: Vector3<f64>| {
+                let v = tangential(v, g);
+                let len = v.norm();
+                (len > 1e-12).then(|| v / len)
             };
             let step = (0.5 * (d_m - r)).min(max_move);
             let tries = [tangent(push), tangent(away)]
@@ -514,8 +517,7 @@ pub(crate) fn maximin(
                 .flatten()
                 .flat_map(|dir| [step, 0.5 * step, 0.25 * step].map(|s| (dir, s)));
             for (dir, s) in tries {
-                let c = [p[0] + s * dir[0], p[1] + s * dir[1], p[2] + s * dir[2]];
-                let Some(c) = project(field, c, tol, 8, 0.5 * d_m) else {
+                let Some(c) = project(field, p + s * dir, tol, 8, 0.5 * d_m) else {
                     continue;
                 };
                 if !inside(&keep_box, c) || dist2(c, p) > max_move * max_move {
@@ -539,7 +541,7 @@ pub(crate) fn maximin(
 pub fn spread(
     field: &dyn Field,
     bounds: &Aabb,
-    pts: &mut [Point],
+    pts: &mut [Point3<f64>],
     d_m: f64,
     iterations: usize,
     target: f64,
@@ -553,8 +555,8 @@ pub fn spread(
     let want = target * d_m;
     for _ in 0..iterations {
         let grid = Grid::new(pts, d_m);
-        let snapshot: &[Point] = pts;
-        let moved: Vec<Point> = snapshot
+        let snapshot: &[Point3<f64>] = pts;
+        let moved: Vec<Point3<f64>> = snapshot
             .par_iter()
             .enumerate()
             .map(|(i, &p)| {
@@ -564,19 +566,10 @@ pub fn spread(
                 if r >= want || r < 1e-12 {
                     return p;
                 }
-                let q = snapshot[j];
-                let mut dir = [(p[0] - q[0]) / r, (p[1] - q[1]) / r, (p[2] - q[2]) / r];
                 let (_, g) = field.distance_and_gradient(p);
-                let gg = g[0] * g[0] + g[1] * g[1] + g[2] * g[2];
-                if gg.is_finite() && gg > 1e-18 {
-                    let dot = (dir[0] * g[0] + dir[1] * g[1] + dir[2] * g[2]) / gg;
-                    for a in 0..3 {
-                        dir[a] -= dot * g[a];
-                    }
-                }
+                let dir = tangential((p - snapshot[j]) / r, g);
                 let s = 0.5 * (want - r);
-                let moved = [p[0] + s * dir[0], p[1] + s * dir[1], p[2] + s * dir[2]];
-                match project(field, moved, tol, 8, 0.5 * d_m) {
+                match project(field, p + s * dir, tol, 8, 0.5 * d_m) {
                     Some(m) if inside(&keep_box, m) => m,
                     _ => p,
                 }
@@ -602,7 +595,7 @@ impl Ord for HeapItem {
 
 /// Yuksel's weighted sample elimination from `pool` down to `n` points on a surface of
 /// `area_m2`.
-pub(crate) fn eliminate(pool: &[Point], n: usize, area_m2: f64) -> Vec<Point> {
+pub(crate) fn eliminate(pool: &[Point3<f64>], n: usize, area_m2: f64) -> Vec<Point3<f64>> {
     let m = pool.len();
     if m <= n {
         return pool.to_vec();
@@ -670,7 +663,7 @@ pub(crate) fn eliminate(pool: &[Point], n: usize, area_m2: f64) -> Vec<Point> {
 pub(crate) fn relax(
     field: &dyn Field,
     bounds: &Aabb,
-    pts: &mut [Point],
+    pts: &mut [Point3<f64>],
     d_m: f64,
     iterations: usize,
 ) {
@@ -689,50 +682,35 @@ pub(crate) fn relax(
         let frac = it as f64 / iterations as f64;
         let step = d_m * (g0 * (1.0 - frac) + g1);
         let grid = Grid::new(pts, reach);
-        let snapshot: &[Point] = pts;
-        let moved: Vec<Point> = snapshot
+        let snapshot: &[Point3<f64>] = pts;
+        let moved: Vec<Point3<f64>> = snapshot
             .par_iter()
             .enumerate()
             .map(|(i, &p)| {
-                let mut force = [0.0; 3];
+                let mut force = Vector3::zeros();
                 grid.for_each_within(snapshot, p, reach, |j, d2| {
                     if j == i {
                         return;
                     }
                     let r = d2.sqrt();
                     let dir = if r > 1e-12 * d_m {
-                        let q = snapshot[j];
-                        [(p[0] - q[0]) / r, (p[1] - q[1]) / r, (p[2] - q[2]) / r]
+                        (p - snapshot[j]) / r
                     } else {
                         // Coincident points: split them along a direction fixed by the index.
                         let a = i as f64 * 2.399_963;
-                        [a.cos(), a.sin(), 0.3]
+                        Vector3::new(a.cos(), a.sin(), 0.3)
                     };
-                    let w = (1.0 - r / reach).powi(2);
-                    for a in 0..3 {
-                        force[a] += w * dir[a];
-                    }
+                    force += (1.0 - r / reach).powi(2) * dir;
                 });
                 let (_, g) = field.distance_and_gradient(p);
-                let gg = g[0] * g[0] + g[1] * g[1] + g[2] * g[2];
-                if gg > 1e-18 && gg.is_finite() {
-                    let dot = (force[0] * g[0] + force[1] * g[1] + force[2] * g[2]) / gg;
-                    for a in 0..3 {
-                        force[a] -= dot * g[a];
-                    }
-                }
-                let len = (force[0] * force[0] + force[1] * force[1] + force[2] * force[2]).sqrt();
+                let force = tangential(force, g);
+                let len = force.norm();
                 if !(len.is_finite() && len > 0.0) {
                     return p;
                 }
                 // Force is a sum of weights ≤ 1 each; a lone close neighbour gives |F| near 1.
                 let scale = (step * len).min(cap * d_m) / len;
-                let q = [
-                    p[0] + scale * force[0],
-                    p[1] + scale * force[1],
-                    p[2] + scale * force[2],
-                ];
-                match project(field, q, tol, 8, 0.5 * d_m) {
+                match project(field, p + scale * force, tol, 8, 0.5 * d_m) {
                     Some(q) if inside(&keep_box, q) => q,
                     _ => p,
                 }
@@ -743,7 +721,7 @@ pub(crate) fn relax(
 }
 
 #[cfg(feature = "paper")]
-fn kmeans(data: &[Point], k: usize, r: &mut Rng, iterations: usize) -> Vec<Point> {
+fn kmeans(data: &[Point3<f64>], k: usize, r: &mut Rng, iterations: usize) -> Vec<Point3<f64>> {
     if data.len() <= k {
         return (0..k).map(|i| data[i % data.len()]).collect();
     }
@@ -779,21 +757,15 @@ fn kmeans(data: &[Point], k: usize, r: &mut Rng, iterations: usize) -> Vec<Point
             }
             label[i] = best.1;
         }
-        let mut sum = vec![[0.0; 3]; k];
+        let mut sum = vec![Vector3::zeros(); k];
         let mut cnt = vec![0usize; k];
         for (i, p) in data.iter().enumerate() {
-            for a in 0..3 {
-                sum[label[i]][a] += p[a];
-            }
+            sum[label[i]] += p.coords;
             cnt[label[i]] += 1;
         }
         for j in 0..k {
             if cnt[j] > 0 {
-                centres[j] = [
-                    sum[j][0] / cnt[j] as f64,
-                    sum[j][1] / cnt[j] as f64,
-                    sum[j][2] / cnt[j] as f64,
-                ];
+                centres[j] = Point3::from(sum[j] / cnt[j] as f64);
             }
         }
     }
@@ -826,7 +798,7 @@ pub struct Metrics {
 /// Measures `points` against the surface described by `samples` (from [`surface_samples`]).
 pub(crate) fn metrics_with(
     field: &dyn Field,
-    points: &[Point],
+    points: &[Point3<f64>],
     samples: &SurfaceSamples,
 ) -> Metrics {
     let n = points.len();
@@ -870,7 +842,7 @@ pub(crate) fn metrics_with(
 pub fn metrics(
     field: &dyn Field,
     bounds: &Aabb,
-    points: &[Point],
+    points: &[Point3<f64>],
 ) -> Result<Metrics, DistributeError> {
     let count = (50 * points.len()).clamp(50_000, 1_000_000);
     let samples = surface_samples(field, bounds, count, 0x00C0_FFEE)?;
@@ -883,8 +855,8 @@ pub(crate) mod tests {
     use crate::field::{FnField, Sphere};
 
     /// A box of half extents `h` centred at `c` (exact SDF).
-    pub fn cuboid(c: Point, h: Point) -> impl Field {
-        FnField(move |p: Point| {
+    pub fn cuboid(c: [f64; 3], h: [f64; 3]) -> impl Field {
+        FnField(move |p: Point3<f64>| {
             let q = [
                 (p[0] - c[0]).abs() - h[0],
                 (p[1] - c[1]).abs() - h[1],
@@ -897,8 +869,8 @@ pub(crate) mod tests {
     }
 
     /// A vertical capsule from `c - half_len z` to `c + half_len z` of radius `r`.
-    pub fn capsule(c: Point, half_len: f64, r: f64) -> impl Field {
-        FnField(move |p: Point| {
+    pub fn capsule(c: [f64; 3], half_len: f64, r: f64) -> impl Field {
+        FnField(move |p: Point3<f64>| {
             let z = (p[2] - c[2]).clamp(-half_len, half_len);
             let d = [p[0] - c[0], p[1] - c[1], p[2] - c[2] - z];
             (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt() - r
@@ -906,8 +878,8 @@ pub(crate) mod tests {
     }
 
     /// A torus around the z axis through `c`, major radius `big`, tube radius `small`.
-    pub fn torus(c: Point, big: f64, small: f64) -> impl Field {
-        FnField(move |p: Point| {
+    pub fn torus(c: [f64; 3], big: f64, small: f64) -> impl Field {
+        FnField(move |p: Point3<f64>| {
             let x = p[0] - c[0];
             let y = p[1] - c[1];
             let q = (x * x + y * y).sqrt() - big;
@@ -917,8 +889,8 @@ pub(crate) mod tests {
 
     /// A regular tetrahedron-like shape: the intersection of four half-spaces (not exact
     /// outside, as FlockGPT's tetrahedron).
-    pub fn tetrahedron(c: Point, r: f64) -> impl Field {
-        FnField(move |p: Point| {
+    pub fn tetrahedron(c: [f64; 3], r: f64) -> impl Field {
+        FnField(move |p: Point3<f64>| {
             let q = [p[0] - c[0], p[1] - c[1], p[2] - c[2]];
             let k = 1.0 / 3f64.sqrt();
             let n = [[k, k, k], [-k, -k, k], [-k, k, -k], [k, -k, -k]];
@@ -931,10 +903,7 @@ pub(crate) mod tests {
 
     fn sphere() -> (Sphere, Aabb) {
         (
-            Sphere {
-                center: [0.0, 0.0, 2.0],
-                radius_m: 1.0,
-            },
+            Sphere::new([0.0, 0.0, 2.0], 1.0),
             Aabb::new([-1.0, -1.0, 1.0], [1.0, 1.0, 3.0]),
         )
     }
@@ -1023,9 +992,9 @@ pub(crate) mod tests {
         // shell-only sampling, the max-min pass and the best-of-four start.
         let t = tetrahedron([0.0, 0.0, 0.0], 0.5);
         let (c, s) = (0.3f64.cos(), 0.3f64.sin());
-        let f = FnField(move |p: Point| {
+        let f = FnField(move |p: Point3<f64>| {
             let q = [p[0], p[1], p[2] - 2.0];
-            t.distance([q[0], c * q[1] + s * q[2], -s * q[1] + c * q[2]])
+            t.distance(Point3::new(q[0], c * q[1] + s * q[2], -s * q[1] + c * q[2]))
         });
         let b = Aabb::new([-1.6, -1.6, 0.4], [1.6, 1.6, 3.6]);
         for seed in [0, 1] {
@@ -1096,12 +1065,12 @@ pub(crate) mod tests {
         );
         let nan = Aabb::new([f64::NAN, 0.0, 0.0], [1.0, 1.0, 1.0]);
         assert_eq!(distribute(&s, &nan, 4, &o), Err(DistributeError::BadBounds));
-        let empty = FnField(|_p: Point| 1.0);
+        let empty = FnField(|_p: Point3<f64>| 1.0);
         assert_eq!(
             distribute(&empty, &b, 4, &o),
             Err(DistributeError::NoSurface)
         );
-        let nan_field = FnField(|_p: Point| f64::NAN);
+        let nan_field = FnField(|_p: Point3<f64>| f64::NAN);
         assert_eq!(
             distribute(&nan_field, &b, 4, &o),
             Err(DistributeError::NoSurface)

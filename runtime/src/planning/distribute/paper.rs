@@ -24,13 +24,13 @@
 //! points (sklearn raises an error there).
 
 use super::{kmeans, shape_size_m, valid_bounds};
-use crate::field::{Aabb, Field, Point};
+use crate::field::{Aabb, Field};
 use crate::grid::{Grid, dist2};
 use crate::rng::Rng;
 use argmin::core::{CostFunction, Error, Executor, Gradient};
 use argmin::solver::linesearch::MoreThuenteLineSearch;
 use argmin::solver::quasinewton::LBFGS;
-use parry3d_f64::math::Vector3;
+use nalgebra::{Point3, Vector3};
 use rayon::prelude::*;
 use std::cell::RefCell;
 use std::collections::HashMap;
@@ -62,7 +62,7 @@ const GTOL: f64 = 1e-5;
 /// Deterministic for a given `seed`. Returns exactly `n` points, or none if `n` is zero or the
 /// bounds are not finite. Never panics: non-finite field values end an optimisation early with
 /// the best points found so far.
-pub fn paper(field: &dyn Field, bounds: &Aabb, n: usize, seed: u64) -> Vec<Point> {
+pub fn paper(field: &dyn Field, bounds: &Aabb, n: usize, seed: u64) -> Vec<Point3<f64>> {
     if n == 0 || !valid_bounds(bounds) {
         return Vec::new();
     }
@@ -75,9 +75,13 @@ pub fn paper(field: &dyn Field, bounds: &Aabb, n: usize, seed: u64) -> Vec<Point
 }
 
 /// Step 1: `n` points uniformly at random in `bounds`.
-fn random_cloud(bounds: &Aabb, n: usize, r: &mut Rng) -> Vec<Point> {
+fn random_cloud(bounds: &Aabb, n: usize, r: &mut Rng) -> Vec<Point3<f64>> {
     (0..n)
-        .map(|_| std::array::from_fn(|a| r.range(bounds.min[a], bounds.max[a])))
+        .map(|_| {
+            Point3::from(Vector3::from_fn(|a, _| {
+                r.range(bounds.min[a], bounds.max[a])
+            }))
+        })
         .collect()
 }
 
@@ -87,19 +91,24 @@ fn random_cloud(bounds: &Aabb, n: usize, r: &mut Rng) -> Vec<Point> {
 /// the per-point minimisers; optimising each point on its own gives the same answer without
 /// one point's kink on the surface cutting every other point's step short, and runs in
 /// parallel. Order is kept, so the result does not depend on the thread count.
-fn project_cloud(field: &dyn Field, starts: &[Point]) -> Vec<Point> {
+fn project_cloud(field: &dyn Field, starts: &[Point3<f64>]) -> Vec<Point3<f64>> {
     starts
         .par_iter()
         .map(|p| {
             let objective = AbsSdf { field };
-            let x = lbfgs(&objective, p.to_vec(), PROJECT_ITERS, FTOL);
+            let x = lbfgs(
+                &objective,
+                p.coords.as_slice().to_vec(),
+                PROJECT_ITERS,
+                FTOL,
+            );
             to_points(&x).and_then(|v| v.first().copied()).unwrap_or(*p)
         })
         .collect()
 }
 
 /// Step 4: L-BFGS on FlockGPT's combined cost from `start` (the k-means centres).
-fn refine(field: &dyn Field, start: &[Point], size: f64) -> Vec<Point> {
+fn refine(field: &dyn Field, start: &[Point3<f64>], size: f64) -> Vec<Point3<f64>> {
     let objective = Combined { field, size };
     let x0 = flatten(start);
     let tol = objective
@@ -267,11 +276,14 @@ struct Combined<'a> {
 
 impl Combined<'_> {
     /// Each point's nearest other point and its distance.
-    fn nearest(&self, points: &[Point]) -> Vec<Option<(usize, f64)>> {
+    fn nearest(&self, points: &[Point3<f64>]) -> Vec<Option<(usize, f64)>> {
         // A line search may try points very far away, where grid cells would overflow; there a
         // direct scan is used (such trial points are rejected by the search anyway).
         let reach = 1e6 * self.size;
-        let near = points.iter().flatten().all(|v| v.abs() < reach);
+        let near = points
+            .iter()
+            .flat_map(|p| p.iter())
+            .all(|v| v.abs() < reach);
         if near && points.len() > 64 {
             let cell = self.size / (points.len() as f64).sqrt().max(1.0);
             let grid = Grid::new(points, cell);
@@ -313,7 +325,7 @@ impl Objective for Combined<'_> {
 
     fn gradient(&self, x: &[f64]) -> Option<Vec<f64>> {
         let points = to_points(x)?;
-        let sdf: Vec<(f64, Point)> = points
+        let sdf: Vec<(f64, Vector3<f64>)> = points
             .par_iter()
             .map(|p| self.field.distance_and_gradient(*p))
             .collect();
@@ -331,10 +343,10 @@ impl Objective for Combined<'_> {
             if d.is_nan() || d <= 1e-12 * self.size {
                 continue;
             }
+            let u = W_DIST * (points[i] - points[j]) / d;
             for a in 0..3 {
-                let u = W_DIST * (points[i][a] - points[j][a]) / d;
-                grad[3 * i + a] += u;
-                grad[3 * j + a] -= u;
+                grad[3 * i + a] += u[a];
+                grad[3 * j + a] -= u[a];
             }
         }
         let (_, dv) = hull_volume_and_gradient(&points);
@@ -362,30 +374,23 @@ impl Objective for Combined<'_> {
 ///
 /// Fewer than four distinct points, non-finite or coplanar points, or a hull parry cannot
 /// build all give volume 0 and gradient 0.
-pub(crate) fn hull_volume_and_gradient(points: &[Point]) -> (f64, Vec<Point>) {
-    let mut grad = vec![[0.0; 3]; points.len()];
+pub(crate) fn hull_volume_and_gradient(points: &[Point3<f64>]) -> (f64, Vec<Vector3<f64>>) {
+    let mut grad = vec![Vector3::zeros(); points.len()];
     let finite = points.iter().all(|p| p.iter().all(|v| v.is_finite()));
     if points.len() < 4 || !finite {
         return (0.0, grad);
     }
-    let mut centroid = [0.0; 3];
-    for p in points {
-        for a in 0..3 {
-            centroid[a] += p[a] / points.len() as f64;
-        }
-    }
-    let rel: Vec<Point> = points
-        .iter()
-        .map(|p| [p[0] - centroid[0], p[1] - centroid[1], p[2] - centroid[2]])
-        .collect();
+    let centroid = points.iter().map(|p| p.coords).sum::<Vector3<f64>>() / points.len() as f64;
+    let rel: Vec<Vector3<f64>> = points.iter().map(|p| p.coords - centroid).collect();
     // Exact duplicates are given to parry once (and the gradient to the first copy).
-    let key = |p: &Point| p.map(f64::to_bits);
+    let key = |x: f64, y: f64, z: f64| [x, y, z].map(f64::to_bits);
     let mut index: HashMap<[u64; 3], usize> = HashMap::with_capacity(rel.len());
-    let mut unique: Vec<Vector3> = Vec::with_capacity(rel.len());
+    // parry's own vector type (its nalgebra may be another release than the runtime's).
+    let mut unique: Vec<parry3d_f64::math::Vector3> = Vec::with_capacity(rel.len());
     for (i, p) in rel.iter().enumerate() {
-        if let std::collections::hash_map::Entry::Vacant(e) = index.entry(key(p)) {
+        if let std::collections::hash_map::Entry::Vacant(e) = index.entry(key(p.x, p.y, p.z)) {
             e.insert(i);
-            unique.push(Vector3::new(p[0], p[1], p[2]));
+            unique.push(parry3d_f64::math::Vector3::new(p.x, p.y, p.z));
         }
     }
     if unique.len() < 4 {
@@ -399,7 +404,7 @@ pub(crate) fn hull_volume_and_gradient(points: &[Point]) -> (f64, Vec<Point>) {
     };
     let ids: Option<Vec<usize>> = vertices
         .iter()
-        .map(|v| index.get(&key(&[v.x, v.y, v.z])).copied())
+        .map(|v| index.get(&key(v.x, v.y, v.z)).copied())
         .collect();
     let Some(ids) = ids else {
         return (0.0, grad);
@@ -408,21 +413,18 @@ pub(crate) fn hull_volume_and_gradient(points: &[Point]) -> (f64, Vec<Point>) {
         ids.get(usize::try_from(face[k]).ok()?).copied()
     };
     let mut volume = 0.0;
-    let mut parts: Vec<([usize; 3], [nalgebra::Vector3<f64>; 3])> = Vec::with_capacity(faces.len());
+    let mut parts: Vec<([usize; 3], [Vector3<f64>; 3])> = Vec::with_capacity(faces.len());
     for face in &faces {
         let (Some(ia), Some(ib), Some(ic)) = (corner(face, 0), corner(face, 1), corner(face, 2))
         else {
             return (0.0, grad);
         };
-        let [a, b, c] = [rel[ia], rel[ib], rel[ic]].map(nalgebra::Vector3::from);
+        let [a, b, c] = [rel[ia], rel[ib], rel[ic]];
         volume += a.dot(&b.cross(&c)) / 6.0;
         parts.push(([ia, ib, ic], [b.cross(&c), c.cross(&a), a.cross(&b)]));
     }
     // A flat set gives a two-sided hull of zero volume; its volume is not differentiable.
-    let extent = points
-        .iter()
-        .flat_map(|p| (0..3).map(move |a| (p[a] - centroid[a]).abs()))
-        .fold(0.0, f64::max);
+    let extent = rel.iter().map(|p| p.amax()).fold(0.0, f64::max);
     if volume.is_nan() || volume.abs() <= 1e-12 * extent.powi(3) {
         return (0.0, grad);
     }
@@ -430,9 +432,7 @@ pub(crate) fn hull_volume_and_gradient(points: &[Point]) -> (f64, Vec<Point>) {
     let s = volume.signum() / 6.0;
     for (ids, crosses) in &parts {
         for k in 0..3 {
-            for a in 0..3 {
-                grad[ids[k]][a] += s * crosses[k][a];
-            }
+            grad[ids[k]] += s * crosses[k];
         }
     }
     (volume.abs(), grad)
@@ -451,14 +451,16 @@ fn sign(f: f64) -> Option<f64> {
     }
 }
 
-fn point(x: &[f64]) -> Option<Point> {
+fn point(x: &[f64]) -> Option<Point3<f64>> {
     match x {
-        [a, b, c] if a.is_finite() && b.is_finite() && c.is_finite() => Some([*a, *b, *c]),
+        [a, b, c] if a.is_finite() && b.is_finite() && c.is_finite() => {
+            Some(Point3::new(*a, *b, *c))
+        }
         _ => None,
     }
 }
 
-fn to_points(x: &[f64]) -> Option<Vec<Point>> {
+fn to_points(x: &[f64]) -> Option<Vec<Point3<f64>>> {
     let chunks = x.chunks_exact(3);
     if !chunks.remainder().is_empty() {
         return None;
@@ -466,8 +468,8 @@ fn to_points(x: &[f64]) -> Option<Vec<Point>> {
     chunks.map(point).collect()
 }
 
-fn flatten(points: &[Point]) -> Vec<f64> {
-    points.iter().flatten().copied().collect()
+fn flatten(points: &[Point3<f64>]) -> Vec<f64> {
+    points.iter().flat_map(|p| p.iter().copied()).collect()
 }
 
 #[cfg(test)]
@@ -478,15 +480,12 @@ mod tests {
 
     fn sphere() -> (Sphere, Aabb) {
         (
-            Sphere {
-                center: [0.0, 0.0, 2.0],
-                radius_m: 1.0,
-            },
+            Sphere::new([0.0, 0.0, 2.0], 1.0),
             Aabb::new([-1.0, -1.0, 1.0], [1.0, 1.0, 3.0]),
         )
     }
 
-    fn max_abs_sdf(field: &dyn Field, points: &[Point]) -> f64 {
+    fn max_abs_sdf(field: &dyn Field, points: &[Point3<f64>]) -> f64 {
         points
             .iter()
             .map(|p| field.distance(*p).abs())
@@ -497,30 +496,30 @@ mod tests {
     fn hull_volume_of_a_cube_and_its_gradient() {
         let mut corners = Vec::new();
         for i in 0..8 {
-            corners.push([
+            corners.push(Point3::new(
                 (i & 1) as f64,
                 ((i >> 1) & 1) as f64,
                 ((i >> 2) & 1) as f64 + 5.0,
-            ]);
+            ));
         }
-        corners.push([0.5, 0.5, 5.5]);
+        corners.push(Point3::new(0.5, 0.5, 5.5));
         let (v, g) = hull_volume_and_gradient(&corners);
         assert!((v - 1.0).abs() < 1e-12, "{v}");
-        assert_eq!(g[8], [0.0; 3]);
+        assert_eq!(g[8], Vector3::zeros());
     }
 
     #[test]
     fn hull_volume_gradient_matches_finite_differences() {
         let mut r = Rng::new(7);
-        let points: Vec<Point> = (0..40)
-            .map(|_| [r.range(-1.0, 1.0), r.range(-1.0, 1.0), r.range(1.0, 3.0)])
+        let points: Vec<Point3<f64>> = (0..40)
+            .map(|_| Point3::new(r.range(-1.0, 1.0), r.range(-1.0, 1.0), r.range(1.0, 3.0)))
             .collect();
         let (v, g) = hull_volume_and_gradient(&points);
         assert!(v > 0.5, "{v}");
         let h = 1e-6;
         let mut on_hull = 0;
         for i in 0..points.len() {
-            if g[i] != [0.0; 3] {
+            if g[i] != Vector3::zeros() {
                 on_hull += 1;
             }
             for a in 0..3 {
@@ -542,15 +541,18 @@ mod tests {
 
     #[test]
     fn degenerate_hulls_have_no_volume() {
-        let flat: Vec<Point> = (0..20)
-            .map(|i| [(i % 5) as f64, (i / 5) as f64, 1.0])
+        let flat: Vec<Point3<f64>> = (0..20)
+            .map(|i| Point3::new((i % 5) as f64, (i / 5) as f64, 1.0))
             .collect();
-        assert_eq!(hull_volume_and_gradient(&flat), (0.0, vec![[0.0; 3]; 20]));
-        let three = [[0.0; 3], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]];
+        assert_eq!(
+            hull_volume_and_gradient(&flat),
+            (0.0, vec![Vector3::zeros(); 20])
+        );
+        let three = [[0.0; 3], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]].map(Point3::from);
         assert_eq!(hull_volume_and_gradient(&three).0, 0.0);
-        let same = vec![[1.0, 2.0, 3.0]; 10];
+        let same = vec![Point3::new(1.0, 2.0, 3.0); 10];
         assert_eq!(hull_volume_and_gradient(&same).0, 0.0);
-        let nan = [[f64::NAN; 3], [0.0; 3], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]];
+        let nan = [[f64::NAN; 3], [0.0; 3], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]].map(Point3::from);
         assert_eq!(hull_volume_and_gradient(&nan).0, 0.0);
     }
 
@@ -558,8 +560,8 @@ mod tests {
     fn paper_combined_gradient_matches_finite_differences() {
         let (s, b) = sphere();
         let mut r = Rng::new(3);
-        let points: Vec<Point> = (0..20)
-            .map(|_| [r.range(-1.0, 1.0), r.range(-1.0, 1.0), r.range(1.0, 3.0)])
+        let points: Vec<Point3<f64>> = (0..20)
+            .map(|_| Point3::new(r.range(-1.0, 1.0), r.range(-1.0, 1.0), r.range(1.0, 3.0)))
             .collect();
         let objective = Combined {
             field: &s,
@@ -643,11 +645,11 @@ mod tests {
         let flat = Aabb::new([-0.75, -0.75, 2.0], [0.75, 0.75, 2.0]);
         let points = paper(&plate, &flat, 32, 0);
         assert_eq!(points.len(), 32);
-        assert!(points.iter().flatten().all(|v| v.is_finite()));
+        assert!(points.iter().all(|p| p.iter().all(|v| v.is_finite())));
         // A field that is not finite anywhere, and one with no surface.
-        let nan = crate::field::FnField(|_p: Point| f64::NAN);
+        let nan = crate::field::FnField(|_p: Point3<f64>| f64::NAN);
         assert_eq!(paper(&nan, &b, 8, 0).len(), 8);
-        let empty = crate::field::FnField(|_p: Point| 1.0);
+        let empty = crate::field::FnField(|_p: Point3<f64>| 1.0);
         assert_eq!(paper(&empty, &b, 8, 0).len(), 8);
         let bad = Aabb::new([f64::NAN, 0.0, 0.0], [1.0, 1.0, 1.0]);
         assert!(paper(&s, &bad, 8, 0).is_empty());

@@ -1,9 +1,10 @@
 //! The one camera every picture uses: where it looks from ([`View`]) and how points map to
 //! pixels ([`Camera`]).
 
+use nalgebra::Point3;
 use nalgebra::Vector3;
 
-use crate::field::{Aabb, Point};
+use crate::field::Aabb;
 
 /// A direction or position in the renderer's own maths.
 pub(crate) type Vec3 = Vector3<f64>;
@@ -104,7 +105,7 @@ const ORBIT_ELEVATION_RAD: f64 = 0.25;
 /// A perspective camera framing some bounds from a [`View`].
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Camera {
-    /// The eye position.
+    /// The eye position (as a vector from the origin: the tracer's arithmetic is on vectors).
     pub eye: Vector3<f64>,
     /// The unit viewing direction.
     pub forward: Vector3<f64>,
@@ -133,7 +134,7 @@ pub(crate) fn usable(bounds: &Aabb) -> Aabb {
 
 /// Finite, and not inside out.
 pub(crate) fn valid_bounds(b: &Aabb) -> bool {
-    b.min.iter().chain(&b.max).all(|v| v.is_finite()) && (0..3).all(|a| b.max[a] >= b.min[a])
+    b.min.iter().chain(b.max.iter()).all(|v| v.is_finite()) && (0..3).all(|a| b.max[a] >= b.min[a])
 }
 
 /// The unit direction from the scene toward the eye, and the picture's up hint.
@@ -153,8 +154,8 @@ fn direction(view: View, turn_rad: f64) -> (Vec3, Vec3) {
 
 /// The eye and basis looking at `bounds` along `-to_eye`.
 fn basis(bounds: &Aabb, to_eye: Vec3, up_hint: Vec3) -> (Vec3, Vec3, Vec3, Vec3) {
-    let centre = Vec3::from(bounds.center());
-    let radius = 0.5 * Vec3::from(bounds.size()).norm();
+    let centre = bounds.center().coords;
+    let radius = 0.5 * bounds.size().norm();
     let radius = if radius > 0.0 { radius } else { 1.0 };
     let eye = centre + to_eye * (3.5 * radius);
     let forward = -to_eye;
@@ -258,8 +259,8 @@ impl Camera {
 
     /// The picture position (`x`, `y` in pixels from the top-left) and distance from the eye of
     /// `p`, or `None` when `p` is behind the camera.
-    pub fn project(&self, p: Point) -> Option<(f64, f64, f64)> {
-        let v = Vec3::from(p) - self.eye;
+    pub fn project(&self, p: Point3<f64>) -> Option<(f64, f64, f64)> {
+        let v = p.coords - self.eye;
         let z = v.dot(&self.forward);
         if z.is_nan() || z <= 1e-12 {
             return None;
@@ -304,11 +305,11 @@ mod tests {
             );
             // Every corner of the bounds is in the picture.
             for c in 0..8 {
-                let p = [
+                let p = Point3::new(
                     if c & 1 == 0 { -1.0 } else { 1.0 },
                     if c & 2 == 0 { -1.0 } else { 1.0 },
                     if c & 4 == 0 { -1.0 } else { 1.0 },
-                ];
+                );
                 let (x, y, _) = cam.project(p).unwrap();
                 assert!(
                     (0.0..=200.0).contains(&x) && (0.0..=100.0).contains(&y),
@@ -318,13 +319,13 @@ mod tests {
         }
         // Front: x to the right, z up; top: x right, y up; side: y right.
         let front = Camera::new(b, View::Front, 100, 100);
-        assert!(front.project([0.5, 0.0, 0.0]).unwrap().0 > 50.0);
-        assert!(front.project([0.0, 0.0, 0.5]).unwrap().1 < 50.0);
+        assert!(front.project(Point3::new(0.5, 0.0, 0.0)).unwrap().0 > 50.0);
+        assert!(front.project(Point3::new(0.0, 0.0, 0.5)).unwrap().1 < 50.0);
         let top = Camera::new(b, View::Top, 100, 100);
-        assert!(top.project([0.5, 0.0, 0.0]).unwrap().0 > 50.0);
-        assert!(top.project([0.0, 0.5, 0.0]).unwrap().1 < 50.0);
+        assert!(top.project(Point3::new(0.5, 0.0, 0.0)).unwrap().0 > 50.0);
+        assert!(top.project(Point3::new(0.0, 0.5, 0.0)).unwrap().1 < 50.0);
         let side = Camera::new(b, View::Side, 100, 100);
-        assert!(side.project([0.0, 0.5, 0.0]).unwrap().0 > 50.0);
+        assert!(side.project(Point3::new(0.0, 0.5, 0.0)).unwrap().0 > 50.0);
     }
 
     #[test]
@@ -335,17 +336,16 @@ mod tests {
             let cam = Camera::orbit(b, View::Orbit, f64::from(k) * 0.5, 160, 120);
             assert_eq!(cam.tan_y, first.tan_y);
             assert!(
-                ((cam.eye - Vec3::from(b.center())).norm()
-                    - (first.eye - Vec3::from(b.center())).norm())
-                .abs()
+                ((cam.eye - b.center().coords).norm() - (first.eye - b.center().coords).norm())
+                    .abs()
                     < 1e-9
             );
             for c in 0..8 {
-                let p = [
+                let p = Point3::new(
                     if c & 1 == 0 { b.min[0] } else { b.max[0] },
                     if c & 2 == 0 { b.min[1] } else { b.max[1] },
                     if c & 4 == 0 { b.min[2] } else { b.max[2] },
-                ];
+                );
                 let (x, y, _) = cam.project(p).unwrap();
                 assert!((0.0..=160.0).contains(&x) && (0.0..=120.0).contains(&y));
             }

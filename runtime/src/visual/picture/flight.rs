@@ -9,6 +9,7 @@
 //! [`Camera`], turning it for [`View::Orbit`]; the PNG draws the last shape faintly with the
 //! drones on it.
 
+use nalgebra::Point3;
 use std::io::Write;
 
 use serde::{Deserialize, Serialize};
@@ -18,7 +19,7 @@ use super::encode::GifWriter;
 use super::raytrace::{Backdrop, RenderOptions, render_from};
 use super::{PictureError, RgbImage, caption};
 use crate::engine::events::{FlightEvent, Observer};
-use crate::field::{Aabb, Field, Point};
+use crate::field::{Aabb, Field};
 
 /// The choices behind a flight's GIF and PNG.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -95,7 +96,7 @@ fn union(boxes: impl IntoIterator<Item = Aabb>) -> Option<Aabb> {
 }
 
 /// The box of the finite points.
-fn points_box<'a>(points: impl IntoIterator<Item = &'a Point>) -> Option<Aabb> {
+fn points_box<'a>(points: impl IntoIterator<Item = &'a Point3<f64>>) -> Option<Aabb> {
     union(
         points
             .into_iter()
@@ -112,7 +113,7 @@ pub struct Still {
     /// What the swarm is doing: `takeoff`, `form hello`, `hold hello`, `land`.
     pub label: String,
     /// Every drone's position.
-    pub positions_m: Vec<Point>,
+    pub positions_m: Vec<Point3<f64>>,
 }
 
 /// Keeps a flight's frames for its GIF as the ticks arrive, and each shape's end of hold for
@@ -180,8 +181,7 @@ impl Observer for Film {
                     s.label.clear();
                     s.label.push_str(&t.phase.label(t.shape));
                     s.positions_m.clear();
-                    s.positions_m
-                        .extend(t.positions_m.iter().map(|p| [p.x, p.y, p.z]));
+                    s.positions_m.extend_from_slice(t.positions_m);
                     s
                 };
                 if t.t_s >= self.next_t_s {
@@ -289,7 +289,7 @@ pub struct Formation<'a> {
     /// The shape's name, for the caption.
     pub name: &'a str,
     /// The drones' positions.
-    pub drones_m: &'a [Point],
+    pub drones_m: &'a [Point3<f64>],
     /// The flight time the picture shows, for the caption.
     pub t_s: f64,
 }
@@ -349,8 +349,8 @@ mod tests {
     use crate::field::FnField;
 
     /// A signed distance to a box of half-sizes `h` centred at `c`.
-    fn boxed(c: Point, h: Point) -> impl Fn(Point) -> f64 {
-        move |p: Point| {
+    fn boxed(c: [f64; 3], h: [f64; 3]) -> impl Fn(Point3<f64>) -> f64 {
+        move |p: Point3<f64>| {
             let q: [f64; 3] = std::array::from_fn(|a| (p[a] - c[a]).abs() - h[a]);
             let outside = q.iter().map(|v| v.max(0.0).powi(2)).sum::<f64>().sqrt();
             outside + q[0].max(q[1]).max(q[2]).min(0.0)
@@ -358,18 +358,18 @@ mod tests {
     }
 
     /// A sign: 4 x 0.2 x 1.2 m standing at y = 0, as text is flown.
-    fn sign() -> (FnField<impl Fn(Point) -> f64>, Aabb) {
+    fn sign() -> (FnField<impl Fn(Point3<f64>) -> f64>, Aabb) {
         (
             FnField(boxed([0.0, 0.0, 1.1], [2.0, 0.1, 0.6])),
             Aabb::new([-2.0, -0.1, 0.5], [2.0, 0.1, 1.7]),
         )
     }
 
-    fn on_sign(n: usize) -> Vec<Point> {
+    fn on_sign(n: usize) -> Vec<Point3<f64>> {
         (0..n)
             .map(|i| {
                 let (x, z) = ((i % 8) as f64 * 0.55 - 1.9, (i / 8) as f64 * 0.5 + 0.6);
-                [x, -0.1, z]
+                Point3::new(x, -0.1, z)
             })
             .collect()
     }
@@ -486,7 +486,7 @@ mod tests {
             max_frames: 50,
             ..PictureOptions::default()
         });
-        let pts: Vec<nalgebra::Point3<f64>> = on_sign(4).into_iter().map(Into::into).collect();
+        let pts: Vec<nalgebra::Point3<f64>> = on_sign(4).into_iter().collect();
         // 50 Hz ticks for 4 s: 40 frames at 10 fps.
         for k in 0..=200 {
             let t = f64::from(k) * 0.02;
@@ -510,7 +510,7 @@ mod tests {
     #[test]
     fn the_gif_has_the_size_asked_for_and_captions() {
         let mut film = Film::new(&PictureOptions::default());
-        let pts: Vec<nalgebra::Point3<f64>> = on_sign(8).into_iter().map(Into::into).collect();
+        let pts: Vec<nalgebra::Point3<f64>> = on_sign(8).into_iter().collect();
         for k in 0..20 {
             film.on_event(&tick(f64::from(k) * 0.1, Some("sign"), &pts));
         }

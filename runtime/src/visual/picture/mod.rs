@@ -16,7 +16,7 @@
 //! use flock_runtime::field::{Aabb, Sphere};
 //! use flock_runtime::visual::picture::{self, RenderOptions, View};
 //!
-//! let ball = Sphere { center: [0.0, 0.0, 1.0], radius_m: 1.0 };
+//! let ball = Sphere::new([0.0, 0.0, 1.0], 1.0 );
 //! let bounds = Aabb::new([-1.0, -1.0, 0.0], [1.0, 1.0, 2.0]);
 //! let options = RenderOptions { width: 64, height: 48, view: View::Front, ..Default::default() };
 //! let img = picture::render(&ball, bounds, &options);

@@ -12,13 +12,14 @@
 //! and a soft contact shadow. With drones given, the shape is drawn faintly under a night sky
 //! and every drone is an additive glow.
 
+use nalgebra::Point3;
 use std::sync::OnceLock;
 
 use rayon::prelude::*;
 
 use super::camera::{Camera, Vec3, View, usable, valid_bounds};
 use super::{MAX_SIZE, RgbImage};
-use crate::field::{Aabb, Field, Point};
+use crate::field::{Aabb, Field};
 
 /// How to draw a picture with [`render`].
 #[derive(Clone, Debug, PartialEq)]
@@ -31,7 +32,7 @@ pub struct RenderOptions {
     pub view: View,
     /// Drone positions: when given, they are drawn as glowing dots over a night sky with the
     /// shape faint behind them.
-    pub drones: Option<Vec<Point>>,
+    pub drones: Option<Vec<Point3<f64>>>,
     /// Draws a floor with a grid and a contact shadow at the bottom of the bounds.
     pub floor: bool,
     /// The drones' glow colour (sRGB).
@@ -176,13 +177,13 @@ fn miss() -> Hit {
 
 impl<'a> Tracer<'a> {
     fn new(field: Option<&'a dyn Field>, bounds: Aabb, cam: Camera, max_steps: u32) -> Tracer<'a> {
-        let radius = (0.5 * Vec3::from(bounds.size()).norm()).max(1e-9);
+        let radius = (0.5 * bounds.size().norm()).max(1e-9);
         Tracer {
             field,
             cam,
             bounds: bounds.expanded(1e-4 * radius),
-            centre: Vec3::from(bounds.center()),
-            half: Vec3::from(bounds.size()) * 0.5,
+            centre: bounds.center().coords,
+            half: bounds.size() * 0.5,
             radius,
             max_steps: max_steps.clamp(1, 10_000),
         }
@@ -233,7 +234,7 @@ impl<'a> Tracer<'a> {
         };
         let eye = self.cam.eye;
         let pix = self.cam.pixel_angle();
-        let mut pts: Vec<Point> = Vec::with_capacity(n);
+        let mut pts: Vec<Point3<f64>> = Vec::with_capacity(n);
         let mut ds: Vec<f64> = Vec::with_capacity(n);
 
         // Cone pre-pass: one cone per tile, enclosing every ray of the tile.
@@ -274,7 +275,7 @@ impl<'a> Tracer<'a> {
                 pts.extend(
                     active
                         .iter()
-                        .map(|&i| Point::from(eye + axis[i] * cone_t[i])),
+                        .map(|&i| Point3::from(eye + axis[i] * cone_t[i])),
                 );
                 ds.resize(pts.len(), 0.0);
                 field.distance_batch(&pts, &mut ds);
@@ -313,7 +314,7 @@ impl<'a> Tracer<'a> {
                 break;
             }
             pts.clear();
-            pts.extend(active.iter().map(|&i| Point::from(eye + dirs[i] * t[i])));
+            pts.extend(active.iter().map(|&i| Point3::from(eye + dirs[i] * t[i])));
             ds.resize(pts.len(), 0.0);
             field.distance_batch(&pts, &mut ds);
             let mut keep = 0;
@@ -357,7 +358,7 @@ impl<'a> Tracer<'a> {
         width: usize,
         dirs: &[Vec3],
         hits: &mut [Hit],
-        pts: &mut Vec<Point>,
+        pts: &mut Vec<Point3<f64>>,
         ds: &mut Vec<f64>,
     ) {
         let eye = self.cam.eye;
@@ -625,7 +626,7 @@ fn background_band(
         let mut pts = Vec::with_capacity(floor_pts.len() * UP.len());
         for (_, p, _) in &floor_pts {
             for s in UP {
-                pts.push([p[0], p[1], p[2] + s * tr.radius]);
+                pts.push(Point3::new(p[0], p[1], p[2] + s * tr.radius));
             }
         }
         let mut ds = vec![0.0; pts.len()];
@@ -808,7 +809,7 @@ impl Backdrop {
     }
 
     /// The picture with `drones` glowing over the backdrop.
-    pub(crate) fn with_drones(&self, drones: &[Point], options: &RenderOptions) -> RgbImage {
+    pub(crate) fn with_drones(&self, drones: &[Point3<f64>], options: &RenderOptions) -> RgbImage {
         let (w, h) = (self.w, self.h);
         let mut img = RgbImage::new(w as u32, h as u32);
         if w == 0 || h == 0 {
@@ -828,7 +829,7 @@ fn draw_drones(
     buf: &mut [[f64; 3]],
     depth: &[f64],
     scene: &Backdrop,
-    drones: &[Point],
+    drones: &[Point3<f64>],
     options: &RenderOptions,
 ) {
     let (w, h, cam) = (scene.w, scene.h, &scene.cam);
@@ -946,13 +947,7 @@ mod tests {
     use image::Rgb;
 
     fn sphere() -> (Sphere, Aabb) {
-        (
-            Sphere {
-                center: [0.0; 3],
-                radius_m: 1.0,
-            },
-            Aabb::new([-1.0; 3], [1.0; 3]),
-        )
+        (Sphere::new([0.0; 3], 1.0), Aabb::new([-1.0; 3], [1.0; 3]))
     }
 
     fn lum(p: &Rgb<u8>) -> f64 {
@@ -985,7 +980,9 @@ mod tests {
     fn drones_glow_where_they_project() {
         let (s, b) = sphere();
         // On or just outside the front of the sphere, and one beside it.
-        let drones = vec![[0.0, -1.0, 0.0], [0.75, -0.6, 0.3], [-0.9, -0.2, -0.5]];
+        let drones: Vec<Point3<f64>> = [[0.0, -1.0, 0.0], [0.75, -0.6, 0.3], [-0.9, -0.2, -0.5]]
+            .map(Point3::from)
+            .to_vec();
         let opts = RenderOptions {
             width: 120,
             height: 90,
@@ -1068,7 +1065,10 @@ mod tests {
         let _ = render_ascii(&nan_field, b, 10, 5);
         assert_eq!(render_ascii(&s, nan, 4, 2), "    \n    \n");
         let far = RenderOptions {
-            drones: Some(vec![[0.0, -1e9, 0.0], [f64::NAN; 3]]),
+            drones: Some(vec![
+                Point3::new(0.0, -1e9, 0.0),
+                Point3::new(f64::NAN, f64::NAN, f64::NAN),
+            ]),
             width: 16,
             height: 16,
             ..Default::default()
@@ -1081,12 +1081,12 @@ mod tests {
         let b = Aabb::new([-1.0, -1.0, 0.0], [1.0, 1.0, 2.0]);
         let cam = Camera::new(b, View::Iso, 96, 72);
         let opts = RenderOptions {
-            drones: Some(vec![[0.0, 0.0, 1.0]]),
+            drones: Some(vec![Point3::new(0.0, 0.0, 1.0)]),
             ..Default::default()
         };
         let img = render_from(None, b, &cam, &opts);
         assert_eq!(img.dimensions(), (96, 72));
-        let (x, y, _) = cam.project([0.0, 0.0, 1.0]).unwrap();
+        let (x, y, _) = cam.project(Point3::new(0.0, 0.0, 1.0)).unwrap();
         let bare = render_from(
             None,
             b,

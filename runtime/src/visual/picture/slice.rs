@@ -1,12 +1,13 @@
 //! Cross-sections: where a plane cuts the field, as ASCII art or a picture (`flockc slice`).
 
 use image::Rgb;
+use nalgebra::Point3;
 use rayon::prelude::*;
 
 use super::camera::valid_bounds;
 use super::raytrace::{clamp_size, mix3, nice_step, smoothstep};
 use super::{MAX_SIZE, RgbImage};
-use crate::field::{Aabb, Field, Point};
+use crate::field::{Aabb, Field};
 
 /// An axis perpendicular to a cross-section.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
@@ -88,8 +89,8 @@ impl SlicePlane {
         }
     }
 
-    fn point(&self, x: usize, y: usize) -> Point {
-        let mut p = [0.0; 3];
+    fn point(&self, x: usize, y: usize) -> Point3<f64> {
+        let mut p = Point3::origin();
         p[self.axis] = self.at;
         p[self.u] = self.cu + (x as f64 + 0.5 - 0.5 * self.cols) * self.pw;
         p[self.v] = self.cv - (y as f64 + 0.5 - 0.5 * self.rows) * self.ph;
@@ -97,7 +98,7 @@ impl SlicePlane {
     }
 
     fn sample(&self, field: &dyn Field, y: usize, cols: usize) -> Vec<f64> {
-        let pts: Vec<Point> = (0..cols).map(|x| self.point(x, y)).collect();
+        let pts: Vec<Point3<f64>> = (0..cols).map(|x| self.point(x, y)).collect();
         let mut d = vec![0.0; cols];
         field.distance_batch(&pts, &mut d);
         d
@@ -196,10 +197,7 @@ mod tests {
 
     #[test]
     fn slices_show_inside_and_outside() {
-        let s = Sphere {
-            center: [0.0; 3],
-            radius_m: 1.0,
-        };
+        let s = Sphere::new([0.0; 3], 1.0);
         let b = Aabb::new([-1.0; 3], [1.0; 3]);
         let art = slice_ascii(&s, b, Axis::Z, 0.0, 41, 21);
         let lines: Vec<&str> = art.lines().collect();
