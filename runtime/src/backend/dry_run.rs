@@ -12,16 +12,16 @@
 //! use flock_runtime::backend::dry_run::DryRun;
 //! use flock_runtime::backend::sim::SimBackend;
 //! use flock_runtime::backend::{Backend, Setpoint};
-//! use flock_runtime::nalgebra::Vector3;
+//! use flock_runtime::nalgebra::{Point3, Vector3};
 //! use flock_runtime::vehicle::sim::SimParams;
 //!
-//! let sim = SimBackend::new(SimParams::default(), vec![[0.0; 3]]);
+//! let sim = SimBackend::new(SimParams::default(), vec![Point3::origin()]);
 //! let mut out = Vec::new();
 //! {
 //!     let mut dry = DryRun::new(
 //!         sim,
 //!         vec!["cf1".into()],
-//!         Box::new(|name: &str, v: [f64; 3]| format!("/{name}/cmd_velocity_world vx={:.2}", v[0])),
+//!         Box::new(|name: &str, v: Vector3<f64>| format!("/{name}/cmd_velocity_world vx={:.2}", v.x)),
 //!         &mut out,
 //!     );
 //!     dry.send(&[Setpoint::Velocity(Vector3::new(0.25, 0.0, 0.0))]).unwrap();

@@ -436,8 +436,9 @@ fn check_downwash(
 /// The controller parameters with an arena and the supervisor's limits for a flight from
 /// `ground` through `shapes`: the arena holds the ground positions, the climb to
 /// `altitude_m` and every shape with a margin of at least 1 m (more for larger shill offsets),
-/// and is kept if `control` already has one; the geofence is the flight `volume`'s walls and
-/// ceiling if there is one, else the arena plus 0.5 m.
+/// cut to the flight `volume` where there is one (see below), and is kept if `control`
+/// already has one; the geofence is the flight `volume`'s walls and ceiling if there is one,
+/// else the arena plus 0.5 m.
 pub(crate) fn arena_and_limits(
     control: &ControlParams,
     ground: &[Point3<f64>],
@@ -465,6 +466,19 @@ pub(crate) fn arena_and_limits(
     let margin = 1.0_f64.max(control.shill_reach_m() + 0.5 * control.safety_distance_m);
     let mut arena = arena.expanded(margin);
     arena.min[2] = arena.min[2].max(-margin);
+    // In a room, the arena's walls stand outside its walls and ceiling by what puts the shills'
+    // reach at the plan's wall margin: a drone at a goal (at least that margin inside) is never
+    // pushed, one flying on toward the wall is braked by the controller before the supervisor's
+    // fence has to clamp it.
+    if let Some(v) = volume {
+        let beyond = (control.shill_reach_m() - crate::planning::plan::VOLUME_MARGIN_M).max(0.0);
+        for a in 0..3 {
+            if a < 2 {
+                arena.min[a] = arena.min[a].max(v.min[a] - beyond);
+            }
+            arena.max[a] = arena.max[a].min(v.max[a] + beyond);
+        }
+    }
     let mut control = control.clone();
     if control.arena.is_none() {
         control.arena = Some(arena);
@@ -553,6 +567,44 @@ mod tests {
 
     fn points(xyz: &[[f64; 3]]) -> Vec<Point3<f64>> {
         xyz.iter().copied().map(Point3::from).collect()
+    }
+
+    /// Issue #18: in a room the controller's walls are the room's, placed so that the shills
+    /// start acting exactly at the plan's wall margin; the supervisor fences the room itself.
+    #[test]
+    fn in_a_room_the_arena_is_cut_to_the_room_and_the_fence_is_the_room() {
+        let room = Aabb::new([-2.0, -2.0, 0.0], [2.0, 2.0, 2.5]);
+        let ball = Sphere::new([0.0, 0.0, 1.2], 0.9);
+        let shape = ShapeSpec {
+            name: "ball",
+            field: &ball,
+            bounds: Aabb::new([-0.9, -0.9, 0.3], [0.9, 0.9, 2.1]),
+        };
+        let ground = takeoff_grid(16, 0.6);
+        let control = ControlParams::default();
+        let (free, _) = arena_and_limits(&control, &ground, &[shape], 1.0, None);
+        let shape = ShapeSpec {
+            name: "ball",
+            field: &ball,
+            bounds: Aabb::new([-0.9, -0.9, 0.3], [0.9, 0.9, 2.1]),
+        };
+        let (inside, limits) = arena_and_limits(&control, &ground, &[shape], 1.0, Some(room));
+        let (free, arena) = (free.arena.unwrap(), inside.arena.unwrap());
+        let beyond = control.shill_reach_m() - crate::planning::plan::VOLUME_MARGIN_M;
+        // Without the room the arena reaches 1 m past the shape, above the ceiling.
+        assert!(free.max.z > room.max.z + beyond, "{free:?}");
+        assert!(
+            (arena.max.z - (room.max.z + beyond)).abs() < 1e-12,
+            "{arena:?}"
+        );
+        for a in 0..2 {
+            assert!(arena.min[a] >= room.min[a] - beyond - 1e-12, "{arena:?}");
+            assert!(arena.max[a] <= room.max[a] + beyond + 1e-12, "{arena:?}");
+        }
+        // The floor wall stays below the ground for the landing.
+        assert!(arena.min.z < 0.0);
+        let fence = limits.geofence.unwrap();
+        assert_eq!((fence.min.xy(), fence.max), (room.min.xy(), room.max));
     }
 
     #[test]

@@ -11,11 +11,12 @@
 //! use flock_runtime::field::{Aabb, Sphere};
 //! use flock_runtime::planning::assign::{AssignMethod, assign};
 //! use flock_runtime::planning::distribute::{DistributeOptions, distribute};
+//! use flock_runtime::nalgebra::Point3;
 //!
 //! let ball = Sphere::new([0.0, 0.0, 2.0], 1.0 );
 //! let bounds = Aabb::new([-1.0, -1.0, 1.0], [1.0, 1.0, 3.0]);
 //! let goals = distribute(&ball, &bounds, 8, &DistributeOptions::default()).unwrap().points;
-//! let drones: Vec<[f64; 3]> = (0..8).map(|i| [i as f64 * 0.5, 0.0, 0.0]).collect();
+//! let drones: Vec<Point3<f64>> = (0..8).map(|i| Point3::new(i as f64 * 0.5, 0.0, 0.0)).collect();
 //! let plan = assign(&drones, &goals, AssignMethod::Optimal).unwrap();
 //! assert_eq!(plan.goal_of.len(), 8);
 //! ```

@@ -9,16 +9,6 @@
 //! Unity in ROS 2 mode writes its strings CDR-style, with a trailing NUL counted in the length,
 //! so [`read_frame`] strips one trailing NUL from the destination and [`json_text`] strips one
 //! from a syscommand's JSON. Flock sends both without a NUL, as the Python endpoint does.
-//!
-//! ```
-//! use flock_runtime::backend::unity::wire::{encode_frame, read_frame};
-//!
-//! let bytes = encode_frame("/cf1/pose", &[0, 1, 0, 0]);
-//! assert_eq!(&bytes[..4], &9u32.to_le_bytes());
-//! let frame = read_frame(&mut bytes.as_slice()).unwrap();
-//! assert_eq!(frame.destination, "/cf1/pose");
-//! assert_eq!(frame.payload, [0, 1, 0, 0]);
-//! ```
 
 use std::io::{self, Read};
 
@@ -249,6 +239,15 @@ pub fn split_message_name(name: &str) -> Option<(&str, &str)> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_frame_is_its_destination_length_destination_payload_length_and_payload() {
+        let bytes = encode_frame("/cf1/pose", &[0, 1, 0, 0]);
+        assert_eq!(&bytes[..4], &9u32.to_le_bytes());
+        let frame = read_frame(&mut bytes.as_slice()).unwrap();
+        assert_eq!(frame.destination, "/cf1/pose");
+        assert_eq!(frame.payload, [0, 1, 0, 0]);
+    }
 
     fn raw(dest: &[u8], payload: &[u8]) -> Vec<u8> {
         let mut v = (dest.len() as u32).to_le_bytes().to_vec();
