@@ -25,6 +25,7 @@ mod interrupt;
 mod llm;
 mod output;
 mod report;
+mod view;
 
 use std::process::ExitCode;
 

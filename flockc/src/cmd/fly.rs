@@ -124,9 +124,39 @@ pub struct Args {
     /// The flight volume's ceiling in metres (the room's height).
     #[arg(long, value_name = "Z")]
     ceiling: Option<f64>,
+    #[command(flatten)]
+    view: ViewArgs,
     // Last: its options go under their own help heading.
     #[command(flatten)]
     backend: super::live::BackendArgs,
+}
+
+/// The live view's flags of `flockc fly`.
+#[derive(clap::Args, Clone, Debug, Default)]
+#[command(next_help_heading = "Live view")]
+pub struct ViewArgs {
+    /// Show the flight live in the browser (docs/view.md), and keep serving it after landing,
+    /// to replay, until Ctrl-C (`FLOCK_VIEW_EXIT=1`: end after landing). A simulator flight
+    /// is then flown at real time (`--view-speed`).
+    #[arg(long)]
+    view: bool,
+    /// The view's port (default: a free one).
+    #[arg(long, value_name = "PORT", requires = "view")]
+    view_port: Option<u16>,
+    /// The view's address (default 127.0.0.1). Any other address prints a URL with a random
+    /// token, and requests without it are refused.
+    #[arg(long, value_name = "ADDR", requires = "view")]
+    view_bind: Option<std::net::IpAddr>,
+    /// How many times faster than real time a simulator flight runs with `--view`.
+    #[arg(long, value_name = "FACTOR", default_value_t = 1.0, requires = "view")]
+    view_speed: f64,
+    /// Do not open a browser (none is opened without a display either).
+    #[arg(long, requires = "view")]
+    no_open: bool,
+    /// GLSL ES 3.00 defining `float flock_sdf(vec3 p)` to draw as the ghost instead of the
+    /// compiler's (every shape of the flight gets it).
+    #[arg(long, value_name = "FILE.glsl", requires = "view")]
+    ghost_glsl: Option<String>,
 }
 
 /// The GIF's and the PNG's size unless `--gif-size` says otherwise.
@@ -179,6 +209,7 @@ impl Args {
             gif_size: DEFAULT_GIF_SIZE.to_string(),
             camera: "auto".to_string(),
             no_caption: false,
+            view: ViewArgs::default(),
             backend,
         }
     }
@@ -371,12 +402,38 @@ pub fn fly_shapes(args: &Args, loaded: &[FieldShape]) -> anyhow::Result<Status> 
     for f in &plan.fitted {
         eprintln!("note: {f} (--fit)");
     }
+    let view = match &args.view {
+        v if v.view => {
+            if !(v.view_speed.is_finite() && v.view_speed > 0.0) {
+                bail!(
+                    "`--view-speed {}`: expected a positive factor\nhint: 1 flies at real time, 4 four times faster",
+                    v.view_speed
+                );
+            }
+            let flags = crate::view::live::ServeFlags {
+                port: v.view_port,
+                bind: v.view_bind,
+                open: !v.no_open,
+                ghost_glsl: crate::view::live::ServeFlags::read_ghost_glsl(
+                    v.ghost_glsl.as_deref(),
+                )?,
+            };
+            let shapes = crate::view::flight_shapes(&plan, loaded, flags.ghost_glsl.as_deref());
+            Some(super::live::LiveView {
+                flags,
+                shapes,
+                speed: v.view_speed,
+            })
+        }
+        _ => None,
+    };
     let outputs = super::live::Outputs {
         report: args.report.clone(),
         record: args.record.clone(),
         gif: args.gif.clone(),
         png: args.png.clone(),
         pictures,
+        view,
     };
     super::live::fly(&args.backend, &backend, &plan, &outputs)
 }

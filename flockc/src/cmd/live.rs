@@ -335,6 +335,19 @@ pub struct Outputs {
     pub png: Option<String>,
     /// The GIF's and the PNG's size, camera and caption.
     pub pictures: PictureOptions,
+    /// The live view, if asked for (`--view`).
+    pub view: Option<LiveView>,
+}
+
+/// The live view of a flight (`fly --view`).
+#[derive(Clone, Debug)]
+pub struct LiveView {
+    /// How to serve it.
+    pub flags: crate::view::live::ServeFlags,
+    /// The flight's shapes as ghosts.
+    pub shapes: crate::view::hub::FlightShapes,
+    /// A simulator flight runs this many times faster than real time.
+    pub speed: f64,
 }
 
 impl Outputs {
@@ -453,9 +466,27 @@ pub fn fly(
     };
     let mut film = outputs.films().then(|| Film::new(&outputs.pictures));
     let mut summary = Summary;
+    let (mut view, server) = match &outputs.view {
+        Some(v) => {
+            let hub = Arc::new(crate::view::hub::Hub::default());
+            let feed = crate::view::hub::ViewFeed::new(Arc::clone(&hub), v.shapes.clone(), n);
+            let server = crate::view::live::start(hub, &v.flags)?;
+            // Only the simulator is paced: a real flight is real time already.
+            let pacer =
+                (args.is_sim() || args.dry_run).then(|| crate::view::live::Pacer::new(v.speed));
+            (Some((feed, pacer)), Some(server))
+        }
+        None => (None, None),
+    };
     let mut watchers: Vec<&mut dyn Observer> = vec![&mut progress, &mut recorder];
     if let Some(film) = &mut film {
         watchers.push(film);
+    }
+    if let Some((feed, pacer)) = &mut view {
+        watchers.push(feed);
+        if let Some(pacer) = pacer {
+            watchers.push(pacer);
+        }
     }
     watchers.push(&mut summary);
     let result = engine::fly(
@@ -479,6 +510,13 @@ pub fn fly(
         goals.last(),
         shapes,
     )?;
+    if let Some(server) = server {
+        if crate::view::live::exit_after_landing() {
+            server.stop();
+        } else {
+            crate::view::live::serve_until_interrupted(server);
+        }
+    }
     if stop.requested() != StopRequest::None {
         return Ok(Status::Errors);
     }

@@ -66,7 +66,7 @@ pub fn load(
 }
 
 /// A program's name for reports: the file stem, or the library name.
-fn stem(arg: &str) -> String {
+pub(crate) fn stem(arg: &str) -> String {
     std::path::Path::new(arg)
         .file_stem()
         .and_then(|s| s.to_str())

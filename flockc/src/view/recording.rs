@@ -1,0 +1,145 @@
+//! A flight recording (`flockc fly --record`'s CSV) as a timeline to scrub.
+
+use super::protocol::{DroneState, Timeline};
+
+/// The most drones a recording may hold (the largest id plus one).
+pub const MAX_RECORDED_DRONES: usize = 100_000;
+
+/// Why a recording could not be read.
+#[derive(Debug, thiserror::Error, PartialEq)]
+pub enum RecordingError {
+    /// The first line is not the recording's header.
+    #[error("line 1: expected the header `t,id,x,y,z,...`, found `{0}`")]
+    Header(String),
+    /// A line has too few fields or one that is not a number.
+    #[error("line {line}: {what}")]
+    Line {
+        /// The line number, from 1.
+        line: usize,
+        /// What is wrong.
+        what: String,
+    },
+    /// A drone id is too large.
+    #[error("line {line}: drone id {id} is over the limit of {MAX_RECORDED_DRONES} drones")]
+    TooManyDrones {
+        /// The line number.
+        line: usize,
+        /// The id.
+        id: usize,
+    },
+    /// The times go backwards.
+    #[error("line {line}: time {t_s} s is before the previous frame's")]
+    Backwards {
+        /// The line number.
+        line: usize,
+        /// The time.
+        t_s: f64,
+    },
+    /// There is no frame.
+    #[error("the recording has no frame")]
+    Empty,
+}
+
+/// Reads a recording: one row per drone and frame, `t,id,x,y,z,` then any further columns,
+/// with rows of equal `t` forming one frame. A drone missing from a frame keeps its last
+/// position (and its first frame's before it appears).
+pub fn parse(text: &str) -> Result<Timeline, RecordingError> {
+    let mut lines = text.lines().enumerate();
+    let header = lines.next().map(|(_, l)| l.trim()).unwrap_or_default();
+    if !header.starts_with("t,id,x,y,z") {
+        return Err(RecordingError::Header(header.chars().take(60).collect()));
+    }
+    let mut rows: Vec<(f64, usize, [f32; 3])> = Vec::new();
+    let mut drones = 0;
+    for (k, line) in lines {
+        let line_no = k + 1;
+        if line.trim().is_empty() {
+            continue;
+        }
+        let bad = |what: &str| RecordingError::Line {
+            line: line_no,
+            what: what.to_string(),
+        };
+        let mut fields = line.split(',').map(str::trim);
+        let mut number = |name: &str| -> Result<f64, RecordingError> {
+            let f = fields
+                .next()
+                .ok_or_else(|| bad(&format!("missing `{name}`")))?;
+            f.parse::<f64>()
+                .ok()
+                .filter(|v| v.is_finite())
+                .ok_or_else(|| bad(&format!("`{name}` is `{f}`, not a finite number")))
+        };
+        let t_s = number("t")?;
+        let id = number("id")?;
+        let (x, y, z) = (number("x")?, number("y")?, number("z")?);
+        if id < 0.0 || id.fract() != 0.0 {
+            return Err(bad(&format!("`id` is {id}, not a drone index")));
+        }
+        let id = id as usize;
+        if id >= MAX_RECORDED_DRONES {
+            return Err(RecordingError::TooManyDrones { line: line_no, id });
+        }
+        if rows.last().is_some_and(|r| t_s < r.0) {
+            return Err(RecordingError::Backwards { line: line_no, t_s });
+        }
+        drones = drones.max(id + 1);
+        rows.push((t_s, id, [x as f32, y as f32, z as f32]));
+    }
+    let first_t = rows.first().ok_or(RecordingError::Empty)?.0;
+    let mut positions = vec![[0.0f32; 3]; drones];
+    // Before a drone's first row: where its first row puts it.
+    let mut seen = vec![false; drones];
+    for &(_, id, p) in &rows {
+        if !seen[id] {
+            seen[id] = true;
+            positions[id] = p;
+        }
+    }
+    let states = vec![DroneState::Forming as u8; drones];
+    let mut timeline = Timeline::new(drones);
+    let mut t_frame = first_t;
+    for &(t_s, id, p) in &rows {
+        if t_s != t_frame {
+            timeline.push(t_frame, &positions, &states);
+            t_frame = t_s;
+        }
+        positions[id] = p;
+    }
+    timeline.push(t_frame, &positions, &states);
+    Ok(timeline)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn rows_of_equal_time_are_one_frame() {
+        let csv =
+            "t,id,x,y,z,vx,vy,vz\n0.000,0,1,2,3,0,0,0\n0.000,1,4,5,6,0,0,0\n0.100,1,7,8,9,0,0,0\n";
+        let t = parse(csv).expect("a recording");
+        assert_eq!(t.drones, 2);
+        assert_eq!(t.times_s, [0.0, 0.1]);
+        // Drone 0 keeps its position in the second frame.
+        assert_eq!(&t.positions_m[6..], &[1.0, 2.0, 3.0, 7.0, 8.0, 9.0]);
+    }
+
+    #[test]
+    fn bad_recordings_say_where() {
+        assert!(matches!(parse("x,y,z\n"), Err(RecordingError::Header(_))));
+        assert_eq!(parse("t,id,x,y,z\n"), Err(RecordingError::Empty));
+        assert!(matches!(
+            parse("t,id,x,y,z\n0,0,1,nan,3\n"),
+            Err(RecordingError::Line { line: 2, .. })
+        ));
+        assert!(matches!(
+            parse("t,id,x,y,z\n1,0,1,2,3\n0,0,1,2,3\n"),
+            Err(RecordingError::Backwards { line: 3, .. })
+        ));
+        assert!(matches!(
+            parse("t,id,x,y,z\n1,1e9,1,2,3\n"),
+            Err(RecordingError::TooManyDrones { line: 2, .. })
+        ));
+    }
+}
