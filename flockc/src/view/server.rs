@@ -326,7 +326,7 @@ async fn stream(mut ws: WebSocket, mut w: Watchers) {
                 out.push(Message::Text(t.as_ref().into()));
             }
         }
-        for bin in [&mut w.timeline, &mut w.frame] {
+        for bin in [&mut w.frame, &mut w.timeline] {
             if bin.has_changed().unwrap_or(false)
                 && let Some(b) = bin.borrow_and_update().clone()
             {

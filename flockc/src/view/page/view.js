@@ -93,7 +93,7 @@ const lineProgram = compile(`#version 300 es
 in vec3 a_pos;
 uniform mat4 u_viewProj;
 void main() { gl_Position = u_viewProj * vec4(a_pos, 1.0); }`, `#version 300 es
-precision mediump float;
+precision highp float;
 uniform vec4 u_colour;
 out vec4 colour;
 void main() { colour = u_colour; }`);
@@ -112,7 +112,7 @@ void main() {
   gl_PointSize = clamp(u_size * scale / max(gl_Position.w, 0.05), 1.5, 48.0);
   v_colour = colours[int(clamp(a_state, 0.0, 3.0))];
 }`, `#version 300 es
-precision mediump float;
+precision highp float;
 in vec3 v_colour;
 uniform float u_age;
 out vec4 colour;
