@@ -169,7 +169,8 @@ fn chromium_shows_a_16_drone_flight() {
     let dir = tempfile::tempdir().expect("tempdir");
     let glsl = dir.path().join("sphere.glsl");
     std::fs::write(&glsl, SPHERE_GLSL).expect("write");
-    // Real time: the flight lasts long enough for the browser to watch its hold.
+    // Half real time: the browser starts while the swarm takes off, and the 5 s hold lasts
+    // 10 s, long enough to watch it.
     let served = serve(
         &[
             "fly",
@@ -178,6 +179,8 @@ fn chromium_shows_a_16_drone_flight() {
             "16",
             "--view",
             "--no-open",
+            "--view-speed",
+            "0.5",
             "--ghost-glsl",
             glsl.to_str().expect("utf-8"),
         ],
@@ -232,23 +235,29 @@ fn chromium_shows_a_16_drone_flight() {
 
     // Wait for the swarm to hold the shape, as the HUD says.
     let start = Instant::now();
-    let hud = loop {
+    loop {
         let hud = dt
             .eval("(document.getElementById('hud') || {}).textContent || ''")
             .as_str()
             .unwrap_or_default()
             .to_string();
         if hud.contains("hold") {
-            break hud;
+            break;
         }
         assert!(
             start.elapsed() < Duration::from_secs(150),
             "the HUD never showed the hold: {hud:?}"
         );
         std::thread::sleep(Duration::from_millis(500));
-    };
+    }
     // A moment for the trails to settle on the formation.
-    std::thread::sleep(Duration::from_secs(2));
+    std::thread::sleep(Duration::from_millis(1500));
+    let hud = dt
+        .eval("document.getElementById('hud').textContent")
+        .as_str()
+        .unwrap_or_default()
+        .to_string();
+    assert!(hud.contains("hold"), "the hold is over: {hud:?}");
     assert!(hud.contains("16 drones"), "{hud:?}");
     assert!(hud.contains("sphere"), "{hud:?}");
     assert_eq!(dt.eval("document.title"), "sphere");
@@ -262,7 +271,19 @@ fn chromium_shows_a_16_drone_flight() {
     let out = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("view_sphere_16.png");
     std::fs::write(&out, &png).expect("write the screenshot");
     eprintln!("screenshot: {}", out.display());
-    let img = image::load_from_memory(&png).expect("a PNG").to_rgba8();
+    // The canvas alone, without the HUD's text, for the picture's checks.
+    let canvas_url = dt.eval("document.getElementById('view').toDataURL('image/png')");
+    let canvas_png = base64::engine::general_purpose::STANDARD
+        .decode(
+            canvas_url
+                .as_str()
+                .and_then(|u| u.strip_prefix("data:image/png;base64,"))
+                .expect("a PNG data URL"),
+        )
+        .expect("base64");
+    let img = image::load_from_memory(&canvas_png)
+        .expect("a PNG")
+        .to_rgba8();
 
     // Not blank: many pixels differ from the background.
     let background = *img.get_pixel(img.width() / 2, img.height() - 2);
@@ -278,6 +299,7 @@ fn chromium_shows_a_16_drone_flight() {
         .count();
     assert!(ghostly > 2000, "only {ghostly} ghost pixels");
     let blobs = bright_blobs(&img, 200);
+    eprintln!("{blobs} bright blobs, {ghostly} ghost pixels, {differing} pixels not background");
     assert!(
         (12..=20).contains(&blobs),
         "{blobs} bright blobs for 16 drones"

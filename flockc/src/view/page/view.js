@@ -5,6 +5,8 @@
 const FRAME_KIND = 1;
 const TIMELINE_KIND = 2;
 const TRAIL = 8; // frames kept for each drone's trail
+const FOV_Y = 0.8; // radians
+const FOCAL = 1 / Math.tan(FOV_Y / 2);
 const STATE_COLOURS = [
   [0.50, 0.72, 1.00], // forming
   [1.00, 0.95, 0.66], // in formation
@@ -109,7 +111,7 @@ const vec3 colours[4] = vec3[4](${STATE_COLOURS.map((c) => `vec3(${c.join(",")})
 void main() {
   gl_Position = u_viewProj * vec4(a_pos, 1.0);
   float scale = mix(1.0, 0.35, u_age);
-  gl_PointSize = clamp(u_size * scale / max(gl_Position.w, 0.05), 1.5, 48.0);
+  gl_PointSize = clamp(u_size * scale / max(gl_Position.w, 0.05), 3.0, 64.0);
   v_colour = colours[int(clamp(a_state, 0.0, 3.0))];
 }`, `#version 300 es
 precision highp float;
@@ -122,7 +124,8 @@ void main() {
   float core = smoothstep(0.45, 0.0, r);
   float halo = pow(1.0 - r, 2.0) * 0.55;
   float fade = u_age == 0.0 ? 1.0 : 0.35 * (1.0 - u_age);
-  vec3 c = (v_colour * halo + vec3(core)) * fade;
+  // The core is the state's colour lifted toward white, the halo the colour alone.
+  vec3 c = (v_colour * (core + halo) + vec3(0.35 * core)) * fade;
   colour = vec4(c, 1.0);
 }`);
 
@@ -380,7 +383,8 @@ function drawScene(viewProj, viewportHeight) {
   gl.blendFunc(gl.ONE, gl.ONE);
   gl.useProgram(pointProgram);
   gl.uniformMatrix4fv(gl.getUniformLocation(pointProgram, "u_viewProj"), false, viewProj);
-  gl.uniform1f(gl.getUniformLocation(pointProgram, "u_size"), viewportHeight * 0.045);
+  // A glow 0.35 m across: its projected size is 0.35 m * focal * (height / 2) / depth.
+  gl.uniform1f(gl.getUniformLocation(pointProgram, "u_size"), 0.35 * FOCAL * 0.5 * viewportHeight);
   const ageLoc = gl.getUniformLocation(pointProgram, "u_age");
   for (let k = scene.filled - 1; k >= 0; k--) {
     const slot = scene.trail[(scene.head - k + TRAIL) % TRAIL];
@@ -400,7 +404,7 @@ function render() {
   gl.viewport(0, 0, w, h);
   gl.clearColor(0.02, 0.027, 0.05, 1);
   gl.clear(gl.COLOR_BUFFER_BIT | gl.DEPTH_BUFFER_BIT);
-  const proj = M.perspective(0.8, w / Math.max(h, 1), 0.05, 1000);
+  const proj = M.perspective(FOV_Y, w / Math.max(h, 1), 0.05, 1000);
   const viewProj = M.mul(proj, M.lookAt(eye(), camera.target, [0, 0, 1]));
   drawScene(viewProj, h);
 }
