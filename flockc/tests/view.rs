@@ -293,3 +293,79 @@ fn loopback_refuses_other_host_names() {
         403
     );
 }
+
+/// Reads until the timeline (kind 2) arrives, which the server sends once the flight is over.
+fn read_until_timeline(ws: &mut Socket) {
+    let start = Instant::now();
+    loop {
+        assert!(start.elapsed() < Duration::from_secs(120), "no timeline");
+        if let Message::Binary(b) = ws.read().expect("a message")
+            && kind(&b) == 2
+        {
+            return;
+        }
+    }
+}
+
+#[test]
+fn fly_view_serves_after_landing_until_ctrl_c() {
+    let mut served = serve(
+        &[
+            "fly",
+            "sphere",
+            "-n",
+            "16",
+            "--view",
+            "--no-open",
+            "--view-speed",
+            "40",
+        ],
+        &[],
+    );
+    let mut ws = connect(&served.authority(), "", None).expect("the socket opens");
+    read_until_timeline(&mut ws);
+    // Landed, and still serving: a browser that comes now gets the page and the flight.
+    assert_eq!(
+        served.wait_exit(Duration::from_millis(500)),
+        None,
+        "flockc ended"
+    );
+    assert_eq!(http_get(&served.authority(), "/", &[]).0, 200);
+    let mut late = connect(&served.authority(), "", None).expect("the socket opens");
+    read_until_timeline(&mut late);
+    // Ctrl-C ends it, with the flight's status.
+    let sent = std::process::Command::new("kill")
+        .args(["-INT", &served.pid().to_string()])
+        .status()
+        .expect("kill runs");
+    assert!(sent.success());
+    let status = served
+        .wait_exit(Duration::from_secs(20))
+        .expect("flockc ends");
+    assert!(status.success(), "{status}");
+}
+
+#[test]
+fn a_browser_that_never_reads_does_not_hold_up_the_flight() {
+    // A regression guard for the latest-frame design: the connection below opens the socket
+    // and then reads nothing, so its send buffer fills; the flight must still end (and
+    // flockc with it), however long it would wait for that reader.
+    let mut served = serve(
+        &[
+            "fly",
+            "sphere",
+            "-n",
+            "64",
+            "--view",
+            "--no-open",
+            "--view-speed",
+            "40",
+        ],
+        &[("FLOCK_VIEW_EXIT", "1")],
+    );
+    let _stalled = connect(&served.authority(), "", None).expect("the socket opens");
+    let status = served
+        .wait_exit(Duration::from_secs(180))
+        .expect("the flight ended although a browser read nothing");
+    assert!(status.success(), "{status}");
+}

@@ -43,6 +43,11 @@ impl Served {
         None
     }
 
+    /// The process id.
+    pub fn pid(&self) -> u32 {
+        self.child.id()
+    }
+
     /// `host:port` of the URL.
     pub fn authority(&self) -> String {
         let rest = self.url.strip_prefix("http://").expect("an http URL");
