@@ -347,9 +347,8 @@ fn fly_view_serves_after_landing_until_ctrl_c() {
 
 #[test]
 fn a_browser_that_never_reads_does_not_hold_up_the_flight() {
-    // A regression guard for the latest-frame design: the connection below opens the socket
-    // and then reads nothing, so its send buffer fills; the flight must still end (and
-    // flockc with it), however long it would wait for that reader.
+    // The connection below opens the socket and then reads nothing: the flight must still
+    // end, and flockc with it (the server's shutdown does not wait for that reader either).
     let mut served = serve(
         &[
             "fly",
