@@ -318,6 +318,86 @@ pub fn min_distance_m(positions: &[[f32; 3]], states: &[u8]) -> Option<f64> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use flock_runtime::engine::Tick;
+    use flock_runtime::nalgebra::{Point3, Vector3};
+    use flock_runtime::safety::SafetyStats;
+
+    fn json(rx: &watch::Receiver<Option<Arc<str>>>) -> serde_json::Value {
+        let text = rx.borrow().clone().expect("a message");
+        serde_json::from_str(&text).expect("JSON")
+    }
+
+    #[test]
+    fn the_feed_marks_states_counts_clamps_and_switches_shapes() {
+        let hub = Arc::new(Hub::default());
+        let bounds = flock_runtime::Aabb::new([-1.0, -1.0, 0.0], [1.0, 1.0, 2.0]);
+        let shapes = FlightShapes(vec![
+            ShapeMessage::new("ball", 3, &bounds, None),
+            ShapeMessage::new(
+                "cube",
+                3,
+                &bounds,
+                Some("float flock_sdf(vec3 p) { return 1.0; }".into()),
+            ),
+        ]);
+        let mut feed = ViewFeed::new(Arc::clone(&hub), shapes, 3);
+        let w = hub.watch();
+        assert_eq!(json(&w.shape)["name"], "ball");
+
+        feed.on_event(&FlightEvent::Phase {
+            t_s: 1.0,
+            phase: Phase::Forming,
+            shape: Some("cube"),
+        });
+        assert_eq!(json(&w.shape)["name"], "cube");
+        assert_eq!(json(&w.phase)["phase"], "form");
+        let changes = SafetyStats {
+            speed_clamped: 2,
+            fence_clamped: 1,
+            ..SafetyStats::default()
+        };
+        feed.on_event(&FlightEvent::Clamped { t_s: 1.0, changes });
+        feed.on_event(&FlightEvent::Clamped { t_s: 1.1, changes });
+
+        // Drone 0 is on its goal, drone 2 is 6 cm off, drone 1 is lost (not flying).
+        let positions = [
+            Point3::new(0.0, 0.0, 1.0),
+            Point3::new(5.0, 0.0, 0.0),
+            Point3::new(1.0, 0.0, 1.06),
+        ];
+        let zero = [Vector3::zeros(); 3];
+        let goals = [Point3::new(0.0, 0.0, 1.0), Point3::new(1.0, 0.0, 1.0)];
+        feed.on_event(&FlightEvent::Tick(Tick {
+            t_s: 1.2,
+            phase: Phase::Forming,
+            shape: Some("cube"),
+            drones: &[0, 2],
+            positions_m: &positions,
+            velocities_mps: &zero,
+            commands_mps: &zero,
+            goals_m: &goals,
+            at_goal_fraction: 0.5,
+        }));
+        let frame = w.frame.borrow().clone().expect("a frame");
+        let decoded = super::protocol::decode::Frame::decode(&frame).expect("a frame");
+        assert_eq!(decoded.t_s, 1.2);
+        assert_eq!(decoded.positions_m[1], [5.0, 0.0, 0.0]);
+        assert_eq!(
+            decoded.states,
+            [
+                DroneState::Formed as u8,
+                DroneState::Lost as u8,
+                DroneState::Forming as u8
+            ]
+        );
+        let hud = json(&w.hud);
+        assert_eq!(hud["clamps"], 6);
+        assert_eq!(hud["shape"], "cube");
+        assert_eq!(hud["drones"], 3);
+        // The lost drone is left out of the minimum distance.
+        let d = hud["min_distance_m"].as_f64().expect("a distance");
+        assert!((d - (1.0f64 + 0.06 * 0.06).sqrt()).abs() < 1e-5, "{d}");
+    }
 
     #[test]
     fn the_sweep_finds_the_closest_pair_and_skips_lost_drones() {

@@ -228,7 +228,7 @@ impl Timeline {
 
 /// The page's reading of the bytes, written again for the tests.
 #[cfg(test)]
-mod decode {
+pub(crate) mod decode {
     use super::{FRAME_KIND, TIMELINE_KIND, Timeline};
 
     /// A decoded frame (kind 1); the page reads the same bytes.
