@@ -368,3 +368,44 @@ fn a_browser_that_never_reads_does_not_hold_up_the_flight() {
         .expect("the flight ended although a browser read nothing");
     assert!(status.success(), "{status}");
 }
+
+#[test]
+fn the_repl_shows_each_shape_and_flies_in_the_view() {
+    let served = serve_with_input(
+        &[
+            "repl",
+            "--view",
+            "--no-open",
+            "--no-preview",
+            "--yes",
+            "-n",
+            "16",
+        ],
+        &[],
+        Some("sphere\n:fly\n"),
+    );
+    let mut ws = connect(&served.authority(), "", None).expect("the socket opens");
+    let (mut shape, mut hud_drones, mut frame) = (None, None, None);
+    let start = Instant::now();
+    while shape.is_none() || frame.is_none() {
+        assert!(
+            start.elapsed() < Duration::from_secs(120),
+            "no shape or no frame"
+        );
+        match ws.read().expect("a message") {
+            Message::Text(t) => {
+                let v: serde_json::Value = serde_json::from_str(t.as_str()).expect("JSON");
+                match v["type"].as_str() {
+                    Some("shape") => shape = Some(v["name"].clone()),
+                    Some("hud") => hud_drones = Some(v["drones"].clone()),
+                    _ => {}
+                }
+            }
+            Message::Binary(b) if kind(&b) == 1 => frame = Some(decode_frame(&b)),
+            _ => {}
+        }
+    }
+    assert_eq!(shape.expect("a shape"), "sphere");
+    assert_eq!(hud_drones.expect("a HUD"), 16);
+    assert_eq!(frame.expect("a frame").positions_m.len(), 16);
+}

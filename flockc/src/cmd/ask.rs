@@ -48,8 +48,10 @@ pub fn fly_program(
     n: Option<usize>,
     gif: Option<&str>,
     backend: &BackendArgs,
+    view: Option<std::sync::Arc<crate::view::hub::Hub>>,
 ) -> anyhow::Result<Status> {
-    let args = super::fly::Args::fitted(n, gif.map(str::to_string), backend.clone());
+    let mut args = super::fly::Args::fitted(n, gif.map(str::to_string), backend.clone());
+    args.attached_view = view;
     let shape = match super::shape::load_source(name, source, true)? {
         Ok(s) => s,
         Err(status) => return Ok(status),
@@ -168,6 +170,7 @@ pub fn run(args: Args) -> anyhow::Result<Status> {
             Some(args.n),
             args.gif.as_deref(),
             &BackendArgs::default(),
+            None,
         )?;
         return Ok(status);
     }

@@ -126,6 +126,9 @@ pub struct Args {
     ceiling: Option<f64>,
     #[command(flatten)]
     view: ViewArgs,
+    /// A view already served that the flight feeds instead of serving its own (the REPL's).
+    #[arg(skip)]
+    pub(crate) attached_view: Option<std::sync::Arc<crate::view::hub::Hub>>,
     // Last: its options go under their own help heading.
     #[command(flatten)]
     backend: super::live::BackendArgs,
@@ -210,6 +213,7 @@ impl Args {
             camera: "auto".to_string(),
             no_caption: false,
             view: ViewArgs::default(),
+            attached_view: None,
             backend,
         }
     }
@@ -403,6 +407,12 @@ pub fn fly_shapes(args: &Args, loaded: &[FieldShape]) -> anyhow::Result<Status> 
         eprintln!("note: {f} (--fit)");
     }
     let view = match &args.view {
+        _ if args.attached_view.is_some() => Some(super::live::LiveView {
+            flags: crate::view::live::ServeFlags::default(),
+            shapes: crate::view::flight_shapes(&plan, loaded, None),
+            speed: 1.0,
+            hub: args.attached_view.clone(),
+        }),
         v if v.view => {
             if !(v.view_speed.is_finite() && v.view_speed > 0.0) {
                 bail!(
@@ -423,6 +433,7 @@ pub fn fly_shapes(args: &Args, loaded: &[FieldShape]) -> anyhow::Result<Status> 
                 flags,
                 shapes,
                 speed: v.view_speed,
+                hub: None,
             })
         }
         _ => None,

@@ -348,6 +348,9 @@ pub struct LiveView {
     pub shapes: crate::view::hub::FlightShapes,
     /// A simulator flight runs this many times faster than real time.
     pub speed: f64,
+    /// A view already served to feed (the REPL's); `None`: serve one for this flight, and
+    /// keep serving it after landing.
+    pub hub: Option<Arc<crate::view::hub::Hub>>,
 }
 
 impl Outputs {
@@ -468,13 +471,16 @@ pub fn fly(
     let mut summary = Summary;
     let (mut view, server) = match &outputs.view {
         Some(v) => {
-            let hub = Arc::new(crate::view::hub::Hub::default());
+            let hub = v.hub.clone().unwrap_or_default();
             let feed = crate::view::hub::ViewFeed::new(Arc::clone(&hub), v.shapes.clone(), n);
-            let server = crate::view::live::start(hub, &v.flags)?;
+            let server = match v.hub {
+                Some(_) => None,
+                None => Some(crate::view::live::start(hub, &v.flags)?),
+            };
             // Only the simulator is paced: a real flight is real time already.
             let pacer =
                 (args.is_sim() || args.dry_run).then(|| crate::view::live::Pacer::new(v.speed));
-            (Some((feed, pacer)), Some(server))
+            (Some((feed, pacer)), server)
         }
         None => (None, None),
     };

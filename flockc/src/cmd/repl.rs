@@ -55,6 +55,50 @@ pub struct Args {
     /// Do not render previews after a shape compiles.
     #[arg(long)]
     no_preview: bool,
+    /// Show the dialogue in the browser (docs/view.md): each new shape as the ghost, and
+    /// `:fly` live, at real time on the simulator.
+    #[arg(long)]
+    view: bool,
+    /// The view's port (default: a free one).
+    #[arg(long, value_name = "PORT", requires = "view")]
+    view_port: Option<u16>,
+    /// Do not open a browser (none is opened without a display either).
+    #[arg(long, requires = "view")]
+    no_open: bool,
+}
+
+/// The REPL's live view: the hub every shape and flight goes to, and its server.
+struct ReplView {
+    hub: Arc<crate::view::hub::Hub>,
+    hud: crate::view::protocol::Hud,
+    _server: crate::view::server::ViewServer,
+}
+
+impl ReplView {
+    /// Shows `source` as the ghost for `drones` drones; a program that does not compile
+    /// leaves the ghost as it was.
+    fn show(&mut self, name: &str, source: &str, drones: usize) {
+        let Ok(Ok(shape)) = shape::load_source(name, source, true) else {
+            return;
+        };
+        let glsl = crate::view::ghost_glsl(&shape, None);
+        self.hub
+            .set_shape(&crate::view::protocol::ShapeMessage::new(
+                &shape.name,
+                drones,
+                &shape.bounds,
+                glsl,
+            ));
+        self.hud.shape = shape.name.clone();
+        self.hud.drones = drones;
+        self.set_phase("shape");
+    }
+
+    /// Shows `phase` in the HUD (`asking the model`, `shape`).
+    fn set_phase(&mut self, phase: &str) {
+        self.hud.phase = phase.to_string();
+        self.hub.set_hud(&self.hud);
+    }
 }
 
 /// What reading a line gave.
@@ -153,6 +197,8 @@ struct Repl {
     backend: BackendArgs,
     /// What the user typed after `:backend`, to show; `None` for the simulator.
     backend_words: Option<String>,
+    /// The live view (`--view`).
+    view: Option<ReplView>,
 }
 
 fn history_path() -> Option<PathBuf> {
@@ -173,7 +219,27 @@ pub fn run(args: Args) -> anyhow::Result<Status> {
         preview: !args.no_preview,
         backend: BackendArgs::default(),
         backend_words: None,
+        view: None,
     };
+    if args.view {
+        let hub = Arc::new(crate::view::hub::Hub::default());
+        let flags = crate::view::live::ServeFlags {
+            port: args.view_port,
+            open: !args.no_open,
+            ..Default::default()
+        };
+        let server = crate::view::live::start(Arc::clone(&hub), &flags)?;
+        let mut view = ReplView {
+            hub,
+            hud: crate::view::protocol::Hud {
+                drones: args.n,
+                ..Default::default()
+            },
+            _server: server,
+        };
+        view.set_phase("waiting for a shape");
+        repl.view = Some(view);
+    }
     repl.connect()?;
     // Ctrl-C during a request cancels it; elsewhere (a flight) it stops flockc as usual. While the
     // line editor reads, Ctrl-C is a key it handles itself (it cancels the input line).
@@ -335,7 +401,8 @@ impl Repl {
                         }
                     }
                 }
-                fly_program(&g.source, &g.origin, Some(n), None, &self.backend)?;
+                let hub = self.view.as_ref().map(|v| Arc::clone(&v.hub));
+                fly_program(&g.source, &g.origin, Some(n), None, &self.backend, hub)?;
             }
             "backend" => {
                 if !arg.is_empty() {
@@ -402,7 +469,10 @@ impl Repl {
         Ok(())
     }
 
-    fn after_compile(&self) -> std::io::Result<()> {
+    fn after_compile(&mut self) -> std::io::Result<()> {
+        if let (Some(view), Some(g)) = (&mut self.view, &self.session.current) {
+            view.show(&g.origin, &g.source, self.session.drones);
+        }
         if !self.preview {
             return Ok(());
         }
@@ -474,12 +544,21 @@ impl Repl {
             let _ = outln!();
             print_attempt(a, k);
         };
+        if let Some(view) = &mut self.view {
+            view.set_phase("asking the model");
+        }
         self.cancel.store(false, Ordering::SeqCst);
         self.busy.store(true, Ordering::SeqCst);
         let result = self
             .session
             .request(client, line, &mut on_delta, &mut on_attempt);
         self.busy.store(false, Ordering::SeqCst);
+        if let Some(view) = &mut self.view {
+            view.set_phase(match self.session.current {
+                Some(_) => "shape",
+                None => "waiting for a shape",
+            });
+        }
         let outcome = match result {
             Ok(o) => o,
             Err(LlmError::Cancelled) => {
@@ -611,6 +690,7 @@ mod tests {
             preview: false,
             backend: BackendArgs::default(),
             backend_words: None,
+            view: None,
         }
     }
 

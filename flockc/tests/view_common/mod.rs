@@ -17,6 +17,8 @@ pub const SPHERE_GLSL: &str =
 /// A `flockc` serving a view, killed when dropped.
 pub struct Served {
     child: Child,
+    /// Its standard input, held open, when it was given input.
+    pub stdin: Option<std::process::ChildStdin>,
     /// The URL it printed.
     pub url: String,
     /// Its standard error after the URL, as it comes.
@@ -62,16 +64,30 @@ impl Served {
 
 /// Runs `flockc args` with `envs` and waits for the `view: URL` line.
 pub fn serve(args: &[&str], envs: &[(&str, &str)]) -> Served {
+    serve_with_input(args, envs, None)
+}
+
+/// [`serve`], with `input` written to its standard input, which is then held open.
+pub fn serve_with_input(args: &[&str], envs: &[(&str, &str)], input: Option<&str>) -> Served {
     let mut child = Command::new(env!("CARGO_BIN_EXE_flockc"))
         .args(args)
         .envs(envs.iter().copied())
         .env("NO_COLOR", "1")
         .env_remove("DISPLAY")
         .env_remove("WAYLAND_DISPLAY")
+        .stdin(if input.is_some() {
+            Stdio::piped()
+        } else {
+            Stdio::inherit()
+        })
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
         .spawn()
         .expect("flockc runs");
+    let mut stdin = child.stdin.take();
+    if let (Some(pipe), Some(text)) = (&mut stdin, input) {
+        pipe.write_all(text.as_bytes()).expect("write to flockc");
+    }
     let stderr = child.stderr.take().expect("stderr");
     let stdout = child.stdout.take().expect("stdout");
     // Drain stdout so a full pipe never blocks flockc.
@@ -108,6 +124,7 @@ pub fn serve(args: &[&str], envs: &[(&str, &str)]) -> Served {
     };
     Served {
         child,
+        stdin,
         url,
         stderr: rx,
     }
