@@ -169,24 +169,6 @@ fn chromium_shows_a_16_drone_flight() {
     let dir = tempfile::tempdir().expect("tempdir");
     let glsl = dir.path().join("sphere.glsl");
     std::fs::write(&glsl, SPHERE_GLSL).expect("write");
-    // Half real time: the browser starts while the swarm takes off, and the 5 s hold lasts
-    // 10 s, long enough to watch it.
-    let served = serve(
-        &[
-            "fly",
-            "sphere",
-            "-n",
-            "16",
-            "--view",
-            "--no-open",
-            "--view-speed",
-            "0.5",
-            "--ghost-glsl",
-            glsl.to_str().expect("utf-8"),
-        ],
-        &[],
-    );
-
     let profile = dir.path().join("chromium-profile");
     let mut child = Command::new(&chromium)
         .args([
@@ -231,6 +213,24 @@ fn chromium_shows_a_16_drone_flight() {
     dt.call("Runtime.enable", json!({}));
     dt.call("Log.enable", json!({}));
     dt.call("Page.enable", json!({}));
+    // The flight starts once the browser is up, so that a slow start cannot miss the hold,
+    // and at half real time: the page loads while the swarm takes off, and the 5 s hold
+    // lasts 10 s, long enough to watch it.
+    let served = serve(
+        &[
+            "fly",
+            "sphere",
+            "-n",
+            "16",
+            "--view",
+            "--no-open",
+            "--view-speed",
+            "0.5",
+            "--ghost-glsl",
+            glsl.to_str().expect("utf-8"),
+        ],
+        &[],
+    );
     dt.call("Page.navigate", json!({ "url": served.url }));
 
     // Wait for the swarm to hold the shape, as the HUD says.
