@@ -7,6 +7,8 @@ use std::process::{Command, Output, Stdio};
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
+mod view_common;
+
 /// One scripted answer of the mock server.
 enum Reply {
     /// A non-streamed completion with this content.
@@ -661,4 +663,60 @@ fn an_endless_fast_stream_ends_at_the_size_limit() {
     assert_eq!(out.status.code(), Some(2), "{}", text(&out.stderr));
     let err = text(&out.stderr);
     assert!(err.contains("more than 4 MiB in one reply"), "{err}");
+}
+
+#[test]
+fn ask_view_shows_the_request_then_the_shape_then_the_flight() {
+    // The slow reply leaves time to see "asking the model".
+    let m = mock(vec![Reply::Slow(Duration::from_secs(3), BALL)]);
+    let served = view_common::serve(
+        &[
+            "ask",
+            "a ball",
+            "--llm-url",
+            &m.url,
+            "--model",
+            "mock",
+            "--no-stream",
+            "--view",
+            "--no-open",
+            "--fly",
+            "--yes",
+            "-n",
+            "16",
+        ],
+        &[("FLOCK_VIEW_EXIT", "1")],
+    );
+    let (mut ws, _) =
+        tungstenite::connect(format!("ws://{}/ws", served.authority())).expect("the socket opens");
+    let mut phases = Vec::new();
+    let mut shape = None;
+    loop {
+        match ws
+            .read()
+            .expect("a message before the flight's first frame")
+        {
+            tungstenite::Message::Text(t) => {
+                let v: serde_json::Value = serde_json::from_str(t.as_str()).expect("JSON");
+                match v["type"].as_str() {
+                    Some("hud") => phases.push(v["phase"].as_str().unwrap_or_default().to_string()),
+                    Some("shape") => shape = Some(v),
+                    _ => {}
+                }
+            }
+            tungstenite::Message::Binary(b) if view_common::kind(&b) == 1 => {
+                assert_eq!(view_common::decode_frame(&b).positions_m.len(), 16);
+                break;
+            }
+            _ => {}
+        }
+    }
+    assert_eq!(
+        phases.first().map(String::as_str),
+        Some("asking the model"),
+        "{phases:?}"
+    );
+    let shape = shape.expect("the shape before the flight");
+    assert_eq!(shape["name"], "flight");
+    assert_eq!(shape["drones"], 16);
 }

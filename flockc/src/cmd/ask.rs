@@ -37,6 +37,14 @@ pub struct Args {
     /// Fly without asking.
     #[arg(long)]
     yes: bool,
+    /// Show the request in the browser (docs/view.md): "asking the model" in the HUD, the
+    /// shape as the ghost, and with `--fly` the flight live at real time; then serve on until
+    /// Ctrl-C (`FLOCK_VIEW_EXIT=1`: end).
+    #[arg(long)]
+    view: bool,
+    /// Do not open a browser (none is opened without a display either).
+    #[arg(long, requires = "view")]
+    no_open: bool,
 }
 
 /// Flies `source` (named `name` in messages) as `flockc fly --fit` does: compiled in memory,
@@ -112,6 +120,31 @@ pub fn run(args: Args) -> anyhow::Result<Status> {
     if human {
         eprintln!("asking {} ...", client.name());
     }
+    let mut view = if args.view {
+        let flags = crate::view::live::ServeFlags {
+            open: !args.no_open,
+            ..Default::default()
+        };
+        let mut view = crate::view::live::SessionView::start(&flags, args.n)?;
+        view.set_phase("asking the model");
+        Some(view)
+    } else {
+        None
+    };
+    let status = ask_and_fly(&args, &client, view.as_mut())?;
+    if let Some(view) = view {
+        view.serve_on();
+    }
+    Ok(status)
+}
+
+/// [`run`] once the client (and the view) are set up.
+fn ask_and_fly(
+    args: &Args,
+    client: &ChatClient,
+    mut view: Option<&mut crate::view::live::SessionView>,
+) -> anyhow::Result<Status> {
+    let human = args.format == Format::Human;
     let mut session = Session::new(args.n);
     let mut k = 0;
     let mut on_delta = |d: &str| {
@@ -127,7 +160,13 @@ pub fn run(args: Args) -> anyhow::Result<Status> {
             print_attempt(a, k);
         }
     };
-    let outcome = session.request(&client, &args.request, &mut on_delta, &mut on_attempt)?;
+    let outcome = session.request(client, &args.request, &mut on_delta, &mut on_attempt)?;
+    if let Some(view) = view.as_deref_mut() {
+        match (&outcome.program, outcome.ok) {
+            (Some(p), true) => view.show(args.output.as_deref().unwrap_or("flight"), p, args.n),
+            _ => view.set_phase("no valid program"),
+        }
+    }
     if let (true, Some(path), Some(program)) = (outcome.ok, &args.output, &outcome.program) {
         Output::write_all_and_commit(path, program.as_bytes())?;
         if human {
@@ -170,7 +209,7 @@ pub fn run(args: Args) -> anyhow::Result<Status> {
             Some(args.n),
             args.gif.as_deref(),
             &BackendArgs::default(),
-            None,
+            view.map(|v| v.hub()),
         )?;
         return Ok(status);
     }

@@ -67,40 +67,6 @@ pub struct Args {
     no_open: bool,
 }
 
-/// The REPL's live view: the hub every shape and flight goes to, and its server.
-struct ReplView {
-    hub: Arc<crate::view::hub::Hub>,
-    hud: crate::view::protocol::Hud,
-    _server: crate::view::server::ViewServer,
-}
-
-impl ReplView {
-    /// Shows `source` as the ghost for `drones` drones; a program that does not compile
-    /// leaves the ghost as it was.
-    fn show(&mut self, name: &str, source: &str, drones: usize) {
-        let Ok(Ok(shape)) = shape::load_source(name, source, true) else {
-            return;
-        };
-        let glsl = crate::view::ghost_glsl(&shape, None);
-        self.hub
-            .set_shape(&crate::view::protocol::ShapeMessage::new(
-                &shape.name,
-                drones,
-                &shape.bounds,
-                glsl,
-            ));
-        self.hud.shape = shape.name.clone();
-        self.hud.drones = drones;
-        self.set_phase("shape");
-    }
-
-    /// Shows `phase` in the HUD (`asking the model`, `shape`).
-    fn set_phase(&mut self, phase: &str) {
-        self.hud.phase = phase.to_string();
-        self.hub.set_hud(&self.hud);
-    }
-}
-
 /// What reading a line gave.
 pub enum Read {
     /// A line (without its newline).
@@ -198,7 +164,7 @@ struct Repl {
     /// What the user typed after `:backend`, to show; `None` for the simulator.
     backend_words: Option<String>,
     /// The live view (`--view`).
-    view: Option<ReplView>,
+    view: Option<crate::view::live::SessionView>,
 }
 
 fn history_path() -> Option<PathBuf> {
@@ -222,23 +188,12 @@ pub fn run(args: Args) -> anyhow::Result<Status> {
         view: None,
     };
     if args.view {
-        let hub = Arc::new(crate::view::hub::Hub::default());
         let flags = crate::view::live::ServeFlags {
             port: args.view_port,
             open: !args.no_open,
             ..Default::default()
         };
-        let server = crate::view::live::start(Arc::clone(&hub), &flags)?;
-        let mut view = ReplView {
-            hub,
-            hud: crate::view::protocol::Hud {
-                drones: args.n,
-                ..Default::default()
-            },
-            _server: server,
-        };
-        view.set_phase("waiting for a shape");
-        repl.view = Some(view);
+        repl.view = Some(crate::view::live::SessionView::start(&flags, args.n)?);
     }
     repl.connect()?;
     // Ctrl-C during a request cancels it; elsewhere (a flight) it stops flockc as usual. While the
@@ -401,7 +356,7 @@ impl Repl {
                         }
                     }
                 }
-                let hub = self.view.as_ref().map(|v| Arc::clone(&v.hub));
+                let hub = self.view.as_ref().map(crate::view::live::SessionView::hub);
                 fly_program(&g.source, &g.origin, Some(n), None, &self.backend, hub)?;
             }
             "backend" => {

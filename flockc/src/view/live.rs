@@ -2,6 +2,7 @@
 //! a simulator flight, and serving until Ctrl-C.
 
 use super::hub::Hub;
+use super::protocol::{Hud, ShapeMessage};
 use super::server::{ServeOptions, ViewServer};
 use flock_runtime::engine::{FlightEvent, Observer};
 use std::net::IpAddr;
@@ -97,6 +98,66 @@ impl Observer for Pacer {
             if let Some(wait) = due.checked_sub(wall0.elapsed()) {
                 std::thread::sleep(wait);
             }
+        }
+    }
+}
+
+/// A view served for a dialogue (`repl --view`, `ask --view`): each shape that compiles
+/// becomes the ghost, the HUD says what the dialogue is doing, and flights feed its hub.
+pub struct SessionView {
+    hub: Arc<Hub>,
+    hud: Hud,
+    server: ViewServer,
+}
+
+impl SessionView {
+    /// Starts the server for a dialogue of `drones` drones.
+    pub fn start(flags: &ServeFlags, drones: usize) -> anyhow::Result<SessionView> {
+        let hub = Arc::new(Hub::default());
+        let server = start(Arc::clone(&hub), flags)?;
+        let mut view = SessionView {
+            hub,
+            hud: Hud {
+                drones,
+                ..Hud::default()
+            },
+            server,
+        };
+        view.set_phase("waiting for a shape");
+        Ok(view)
+    }
+
+    /// The hub, for a flight to feed.
+    pub fn hub(&self) -> Arc<Hub> {
+        Arc::clone(&self.hub)
+    }
+
+    /// Shows `source` (named `name`) as the ghost for `drones` drones; a program that does
+    /// not compile leaves the ghost as it was.
+    pub fn show(&mut self, name: &str, source: &str, drones: usize) {
+        let Ok(Ok(shape)) = crate::cmd::shape::load_source(name, source, true) else {
+            return;
+        };
+        let glsl = super::ghost_glsl(&shape, None);
+        self.hub
+            .set_shape(&ShapeMessage::new(&shape.name, drones, &shape.bounds, glsl));
+        self.hud.shape = shape.name.clone();
+        self.hud.drones = drones;
+        self.set_phase("shape");
+    }
+
+    /// Shows `phase` in the HUD (`asking the model`, `shape`).
+    pub fn set_phase(&mut self, phase: &str) {
+        self.hud.phase = phase.to_string();
+        self.hub.set_hud(&self.hud);
+    }
+
+    /// Serves until Ctrl-C, or ends at once with [`EXIT_AFTER_LANDING_ENV`] set.
+    pub fn serve_on(self) {
+        if exit_after_landing() {
+            self.server.stop();
+        } else {
+            serve_until_interrupted(self.server);
         }
     }
 }
