@@ -59,6 +59,16 @@ pub struct Args {
     /// simulator's is 200 x 200 x 100 m).
     #[command(flatten)]
     volume: super::fly::VolumeFlags,
+    /// Show the dialogue in the browser (docs/view.md): each new shape as the ghost, and
+    /// `:fly` live, at real time on the simulator.
+    #[arg(long)]
+    view: bool,
+    /// The view's port (default: a free one).
+    #[arg(long, value_name = "PORT", requires = "view")]
+    view_port: Option<u16>,
+    /// Do not open a browser (none is opened without a display either).
+    #[arg(long, requires = "view")]
+    no_open: bool,
 }
 
 /// What reading a line gave.
@@ -159,6 +169,8 @@ struct Repl {
     backend_words: Option<String>,
     /// `--volume`/`--ceiling` as given on the command line, for every back end.
     volume: super::fly::VolumeFlags,
+    /// The live view (`--view`).
+    view: Option<crate::view::live::SessionView>,
 }
 
 fn history_path() -> Option<PathBuf> {
@@ -180,9 +192,18 @@ pub fn run(args: Args) -> anyhow::Result<Status> {
         backend: BackendArgs::default(),
         backend_words: None,
         volume: args.volume.clone(),
+        view: None,
     };
     repl.session
         .set_volume(super::ask::volume_for(&repl.backend, &repl.volume)?);
+    if args.view {
+        let flags = crate::view::live::ServeFlags {
+            port: args.view_port,
+            open: !args.no_open,
+            ..Default::default()
+        };
+        repl.view = Some(crate::view::live::SessionView::start(&flags, args.n)?);
+    }
     repl.connect()?;
     // Ctrl-C during a request cancels it; elsewhere (a flight) it stops flockc as usual. While the
     // line editor reads, Ctrl-C is a key it handles itself (it cancels the input line).
@@ -344,6 +365,7 @@ impl Repl {
                         }
                     }
                 }
+                let hub = self.view.as_ref().map(crate::view::live::SessionView::hub);
                 fly_program(
                     &g.source,
                     &g.origin,
@@ -351,6 +373,7 @@ impl Repl {
                     None,
                     &self.backend,
                     &self.volume,
+                    hub,
                 )?;
             }
             "backend" => {
@@ -419,7 +442,10 @@ impl Repl {
         Ok(())
     }
 
-    fn after_compile(&self) -> std::io::Result<()> {
+    fn after_compile(&mut self) -> std::io::Result<()> {
+        if let (Some(view), Some(g)) = (&mut self.view, &self.session.current) {
+            view.show(&g.origin, &g.source, self.session.drones);
+        }
         if !self.preview {
             return Ok(());
         }
@@ -491,12 +517,21 @@ impl Repl {
             let _ = outln!();
             print_attempt(a, k);
         };
+        if let Some(view) = &mut self.view {
+            view.set_phase("asking the model");
+        }
         self.cancel.store(false, Ordering::SeqCst);
         self.busy.store(true, Ordering::SeqCst);
         let result = self
             .session
             .request(client, line, &mut on_delta, &mut on_attempt);
         self.busy.store(false, Ordering::SeqCst);
+        if let Some(view) = &mut self.view {
+            view.set_phase(match self.session.current {
+                Some(_) => "shape",
+                None => "waiting for a shape",
+            });
+        }
         let outcome = match result {
             Ok(o) => o,
             Err(LlmError::Cancelled) => {
@@ -629,6 +664,7 @@ mod tests {
             backend: BackendArgs::default(),
             backend_words: None,
             volume: crate::cmd::fly::VolumeFlags::default(),
+            view: None,
         }
     }
 
