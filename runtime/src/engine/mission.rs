@@ -583,11 +583,6 @@ mod tests {
         let ground = takeoff_grid(16, 0.6);
         let control = ControlParams::default();
         let (free, _) = arena_and_limits(&control, &ground, &[shape], 1.0, None);
-        let shape = ShapeSpec {
-            name: "ball",
-            field: &ball,
-            bounds: Aabb::new([-0.9, -0.9, 0.3], [0.9, 0.9, 2.1]),
-        };
         let (inside, limits) = arena_and_limits(&control, &ground, &[shape], 1.0, Some(room));
         let (free, arena) = (free.arena.unwrap(), inside.arena.unwrap());
         let beyond = control.shill_reach_m() - crate::planning::plan::VOLUME_MARGIN_M;
