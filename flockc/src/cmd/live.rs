@@ -518,7 +518,8 @@ pub fn fly(
     )?;
     if let Some(server) = server {
         if crate::view::live::exit_after_landing() {
-            server.stop();
+            // Every watching browser gets the flight's end before flockc does.
+            server.finish(std::time::Duration::from_secs(5));
         } else {
             crate::view::live::serve_until_interrupted(server);
         }

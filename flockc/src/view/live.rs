@@ -155,7 +155,7 @@ impl SessionView {
     /// Serves until Ctrl-C, or ends at once with [`EXIT_AFTER_LANDING_ENV`] set.
     pub fn serve_on(self) {
         if exit_after_landing() {
-            self.server.stop();
+            self.server.finish(Duration::from_secs(5));
         } else {
             serve_until_interrupted(self.server);
         }

@@ -77,12 +77,17 @@ struct AppState {
     token: Option<String>,
     /// The port, to check `Host` and `Origin`.
     port: u16,
+    /// Open WebSocket connections.
+    streams: std::sync::atomic::AtomicUsize,
+    /// Open connections that have sent the flight's timeline.
+    delivered: std::sync::atomic::AtomicUsize,
 }
 
 /// A running view server; dropping it stops it.
 pub struct ViewServer {
     runtime: tokio::runtime::Runtime,
     url: String,
+    state: Arc<AppState>,
 }
 
 impl std::fmt::Debug for ViewServer {
@@ -142,8 +147,10 @@ impl ViewServer {
             hub,
             token,
             port: addr.port(),
+            streams: std::sync::atomic::AtomicUsize::new(0),
+            delivered: std::sync::atomic::AtomicUsize::new(0),
         });
-        let app = router(state);
+        let app = router(Arc::clone(&state));
         let listener = {
             let _guard = runtime.enter();
             tokio::net::TcpListener::from_std(listener)
@@ -156,7 +163,11 @@ impl ViewServer {
                 eprintln!("warning: the view server stopped: {e}");
             }
         });
-        Ok(ViewServer { runtime, url })
+        Ok(ViewServer {
+            runtime,
+            url,
+            state,
+        })
     }
 
     /// The page's URL (with its token when there is one).
@@ -167,6 +178,21 @@ impl ViewServer {
     /// Stops serving, waiting at most a moment for open connections.
     pub fn stop(self) {
         self.runtime.shutdown_timeout(Duration::from_millis(200));
+    }
+
+    /// Stops serving once every open connection has sent the flight's timeline (or after
+    /// `at_most`), so that a browser watching the end of a flight gets the whole of it.
+    pub fn finish(self, at_most: Duration) {
+        use std::sync::atomic::Ordering;
+        let until = std::time::Instant::now() + at_most;
+        while std::time::Instant::now() < until {
+            let open = self.state.streams.load(Ordering::SeqCst);
+            if self.state.delivered.load(Ordering::SeqCst) >= open {
+                break;
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        self.stop();
     }
 }
 
@@ -311,11 +337,50 @@ async fn socket(
     upgrade
         .max_message_size(MAX_INCOMING_BYTES)
         .max_frame_size(MAX_INCOMING_BYTES)
-        .on_upgrade(move |ws| stream(ws, watchers))
+        .on_upgrade(move |ws| async move {
+            let counted = Counted::open(state);
+            stream(ws, watchers, &counted).await;
+        })
+}
+
+/// One open connection, counted in [`AppState::streams`] while it lives.
+struct Counted {
+    state: Arc<AppState>,
+    delivered: std::sync::atomic::AtomicBool,
+}
+
+impl Counted {
+    fn open(state: Arc<AppState>) -> Counted {
+        state
+            .streams
+            .fetch_add(1, std::sync::atomic::Ordering::SeqCst);
+        Counted {
+            state,
+            delivered: std::sync::atomic::AtomicBool::new(false),
+        }
+    }
+
+    /// This connection has sent the timeline (counted once).
+    fn timeline_sent(&self) {
+        use std::sync::atomic::Ordering;
+        if !self.delivered.swap(true, Ordering::SeqCst) {
+            self.state.delivered.fetch_add(1, Ordering::SeqCst);
+        }
+    }
+}
+
+impl Drop for Counted {
+    fn drop(&mut self) {
+        use std::sync::atomic::Ordering;
+        if self.delivered.load(Ordering::SeqCst) {
+            self.state.delivered.fetch_sub(1, Ordering::SeqCst);
+        }
+        self.state.streams.fetch_sub(1, Ordering::SeqCst);
+    }
 }
 
 /// Sends what changes in the hub until the browser goes away or breaks the rules.
-async fn stream(mut ws: WebSocket, mut w: Watchers) {
+async fn stream(mut ws: WebSocket, mut w: Watchers, counted: &Counted) {
     let min_interval = Duration::from_secs_f64(1.0 / MAX_FRAME_RATE_HZ);
     loop {
         let mut out: Vec<Message> = Vec::new();
@@ -333,12 +398,17 @@ async fn stream(mut ws: WebSocket, mut w: Watchers) {
                 out.push(Message::Binary(b));
             }
         }
+        let with_timeline = w.timeline.borrow().is_some();
         for m in out {
             // A slow browser makes this wait, on this connection alone; meanwhile the hub
             // keeps only the newest frame, which is what it gets next.
             if ws.send(m).await.is_err() {
                 return;
             }
+        }
+        if with_timeline {
+            // The timeline goes after the last frame, so once it is sent so is the flight.
+            counted.timeline_sent();
         }
         let pause = tokio::time::sleep(min_interval);
         tokio::pin!(pause);
