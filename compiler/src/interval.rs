@@ -255,8 +255,36 @@ fn binary(op: BinaryOp, a: Interval, b: Interval) -> Interval {
 }
 
 impl Tape {
-    /// An interval containing every value of the tape over the box `p` (one interval per axis).
+    /// An interval containing every value of the tape over the box `p` (one interval per axis)
+    /// at time 0.
     pub fn eval_interval(&self, p: [Interval; 3], slots: &mut Vec<Interval>) -> Interval {
+        self.eval_interval_t(p, Interval::point(0.0), slots)
+    }
+
+    /// An interval containing every value of the tape over the box `p` and every time in the
+    /// window `t_s` (seconds).
+    ///
+    /// ```
+    /// use flock_compiler::interval::Interval;
+    /// use flock_compiler::ir::{Axis, BinaryOp, Graph, UnaryOp};
+    ///
+    /// // A point moving along x at 1 m/s: |x - t|
+    /// let mut g = Graph::new();
+    /// let (x, t) = (g.input(Axis::X), g.input(Axis::T));
+    /// let d = g.binary(BinaryOp::Sub, x, t);
+    /// let d = g.unary(UnaryOp::Abs, d);
+    /// let tape = g.tape(d);
+    /// let at_origin = [Interval::point(0.0); 3];
+    /// let v = tape.eval_interval_t(at_origin, Interval::new(1.0, 2.0), &mut Vec::new());
+    /// assert!(v.contains(1.0) && v.contains(2.0) && !v.contains(0.5));
+    /// ```
+    pub fn eval_interval_t(
+        &self,
+        p: [Interval; 3],
+        t_s: Interval,
+        slots: &mut Vec<Interval>,
+    ) -> Interval {
+        let p = [p[0], p[1], p[2], t_s];
         slots.clear();
         for op in &self.ops {
             let v = self.interval_of(*op, p, slots);
@@ -265,13 +293,15 @@ impl Tape {
         slots.last().copied().unwrap_or(EVERYTHING)
     }
 
-    /// The interval of one instruction, given those of the instructions before it.
+    /// The interval of one instruction, given the inputs' (x, y, z, t) and those of the
+    /// instructions before it.
     #[inline]
-    fn interval_of(&self, op: TapeOp, p: [Interval; 3], slots: &[Interval]) -> Interval {
+    fn interval_of(&self, op: TapeOp, p: [Interval; 4], slots: &[Interval]) -> Interval {
         match op {
             TapeOp::Input(Axis::X) => p[0],
             TapeOp::Input(Axis::Y) => p[1],
             TapeOp::Input(Axis::Z) => p[2],
+            TapeOp::Input(Axis::T) => p[3],
             TapeOp::Const(c) => Interval::point(c),
             TapeOp::Unary(op, a) => unary(op, slots[a as usize]),
             TapeOp::Binary(op, a, b) => binary(op, slots[a as usize], slots[b as usize]),
@@ -379,7 +409,8 @@ fn facts_of(op: TapeOp, facts: &[u8]) -> u8 {
     let f = |i: u32| facts[i as usize];
     let sure = |i: u32| f(i) & NON_NEGATIVE != 0;
     let (axes, non_negative) = match op {
-        TapeOp::Input(axis) => (1 << axis as u8, false),
+        // The time is one value over a box: nothing that depends on it alone varies there.
+        TapeOp::Input(axis) => (axis.coordinate().map_or(0, |i| 1 << i), false),
         TapeOp::Const(c) => (0, c >= 0.0),
         TapeOp::Unary(u, x) => (
             f(x) & AXES,
@@ -434,6 +465,9 @@ impl Tape {
     /// grid point `f32(0.7)` is not settled by the exact `0.7`; nor where a value may be NaN
     /// (`sqrt` or `ln` of a partly negative interval, `0 * inf`).
     ///
+    /// A dynamic tape is settled at time 0, where the grid evaluates it; to prune one at
+    /// another instant, prune [`Tape::at_time`].
+    ///
     /// [`Tape::simplify`] turns the choices into a shorter tape that gives, at every point of
     /// the box, the value of this one, except for differences within this tape's own `f32`
     /// error (a `min` or `max` whose losing side would win by a rounding error; a smooth union
@@ -464,6 +498,8 @@ impl Tape {
         let point_axes = (0..3)
             .filter(|&a| p[a].lo == p[a].hi)
             .fold(0u8, |m, a| m | 1 << a);
+        // A dynamic tape is pruned at time 0, the time its grid kernels run at.
+        let p4 = [p[0], p[1], p[2], Interval::point(0.0)];
         let ChoiceScratch {
             intervals,
             errors,
@@ -473,7 +509,7 @@ impl Tape {
         errors.clear();
         facts.clear();
         for (i, op) in self.ops.iter().enumerate() {
-            let (v, e) = self.interval_and_error_of(*op, p, intervals, errors, facts);
+            let (v, e) = self.interval_and_error_of(*op, p4, intervals, errors, facts);
             intervals.push(v);
             errors.push(e);
             facts.push(facts_of(*op, facts));
@@ -492,7 +528,7 @@ impl Tape {
     fn interval_and_error_of(
         &self,
         op: TapeOp,
-        p: [Interval; 3],
+        p: [Interval; 4],
         intervals: &[Interval],
         errors: &[f64],
         facts: &[u8],

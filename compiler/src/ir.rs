@@ -28,7 +28,12 @@ impl NodeId {
     }
 }
 
-/// A coordinate of the evaluated point.
+/// An input of the distance function: a coordinate of the evaluated point, or the time.
+///
+/// The time is an input like the coordinates in every back end, with two differences: the
+/// gradient ([`Tape::eval_grad`]) is spatial, so it has no partial derivative in `t`, and a
+/// tape that never reads it is *static* ([`Tape::reads_time`]) and compiles exactly as
+/// before time existed.
 #[derive(Clone, Copy, PartialEq, Eq, Hash, Debug, PartialOrd, Ord)]
 pub enum Axis {
     /// x, metres
@@ -37,6 +42,20 @@ pub enum Axis {
     Y,
     /// z, metres (up)
     Z,
+    /// t, seconds since the shape began (the language's `t`)
+    T,
+}
+
+impl Axis {
+    /// The index of a coordinate in a point `[x, y, z]`; `None` for the time.
+    pub fn coordinate(self) -> Option<usize> {
+        match self {
+            Axis::X => Some(0),
+            Axis::Y => Some(1),
+            Axis::Z => Some(2),
+            Axis::T => None,
+        }
+    }
 }
 
 /// Operations of one operand.
@@ -132,7 +151,7 @@ impl BinaryOp {
 /// A node: an input, a constant, or an operation on earlier nodes.
 #[derive(Clone, Copy, PartialEq, Eq, Hash, Debug)]
 pub enum Node {
-    /// A coordinate of the point.
+    /// A coordinate of the point, or the time.
     Input(Axis),
     /// A constant, stored as its bit pattern so that nodes can be hashed.
     Const(u64),
@@ -267,7 +286,7 @@ impl Graph {
         id
     }
 
-    /// The node for a coordinate.
+    /// The node for a coordinate or the time.
     pub fn input(&mut self, axis: Axis) -> NodeId {
         self.insert(Node::Input(axis))
     }
@@ -452,7 +471,7 @@ impl Graph {
 /// One instruction of a [`Tape`]; operands are indices of earlier instructions.
 #[derive(Clone, Copy, PartialEq, Debug)]
 pub enum TapeOp {
-    /// A coordinate of the point.
+    /// A coordinate of the point, or the time ([`Axis::T`]).
     Input(Axis),
     /// A constant.
     Const(f64),
@@ -483,20 +502,37 @@ impl Tape {
         self.ops.is_empty()
     }
 
-    /// Evaluates the tape at one point (the reference interpreter).
-    pub fn eval(&self, p: [f64; 3]) -> f64 {
-        let mut slots = Vec::with_capacity(self.ops.len());
-        self.eval_into(p, &mut slots)
+    /// Whether the tape reads the time `t` (a *dynamic* shape). A static tape's value is the
+    /// same at every time, and every back end compiles it without a time argument.
+    pub fn reads_time(&self) -> bool {
+        self.ops.contains(&TapeOp::Input(Axis::T))
     }
 
-    /// Evaluates at one point reusing `slots` as scratch space.
+    /// Evaluates the tape at one point at time 0 (the reference interpreter).
+    pub fn eval(&self, p: [f64; 3]) -> f64 {
+        self.eval_t(p, 0.0)
+    }
+
+    /// Evaluates the tape at one point and time `t_s` (the reference interpreter).
+    pub fn eval_t(&self, p: [f64; 3], t_s: f64) -> f64 {
+        let mut slots = Vec::with_capacity(self.ops.len());
+        self.eval_into_t(p, t_s, &mut slots)
+    }
+
+    /// Evaluates at one point at time 0 reusing `slots` as scratch space.
     pub fn eval_into(&self, p: [f64; 3], slots: &mut Vec<f64>) -> f64 {
+        self.eval_into_t(p, 0.0, slots)
+    }
+
+    /// Evaluates at one point and time `t_s` reusing `slots` as scratch space.
+    pub fn eval_into_t(&self, p: [f64; 3], t_s: f64, slots: &mut Vec<f64>) -> f64 {
         slots.clear();
         for op in &self.ops {
             let v = match *op {
                 TapeOp::Input(Axis::X) => p[0],
                 TapeOp::Input(Axis::Y) => p[1],
                 TapeOp::Input(Axis::Z) => p[2],
+                TapeOp::Input(Axis::T) => t_s,
                 TapeOp::Const(c) => c,
                 TapeOp::Unary(op, a) => eval_unary(op, slots[a as usize]),
                 TapeOp::Binary(op, a, b) => eval_binary(op, slots[a as usize], slots[b as usize]),
@@ -513,28 +549,53 @@ impl Tape {
         slots.last().copied().unwrap_or(f64::NAN)
     }
 
-    /// Evaluates the value and its gradient `[d/dx, d/dy, d/dz]` at one point, by forward-mode
-    /// differentiation. Where an operation is not differentiable (a kink of `abs`, `min`,
-    /// `floor`...), the derivative of the branch taken is used.
+    /// Evaluates the value and its gradient `[d/dx, d/dy, d/dz]` at one point at time 0, by
+    /// forward-mode differentiation. Where an operation is not differentiable (a kink of
+    /// `abs`, `min`, `floor`...), the derivative of the branch taken is used.
     ///
     /// A partial derivative of a slot that structurally does not depend on a coordinate (a
     /// constant, `y` with respect to `x`, `floor` of anything, a comparison...) is exactly 0
     /// and takes no part in the arithmetic: `d(x * y)/dx` is `y`, even where `d(y)/dx = 0`
     /// would meet an infinite `x`. The native kernels skip those terms, and so agree.
     pub fn eval_grad(&self, p: [f64; 3]) -> (f64, [f64; 3]) {
+        self.eval_grad_t(p, 0.0)
+    }
+
+    /// [`Tape::eval_grad`] at time `t_s`. The gradient is spatial: the time is a constant of
+    /// the differentiation.
+    pub fn eval_grad_t(&self, p: [f64; 3], t_s: f64) -> (f64, [f64; 3]) {
+        self.eval_dual(p, t_s, |axis| {
+            let mut d = [None; 3];
+            if let Some(i) = axis.coordinate() {
+                d[i] = Some(1.0);
+            }
+            d
+        })
+    }
+
+    /// The value and its time derivative `df/dt` at one point and time `t_s`, by the same
+    /// forward-mode rules as [`Tape::eval_grad`] (with the same choice at kinks).
+    pub fn eval_dt(&self, p: [f64; 3], t_s: f64) -> (f64, f64) {
+        let (v, d) = self.eval_dual(p, t_s, |axis| {
+            [(axis == Axis::T).then_some(1.0), None, None]
+        });
+        (v, d[0])
+    }
+
+    /// Forward-mode differentiation with the inputs' derivatives `seed` gives.
+    fn eval_dual(
+        &self,
+        p: [f64; 3],
+        t_s: f64,
+        seed: impl Fn(Axis) -> [Option<f64>; 3],
+    ) -> (f64, [f64; 3]) {
         let mut slots: Vec<Dual> = Vec::with_capacity(self.ops.len());
         for op in &self.ops {
             let v = match *op {
-                TapeOp::Input(axis) => {
-                    let i = match axis {
-                        Axis::X => 0,
-                        Axis::Y => 1,
-                        Axis::Z => 2,
-                    };
-                    let mut d = [None; 3];
-                    d[i] = Some(1.0);
-                    Dual { v: p[i], d }
-                }
+                TapeOp::Input(axis) => Dual {
+                    v: axis.coordinate().map_or(t_s, |i| p[i]),
+                    d: seed(axis),
+                },
                 TapeOp::Const(c) => Dual { v: c, d: [None; 3] },
                 TapeOp::Unary(op, a) => dual_unary(op, slots[a as usize]),
                 TapeOp::Binary(op, a, b) => dual_binary(op, slots[a as usize], slots[b as usize]),
@@ -552,6 +613,34 @@ impl Tape {
         slots.last().map_or((f64::NAN, [f64::NAN; 3]), |d| {
             (d.v, d.d.map(|p| p.unwrap_or(0.0)))
         })
+    }
+
+    /// The tape at one instant: `t` replaced by the constant `t_s` and everything that
+    /// depends only on it folded, as if the program had been written for that instant. The
+    /// result is static, so everything that takes a static shape (bounds, grids, meshes,
+    /// pictures) can show a dynamic one at time `t_s`. A static tape comes back unchanged.
+    pub fn at_time(&self, t_s: f64) -> Tape {
+        if !self.reads_time() {
+            return self.clone();
+        }
+        let mut g = Graph::new();
+        let mut node_of: Vec<NodeId> = Vec::with_capacity(self.ops.len());
+        for op in &self.ops {
+            let n = |a: u32| node_of[a as usize];
+            let id = match *op {
+                TapeOp::Input(Axis::T) => g.constant(t_s),
+                TapeOp::Input(axis) => g.input(axis),
+                TapeOp::Const(c) => g.constant(c),
+                TapeOp::Unary(op, a) => g.unary(op, n(a)),
+                TapeOp::Binary(op, a, b) => g.binary(op, n(a), n(b)),
+                TapeOp::Select(c, a, b) => g.select(n(c), n(a), n(b)),
+            };
+            node_of.push(id);
+        }
+        match node_of.last() {
+            Some(&root) => g.tape(root),
+            None => self.clone(),
+        }
     }
 
     /// Counts instructions by kind, for `--emit ir` summaries.

@@ -94,11 +94,30 @@ pub(crate) struct Emit<'a, 'b> {
     /// kernel agrees with the interpreter to the last bit on them.
     pub libm: Option<(Libm, SigRef, SigRef)>,
     pub ptr: Type,
+    /// The time `t` in every lane, defined in the entry block: the kernel's time argument.
+    /// `None` in a kernel without one, which evaluates a dynamic tape at time 0.
+    pub time: Option<Value>,
 }
 
 impl Emit<'_, '_> {
     pub fn is_vector(&self) -> bool {
         self.ty.is_vector()
+    }
+
+    /// The value of an input: a coordinate of `p`, or the time.
+    fn input(&mut self, axis: Axis, p: &[Value; 3]) -> Value {
+        match axis.coordinate() {
+            Some(i) => p[i],
+            None => self.time_value(),
+        }
+    }
+
+    /// The time: the kernel's argument, or 0 in a kernel without one.
+    fn time_value(&mut self) -> Value {
+        match self.time {
+            Some(t) => t,
+            None => self.c(0.0),
+        }
     }
 
     /// The integer type of the same shape (`I32` or `I32X4`; `I64` for `F64`).
@@ -722,7 +741,7 @@ impl Emit<'_, '_> {
         let mut slots: Vec<Value> = Vec::with_capacity(tape.ops.len());
         for op in &tape.ops {
             let v = match *op {
-                TapeOp::Input(axis) => inputs[axis_index(axis)],
+                TapeOp::Input(axis) => self.input(axis, &inputs),
                 TapeOp::Const(c) => self.c(c),
                 TapeOp::Unary(op, a) => self.unary(op, slots[a as usize]),
                 TapeOp::Binary(op, a, b) => {
@@ -771,7 +790,9 @@ impl Emit<'_, '_> {
             };
             let v = match *op {
                 TapeOp::Const(_) => None,
-                TapeOp::Input(axis) => inputs[axis_index(axis)],
+                // The time is the same everywhere in the kernel: known at every level.
+                TapeOp::Input(Axis::T) => Some(self.time_value()),
+                TapeOp::Input(axis) => axis.coordinate().and_then(|i| inputs[i]),
                 TapeOp::Unary(op, a) => get(self, a).map(|va| self.unary(op, va)),
                 TapeOp::Binary(op, a, b) => match (get(self, a), get(self, b)) {
                     (Some(va), Some(vb)) => Some(self.binary_in(tape, op, (a, va), (b, vb))),
@@ -812,7 +833,7 @@ impl Emit<'_, '_> {
                 continue;
             }
             let vals: Vec<Value> = match *op {
-                TapeOp::Input(axis) => inputs.iter().map(|p| p[axis_index(axis)]).collect(),
+                TapeOp::Input(axis) => inputs.iter().map(|p| self.input(axis, p)).collect(),
                 TapeOp::Const(c) => {
                     let v = self.c(c);
                     vec![v; n]
@@ -860,11 +881,16 @@ impl Emit<'_, '_> {
         for op in &tape.ops {
             let duals = (0..n)
                 .map(|u| match *op {
+                    // The gradient is spatial: the time has no partial derivative.
                     TapeOp::Input(axis) => {
-                        let i = axis_index(axis);
                         let mut d = [Partial::Zero; 3];
-                        d[i] = Partial::One;
-                        Dual { v: inputs[u][i], d }
+                        if let Some(i) = axis.coordinate() {
+                            d[i] = Partial::One;
+                        }
+                        Dual {
+                            v: self.input(axis, &inputs[u]),
+                            d,
+                        }
                     }
                     TapeOp::Const(c) => Dual {
                         v: self.c(c),
@@ -908,21 +934,14 @@ impl Emit<'_, '_> {
     }
 }
 
-fn axis_index(axis: Axis) -> usize {
-    match axis {
-        Axis::X => 0,
-        Axis::Y => 1,
-        Axis::Z => 2,
-    }
-}
-
 /// Vectors per iteration of [`Kernel::Box`]'s loop over x (when the target unrolls at all):
 /// more than the batch kernel's, because the work hoisted out of the loop leaves fewer
 /// values live in it (measured on the smooth-union + twist benchmark model: 6 vectors
 /// 1.1x faster than 4, 8 slower on rows of 48).
 pub const BOX_UNROLL: usize = 6;
 
-/// The kernels that can be generated from a tape.
+/// The kernels that can be generated from a tape. Each comes with or without a time argument
+/// `t`, appended after the ones listed here (see [`Kernel::signature`]).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub(crate) enum Kernel {
     /// `fn(x: f32, y: f32, z: f32) -> f32`
@@ -948,8 +967,9 @@ pub(crate) enum Kernel {
 }
 
 impl Kernel {
-    /// The signature of the kernel's function.
-    pub fn signature(self, t: &Target) -> Signature {
+    /// The signature of the kernel's function; `timed` appends the time `t` as a last
+    /// argument (`f64` for [`Kernel::GradF64`], else `f32`).
+    pub fn signature(self, t: &Target, timed: bool) -> Signature {
         let mut sig = Signature::new(t.frontend.default_call_conv);
         let p = AbiParam::new(t.ptr());
         let f = AbiParam::new(F32);
@@ -964,26 +984,38 @@ impl Kernel {
             Kernel::GradF64 => (vec![d, d, d, p], vec![d]),
         };
         sig.params = params;
+        if timed {
+            sig.params.push(if self == Kernel::GradF64 { d } else { f });
+        }
         sig.returns = ret;
         sig
     }
 }
 
 /// Builds the Cranelift function of one kernel. `libm` is needed (only) for [`Kernel::GradF64`].
+/// With `timed` the kernel takes the time as a last argument (see [`Kernel::signature`]);
+/// without it, a tape that reads the time is evaluated at time 0.
 pub(crate) fn build(
     tape: &Tape,
     kernel: Kernel,
+    timed: bool,
     t: &Target,
     libm: Option<Libm>,
     name: UserFuncName,
     fctx: &mut FunctionBuilderContext,
 ) -> Function {
-    let mut func = Function::with_name_signature(name, kernel.signature(t));
+    let mut func = Function::with_name_signature(name, kernel.signature(t, timed));
     let mut b = FunctionBuilder::new(&mut func, fctx);
     let entry = b.create_block();
     b.append_block_params_for_function_params(entry);
     b.switch_to_block(entry);
-    let params = b.block_params(entry).to_vec();
+    let mut params = b.block_params(entry).to_vec();
+    let time = if timed { params.pop() } else { None };
+    // A tape that does not read the time gets no instruction for it.
+    let time = time.filter(|_| tape.reads_time()).map(|t| match kernel {
+        Kernel::GradF64 => t,
+        _ => b.ins().splat(F32X4, t),
+    });
     let ptr = t.ptr();
     match kernel {
         // Single points are computed in lane 0 of a vector (all lanes hold the point): SSE
@@ -992,14 +1024,14 @@ pub(crate) fn build(
         // scalar and batch results are then the same bit for bit.
         Kernel::Scalar => {
             let inputs = [0, 1, 2].map(|k| b.ins().splat(F32X4, params[k]));
-            let mut e = emitter(&mut b, t);
+            let mut e = emitter(&mut b, t, time);
             let v = e.tape(tape, inputs);
             let v = b.ins().extractlane(v, 0);
             b.ins().return_(&[v]);
         }
         Kernel::Grad => {
             let inputs = [0, 1, 2].map(|k| b.ins().splat(F32X4, params[k]));
-            let mut e = emitter(&mut b, t);
+            let mut e = emitter(&mut b, t, time);
             let d = e.tape_dual(tape, inputs);
             let grad = d.d.map(|p| e.partial(p));
             for (i, &g) in grad.iter().enumerate() {
@@ -1024,6 +1056,7 @@ pub(crate) fn build(
                 fma: t.fma,
                 libm: lm,
                 ptr,
+                time,
             };
             let d = e.tape_dual(tape, [params[0], params[1], params[2]]);
             let grad = d.d.map(|p| e.partial(p));
@@ -1033,9 +1066,9 @@ pub(crate) fn build(
             b.ins().return_(&[d.v]);
         }
         Kernel::BatchSoa | Kernel::BatchInterleaved | Kernel::GradBatchSoa => {
-            build_loop(&mut b, tape, kernel, t, &params);
+            build_loop(&mut b, tape, kernel, t, time, &params);
         }
-        Kernel::Box => build_box(&mut b, tape, t, &params),
+        Kernel::Box => build_box(&mut b, tape, t, time, &params),
     }
     b.seal_all_blocks();
     b.finalize(t.frontend);
@@ -1045,7 +1078,14 @@ pub(crate) fn build(
 /// A counted loop over points: a main loop taking `step` points per iteration with `f32x4`
 /// vectors, then (interleaved kernel only) a loop over the remaining `n % step` points, one
 /// per iteration.
-fn build_loop(b: &mut FunctionBuilder, tape: &Tape, kernel: Kernel, t: &Target, params: &[Value]) {
+fn build_loop(
+    b: &mut FunctionBuilder,
+    tape: &Tape,
+    kernel: Kernel,
+    t: &Target,
+    time: Option<Value>,
+    params: &[Value],
+) {
     let ptr = t.ptr();
     let n = *params.last().expect("loop kernels take n");
     // Interleaved inputs are gathered lane by lane; more than two vectors of them in flight
@@ -1077,7 +1117,7 @@ fn build_loop(b: &mut FunctionBuilder, tape: &Tape, kernel: Kernel, t: &Target, 
 
     b.switch_to_block(vec_body);
     {
-        let mut e = emitter(b, t);
+        let mut e = emitter(b, t, time);
         emit_points(&mut e, tape, kernel, params, i, unroll);
     }
     let next = b.ins().iadd_imm_s(i, step);
@@ -1094,7 +1134,7 @@ fn build_loop(b: &mut FunctionBuilder, tape: &Tape, kernel: Kernel, t: &Target, 
         b.ins().brif(more, tail_body, &[], exit, &[]);
         b.switch_to_block(tail_body);
         {
-            let mut e = emitter(b, t);
+            let mut e = emitter(b, t, time);
             emit_points(&mut e, tape, kernel, params, i, 0);
         }
         let next = b.ins().iadd_imm_s(i, 1);
@@ -1109,7 +1149,13 @@ fn build_loop(b: &mut FunctionBuilder, tape: &Tape, kernel: Kernel, t: &Target, 
 
 /// The body of [`Kernel::Box`]: loops over z, y and x, with the work hoisted to the
 /// outermost loop it does not depend on.
-fn build_box(b: &mut FunctionBuilder, tape: &Tape, t: &Target, params: &[Value]) {
+fn build_box(
+    b: &mut FunctionBuilder,
+    tape: &Tape,
+    t: &Target,
+    time: Option<Value>,
+    params: &[Value],
+) {
     let ptr = t.ptr();
     let &[xs, nx, ys, ny, zs, nz, out, stride_y, stride_z] = params else {
         unreachable!("the box kernel takes nine parameters")
@@ -1133,7 +1179,7 @@ fn build_box(b: &mut FunctionBuilder, tape: &Tape, t: &Target, params: &[Value])
 
     b.switch_to_block(z_body);
     let z = load_splat(b, zs, k);
-    let known_z = emitter(b, t).tape_hoisted(tape, [None, None, Some(z)], &[]);
+    let known_z = emitter(b, t, time).tape_hoisted(tape, [None, None, Some(z)], &[]);
     let zero = b.ins().iconst(ptr, 0);
     b.ins().jump(y_head, &[BlockArg::Value(zero)]);
 
@@ -1144,13 +1190,13 @@ fn build_box(b: &mut FunctionBuilder, tape: &Tape, t: &Target, params: &[Value])
 
     b.switch_to_block(y_body);
     let y = load_splat(b, ys, j);
-    let known = emitter(b, t).tape_hoisted(tape, [None, Some(y), Some(z)], &known_z);
+    let known = emitter(b, t, time).tape_hoisted(tape, [None, Some(y), Some(z)], &known_z);
     let kz = b.ins().imul(k, stride_z);
     let jy = b.ins().imul(j, stride_y);
     let row = b.ins().iadd(kz, jy);
     let row = b.ins().ishl_imm_s(row, 2);
     let row_out = b.ins().iadd(out, row);
-    build_row(b, tape, t, [xs, row_out, nx], &known, y_next);
+    build_row(b, tape, t, time, [xs, row_out, nx], &known, y_next);
 
     b.switch_to_block(y_next);
     let j1 = b.ins().iadd_imm_s(j, 1);
@@ -1173,6 +1219,7 @@ fn build_row(
     b: &mut FunctionBuilder,
     tape: &Tape,
     t: &Target,
+    time: Option<Value>,
     [xs, out, n]: [Value; 3],
     known: &[Option<Value>],
     done: cranelift_codegen::ir::Block,
@@ -1201,7 +1248,7 @@ fn build_row(
         let inputs: Vec<[Value; 3]> = (0..groups)
             .map(|u| [b.ins().load(F32X4, mem(), src, 16 * u as i32); 3])
             .collect();
-        let vals = emitter(b, t).tape_interleaved_with(tape, &inputs, &known);
+        let vals = emitter(b, t, time).tape_interleaved_with(tape, &inputs, &known);
         for (u, v) in vals.into_iter().enumerate() {
             b.ins().store(mem(), v, dst, 16 * u as i32);
         }
@@ -1250,7 +1297,7 @@ fn build_row(
         let s = b.ins().load(F32, mem(), addr, 0);
         x = b.ins().insertlane(x, s, l as u8);
     }
-    let v = emitter(b, t).tape_interleaved_with(tape, &[[x; 3]], &known)[0];
+    let v = emitter(b, t, time).tape_interleaved_with(tape, &[[x; 3]], &known)[0];
     for (l, &off) in offsets.iter().enumerate().rev() {
         let addr = b.ins().iadd(out, off);
         let s = b.ins().extractlane(v, l as u8);
@@ -1259,13 +1306,18 @@ fn build_row(
     b.ins().jump(done, &[]);
 }
 
-fn emitter<'a, 'b>(b: &'a mut FunctionBuilder<'b>, t: &Target) -> Emit<'a, 'b> {
+fn emitter<'a, 'b>(
+    b: &'a mut FunctionBuilder<'b>,
+    t: &Target,
+    time: Option<Value>,
+) -> Emit<'a, 'b> {
     Emit {
         b,
         ty: F32X4,
         fma: t.fma,
         libm: None,
         ptr: t.ptr(),
+        time,
     }
 }
 

@@ -133,30 +133,108 @@ pub enum JitError {
     Object(String),
 }
 
-type ScalarFn = unsafe extern "C" fn(f32, f32, f32) -> f32;
-type BatchFn = unsafe extern "C" fn(*const f32, *const f32, *const f32, *mut f32, usize);
-type BoxFn = unsafe extern "C" fn(
-    *const f32,
-    usize,
-    *const f32,
-    usize,
-    *const f32,
-    usize,
-    *mut f32,
-    usize,
-    usize,
+/// Declares the entry point of one kernel: its function without a time argument (a static
+/// tape's kernels, exactly as before time existed) or with one, last (a dynamic tape's).
+macro_rules! entry_point {
+    ($(#[$doc:meta])* $name:ident($($arg:ident: $ty:ty),*) $(-> $ret:ty)?; time: $t:ty) => {
+        $(#[$doc])*
+        #[derive(Clone, Copy)]
+        enum $name {
+            Static(unsafe extern "C" fn($($ty),*) $(-> $ret)?),
+            Timed(unsafe extern "C" fn($($ty,)* $t) $(-> $ret)?),
+        }
+
+        impl $name {
+            /// # Safety
+            /// `ptr` is the entry of a finalized (read-execute) function built with exactly
+            /// this kernel's signature, with a time argument if and only if `timed`, in the
+            /// ISA's default calling convention, which is `extern "C"` on every supported
+            /// target.
+            unsafe fn from_ptr(ptr: *const u8, timed: bool) -> Self {
+                // SAFETY: the caller's promise.
+                unsafe {
+                    if timed {
+                        $name::Timed(std::mem::transmute::<
+                            *const u8,
+                            unsafe extern "C" fn($($ty,)* $t) $(-> $ret)?,
+                        >(ptr))
+                    } else {
+                        $name::Static(std::mem::transmute::<
+                            *const u8,
+                            unsafe extern "C" fn($($ty),*) $(-> $ret)?,
+                        >(ptr))
+                    }
+                }
+            }
+
+            /// Where the kernel's code starts (to check its page's permissions).
+            #[cfg(test)]
+            #[allow(dead_code)]
+            fn address(self) -> usize {
+                match self {
+                    $name::Static(f) => f as usize,
+                    $name::Timed(f) => f as usize,
+                }
+            }
+
+            /// Calls the kernel; a static one ignores `t`.
+            ///
+            /// # Safety
+            /// The pointer arguments must be valid for what the kernel reads and writes.
+            #[allow(clippy::too_many_arguments)]
+            #[inline]
+            unsafe fn call(self, $($arg: $ty,)* t: $t) $(-> $ret)? {
+                // SAFETY: the caller's promise.
+                unsafe {
+                    match self {
+                        $name::Static(f) => f($($arg),*),
+                        $name::Timed(f) => f($($arg,)* t),
+                    }
+                }
+            }
+        }
+    };
+}
+
+entry_point!(
+    /// `fn(x, y, z) -> f`
+    ScalarFn(x: f32, y: f32, z: f32) -> f32; time: f32
 );
-type GradBatchFn = unsafe extern "C" fn(
-    *const f32,
-    *const f32,
-    *const f32,
-    *mut f32,
-    *mut f32,
-    *mut f32,
-    *mut f32,
-    usize,
+entry_point!(
+    /// `fn(xs, ys, zs, out, n)`
+    BatchFn(xs: *const f32, ys: *const f32, zs: *const f32, out: *mut f32, n: usize); time: f32
 );
-type GradF64Fn = unsafe extern "C" fn(f64, f64, f64, *mut f64) -> f64;
+entry_point!(
+    /// `fn(xs, nx, ys, ny, zs, nz, out, stride_y, stride_z)`
+    BoxFn(
+        xs: *const f32,
+        nx: usize,
+        ys: *const f32,
+        ny: usize,
+        zs: *const f32,
+        nz: usize,
+        out: *mut f32,
+        stride_y: usize,
+        stride_z: usize
+    ); time: f32
+);
+entry_point!(
+    /// `fn(xs, ys, zs, out, dx, dy, dz, n)`
+    GradBatchFn(
+        xs: *const f32,
+        ys: *const f32,
+        zs: *const f32,
+        out: *mut f32,
+        dx: *mut f32,
+        dy: *mut f32,
+        dz: *mut f32,
+        n: usize
+    ); time: f32
+);
+entry_point!(
+    /// `fn(x, y, z, grad) -> f`, in `f64`
+    GradF64Fn(x: f64, y: f64, z: f64, grad: *mut f64) -> f64; time: f64
+);
 
 /// A tape compiled to native code for this machine.
 ///
@@ -520,7 +598,8 @@ pub(crate) fn codegen_error(
 }
 
 /// Compiles `kernels` of a validated `tape` into one finalized module; returns it with the
-/// kernels' entry points in order. `unroll` is the vectors per iteration of value batch loops.
+/// kernels' entry points in order. The kernels take a time argument if the tape reads the
+/// time ([`Tape::reads_time`]). `unroll` is the vectors per iteration of value batch loops.
 fn compile_kernels(
     tape: &Tape,
     kernels: &[(&'static str, Kernel)],
@@ -539,15 +618,17 @@ fn compile_kernels(
     let mut ctx = module.make_context();
     let mut fctx = FunctionBuilderContext::new();
     let mut ids = Vec::with_capacity(kernels.len());
+    let timed = tape.reads_time();
     for &(name, kernel) in kernels {
         let err = codegen_error(name);
         let id = module
-            .declare_function(name, Linkage::Local, &kernel.signature(&target))
+            .declare_function(name, Linkage::Local, &kernel.signature(&target, timed))
             .map_err(&err)?;
         let fname = UserFuncName::user(0, id.as_u32());
         ctx.func = lower::build(
             tape,
             kernel,
+            timed,
             &target,
             Some(libm_addresses()),
             fname,
@@ -573,10 +654,10 @@ fn compile_quick(tape: &Tape) -> Result<Quick, JitError> {
     let kernels = [("flock_sdf_batch_quick", Kernel::BatchSoa)];
     let (code, ptrs) = compile_kernels(tape, &kernels, Regalloc::SinglePass, 1)
         .or_else(|_| compile_kernels(tape, &kernels, Regalloc::Backtracking, 1))?;
-    // SAFETY: the pointer is the entry of a finalized (read-execute) function that was built
-    // with exactly the signature of the type it is cast to, in the ISA's default calling
-    // convention, which is `extern "C"` on every supported target.
-    let batch = unsafe { std::mem::transmute::<*const u8, BatchFn>(ptrs[0]) };
+    let timed = tape.reads_time();
+    // SAFETY: the pointer is the entry of the function `compile_kernels` built for this
+    // kernel, with a time argument if and only if the tape reads the time.
+    let batch = unsafe { BatchFn::from_ptr(ptrs[0], timed) };
     Ok(Quick { _code: code, batch })
 }
 
@@ -591,11 +672,12 @@ fn compile_optimized(tape: &Tape) -> Result<Optimized, JitError> {
         Regalloc::Backtracking,
         UNROLL,
     )?;
+    let timed = tape.reads_time();
     // SAFETY: as in `compile_quick`.
     let (scalar, batch) = unsafe {
         (
-            std::mem::transmute::<*const u8, ScalarFn>(ptrs[0]),
-            std::mem::transmute::<*const u8, BatchFn>(ptrs[1]),
+            ScalarFn::from_ptr(ptrs[0], timed),
+            BatchFn::from_ptr(ptrs[1], timed),
         )
     };
     Ok(Optimized {
@@ -614,7 +696,7 @@ fn compile_boxes(tape: &Tape) -> Result<Boxes, JitError> {
         UNROLL,
     )?;
     // SAFETY: as in `compile_quick`.
-    let grid_box = unsafe { std::mem::transmute::<*const u8, BoxFn>(ptrs[0]) };
+    let grid_box = unsafe { BoxFn::from_ptr(ptrs[0], tape.reads_time()) };
     Ok(Boxes {
         _code: code,
         grid_box,
@@ -632,11 +714,12 @@ fn compile_gradients(tape: &Tape) -> Result<Gradients, JitError> {
         Regalloc::Backtracking,
         UNROLL,
     )?;
+    let timed = tape.reads_time();
     // SAFETY: as in `compile_quick`.
     let (grad_batch, grad_f64) = unsafe {
         (
-            std::mem::transmute::<*const u8, GradBatchFn>(ptrs[0]),
-            std::mem::transmute::<*const u8, GradF64Fn>(ptrs[1]),
+            GradBatchFn::from_ptr(ptrs[0], timed),
+            GradF64Fn::from_ptr(ptrs[1], timed),
         )
     };
     Ok(Gradients {
@@ -757,11 +840,22 @@ impl JitFunction {
         self.gradients.get_or_init(|| compile_gradients(&self.tape))
     }
 
-    /// The value at one point.
+    /// Whether the compiled tape reads the time `t` ([`Tape::reads_time`]): only then do the
+    /// `_t` methods' times matter.
+    pub fn reads_time(&self) -> bool {
+        self.tape.reads_time()
+    }
+
+    /// The value at one point at time 0.
     pub fn eval(&self, x: f32, y: f32, z: f32) -> f32 {
+        self.eval_t(x, y, z, 0.0)
+    }
+
+    /// The value at one point at time `t_s` (seconds).
+    pub fn eval_t(&self, x: f32, y: f32, z: f32, t_s: f32) -> f32 {
         if let Some(k) = self.optimized_kernels() {
-            // SAFETY: the function takes three floats by value and touches no memory.
-            return unsafe { (k.scalar)(x, y, z) };
+            // SAFETY: the function takes its floats by value and touches no memory.
+            return unsafe { k.scalar.call(x, y, z, t_s) };
         }
         // One vector with the point in every lane, like the optimised scalar kernel.
         let (xs, ys, zs) = ([x; QUICK_STEP], [y; QUICK_STEP], [z; QUICK_STEP]);
@@ -769,22 +863,31 @@ impl JitFunction {
         // SAFETY: the kernel reads `QUICK_STEP` floats from each input array and writes as
         // many to `out`.
         unsafe {
-            (self.quick.batch)(
+            self.quick.batch.call(
                 xs.as_ptr(),
                 ys.as_ptr(),
                 zs.as_ptr(),
                 out.as_mut_ptr(),
                 QUICK_STEP,
+                t_s,
             )
         }
         out[0]
     }
 
-    /// `out[i] = f(xs[i], ys[i], zs[i])` for every `i`, four lanes at a time.
+    /// `out[i] = f(xs[i], ys[i], zs[i])` at time 0 for every `i`, four lanes at a time.
     ///
     /// # Panics
     /// If the four slices do not have the same length.
     pub fn eval_batch(&self, xs: &[f32], ys: &[f32], zs: &[f32], out: &mut [f32]) {
+        self.eval_batch_t(xs, ys, zs, 0.0, out)
+    }
+
+    /// `out[i] = f(xs[i], ys[i], zs[i])` at time `t_s` for every `i`, four lanes at a time.
+    ///
+    /// # Panics
+    /// If the four slices do not have the same length.
+    pub fn eval_batch_t(&self, xs: &[f32], ys: &[f32], zs: &[f32], t_s: f32, out: &mut [f32]) {
         let n = out.len();
         assert!(
             xs.len() == n && ys.len() == n && zs.len() == n,
@@ -801,12 +904,13 @@ impl JitFunction {
         // SAFETY: the kernel reads `main <= n` floats from each input and writes as many to
         // `out`, all of which the slices own; `out` does not alias the inputs (`&mut`).
         unsafe {
-            kernel(
+            kernel.call(
                 xs.as_ptr(),
                 ys.as_ptr(),
                 zs.as_ptr(),
                 out.as_mut_ptr(),
                 main,
+                t_s,
             )
         }
         if main < n {
@@ -818,7 +922,16 @@ impl JitFunction {
             }
             let [bx, by, bz, bo] = &mut buf;
             // SAFETY: as above, on four local arrays of `STEP >= step` floats.
-            unsafe { kernel(bx.as_ptr(), by.as_ptr(), bz.as_ptr(), bo.as_mut_ptr(), step) }
+            unsafe {
+                kernel.call(
+                    bx.as_ptr(),
+                    by.as_ptr(),
+                    bz.as_ptr(),
+                    bo.as_mut_ptr(),
+                    step,
+                    t_s,
+                )
+            }
             out[main..].copy_from_slice(&bo[..rest]);
         }
     }
@@ -840,7 +953,8 @@ impl JitFunction {
     }
 
     /// A box of a grid: `out[k * strides[1] + j * strides[0] + i] = f(xs[i], ys[j], zs[k])`
-    /// for every `i`, `j`, `k`. The box kernel ([`JitFunction::prepare_boxes`],
+    /// for every `i`, `j`, `k`, at time 0 (grids show a dynamic shape through
+    /// [`Tape::at_time`]). The box kernel ([`JitFunction::prepare_boxes`],
     /// [`JitFunction::compile_boxes`]) computes what depends on z alone once per layer (a
     /// twist's sine and cosine of z), what depends on y and z once per row, and loops over x
     /// for the rest; its values are those of [`JitFunction::eval_batch`], bit for bit. Until
@@ -919,7 +1033,7 @@ impl JitFunction {
         // writes only at `k * strides[1] + j * strides[0] + i` for `i < nx`, `j < ny`,
         // `k < nz`, all below `out.len()` (checked above); `out` does not alias the inputs.
         unsafe {
-            (k.grid_box)(
+            k.grid_box.call(
                 xs.as_ptr(),
                 nx,
                 ys.as_ptr(),
@@ -929,15 +1043,24 @@ impl JitFunction {
                 out.as_mut_ptr(),
                 strides[0],
                 strides[1],
+                0.0,
             )
         }
     }
 
-    /// The value and gradient `[d/dx, d/dy, d/dz]` at one point, by forward-mode
+    /// The value and gradient `[d/dx, d/dy, d/dz]` at one point at time 0, by forward-mode
     /// differentiation with the rules of [`Tape::eval_grad`].
     pub fn eval_grad(&self, x: f32, y: f32, z: f32) -> (f32, [f32; 3]) {
+        self.eval_grad_t(x, y, z, 0.0)
+    }
+
+    /// The value and the spatial gradient at one point at time `t_s` (see
+    /// [`Tape::eval_grad_t`]).
+    pub fn eval_grad_t(&self, x: f32, y: f32, z: f32, t_s: f32) -> (f32, [f32; 3]) {
         let Ok(g) = self.gradients() else {
-            let (v, d) = self.tape.eval_grad([x as f64, y as f64, z as f64]);
+            let (v, d) = self
+                .tape
+                .eval_grad_t([x, y, z].map(f64::from), f64::from(t_s));
             return (v as f32, d.map(|d| d as f32));
         };
         // One vector of duals with the point in every lane: the work of a dedicated scalar
@@ -948,7 +1071,7 @@ impl JitFunction {
         // SAFETY: the kernel reads `GRAD_STEP` floats from each input array and writes as many
         // to each of the four distinct output arrays.
         unsafe {
-            (g.grad_batch)(
+            g.grad_batch.call(
                 xs.as_ptr(),
                 ys.as_ptr(),
                 zs.as_ptr(),
@@ -957,13 +1080,14 @@ impl JitFunction {
                 dy.as_mut_ptr(),
                 dz.as_mut_ptr(),
                 GRAD_STEP,
+                t_s,
             )
         }
         (v[0], [dx[0], dy[0], dz[0]])
     }
 
-    /// Values and gradients of many points: `out[i]` and `(grad[0][i], grad[1][i],
-    /// grad[2][i])` at `(xs[i], ys[i], zs[i])`.
+    /// Values and gradients of many points at time 0: `out[i]` and `(grad[0][i],
+    /// grad[1][i], grad[2][i])` at `(xs[i], ys[i], zs[i])`.
     ///
     /// # Panics
     /// If the slices do not all have the same length.
@@ -972,6 +1096,22 @@ impl JitFunction {
         xs: &[f32],
         ys: &[f32],
         zs: &[f32],
+        out: &mut [f32],
+        grad: [&mut [f32]; 3],
+    ) {
+        self.eval_grad_batch_t(xs, ys, zs, 0.0, out, grad)
+    }
+
+    /// [`JitFunction::eval_grad_batch`] at time `t_s`; the gradients are spatial.
+    ///
+    /// # Panics
+    /// If the slices do not all have the same length.
+    pub fn eval_grad_batch_t(
+        &self,
+        xs: &[f32],
+        ys: &[f32],
+        zs: &[f32],
+        t_s: f32,
         out: &mut [f32],
         grad: [&mut [f32]; 3],
     ) {
@@ -985,7 +1125,9 @@ impl JitFunction {
         );
         let Ok(g) = self.gradients() else {
             for i in 0..n {
-                let (v, d) = self.tape.eval_grad([xs[i], ys[i], zs[i]].map(f64::from));
+                let (v, d) = self
+                    .tape
+                    .eval_grad_t([xs[i], ys[i], zs[i]].map(f64::from), f64::from(t_s));
                 out[i] = v as f32;
                 [dx[i], dy[i], dz[i]] = d.map(|d| d as f32);
             }
@@ -995,7 +1137,7 @@ impl JitFunction {
         // SAFETY: the kernel reads `main <= n` floats from each input and writes as many to
         // each output; the outputs are distinct `&mut` slices, so nothing aliases.
         unsafe {
-            (g.grad_batch)(
+            g.grad_batch.call(
                 xs.as_ptr(),
                 ys.as_ptr(),
                 zs.as_ptr(),
@@ -1004,6 +1146,7 @@ impl JitFunction {
                 dy.as_mut_ptr(),
                 dz.as_mut_ptr(),
                 main,
+                t_s,
             )
         }
         if main < n {
@@ -1017,7 +1160,7 @@ impl JitFunction {
             let [ov, ox, oy, oz] = &mut o;
             // SAFETY: as above, on local arrays of exactly `GRAD_STEP` floats.
             unsafe {
-                (g.grad_batch)(
+                g.grad_batch.call(
                     inp[0].as_ptr(),
                     inp[1].as_ptr(),
                     inp[2].as_ptr(),
@@ -1026,6 +1169,7 @@ impl JitFunction {
                     oy.as_mut_ptr(),
                     oz.as_mut_ptr(),
                     GRAD_STEP,
+                    t_s,
                 )
             }
             for (dst, src) in [out, dx, dy, dz].into_iter().zip(&o) {
@@ -1034,16 +1178,21 @@ impl JitFunction {
         }
     }
 
-    /// The value and gradient at one point in `f64`, for optimisers (transcendentals call
-    /// `libm`, like the interpreter).
+    /// The value and gradient at one point at time 0 in `f64`, for optimisers
+    /// (transcendentals call `libm`, like the interpreter).
     pub fn eval_grad_f64(&self, p: [f64; 3]) -> (f64, [f64; 3]) {
+        self.eval_grad_f64_t(p, 0.0)
+    }
+
+    /// [`JitFunction::eval_grad_f64`] at time `t_s`; the gradient is spatial.
+    pub fn eval_grad_f64_t(&self, p: [f64; 3], t_s: f64) -> (f64, [f64; 3]) {
         let Ok(k) = self.gradients() else {
-            return self.tape.eval_grad(p);
+            return self.tape.eval_grad_t(p, t_s);
         };
         let mut g = [0.0f64; 3];
         // SAFETY: the kernel writes three doubles to the pointer, which `g` provides, and
         // calls only the pure `libm` wrappers of this module.
-        let v = unsafe { (k.grad_f64)(p[0], p[1], p[2], g.as_mut_ptr()) };
+        let v = unsafe { k.grad_f64.call(p[0], p[1], p[2], g.as_mut_ptr(), t_s) };
         (v, g)
     }
 }
@@ -1176,9 +1325,9 @@ mod tests {
         let f = JitFunction::with_tiers(&tape, Tiers::Blocking).expect("compiles");
         let optimized = f.optimized_kernels().expect("compiled");
         for addr in [
-            f.quick.batch as usize,
-            optimized.scalar as usize,
-            optimized.batch as usize,
+            f.quick.batch.address(),
+            optimized.scalar.address(),
+            optimized.batch.address(),
         ] {
             let perms = page_permissions(addr);
             assert!(perms.starts_with("r-x"), "code mapped {perms}");

@@ -14,11 +14,15 @@ use super::lower::{self, Kernel};
 use super::{JitError, Regalloc, codegen_error, host_isa, target_for, validate};
 use crate::ir::Tape;
 
-/// The exported functions, in the order of [`c_header`].
-const EXPORTS: [(&str, Kernel); 3] = [
-    ("flock_sdf", Kernel::Scalar),
-    ("flock_sdf_batch", Kernel::BatchInterleaved),
-    ("flock_sdf_grad", Kernel::Grad),
+/// The exported functions, in the order of [`c_header`], and whether each takes the time. A
+/// static tape's `_t` functions ignore it; a dynamic tape's others evaluate it at time 0.
+const EXPORTS: [(&str, Kernel, bool); 6] = [
+    ("flock_sdf", Kernel::Scalar, false),
+    ("flock_sdf_batch", Kernel::BatchInterleaved, false),
+    ("flock_sdf_grad", Kernel::Grad, false),
+    ("flock_sdf_t", Kernel::Scalar, true),
+    ("flock_sdf_batch_t", Kernel::BatchInterleaved, true),
+    ("flock_sdf_grad_t", Kernel::Grad, true),
 ];
 
 /// The ISA for an object file. On x86-64 the baseline is x86-64-v2 (SSE4.2), so that
@@ -66,13 +70,13 @@ pub fn compile_object(tape: &Tape, target_triple: &str) -> Result<Vec<u8>, JitEr
     let mut module = ObjectModule::new(builder);
     let mut ctx = module.make_context();
     let mut fctx = FunctionBuilderContext::new();
-    for (name, kernel) in EXPORTS {
+    for (name, kernel, timed) in EXPORTS {
         let err = codegen_error(name);
         let id = module
-            .declare_function(name, Linkage::Export, &kernel.signature(&target))
+            .declare_function(name, Linkage::Export, &kernel.signature(&target, timed))
             .map_err(&err)?;
         let fname = UserFuncName::user(0, id.as_u32());
-        ctx.func = lower::build(tape, kernel, &target, None, fname, &mut fctx);
+        ctx.func = lower::build(tape, kernel, timed, &target, None, fname, &mut fctx);
         module.define_function(id, &mut ctx).map_err(&err)?;
         module.clear_context(&mut ctx);
     }
@@ -94,7 +98,7 @@ pub fn c_header() -> String {
 extern "C" {
 #endif
 
-/* The signed distance at (x, y, z). */
+/* The signed distance at (x, y, z) (for a shape that moves: at time 0). */
 float flock_sdf(float x, float y, float z);
 
 /* out[i] = flock_sdf(xyz[3 i], xyz[3 i + 1], xyz[3 i + 2]) for i < n (points interleaved). */
@@ -102,6 +106,13 @@ void flock_sdf_batch(const float *xyz, float *out, size_t n);
 
 /* The signed distance at (x, y, z); writes its gradient (d/dx, d/dy, d/dz) to grad3[0..3]. */
 float flock_sdf_grad(float x, float y, float z, float *grad3);
+
+/* The same three at time t, in seconds since the shape began (the language's `t`); the
+   time is always the last argument, and a shape that does not move ignores it. The
+   gradient is spatial (d/dx, d/dy, d/dz). */
+float flock_sdf_t(float x, float y, float z, float t);
+void flock_sdf_batch_t(const float *xyz, float *out, size_t n, float t);
+float flock_sdf_grad_t(float x, float y, float z, float *grad3, float t);
 
 #ifdef __cplusplus
 }
@@ -113,7 +124,9 @@ float flock_sdf_grad(float x, float y, float z, float *grad3);
 }
 
 /// The Cranelift IR of the functions [`compile_object`] exports, for `--emit clif`: the
-/// functions as lowered from the tape, before Cranelift's optimisations.
+/// functions as lowered from the tape, before Cranelift's optimisations. For a static tape,
+/// the three without a time argument (the `_t` ones are the same code with an argument
+/// unused).
 pub fn clif_text(tape: &Tape) -> String {
     let isa = match host_isa(Regalloc::Backtracking)
         .or_else(|_| object_isa("x86_64-unknown-linux-gnu"))
@@ -127,10 +140,12 @@ pub fn clif_text(tape: &Tape) -> String {
     }
     let mut fctx = FunctionBuilderContext::new();
     let mut out = String::new();
-    for (name, kernel) in EXPORTS {
+    let dynamic = tape.reads_time();
+    for (name, kernel, timed) in EXPORTS.into_iter().filter(|e| dynamic || !e.2) {
         let func = lower::build(
             tape,
             kernel,
+            timed,
             &target,
             None,
             UserFuncName::testcase(name),
