@@ -130,6 +130,8 @@ pub mod codes {
     /// The program compiles, but its shape cannot be flown: unbounded, empty, or too costly
     /// to bound.
     pub const NOT_FLYABLE: &str = "E0305";
+    /// A `period` or `duration` that is not a positive, finite number of seconds.
+    pub const BAD_TIMING: &str = "E0306";
     /// A construct Flock does not support (while, class, f-strings, recursion...).
     pub const UNSUPPORTED: &str = "E0401";
     /// A resource limit was hit.

@@ -245,6 +245,30 @@ impl Graph {
         self.nodes[id.index()]
     }
 
+    /// Whether the value of `id` depends on a coordinate of the point (not only on constants
+    /// and the time).
+    pub fn reads_point(&self, id: NodeId) -> bool {
+        let mut seen = vec![false; id.index() + 1];
+        let mut stack = vec![id];
+        while let Some(n) = stack.pop() {
+            if std::mem::replace(&mut seen[n.index()], true) {
+                continue;
+            }
+            match self.nodes[n.index()] {
+                Node::Input(axis) => {
+                    if axis.coordinate().is_some() {
+                        return true;
+                    }
+                }
+                Node::Const(_) => {}
+                Node::Unary(_, a) => stack.push(a),
+                Node::Binary(_, a, b) => stack.extend([a, b]),
+                Node::Select(c, a, b) => stack.extend([c, a, b]),
+            }
+        }
+        false
+    }
+
     /// The constant value of a node, if it is a constant.
     pub fn as_const(&self, id: NodeId) -> Option<f64> {
         match self.nodes[id.index()] {

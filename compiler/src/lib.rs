@@ -138,7 +138,41 @@ pub struct CompiledShape {
     /// (`plane`, `slab`, `cylinder`, ...) and inside-out scales (`W0204`), in program order.
     /// Empty for most programs; read when the bounds search finds the result unbounded.
     pub unbounded_suspects: Vec<Suspect>,
+    /// Whether the shape moves, and the period and duration the program declares.
+    pub motion: Motion,
 }
+
+/// What a program says about time: whether its shape moves (it reads `t`), and the optional
+/// top-level `period = ...` and `duration = ...`, in seconds.
+///
+/// ```
+/// use flock_compiler::{Prelude, compile};
+///
+/// let prelude = Prelude::new(vec![(
+///     "d3".into(),
+///     None,
+///     "@sdf3\ndef sphere(radius=1):\n    def f(p):\n        return length(p) - radius\n    return f\n".into(),
+/// )])
+/// .unwrap();
+/// let pulse = compile("period = 2\nf = sphere(1 + 0.1 * sin(pi * t))", "pulse.flock", &prelude).unwrap();
+/// assert!(pulse.motion.dynamic);
+/// assert_eq!(pulse.motion.period_s, Some(2.0));
+/// assert_eq!(pulse.tape.eval_t([1.1, 0.0, 0.0], 0.5), 0.0);
+/// let still = compile("f = sphere(1)", "still.flock", &prelude).unwrap();
+/// assert!(!still.motion.dynamic);
+/// ```
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Motion {
+    /// Whether the distance reads the time `t`: a dynamic shape.
+    pub dynamic: bool,
+    /// `period = ...`: the motion repeats every this many seconds.
+    pub period_s: Option<f64>,
+    /// `duration = ...`: how long the shape is meant to be shown, in seconds.
+    pub duration_s: Option<f64>,
+}
+
+/// The top-level names a program declares its timing with.
+pub const TIMING_NAMES: [&str; 2] = ["period", "duration"];
 
 /// A part of a program that may make its result unbounded.
 #[derive(Clone, Debug, PartialEq)]
@@ -243,6 +277,15 @@ pub fn compile_with_extensions(
         Err(e) => return Err(fail(&mut interp, e)),
     };
     let tape = interp.graph.tape(root);
+    let [period_s, duration_s] = match TIMING_NAMES.map(|name| timing(&interp, &program, name)) {
+        [Ok(period), Ok(duration)] => [period, duration],
+        [Err(e), _] | [_, Err(e)] => return Err(fail(&mut interp, e)),
+    };
+    let motion = Motion {
+        dynamic: tape.reads_time(),
+        period_s,
+        duration_s,
+    };
     let mut diagnostics = std::mem::take(&mut interp.diagnostics);
     dedup(&mut diagnostics);
     let mut unbounded_suspects: Vec<Suspect> = interp
@@ -270,7 +313,49 @@ pub fn compile_with_extensions(
         source: result_source,
         diagnostics,
         unbounded_suspects,
+        motion,
     })
+}
+
+/// The value of the top-level timing declaration `name` (`period`, `duration`), in seconds,
+/// if the program makes one: a positive, finite number known while compiling.
+fn timing(interp: &eval::Interp, program: &Program, name: &str) -> Result<Option<f64>, EvalError> {
+    let Some(value) = interp.globals.borrow().lookup_here(name) else {
+        return Ok(None);
+    };
+    // The last top-level assignment to the name is where a bad value is reported.
+    let span = program
+        .body
+        .iter()
+        .rev()
+        .find_map(|stmt| match &stmt.kind {
+            flock_grammar::ast::StmtKind::Assign { targets, value } => targets
+                .iter()
+                .any(|t| matches!(t, flock_grammar::ast::Target::Name(id) if id.name == name))
+                .then_some(value.span),
+            _ => None,
+        })
+        .unwrap_or_else(|| flock_grammar::Span::new(0, 0));
+    let bad = |found: String| {
+        EvalError::new(
+            codes::BAD_TIMING,
+            format!("`{name}` must be a positive number of seconds, found {found}"),
+            span,
+        )
+        .label("not a positive, finite number of seconds")
+        .help(format!(
+            "write `{name} = 4` (seconds); `period` is how often the motion repeats, `duration` how long the shape is shown"
+        ))
+    };
+    match value {
+        Value::Num(Num::Sym(_)) => Err(bad("a number that changes with `t` or the point".into())),
+        Value::Num(n) => match n.known() {
+            Some(v) if v.is_finite() && v > 0.0 => Ok(Some(v)),
+            Some(v) => Err(bad(format!("`{v}`"))),
+            None => Err(bad("an unknown number".into())),
+        },
+        other => Err(bad(format!("a {}", other.type_name()))),
+    }
 }
 
 /// Drops repeats of one diagnostic (a warning inside a loop is reported once).

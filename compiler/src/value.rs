@@ -46,8 +46,9 @@ pub struct Shape {
     pub dim: u8,
     /// The distance function: takes the point (a 2- or 3-tuple), returns a number.
     pub func: Value,
-    /// The smoothing radius attached with `.k()`, read by the boolean operators.
-    pub k: Option<f64>,
+    /// The smoothing radius attached with `.k()`, read by the boolean operators: known, or a
+    /// number that changes with the time `t` (never with the point).
+    pub k: Option<Num>,
     /// Where the shape was made.
     pub span: Span,
 }

@@ -777,6 +777,18 @@ fn f_is_number(interp: &mut Interp, args: &mut Args) -> Result<Value, EvalError>
     )))
 }
 
+/// `_is_known(v)`: whether `v` is a number known while compiling, not one that depends on
+/// the point or the time (the standard library skips its compile-time special cases, such as
+/// exact zeros of a rotation, for the others).
+fn f_is_known(interp: &mut Interp, args: &mut Args) -> Result<Value, EvalError> {
+    n_args(interp, args, "_is_known", 1)?;
+    Ok(Value::Bool(match &args.positional[0].0 {
+        Value::Num(n) => n.known().is_some(),
+        Value::Bool(_) => true,
+        _ => false,
+    }))
+}
+
 /// `_check_scale(factors)`: the standard library's `scale` calls it with its per-axis factors;
 /// a factor that is zero or negative (known at compile time) gets warning `W0204` at the user's
 /// call: a negative factor turns the shape inside out (its distance changes sign), a zero one
@@ -874,18 +886,22 @@ fn f_k(interp: &mut Interp, args: &mut Args) -> Result<Value, EvalError> {
                 .map(|(_, v, s)| (v.clone(), *s))
         }) {
         None | Some((Value::None, _)) => None,
-        Some((v, vs)) => match num_arg(interp, &v, vs, "k")?.known() {
-            Some(x) if x.is_finite() && x >= 0.0 => Some(x),
-            Some(_) => bail!(
-                codes::ARG_TYPE,
-                vs,
-                "the smoothing radius must be a number of at least 0"
-            ),
-            None => bail!(
-                codes::ARG_TYPE,
-                vs,
-                "the smoothing radius must be known while compiling, not depend on the point"
-            ),
+        Some((v, vs)) => match num_arg(interp, &v, vs, "k")? {
+            Num::Sym(id) if !interp.graph.reads_point(id) => Some(Num::Sym(id)),
+            n => match n.known() {
+                Some(x) if x.is_finite() && x >= 0.0 => Some(Num::Float(x)),
+                Some(_) => bail!(
+                    codes::ARG_TYPE,
+                    vs,
+                    "the smoothing radius must be a number of at least 0"
+                ),
+                None => bail!(
+                    codes::ARG_TYPE,
+                    vs,
+                    "the smoothing radius must be known while compiling, not depend on the point";
+                    help = "a radius that changes with time is fine: `s.k(0.2 + 0.1 * sin(t))`"
+                ),
+            },
         },
     };
     Ok(Value::Shape(Rc::new(Shape {
@@ -1108,7 +1124,7 @@ pub(crate) fn get_attr(
         Value::Shape(s) => {
             match name {
                 "k" => return Ok(Value::Bound(Rc::new(v.clone()), Rc::new(nf("k", f_k)))),
-                "_k" => return Ok(s.k.map_or(Value::None, Value::float)),
+                "_k" => return Ok(s.k.map_or(Value::None, Value::Num)),
                 "save" => {
                     return Ok(Value::Bound(
                         Rc::new(v.clone()),
@@ -1238,6 +1254,7 @@ pub(crate) fn install(interp: &mut Interp) {
         ("print", nf("print", f_print)),
         ("_is_number", nf("_is_number", f_is_number)),
         ("_check_scale", nf("_check_scale", f_check_scale)),
+        ("_is_known", nf("_is_known", f_is_known)),
         ("logical_and", nf("logical_and", f_logical_and)),
         ("logical_or", nf("logical_or", f_logical_or)),
         ("logical_not", nf("logical_not", f_logical_not)),

@@ -25,6 +25,10 @@ pub use builtins::suggest;
 pub use ops::{binary_values, binary_values_op, dot, map_values, num_unary, vector_of};
 pub use resolve::check_names;
 
+/// The name of the time, seconds since the shape began: a program that reads it is dynamic.
+/// Any binding of the name in the program (`t = 2`, `for t in ...`, a parameter) shadows it.
+pub const TIME: &str = "t";
+
 /// A scope of variables: a function's locals, a module's globals, or the built-ins.
 #[derive(Default)]
 pub struct Scope {
@@ -47,6 +51,11 @@ impl Scope {
             return Some(v.clone());
         }
         self.parent.as_ref().and_then(|p| p.borrow().lookup(name))
+    }
+
+    /// Looks a name up in this scope only.
+    pub fn lookup_here(&self, name: &str) -> Option<Value> {
+        self.vars.get(name).cloned()
     }
 
     /// Binds a name in this scope.
@@ -749,6 +758,11 @@ impl Interp {
             Value::Bool(b) => *b,
             Value::Num(Num::Int(i)) => *i != 0,
             Value::Num(Num::Float(f)) => *f != 0.0,
+            Value::Num(Num::Sym(id)) if !self.graph.reads_point(*id) => {
+                return Err(self.error(codes::POINT_BRANCH, "this condition depends on the time `t`, so it cannot be decided while compiling", span)
+                    .label("depends on the time `t`")
+                    .help("a shape is one formula for every time: use `min`/`max`, `where(cond, a, b)`, `clamp`, or the smooth operators instead of `if`"));
+            }
             Value::Num(Num::Sym(_)) => {
                 return Err(self.error(codes::POINT_BRANCH, "this condition depends on the point, so it cannot be decided while compiling", span)
                     .label("depends on the point `p`")
@@ -762,13 +776,19 @@ impl Interp {
     }
 
     fn lookup(
-        &self,
+        &mut self,
         name: &str,
         span: Span,
         scope: &Rc<RefCell<Scope>>,
     ) -> Result<Value, EvalError> {
         if let Some(v) = scope.borrow().lookup(name) {
             return Ok(v);
+        }
+        // The time is the last resort of every lookup, so that a program's own `t` (a loop
+        // variable, an easing's parameter) shadows it, and its input node is made only by a
+        // program that reads it: a static program's graph is what it was before time existed.
+        if name == TIME {
+            return Ok(Value::Num(Num::Sym(self.graph.input(Axis::T))));
         }
         let mut names = Vec::new();
         scope.borrow().visible_names(&mut names);

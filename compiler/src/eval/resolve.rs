@@ -88,7 +88,9 @@ fn collect_bound(body: &[Stmt], out: &mut HashSet<String>) {
 
 impl Checker<'_> {
     fn known(&self, name: &str) -> bool {
-        self.scopes.iter().any(|s| s.contains(name)) || self.interp.builtin(name).is_some()
+        self.scopes.iter().any(|s| s.contains(name))
+            || self.interp.builtin(name).is_some()
+            || name == super::TIME
     }
 
     fn use_name(&mut self, name: &str, span: flock_grammar::Span) {
