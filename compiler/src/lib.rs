@@ -29,6 +29,7 @@ pub mod grid;
 pub mod interval;
 pub mod ir;
 pub mod jit;
+pub mod motion;
 pub mod value;
 
 use std::sync::Arc;
@@ -169,6 +170,20 @@ pub struct Motion {
     pub period_s: Option<f64>,
     /// `duration = ...`: how long the shape is meant to be shown, in seconds.
     pub duration_s: Option<f64>,
+}
+
+impl CompiledShape {
+    /// The surface's largest normal speed over the window `[t0, t1]` seconds, at `points`
+    /// moved onto the surface at `instants` instants (see [`motion::surface_speed`]): what
+    /// drones must be able to fly to follow it. Zero for a static shape.
+    pub fn surface_speed(
+        &self,
+        points: &[[f64; 3]],
+        window_s: [f64; 2],
+        instants: usize,
+    ) -> motion::SurfaceSpeed {
+        motion::surface_speed(&self.tape, points, window_s, instants)
+    }
 }
 
 /// The top-level names a program declares its timing with.

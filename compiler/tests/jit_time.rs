@@ -374,3 +374,43 @@ fn bounds_over_a_time_window_contain_sampled_values() {
         }
     }
 }
+
+/// The surface speed of the orbit: a sphere of radius 0.5 whose centre circles at radius 1,
+/// 1 rad/s, so 1 m/s. Its front and back move at 1 m/s along the normal, its sides along
+/// their tangent: the largest normal speed is the centre's speed.
+#[test]
+fn surface_speed_of_an_orbit_is_the_centre_speed() {
+    let tape = orbit();
+    let mut pts = Vec::new();
+    for i in 0..24 {
+        let a = f64::from(i) * std::f64::consts::TAU / 24.0;
+        for r in [0.3, 1.0, 1.7] {
+            pts.push([r * a.cos(), r * a.sin(), 0.1 * f64::from(i % 3) - 0.1]);
+        }
+    }
+    let speed = flock_compiler::motion::surface_speed(&tape, &pts, [0.0, 6.0], 13);
+    assert!(speed.samples > 100, "{speed:?}");
+    assert!((speed.max_mps - 1.0).abs() < 2e-3, "{speed:?}");
+    assert!(
+        speed.mean_mps > 0.2 && speed.mean_mps < speed.max_mps,
+        "{speed:?}"
+    );
+    let worst = speed.worst.expect("a sample");
+    assert!(tape.eval_t(worst.point, worst.t_s).abs() < 1e-3);
+    // Twice as fast in time, twice the speed: the orbit at t' = 2 t.
+    let mut g = Graph::new();
+    let [x, y, z] = shapes::xyz(&mut g);
+    let t = g.input(Axis::T);
+    let two = g.constant(2.0);
+    let t2 = g.binary(BinaryOp::Mul, t, two);
+    let (c, s) = (g.unary(UnaryOp::Cos, t2), g.unary(UnaryOp::Sin, t2));
+    let (dx, dy) = (g.binary(BinaryOp::Sub, x, c), g.binary(BinaryOp::Sub, y, s));
+    let len = shapes::length(&mut g, &[dx, dy, z]);
+    let r = g.constant(0.5);
+    let d = g.binary(BinaryOp::Sub, len, r);
+    let fast = flock_compiler::motion::surface_speed(&g.tape(d), &pts, [0.0, 6.0], 13);
+    assert!((fast.max_mps - 2.0).abs() < 4e-3, "{fast:?}");
+    // A static shape does not move.
+    let still = flock_compiler::motion::surface_speed(&shapes::sphere(), &pts, [0.0, 6.0], 3);
+    assert!(still.samples > 0 && still.max_mps == 0.0, "{still:?}");
+}
