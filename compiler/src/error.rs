@@ -158,4 +158,6 @@ pub mod codes {
     pub const W_OUTSIDE_VOLUME: &str = "W0205";
     /// Note: which shape was taken as the result.
     pub const N_RESULT: &str = "N0001";
+    /// Note: the shape moves (the program reads the time `t`).
+    pub const N_DYNAMIC: &str = "N0002";
 }

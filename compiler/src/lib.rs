@@ -186,6 +186,25 @@ impl CompiledShape {
     }
 }
 
+impl Motion {
+    /// One line saying how the shape moves: `dynamic (period 4 s, duration 20 s)`, or
+    /// `static`.
+    pub fn describe(&self) -> String {
+        if !self.dynamic {
+            return "static".to_string();
+        }
+        let declared: Vec<String> = [("period", self.period_s), ("duration", self.duration_s)]
+            .into_iter()
+            .filter_map(|(name, v)| v.map(|v| format!("{name} {v} s")))
+            .collect();
+        if declared.is_empty() {
+            "dynamic".to_string()
+        } else {
+            format!("dynamic ({})", declared.join(", "))
+        }
+    }
+}
+
 /// The top-level names a program declares its timing with.
 pub const TIMING_NAMES: [&str; 2] = ["period", "duration"];
 

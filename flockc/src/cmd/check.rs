@@ -183,9 +183,24 @@ pub fn run(args: Args) -> anyhow::Result<Status> {
     for arg in &args.files {
         let loaded = input::load(arg)?;
         let file = SourceFile::new(loaded.name.clone(), loaded.source.clone());
+        let mut motion = None;
         let diags: Vec<Diagnostic> = match flock_stdlib::compile(&loaded.source, &loaded.name) {
             Ok(mut shape) => {
+                motion = Some(shape.motion);
                 let mut d = std::mem::take(&mut shape.diagnostics);
+                if shape.motion.dynamic {
+                    d.push(
+                        Diagnostic::note(
+                            flock_compiler::codes::N_DYNAMIC,
+                            format!(
+                                "the shape is {}: it moves with the time `t`",
+                                shape.motion.describe()
+                            ),
+                            flock_grammar::Span::detached(),
+                        )
+                        .with_help("`flockc render --time T` shows it at time T; the checks below are for time 0"),
+                    );
+                }
                 d.extend(non_finite_warning(&shape.tape));
                 if let Some(n) = args.n {
                     d.extend(flight_warnings(&shape, n, &file, &volume));
@@ -201,7 +216,10 @@ pub fn run(args: Args) -> anyhow::Result<Status> {
             Format::Human => {
                 report::print_human(&diags, &file);
                 if !diags.iter().any(|d| d.severity == Severity::Error) {
-                    eprintln!("ok: {}", loaded.name);
+                    match motion.filter(|m| m.dynamic) {
+                        Some(m) => eprintln!("ok: {}: {}", loaded.name, m.describe()),
+                        None => eprintln!("ok: {}", loaded.name),
+                    }
                 }
             }
             Format::Json => all_json.extend(report::json(&diags, &file)),

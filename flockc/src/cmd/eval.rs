@@ -4,7 +4,7 @@ use std::io::{BufRead as _, Write as _};
 
 use anyhow::{Context as _, bail};
 
-use super::load_and_compile;
+use super::load_and_compile_at;
 use crate::Status;
 use crate::field::CompiledField;
 use flock_runtime::Field as _;
@@ -32,6 +32,9 @@ pub struct Args {
     /// Use the reference interpreter (f64) instead of native code.
     #[arg(long)]
     interp: bool,
+    /// For a shape that moves (its program reads `t`): the time in seconds since it began.
+    #[arg(long = "time", value_name = "T", default_value_t = 0.0, allow_hyphen_values = true, value_parser = super::parse_time_s)]
+    time_s: f64,
 }
 
 fn parse_point(text: &str, where_: &str) -> anyhow::Result<[f64; 3]> {
@@ -56,7 +59,7 @@ fn parse_point(text: &str, where_: &str) -> anyhow::Result<[f64; 3]> {
 
 /// Evaluates the program at each point.
 pub fn run(args: Args) -> anyhow::Result<Status> {
-    let loaded = match load_and_compile(&args.file)? {
+    let loaded = match load_and_compile_at(&args.file, args.time_s)? {
         Ok(l) => l,
         Err(status) => return Ok(status),
     };

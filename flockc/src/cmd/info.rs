@@ -28,6 +28,10 @@ pub struct Args {
     /// The flight volume's ceiling in metres (the room's height).
     #[arg(long, value_name = "Z")]
     ceiling: Option<f64>,
+    /// For a shape that moves (its program reads `t`): the time in seconds since it began;
+    /// the facts are those of the shape at that instant.
+    #[arg(long = "time", value_name = "T", default_value_t = 0.0, allow_hyphen_values = true, value_parser = super::parse_time_s)]
+    time_s: f64,
 }
 
 /// What `info` reports. Lengths in metres, areas in m², volumes in m³.
@@ -63,8 +67,17 @@ pub struct Info {
     /// The largest scale at which it fits that part of the volume (`fly --fit` scales down to
     /// it, and cannot scale up past it for the drones).
     pub max_scale: f64,
-    /// Whether the shape moves (always `false`: shapes do not move yet).
+    /// Whether the shape moves: its program reads the time `t`.
     pub dynamic: bool,
+    /// A shape that moves: the instant the facts are for (`--time`), seconds.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub time_s: Option<f64>,
+    /// The period the program declares (`period = ...`), seconds.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub period_s: Option<f64>,
+    /// The duration the program declares (`duration = ...`), seconds.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub duration_s: Option<f64>,
     /// With `-n`: whether N drones fit as the shape is.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub fits: Option<bool>,
@@ -76,12 +89,15 @@ pub struct Info {
     pub lift_m: Option<Option<f64>>,
 }
 
-/// The facts about a loaded shape in the flight volume `volume`, for `n` drones if given.
+/// The facts about a loaded shape in the flight volume `volume`, for `n` drones if given; a
+/// shape that moves is described at `time_s` (the instant it was loaded at).
 pub fn info(
     s: &shape::FieldShape,
     n: Option<usize>,
     volume: &flock_runtime::Aabb,
+    time_s: f64,
 ) -> anyhow::Result<Info> {
+    let motion = s.loaded.shape.motion;
     let spacing_m = FlyOptions::default().goal_spacing_m();
     let area = placement::surface_area_m2(&s.field, &s.bounds)
         .map_err(|e| anyhow::anyhow!("{}: {e}", s.name))?;
@@ -104,7 +120,10 @@ pub fn info(
         volume_max: volume.max,
         fits_volume: room.fits,
         max_scale: room.max_scale,
-        dynamic: false,
+        dynamic: motion.dynamic,
+        time_s: motion.dynamic.then_some(time_s),
+        period_s: motion.period_s,
+        duration_s: motion.duration_s,
         fits: fit.map(|f| f.fits),
         scale_to_fit: fit.map(|f| f.scale_to_fit),
         lift_m: n.map(|_| placement::lift_m(lowest_z_m)),
@@ -113,14 +132,14 @@ pub fn info(
 
 /// Prints the facts about one shape.
 pub fn run(args: Args) -> anyhow::Result<Status> {
-    let s = match shape::load(&args.file, None, true)? {
+    let s = match shape::load_at(&args.file, None, true, args.time_s)? {
         Ok(s) => s,
         Err(status) => return Ok(status),
     };
     let volume = super::fly::volume_from_flags(args.volume.as_deref(), args.ceiling, || {
         Ok(flock_runtime::backend::open::OUTDOOR_VOLUME)
     })?;
-    let i = info(&s, args.n, &volume)?;
+    let i = info(&s, args.n, &volume, args.time_s)?;
     match args.format {
         Format::Json => outln!("{}", serde_json::to_string_pretty(&i)?)?,
         Format::Human => {
@@ -139,6 +158,15 @@ pub fn run(args: Args) -> anyhow::Result<Status> {
             outln!("fits_volume: {}", i.fits_volume)?;
             outln!("max_scale: {:.3}", i.max_scale)?;
             outln!("dynamic: {}", i.dynamic)?;
+            for (name, value) in [
+                ("time_s", i.time_s),
+                ("period_s", i.period_s),
+                ("duration_s", i.duration_s),
+            ] {
+                if let Some(v) = value {
+                    outln!("{name}: {v}")?;
+                }
+            }
             if let (Some(fits), Some(scale)) = (i.fits, i.scale_to_fit) {
                 outln!("fits: {fits}")?;
                 outln!("scale_to_fit: {scale:.3}")?;

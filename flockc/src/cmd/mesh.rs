@@ -27,6 +27,9 @@ pub struct Args {
     /// Bounds `x0,y0,z0,x1,y1,z1` instead of the computed ones.
     #[arg(long, value_name = "BOX", allow_hyphen_values = true)]
     bounds: Option<String>,
+    /// For a shape that moves (its program reads `t`): the time in seconds since it began.
+    #[arg(long = "time", value_name = "T", default_value_t = 0.0, allow_hyphen_values = true, value_parser = super::parse_time_s)]
+    time_s: f64,
 }
 
 /// Meshes the shape and writes the file.
@@ -41,7 +44,7 @@ pub fn run(args: Args) -> anyhow::Result<Status> {
             args.output
         );
     }
-    let s = match shape::load(&args.file, args.bounds.as_deref(), true)? {
+    let s = match shape::load_at(&args.file, args.bounds.as_deref(), true, args.time_s)? {
         Ok(s) => s,
         Err(status) => return Ok(status),
     };

@@ -144,6 +144,27 @@ pub fn load_and_compile(arg: &str) -> anyhow::Result<Result<Loaded, Status>> {
     ))
 }
 
+/// [`load_and_compile`], with a shape that moves frozen at `time_s` seconds
+/// ([`flock_compiler::ir::Tape::at_time`]): bounds, grids and pictures then see the shape
+/// at that instant. `shape.motion` still says that it moves.
+pub fn load_and_compile_at(arg: &str, time_s: f64) -> anyhow::Result<Result<Loaded, Status>> {
+    let mut loaded = load_and_compile(arg)?;
+    if let Ok(l) = &mut loaded {
+        l.shape.tape = l.shape.tape.at_time(time_s);
+    }
+    Ok(loaded)
+}
+
+/// Parses `--time T`: seconds since the shape began, a finite number.
+pub fn parse_time_s(text: &str) -> Result<f64, String> {
+    match text.trim().parse::<f64>() {
+        Ok(t) if t.is_finite() => Ok(t),
+        _ => Err(format!(
+            "expected a finite number of seconds, e.g. `--time 2.5`, found `{text}`"
+        )),
+    }
+}
+
 /// Compiles a program already read; on errors prints them (human form) and returns
 /// `Err(Status::Errors)`.
 /// `fonts` says which font files its `text(...)` may read.

@@ -37,6 +37,9 @@ pub struct Args {
     /// Also print a small ASCII preview to the terminal.
     #[arg(long)]
     ascii: bool,
+    /// For a shape that moves (its program reads `t`): the time in seconds since it began.
+    #[arg(long = "time", value_name = "T", default_value_t = 0.0, allow_hyphen_values = true, value_parser = super::parse_time_s)]
+    time_s: f64,
 }
 
 /// Parses `WxH` for `flag`, each side within `min..=max` pixels.
@@ -82,7 +85,7 @@ pub fn read_points(path: &str) -> anyhow::Result<Vec<[f64; 3]>> {
 
 /// Renders the shape.
 pub fn run(args: Args) -> anyhow::Result<Status> {
-    let s = match shape::load(&args.file, args.bounds.as_deref(), true)? {
+    let s = match shape::load_at(&args.file, args.bounds.as_deref(), true, args.time_s)? {
         Ok(s) => s,
         Err(status) => return Ok(status),
     };

@@ -7,7 +7,7 @@ use flock_compiler::bounds::{ShapeBounds, shape_bounds};
 use flock_compiler::interval::Bounds;
 use flock_runtime::Aabb;
 
-use super::{Loaded, load_and_compile};
+use super::{Loaded, load_and_compile_at};
 use crate::Status;
 use crate::field::CompiledField;
 
@@ -52,13 +52,24 @@ pub fn parse_bounds(text: &str) -> anyhow::Result<Aabb> {
     Ok(Aabb::new([v[0], v[1], v[2]], [v[3], v[4], v[5]]))
 }
 
-/// Compiles `arg` and finds its bounds (interval arithmetic on the tape), unless given.
+/// Compiles `arg` and finds its bounds (interval arithmetic on the tape), unless given. A
+/// shape that moves is taken at time 0.
 pub fn load(
     arg: &str,
     bounds: Option<&str>,
     use_jit: bool,
 ) -> anyhow::Result<Result<FieldShape, Status>> {
-    let loaded = match load_and_compile(arg)? {
+    load_at(arg, bounds, use_jit, 0.0)
+}
+
+/// [`load`], with a shape that moves taken at `time_s` seconds (`--time`).
+pub fn load_at(
+    arg: &str,
+    bounds: Option<&str>,
+    use_jit: bool,
+    time_s: f64,
+) -> anyhow::Result<Result<FieldShape, Status>> {
+    let loaded = match load_and_compile_at(arg, time_s)? {
         Ok(l) => l,
         Err(s) => return Ok(Err(s)),
     };
