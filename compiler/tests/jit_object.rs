@@ -169,3 +169,137 @@ fn header_declares_the_exports() {
     assert!(h.contains("void flock_sdf_batch(const float *xyz, float *out, size_t n);"));
     assert!(h.contains("float flock_sdf_grad(float x, float y, float z, float *grad3);"));
 }
+
+/// Links `tape`'s object into a C program that evaluates the timed functions at `pts` at each
+/// of `times`; each output row is `sdf_t batch_t grad_t_value dx dy dz sdf`, the last the
+/// untimed function.
+fn run_c_timed(tape: &Tape, pts: &[[f32; 3]], times: &[f32]) -> Vec<[f64; 7]> {
+    let dir = tempfile::tempdir().expect("temporary directory");
+    let triple = host_triple().expect("host triple");
+    let obj = compile_object(tape, triple).expect("compile_object");
+    std::fs::write(dir.path().join("shape.o"), obj).expect("write object");
+    std::fs::write(dir.path().join("flock_sdf.h"), c_header()).expect("write header");
+    let mut src = String::from(
+        "#include <stdio.h>\n#include \"flock_sdf.h\"\nstatic const float xyz[] = {\n",
+    );
+    for p in pts {
+        writeln!(src, "  {:e}f, {:e}f, {:e}f,", p[0], p[1], p[2]).expect("format");
+    }
+    src.push_str("};\nstatic const float times[] = {\n");
+    for t in times {
+        writeln!(src, "  {t:e}f,").expect("format");
+    }
+    let (n, nt) = (pts.len(), times.len());
+    write!(
+        src,
+        r#"}};
+int main(void) {{
+  float out[{n}];
+  for (size_t k = 0; k < {nt}; k++) {{
+    float t = times[k];
+    flock_sdf_batch_t(xyz, out, {n}, t);
+    for (size_t i = 0; i < {n}; i++) {{
+      float g[3];
+      const float *p = xyz + 3 * i;
+      float v = flock_sdf_t(p[0], p[1], p[2], t);
+      float vg = flock_sdf_grad_t(p[0], p[1], p[2], g, t);
+      printf("%.9g %.9g %.9g %.9g %.9g %.9g %.9g\n", v, out[i], vg, g[0], g[1], g[2],
+             flock_sdf(p[0], p[1], p[2]));
+    }}
+  }}
+  return 0;
+}}
+"#
+    )
+    .expect("format");
+    std::fs::write(dir.path().join("main.c"), src).expect("write main.c");
+    let exe = dir.path().join("prog");
+    let status = Command::new("cc")
+        .current_dir(dir.path())
+        .args(["-O1", "-Wall", "-Werror", "main.c", "shape.o", "-o"])
+        .arg(&exe)
+        .status()
+        .expect("run cc");
+    assert!(status.success(), "cc failed");
+    let out = Command::new(&exe).output().expect("run the program");
+    assert!(out.status.success());
+    String::from_utf8(out.stdout)
+        .expect("utf-8")
+        .lines()
+        .map(|l| {
+            let v: Vec<f64> = l
+                .split_whitespace()
+                .map(|w| w.parse().expect("number"))
+                .collect();
+            [v[0], v[1], v[2], v[3], v[4], v[5], v[6]]
+        })
+        .collect()
+}
+
+/// A sphere of radius 0.5 orbiting the z axis at radius 1: `|p - (cos t, sin t, 0)| - 0.5`.
+fn orbit() -> Tape {
+    use flock_compiler::ir::{Axis, BinaryOp, Graph, UnaryOp};
+    let mut g = Graph::new();
+    let [x, y, z] = shapes::xyz(&mut g);
+    let t = g.input(Axis::T);
+    let (c, s) = (g.unary(UnaryOp::Cos, t), g.unary(UnaryOp::Sin, t));
+    let (dx, dy) = (g.binary(BinaryOp::Sub, x, c), g.binary(BinaryOp::Sub, y, s));
+    let len = shapes::length(&mut g, &[dx, dy, z]);
+    let r = g.constant(0.5);
+    let d = g.binary(BinaryOp::Sub, len, r);
+    g.tape(d)
+}
+
+/// The `_t` functions of an object file take the time, last; the untimed ones evaluate a
+/// dynamic shape at time 0, and a static shape's `_t` functions ignore the time.
+#[test]
+fn linked_object_takes_the_time() {
+    if host_triple().is_none() || !have_cc() {
+        eprintln!("skipped: no C compiler or unsupported host");
+        return;
+    }
+    let pts = points();
+    let times = [0.0f32, 0.5, 2.0, 7.25];
+    for (name, tape) in [("orbit", orbit()), ("csg", shapes::csg())] {
+        let rows = run_c_timed(&tape, &pts, &times);
+        assert_eq!(rows.len(), pts.len() * times.len(), "{name}");
+        for (k, &t) in times.iter().enumerate() {
+            for (i, p) in pts.iter().enumerate() {
+                let row = rows[k * pts.len() + i];
+                let p64 = p.map(f64::from);
+                let want = tape.eval_t(p64, f64::from(t));
+                let (_, grad) = tape.eval_grad_t(p64, f64::from(t));
+                assert!(
+                    (row[0] - want).abs() <= 1e-5 * want.abs().max(0.1),
+                    "{name} at {p:?}, t = {t}: {row:?} vs {want}"
+                );
+                assert_eq!(row[1], row[0], "{name}: batch_t differs at {p:?}, t = {t}");
+                assert_eq!(
+                    row[2], row[0],
+                    "{name}: grad_t value differs at {p:?}, t = {t}"
+                );
+                for d in 0..3 {
+                    assert!(
+                        (row[3 + d] - grad[d]).abs() <= 1e-4,
+                        "{name} d{d} at {p:?}, t = {t}: {row:?} vs {grad:?}"
+                    );
+                }
+                let at_zero = tape.eval_t(p64, 0.0);
+                assert!(
+                    (row[6] - at_zero).abs() <= 1e-5 * at_zero.abs().max(0.1),
+                    "{name}: flock_sdf at {p:?} is not the shape at time 0"
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn header_declares_the_timed_exports() {
+    let h = c_header();
+    assert!(h.contains("float flock_sdf_t(float x, float y, float z, float t);"));
+    assert!(h.contains("void flock_sdf_batch_t(const float *xyz, float *out, size_t n, float t);"));
+    assert!(
+        h.contains("float flock_sdf_grad_t(float x, float y, float z, float *grad3, float t);")
+    );
+}
