@@ -896,6 +896,58 @@ pub const MAX_BOUNDS_WORK: u64 = 1_000_000_000;
 /// assert!((max[0] - 1.0).abs() < 0.02 && (min[2] + 1.0).abs() < 0.02);
 /// ```
 pub fn bounds(tape: &Tape, search_min: [f64; 3], search_max: [f64; 3], cell_m: f64) -> Bounds {
+    bounds_in(tape, None, search_min, search_max, cell_m)
+}
+
+/// [`bounds`] over a time window: the smallest box (up to `cell_m`) that contains every point
+/// of the search box where the distance is at most zero at some time in `window_s` (seconds),
+/// so a box that holds a moving shape throughout the window.
+///
+/// ```
+/// use flock_compiler::interval::{Bounds, Interval, bounds_over_time};
+/// use flock_compiler::ir::{Axis, BinaryOp, Graph, UnaryOp};
+///
+/// // A slab of half-width 0.5 around x = t: |x - t| - 0.5
+/// let mut g = Graph::new();
+/// let (x, y, z, t) = (g.input(Axis::X), g.input(Axis::Y), g.input(Axis::Z), g.input(Axis::T));
+/// let dx = g.binary(BinaryOp::Sub, x, t);
+/// let ax = g.unary(UnaryOp::Abs, dx);
+/// let half = g.constant(0.5);
+/// let slab = g.binary(BinaryOp::Sub, ax, half);
+/// // Cut to a cube of half-size 1 in y and z: max(slab, |y| - 1, |z| - 1)
+/// let (ay, az) = (g.unary(UnaryOp::Abs, y), g.unary(UnaryOp::Abs, z));
+/// let one = g.constant(1.0);
+/// let (cy, cz) = (g.binary(BinaryOp::Sub, ay, one), g.binary(BinaryOp::Sub, az, one));
+/// let d = g.binary(BinaryOp::Max, slab, cy);
+/// let d = g.binary(BinaryOp::Max, d, cz);
+/// let tape = g.tape(d);
+/// let window = Interval::new(0.0, 3.0);
+/// let Bounds::Finite { min, max } = bounds_over_time(&tape, window, [-10.0; 3], [10.0; 3], 0.01)
+/// else {
+///     panic!()
+/// };
+/// // It sweeps from x = -0.5 to 3.5 (a few cells looser: intervals over a window are wider).
+/// assert!(min[0] <= -0.5 && min[0] > -0.6 && max[0] >= 3.5 && max[0] < 3.6, "{min:?} {max:?}");
+/// ```
+pub fn bounds_over_time(
+    tape: &Tape,
+    window_s: Interval,
+    search_min: [f64; 3],
+    search_max: [f64; 3],
+    cell_m: f64,
+) -> Bounds {
+    bounds_in(tape, Some(window_s), search_min, search_max, cell_m)
+}
+
+/// [`bounds`] at time 0 (`window_s` `None`: the static search, evaluating the centre of a box
+/// at one point) or over a window.
+fn bounds_in(
+    tape: &Tape,
+    window_s: Option<Interval>,
+    search_min: [f64; 3],
+    search_max: [f64; 3],
+    cell_m: f64,
+) -> Bounds {
     const LIPSCHITZ: f64 = 2.0;
     let mut slots = Vec::with_capacity(tape.len());
     let mut point_slots = Vec::with_capacity(tape.len());
@@ -921,14 +973,15 @@ pub fn bounds(tape: &Tape, search_min: [f64; 3], search_max: [f64; 3], cell_m: f
                     tape_len: tape.len(),
                 };
             }
-            let iv = tape.eval_interval(
-                [
-                    Interval::new(lo[0], hi[0]),
-                    Interval::new(lo[1], hi[1]),
-                    Interval::new(lo[2], hi[2]),
-                ],
-                &mut slots,
-            );
+            let region = [
+                Interval::new(lo[0], hi[0]),
+                Interval::new(lo[1], hi[1]),
+                Interval::new(lo[2], hi[2]),
+            ];
+            let iv = match window_s {
+                None => tape.eval_interval(region, &mut slots),
+                Some(w) => tape.eval_interval_t(region, w, &mut slots),
+            };
             if iv.lo > 0.0 {
                 continue;
             }
@@ -944,7 +997,14 @@ pub fn bounds(tape: &Tape, search_min: [f64; 3], search_max: [f64; 3], cell_m: f
             let half_diagonal = 0.5
                 * ((hi[0] - lo[0]).powi(2) + (hi[1] - lo[1]).powi(2) + (hi[2] - lo[2]).powi(2))
                     .sqrt();
-            let d = tape.eval_into(center, &mut point_slots);
+            // Over a window, the least distance at the centre over the whole window.
+            let d = match window_s {
+                None => tape.eval_into(center, &mut point_slots),
+                Some(w) => {
+                    tape.eval_interval_t(center.map(Interval::point), w, &mut slots)
+                        .lo
+                }
+            };
             if d.is_finite() && d > LIPSCHITZ * half_diagonal {
                 continue;
             }

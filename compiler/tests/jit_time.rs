@@ -414,3 +414,51 @@ fn surface_speed_of_an_orbit_is_the_centre_speed() {
     let still = flock_compiler::motion::surface_speed(&shapes::sphere(), &pts, [0.0, 6.0], 3);
     assert!(still.samples > 0 && still.max_mps == 0.0, "{still:?}");
 }
+
+/// The bounds over a time window hold the shape at every sampled instant: the orbit's over a
+/// whole turn are the ring it sweeps, over one instant those of the shape frozen there.
+#[test]
+fn bounds_over_a_window_hold_the_moving_shape() {
+    use flock_compiler::interval::{Bounds, bounds, bounds_over_time};
+    let tape = orbit();
+    let (lo, hi) = ([-5.0; 3], [5.0; 3]);
+    let finite = |b: Bounds| match b {
+        Bounds::Finite { min, max } => (min, max),
+        other => panic!("{other:?}"),
+    };
+    let (min, max) = finite(bounds_over_time(
+        &tape,
+        Interval::new(0.0, std::f64::consts::TAU),
+        lo,
+        hi,
+        0.01,
+    ));
+    for k in 0..3 {
+        let want = if k == 2 { 0.5 } else { 1.5 };
+        assert!(
+            (max[k] - want).abs() < 0.03 && (min[k] + want).abs() < 0.03,
+            "{min:?} {max:?}"
+        );
+    }
+    // Every instant's bounds lie inside the window's.
+    for t in [0.0, 1.0, 2.5, 4.0, 6.0] {
+        let (a, b) = finite(bounds(&tape.at_time(t), lo, hi, 0.01));
+        assert!(
+            (0..3).all(|k| a[k] >= min[k] - 1e-9 && b[k] <= max[k] + 1e-9),
+            "t = {t}"
+        );
+    }
+    // A window of one instant is that instant.
+    let (a, b) = finite(bounds_over_time(&tape, Interval::point(1.0), lo, hi, 0.01));
+    let (c, d) = finite(bounds(&tape.at_time(1.0), lo, hi, 0.01));
+    assert!((0..3).all(|k| (a[k] - c[k]).abs() < 0.02 && (b[k] - d[k]).abs() < 0.02));
+    // A quarter turn sweeps only the first quadrant's side of the ring.
+    let (a, _) = finite(bounds_over_time(
+        &tape,
+        Interval::new(0.0, 1.5),
+        lo,
+        hi,
+        0.01,
+    ));
+    assert!(a[0] > -0.5 && a[1] > -0.6, "{a:?}");
+}
