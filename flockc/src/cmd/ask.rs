@@ -3,6 +3,7 @@
 
 use std::io::{IsTerminal as _, Write as _};
 
+use super::fly::VolumeFlags;
 use super::live::BackendArgs;
 use crate::Status;
 use crate::llm::client::{Chat as _, ChatClient};
@@ -37,19 +38,35 @@ pub struct Args {
     /// Fly without asking.
     #[arg(long)]
     yes: bool,
+    /// The flight volume the model is told and the shape is fitted to (default: the
+    /// simulator's, 200 x 200 x 100 m).
+    #[command(flatten)]
+    volume: super::fly::VolumeFlags,
+    /// Show the request in the browser (docs/view.md): "asking the model" in the HUD, the
+    /// shape as the ghost, and with `--fly` the flight live at real time; then serve on until
+    /// Ctrl-C (`FLOCK_VIEW_EXIT=1`: end).
+    #[arg(long)]
+    view: bool,
+    /// Do not open a browser (none is opened without a display either).
+    #[arg(long, requires = "view")]
+    no_open: bool,
 }
 
 /// Flies `source` (named `name` in messages) as `flockc fly --fit` does: compiled in memory,
 /// planned by the same library calls, with `n` drones (a back end with its own drones must
-/// agree, see [`flock_runtime::plan::swarm`]) on `backend`.
+/// agree, see [`flock_runtime::planning::plan::swarm`]) on `backend`.
 pub fn fly_program(
     source: &str,
     name: &str,
     n: Option<usize>,
     gif: Option<&str>,
     backend: &BackendArgs,
+    volume: &VolumeFlags,
+    view: Option<std::sync::Arc<crate::view::hub::Hub>>,
 ) -> anyhow::Result<Status> {
-    let args = super::fly::Args::fitted(n, gif.map(str::to_string), backend.clone());
+    let mut args =
+        super::fly::Args::fitted(n, gif.map(str::to_string), backend.clone(), volume.clone());
+    args.attached_view = view;
     let shape = match super::shape::load_source(name, source, true)? {
         Ok(s) => s,
         Err(status) => return Ok(status),
@@ -58,22 +75,27 @@ pub fn fly_program(
 }
 
 /// The drones a flight on `backend` takes, by the runtime's rule
-/// ([`flock_runtime::plan::swarm`]): the back end's own count, which `requested` must repeat,
+/// ([`flock_runtime::planning::plan::swarm`]): the back end's own count, which `requested` must repeat,
 /// else `requested`, else `default`.
 pub fn swarm_for(
     backend: &BackendArgs,
     requested: Option<usize>,
     default: usize,
-) -> anyhow::Result<flock_runtime::plan::Swarm> {
+) -> anyhow::Result<flock_runtime::planning::plan::Swarm> {
     let plan = super::live::backend_plan(backend, requested.unwrap_or(default))?;
-    Ok(flock_runtime::plan::swarm(&plan, requested, default)?)
+    Ok(flock_runtime::planning::plan::swarm(
+        &plan, requested, default,
+    )?)
 }
 
-/// The flight volume a flight on `backend` uses (its configuration's, else its default), as
-/// `flockc fly` decides it with no `--volume`.
-pub fn volume_for(backend: &BackendArgs) -> anyhow::Result<flock_runtime::field::Aabb> {
+/// The flight volume a flight on `backend` uses, as `flockc fly` decides it: `volume`'s flags,
+/// else the back end's configuration's, else its default.
+pub fn volume_for(
+    backend: &BackendArgs,
+    volume: &VolumeFlags,
+) -> anyhow::Result<flock_runtime::field::Aabb> {
     let plan = super::live::backend_plan(backend, 0)?;
-    super::fly::Args::fitted(None, None, backend.clone()).flight_volume(&plan)
+    super::fly::Args::fitted(None, None, backend.clone(), volume.clone()).flight_volume(&plan)
 }
 
 /// A fresh path in this process's temporary directory: `flock-PID/STEM-N.EXT`.
@@ -110,7 +132,33 @@ pub fn run(args: Args) -> anyhow::Result<Status> {
     if human {
         eprintln!("asking {} ...", client.name());
     }
+    let mut view = if args.view {
+        let flags = crate::view::live::ServeFlags {
+            open: !args.no_open,
+            ..Default::default()
+        };
+        let mut view = crate::view::live::SessionView::start(&flags, args.n)?;
+        view.set_phase("asking the model");
+        Some(view)
+    } else {
+        None
+    };
+    let status = ask_and_fly(&args, &client, view.as_mut())?;
+    if let Some(view) = view {
+        view.serve_on();
+    }
+    Ok(status)
+}
+
+/// [`run`] once the client (and the view) are set up.
+fn ask_and_fly(
+    args: &Args,
+    client: &ChatClient,
+    mut view: Option<&mut crate::view::live::SessionView>,
+) -> anyhow::Result<Status> {
+    let human = args.format == Format::Human;
     let mut session = Session::new(args.n);
+    session.set_volume(args.volume.or_simulator()?);
     let mut k = 0;
     let mut on_delta = |d: &str| {
         if human {
@@ -125,7 +173,13 @@ pub fn run(args: Args) -> anyhow::Result<Status> {
             print_attempt(a, k);
         }
     };
-    let outcome = session.request(&client, &args.request, &mut on_delta, &mut on_attempt)?;
+    let outcome = session.request(client, &args.request, &mut on_delta, &mut on_attempt)?;
+    if let Some(view) = view.as_deref_mut() {
+        match (&outcome.program, outcome.ok) {
+            (Some(p), true) => view.show(args.output.as_deref().unwrap_or("flight"), p, args.n),
+            _ => view.set_phase("no valid program"),
+        }
+    }
     if let (true, Some(path), Some(program)) = (outcome.ok, &args.output, &outcome.program) {
         Output::write_all_and_commit(path, program.as_bytes())?;
         if human {
@@ -168,6 +222,8 @@ pub fn run(args: Args) -> anyhow::Result<Status> {
             Some(args.n),
             args.gif.as_deref(),
             &BackendArgs::default(),
+            &args.volume,
+            view.map(|v| v.hub()),
         )?;
         return Ok(status);
     }

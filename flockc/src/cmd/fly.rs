@@ -2,15 +2,15 @@
 
 use anyhow::{Context as _, bail};
 use clap::ValueEnum;
-use flock_runtime::Point;
 use flock_runtime::backend::open::BackendPlan;
 use flock_runtime::control::ControllerKind;
-use flock_runtime::distribute::{self, DistributeError, DistributeOptions, Method};
+use flock_runtime::engine::mission::{self, FlyOptions, ShapeSpec};
 use flock_runtime::field::Aabb;
-use flock_runtime::mission::{self, FlyOptions, ShapeSpec};
-use flock_runtime::picture::flight::PictureOptions;
-use flock_runtime::plan::{self, Placing};
-use flock_runtime::sim::VehicleModel;
+use flock_runtime::nalgebra::Vector3;
+use flock_runtime::planning::distribute::{self, DistributeError, DistributeOptions, Method};
+use flock_runtime::planning::plan::{self, Placing};
+use flock_runtime::vehicle::sim::VehicleModel;
+use flock_runtime::visual::picture::flight::PictureOptions;
 
 use super::shape::{self, FieldShape};
 use crate::Status;
@@ -116,17 +116,44 @@ pub struct Args {
     /// Bounds `x0,y0,z0,x1,y1,z1` for every shape instead of the computed ones.
     #[arg(long, value_name = "BOX", allow_hyphen_values = true)]
     bounds: Option<String>,
-    /// The flight volume `x0,y0,z0,x1,y1,z1` in metres: shapes keep 0.3 m from its walls and
-    /// ceiling (`--fit` scales and moves them in), and the supervisor fences the drones in it
-    /// (default: 4 x 4 x 2.5 m for Crazyflies, 200 x 200 x 100 m for the simulator).
-    #[arg(long, value_name = "BOX", allow_hyphen_values = true)]
-    volume: Option<String>,
-    /// The flight volume's ceiling in metres (the room's height).
-    #[arg(long, value_name = "Z")]
-    ceiling: Option<f64>,
+    #[command(flatten)]
+    volume: VolumeFlags,
+    #[command(flatten)]
+    view: ViewArgs,
+    /// A view already served that the flight feeds instead of serving its own (the REPL's).
+    #[arg(skip)]
+    pub(crate) attached_view: Option<std::sync::Arc<crate::view::hub::Hub>>,
     // Last: its options go under their own help heading.
     #[command(flatten)]
     backend: super::live::BackendArgs,
+}
+
+/// The live view's flags of `flockc fly`.
+#[derive(clap::Args, Clone, Debug, Default)]
+#[command(next_help_heading = "Live view")]
+pub struct ViewArgs {
+    /// Show the flight live in the browser (docs/view.md), and keep serving it after landing,
+    /// to replay, until Ctrl-C (`FLOCK_VIEW_EXIT=1`: end after landing). A simulator flight
+    /// is then flown at real time (`--view-speed`).
+    #[arg(long)]
+    view: bool,
+    /// The view's port (default: a free one).
+    #[arg(long, value_name = "PORT", requires = "view")]
+    view_port: Option<u16>,
+    /// The view's address (default 127.0.0.1). Any other address prints a URL with a random
+    /// token, and requests without it are refused.
+    #[arg(long, value_name = "ADDR", requires = "view")]
+    view_bind: Option<std::net::IpAddr>,
+    /// How many times faster than real time a simulator flight runs with `--view`.
+    #[arg(long, value_name = "FACTOR", default_value_t = 1.0, requires = "view")]
+    view_speed: f64,
+    /// Do not open a browser (none is opened without a display either).
+    #[arg(long, requires = "view")]
+    no_open: bool,
+    /// GLSL ES 3.00 defining `float flock_sdf(vec3 p)` to draw as the ghost instead of the
+    /// compiler's (every shape of the flight gets it).
+    #[arg(long, value_name = "FILE.glsl", requires = "view")]
+    ghost_glsl: Option<String>,
 }
 
 /// The GIF's and the PNG's size unless `--gif-size` says otherwise.
@@ -158,6 +185,7 @@ impl Args {
         n: Option<usize>,
         gif: Option<String>,
         backend: super::live::BackendArgs,
+        volume: VolumeFlags,
     ) -> Args {
         Args {
             shapes: Vec::new(),
@@ -174,11 +202,12 @@ impl Args {
             gif,
             png: None,
             bounds: None,
-            volume: None,
-            ceiling: None,
+            volume,
             gif_size: DEFAULT_GIF_SIZE.to_string(),
             camera: "auto".to_string(),
             no_caption: false,
+            view: ViewArgs::default(),
+            attached_view: None,
             backend,
         }
     }
@@ -186,28 +215,45 @@ impl Args {
     /// The flight volume these flags give for `backend`: `--volume`, else the back end's
     /// (its configuration's `flight_volume`, else its default), with `--ceiling` applied.
     pub fn flight_volume(&self, backend: &BackendPlan) -> anyhow::Result<Aabb> {
-        volume_from_flags(self.volume.as_deref(), self.ceiling, || {
-            Ok(backend.volume()?)
-        })
+        self.volume.resolve(|| Ok(backend.volume()?))
     }
 }
 
-/// The flight volume `--volume BOX` and `--ceiling Z` give (`default()` without `--volume`),
-/// checked: how `fly`, `info`, `check` and `prompt` read those two flags.
-pub(crate) fn volume_from_flags(
-    volume: Option<&str>,
-    ceiling: Option<f64>,
-    default: impl FnOnce() -> anyhow::Result<Aabb>,
-) -> anyhow::Result<Aabb> {
-    let mut volume = match volume {
-        Some(text) => parse_box(text, "--volume")?,
-        None => default()?,
-    };
-    if let Some(z) = ceiling {
-        volume.max[2] = z;
+/// `--volume BOX` and `--ceiling Z`: the flight volume, read the same way by `fly`, `ask`, the
+/// REPL, `info`, `check -n` and `prompt`.
+#[derive(clap::Args, Clone, Debug, Default)]
+pub struct VolumeFlags {
+    /// The flight volume `x0,y0,z0,x1,y1,z1` in metres: shapes keep 0.3 m from its walls and
+    /// ceiling (`--fit` scales and moves them in), the supervisor fences the drones in it, and
+    /// the model is told it (default: the back end's; 4 x 4 x 2.5 m for Crazyflies, 200 x 200 x
+    /// 100 m for the simulator).
+    #[arg(long, value_name = "BOX", allow_hyphen_values = true)]
+    pub volume: Option<String>,
+    /// The flight volume's ceiling in metres (the room's height).
+    #[arg(long, value_name = "Z")]
+    pub ceiling: Option<f64>,
+}
+
+impl VolumeFlags {
+    /// The flight volume these flags give: `--volume`, else `default()`, with `--ceiling`
+    /// applied, checked.
+    pub fn resolve(&self, default: impl FnOnce() -> anyhow::Result<Aabb>) -> anyhow::Result<Aabb> {
+        let mut volume = match &self.volume {
+            Some(text) => parse_box(text, "--volume")?,
+            None => default()?,
+        };
+        if let Some(z) = self.ceiling {
+            volume.max[2] = z;
+        }
+        plan::check_volume(&volume)?;
+        Ok(volume)
     }
-    plan::check_volume(&volume)?;
-    Ok(volume)
+
+    /// The flight volume these flags give for a simulator flight (`--volume`, else the
+    /// simulator's outdoor volume).
+    pub fn or_simulator(&self) -> anyhow::Result<Aabb> {
+        self.resolve(|| Ok(flock_runtime::backend::open::OUTDOOR_VOLUME))
+    }
 }
 
 /// Warns when a library shape is flown with fewer drones than its header's range: too few
@@ -230,7 +276,8 @@ fn warn_few_drones(shape: &FieldShape, n: usize) {
 /// Drones in a simulator flight when `-n` is not given.
 const DEFAULT_DRONES: usize = 64;
 
-fn parse_point(text: &str, flag: &str) -> anyhow::Result<Point> {
+/// `x,y,z` as a vector (an offset, metres).
+fn parse_vector(text: &str, flag: &str) -> anyhow::Result<Vector3<f64>> {
     let v: Vec<f64> = text
         .split(',')
         .map(|s| s.trim().parse::<f64>())
@@ -239,7 +286,7 @@ fn parse_point(text: &str, flag: &str) -> anyhow::Result<Point> {
     if v.len() != 3 || v.iter().any(|x| !x.is_finite()) {
         bail!("`{flag} {text}`: expected three finite numbers `x,y,z`");
     }
-    Ok([v[0], v[1], v[2]])
+    Ok(Vector3::new(v[0], v[1], v[2]))
 }
 
 /// `x0,y0,z0,x1,y1,z1` as a box.
@@ -281,16 +328,16 @@ pub fn run(args: Args) -> anyhow::Result<Status> {
 }
 
 /// Flies `loaded` (compiled already; `args.shapes` is not read) with the rest of `args`: the
-/// options come from the flags, the plan from [`flock_runtime::plan`], the flight from the
+/// options come from the flags, the plan from [`flock_runtime::planning::plan`], the flight from the
 /// engine.
 pub fn fly_shapes(args: &Args, loaded: &[FieldShape]) -> anyhow::Result<Status> {
     let pictures = args.pictures()?;
     let offset = args
         .offset
         .as_deref()
-        .map(|o| parse_point(o, "--offset"))
+        .map(|o| parse_vector(o, "--offset"))
         .transpose()?
-        .unwrap_or([0.0; 3]);
+        .unwrap_or_else(Vector3::zeros);
     let mut options = match &args.params {
         Some(preset) if preset == "crazyflie" => FlyOptions::default(),
         Some(preset) if preset == "show" => FlyOptions::show_scale(),
@@ -371,12 +418,45 @@ pub fn fly_shapes(args: &Args, loaded: &[FieldShape]) -> anyhow::Result<Status> 
     for f in &plan.fitted {
         eprintln!("note: {f} (--fit)");
     }
+    let view = match &args.view {
+        _ if args.attached_view.is_some() => Some(super::live::LiveView {
+            flags: crate::view::live::ServeFlags::default(),
+            shapes: crate::view::flight_shapes(&plan, loaded, None),
+            speed: 1.0,
+            hub: args.attached_view.clone(),
+        }),
+        v if v.view => {
+            if !(v.view_speed.is_finite() && v.view_speed > 0.0) {
+                bail!(
+                    "`--view-speed {}`: expected a positive factor\nhint: 1 flies at real time, 4 four times faster",
+                    v.view_speed
+                );
+            }
+            let flags = crate::view::live::ServeFlags {
+                port: v.view_port,
+                bind: v.view_bind,
+                open: !v.no_open,
+                ghost_glsl: crate::view::live::ServeFlags::read_ghost_glsl(
+                    v.ghost_glsl.as_deref(),
+                )?,
+            };
+            let shapes = crate::view::flight_shapes(&plan, loaded, flags.ghost_glsl.as_deref());
+            Some(super::live::LiveView {
+                flags,
+                shapes,
+                speed: v.view_speed,
+                hub: None,
+            })
+        }
+        _ => None,
+    };
     let outputs = super::live::Outputs {
         report: args.report.clone(),
         record: args.record.clone(),
         gif: args.gif.clone(),
         png: args.png.clone(),
         pictures,
+        view,
     };
     super::live::fly(&args.backend, &backend, &plan, &outputs)
 }

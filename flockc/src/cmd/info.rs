@@ -1,8 +1,8 @@
 //! `flockc info FILE [-n N] [--format json]`: a shape's size, floor, area, volume and the drone
 //! counts it suits, the same numbers `fly` decides on.
 
-use flock_runtime::mission::FlyOptions;
-use flock_runtime::placement;
+use flock_runtime::engine::mission::FlyOptions;
+use flock_runtime::planning::placement;
 use serde::Serialize;
 
 use super::shape;
@@ -21,13 +21,9 @@ pub struct Args {
     /// `human` (one fact per line) or `json`.
     #[arg(long, value_enum, default_value_t = Format::Human)]
     format: Format,
-    /// The flight volume `x0,y0,z0,x1,y1,z1` in metres, as `fly --volume` takes it (default:
-    /// the simulator's, 200 x 200 x 100 m; a Crazyflie room is `-2,-2,0,2,2,2.5`).
-    #[arg(long, value_name = "BOX", allow_hyphen_values = true)]
-    volume: Option<String>,
-    /// The flight volume's ceiling in metres (the room's height).
-    #[arg(long, value_name = "Z")]
-    ceiling: Option<f64>,
+    /// The flight volume (default: the simulator's, 200 x 200 x 100 m).
+    #[command(flatten)]
+    volume: super::fly::VolumeFlags,
     /// For a shape that moves (its program reads `t`): the time in seconds since it began;
     /// the facts are those of the shape at that instant.
     #[arg(long = "time", value_name = "T", default_value_t = 0.0, allow_hyphen_values = true, value_parser = super::parse_time_s)]
@@ -104,20 +100,20 @@ pub fn info(
     let (drones_min, drones_max) = placement::drone_range(area, spacing_m);
     let lowest_z_m = s.lowest_sure_z_m();
     let fit = n.map(|n| placement::fit_for(area, n, spacing_m));
-    let room = flock_runtime::plan::room_for(&s.bounds, lowest_z_m, volume);
+    let room = flock_runtime::planning::plan::room_for(&s.bounds, lowest_z_m, volume);
     Ok(Info {
-        bounds_min: s.bounds.min,
-        bounds_max: s.bounds.max,
+        bounds_min: s.bounds.min.into(),
+        bounds_max: s.bounds.max.into(),
         bounds_tight: s.found.as_ref().is_none_or(|f| f.is_tight()),
-        size_m: s.bounds.size(),
+        size_m: s.bounds.size().into(),
         lowest_z_m,
         surface_area_m2: area,
         volume_m3: placement::solid_volume_m3(&s.field, &s.bounds, 96),
         spacing_m,
         drones_min,
         drones_max,
-        volume_min: volume.min,
-        volume_max: volume.max,
+        volume_min: volume.min.into(),
+        volume_max: volume.max.into(),
         fits_volume: room.fits,
         max_scale: room.max_scale,
         dynamic: motion.dynamic,
@@ -136,9 +132,7 @@ pub fn run(args: Args) -> anyhow::Result<Status> {
         Ok(s) => s,
         Err(status) => return Ok(status),
     };
-    let volume = super::fly::volume_from_flags(args.volume.as_deref(), args.ceiling, || {
-        Ok(flock_runtime::backend::open::OUTDOOR_VOLUME)
-    })?;
+    let volume = args.volume.or_simulator()?;
     let i = info(&s, args.n, &volume, args.time_s)?;
     match args.format {
         Format::Json => outln!("{}", serde_json::to_string_pretty(&i)?)?,

@@ -7,7 +7,7 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 
 use anyhow::Context as _;
-use flock_runtime::picture::{self as render, RenderOptions};
+use flock_runtime::visual::picture::{self as render, RenderOptions};
 
 use super::ask::{fly_program, print_attempt, swarm_for, temp_path};
 use super::live::BackendArgs;
@@ -55,6 +55,20 @@ pub struct Args {
     /// Do not render previews after a shape compiles.
     #[arg(long)]
     no_preview: bool,
+    /// The flight volume the model is told and `:fly` fits to (default: the back end's; the
+    /// simulator's is 200 x 200 x 100 m).
+    #[command(flatten)]
+    volume: super::fly::VolumeFlags,
+    /// Show the dialogue in the browser (docs/view.md): each new shape as the ghost, and
+    /// `:fly` live, at real time on the simulator.
+    #[arg(long)]
+    view: bool,
+    /// The view's port (default: a free one).
+    #[arg(long, value_name = "PORT", requires = "view")]
+    view_port: Option<u16>,
+    /// Do not open a browser (none is opened without a display either).
+    #[arg(long, requires = "view")]
+    no_open: bool,
 }
 
 /// What reading a line gave.
@@ -153,6 +167,10 @@ struct Repl {
     backend: BackendArgs,
     /// What the user typed after `:backend`, to show; `None` for the simulator.
     backend_words: Option<String>,
+    /// `--volume`/`--ceiling` as given on the command line, for every back end.
+    volume: super::fly::VolumeFlags,
+    /// The live view (`--view`).
+    view: Option<crate::view::live::SessionView>,
 }
 
 fn history_path() -> Option<PathBuf> {
@@ -173,7 +191,19 @@ pub fn run(args: Args) -> anyhow::Result<Status> {
         preview: !args.no_preview,
         backend: BackendArgs::default(),
         backend_words: None,
+        volume: args.volume.clone(),
+        view: None,
     };
+    repl.session
+        .set_volume(super::ask::volume_for(&repl.backend, &repl.volume)?);
+    if args.view {
+        let flags = crate::view::live::ServeFlags {
+            port: args.view_port,
+            open: !args.no_open,
+            ..Default::default()
+        };
+        repl.view = Some(crate::view::live::SessionView::start(&flags, args.n)?);
+    }
     repl.connect()?;
     // Ctrl-C during a request cancels it; elsewhere (a flight) it stops flockc as usual. While the
     // line editor reads, Ctrl-C is a key it handles itself (it cancels the input line).
@@ -335,7 +365,16 @@ impl Repl {
                         }
                     }
                 }
-                fly_program(&g.source, &g.origin, Some(n), None, &self.backend)?;
+                let hub = self.view.as_ref().map(crate::view::live::SessionView::hub);
+                fly_program(
+                    &g.source,
+                    &g.origin,
+                    Some(n),
+                    None,
+                    &self.backend,
+                    &self.volume,
+                    hub,
+                )?;
             }
             "backend" => {
                 if !arg.is_empty() {
@@ -344,7 +383,8 @@ impl Repl {
                     let was = self.session.drones;
                     let n = swarm_for(&backend, None, was)?.drones;
                     // The model is told the room this back end flies in.
-                    self.session.set_volume(super::ask::volume_for(&backend)?);
+                    self.session
+                        .set_volume(super::ask::volume_for(&backend, &self.volume)?);
                     self.backend = backend;
                     self.backend_words =
                         chosen.map(|_| arg.split_whitespace().collect::<Vec<_>>().join(" "));
@@ -402,7 +442,10 @@ impl Repl {
         Ok(())
     }
 
-    fn after_compile(&self) -> std::io::Result<()> {
+    fn after_compile(&mut self) -> std::io::Result<()> {
+        if let (Some(view), Some(g)) = (&mut self.view, &self.session.current) {
+            view.show(&g.origin, &g.source, self.session.drones);
+        }
         if !self.preview {
             return Ok(());
         }
@@ -474,12 +517,21 @@ impl Repl {
             let _ = outln!();
             print_attempt(a, k);
         };
+        if let Some(view) = &mut self.view {
+            view.set_phase("asking the model");
+        }
         self.cancel.store(false, Ordering::SeqCst);
         self.busy.store(true, Ordering::SeqCst);
         let result = self
             .session
             .request(client, line, &mut on_delta, &mut on_attempt);
         self.busy.store(false, Ordering::SeqCst);
+        if let Some(view) = &mut self.view {
+            view.set_phase(match self.session.current {
+                Some(_) => "shape",
+                None => "waiting for a shape",
+            });
+        }
         let outcome = match result {
             Ok(o) => o,
             Err(LlmError::Cancelled) => {
@@ -611,6 +663,8 @@ mod tests {
             preview: false,
             backend: BackendArgs::default(),
             backend_words: None,
+            volume: crate::cmd::fly::VolumeFlags::default(),
+            view: None,
         }
     }
 

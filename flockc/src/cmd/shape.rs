@@ -77,7 +77,7 @@ pub fn load_at(
 }
 
 /// A program's name for reports: the file stem, or the library name.
-fn stem(arg: &str) -> String {
+pub(crate) fn stem(arg: &str) -> String {
     std::path::Path::new(arg)
         .file_stem()
         .and_then(|s| s.to_str())
@@ -191,7 +191,7 @@ fn suspects_text(
 /// 0.00 m" for `--bounds` with z0 = 0), and a note for each face the solid reaches, where the
 /// box cuts the shape off.
 fn given_bounds(loaded: &super::Loaded, given: Aabb, name: &str) -> Aabb {
-    let found = shape_bounds(&loaded.shape.tape, given.min, given.max);
+    let found = shape_bounds(&loaded.shape.tape, given.min.into(), given.max.into());
     let (lo, hi) = (found.inner_min, found.inner_max);
     if !(lo.iter().chain(&hi).all(|x| x.is_finite())) {
         return given;

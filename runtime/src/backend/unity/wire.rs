@@ -9,18 +9,8 @@
 //! Unity in ROS 2 mode writes its strings CDR-style, with a trailing NUL counted in the length,
 //! so [`read_frame`] strips one trailing NUL from the destination and [`json_text`] strips one
 //! from a syscommand's JSON. Flock sends both without a NUL, as the Python endpoint does.
-//!
-//! ```
-//! use flock_runtime::backend::unity::wire::{encode_frame, read_frame};
-//!
-//! let bytes = encode_frame("/cf1/pose", &[0, 1, 0, 0]);
-//! assert_eq!(&bytes[..4], &9u32.to_le_bytes());
-//! let frame = read_frame(&mut bytes.as_slice()).unwrap();
-//! assert_eq!(frame.destination, "/cf1/pose");
-//! assert_eq!(frame.payload, [0, 1, 0, 0]);
-//! ```
 
-use std::io::{self, Read, Write};
+use std::io::{self, Read};
 
 use serde::{Deserialize, Serialize};
 
@@ -49,6 +39,7 @@ pub struct Frame {
 
 impl Frame {
     /// Whether this is a keepalive (empty destination and payload), which both sides ignore.
+    #[cfg(test)]
     pub fn is_keepalive(&self) -> bool {
         self.destination.is_empty() && self.payload.is_empty()
     }
@@ -155,7 +146,8 @@ pub fn encode_frame(destination: &str, payload: &[u8]) -> Vec<u8> {
 }
 
 /// Writes one frame (no NUL after the destination).
-pub fn write_frame(w: &mut impl Write, destination: &str, payload: &[u8]) -> io::Result<()> {
+#[cfg(test)]
+pub fn write_frame(w: &mut impl io::Write, destination: &str, payload: &[u8]) -> io::Result<()> {
     w.write_all(&encode_frame(destination, payload))
 }
 
@@ -247,6 +239,15 @@ pub fn split_message_name(name: &str) -> Option<(&str, &str)> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_frame_is_its_destination_length_destination_payload_length_and_payload() {
+        let bytes = encode_frame("/cf1/pose", &[0, 1, 0, 0]);
+        assert_eq!(&bytes[..4], &9u32.to_le_bytes());
+        let frame = read_frame(&mut bytes.as_slice()).unwrap();
+        assert_eq!(frame.destination, "/cf1/pose");
+        assert_eq!(frame.payload, [0, 1, 0, 0]);
+    }
 
     fn raw(dest: &[u8], payload: &[u8]) -> Vec<u8> {
         let mut v = (dest.len() as u32).to_le_bytes().to_vec();

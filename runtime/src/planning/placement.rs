@@ -3,7 +3,7 @@
 //! them, `flockc info` and `flockc check -n N` report them; all three call these functions.
 //!
 //! ```
-//! use flock_runtime::placement::{drone_range, fit_for};
+//! use flock_runtime::planning::placement::{drone_range, fit_for};
 //!
 //! // 10 m² of surface, drones 0.5 m apart.
 //! let (fewest, most) = drone_range(10.0, 0.5);
@@ -13,8 +13,9 @@
 //! assert!(fit_for(10.0 * fit.scale_to_fit.powi(2), 64, 0.5).fits);
 //! ```
 
-use crate::distribute::{self, DistributeError};
 use crate::field::{Aabb, Field};
+use crate::planning::distribute::{self, DistributeError};
+use nalgebra::Point3;
 
 /// The lowest a shape may reach above the floor, metres.
 pub const FLOOR_CLEARANCE_M: f64 = 0.3;
@@ -52,11 +53,11 @@ pub fn solid_volume_m3(field: &dyn Field, bounds: &Aabb, side: usize) -> f64 {
         layer.clear();
         for j in 0..side {
             for i in 0..side {
-                layer.push([
+                layer.push(Point3::new(
                     bounds.min[0] + (i as f64 + 0.5) * step[0],
                     bounds.min[1] + (j as f64 + 0.5) * step[1],
                     bounds.min[2] + (k as f64 + 0.5) * step[2],
-                ]);
+                ));
             }
         }
         field.distance_batch(&layer, &mut d);
@@ -146,7 +147,7 @@ mod tests {
     fn fit_agrees_with_the_distributor() {
         for (area, n, spacing) in [(10.0, 64, 0.5), (40.0, 64, 0.5625), (0.0, 4, 0.3)] {
             let fit = fit_for(area, n, spacing);
-            let check = crate::distribute::check_feasible(area, n, spacing);
+            let check = crate::planning::distribute::check_feasible(area, n, spacing);
             assert_eq!(
                 fit.fits,
                 check.is_ok(),
@@ -157,10 +158,7 @@ mod tests {
 
     #[test]
     fn a_sphere_has_its_area_and_volume() {
-        let ball = crate::field::Sphere {
-            center: [0.0, 0.0, 2.0],
-            radius_m: 1.0,
-        };
+        let ball = crate::field::Sphere::new([0.0, 0.0, 2.0], 1.0);
         let b = Aabb::new([-1.0, -1.0, 1.0], [1.0, 1.0, 3.0]);
         let area = surface_area_m2(&ball, &b).unwrap_or(0.0);
         let exact = 4.0 * std::f64::consts::PI;

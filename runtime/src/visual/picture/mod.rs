@@ -14,9 +14,9 @@
 //!
 //! ```
 //! use flock_runtime::field::{Aabb, Sphere};
-//! use flock_runtime::picture::{self, RenderOptions, View};
+//! use flock_runtime::visual::picture::{self, RenderOptions, View};
 //!
-//! let ball = Sphere { center: [0.0, 0.0, 1.0], radius_m: 1.0 };
+//! let ball = Sphere::new([0.0, 0.0, 1.0], 1.0 );
 //! let bounds = Aabb::new([-1.0, -1.0, 0.0], [1.0, 1.0, 2.0]);
 //! let options = RenderOptions { width: 64, height: 48, view: View::Front, ..Default::default() };
 //! let img = picture::render(&ball, bounds, &options);
@@ -25,12 +25,12 @@
 //! assert!(png.starts_with(b"\x89PNG"));
 //! ```
 
-pub mod camera;
-pub mod caption;
-pub mod encode;
+mod camera;
+mod caption;
+mod encode;
 pub mod flight;
-pub mod raytrace;
-pub mod slice;
+mod raytrace;
+mod slice;
 
 pub use camera::{Camera, View};
 pub use encode::{GifWriter, write_png};
