@@ -18,6 +18,9 @@
 //! assert!(glsl.contains("return v3;"));
 //! ```
 //!
+//! A shape that moves (its program reads the time `t`) reads it from `uniform float flock_t`,
+//! which the emitted text declares; a shader that does not set it sees the shape at `t = 0`.
+//!
 //! # Form
 //! One statement per instruction, named after its tape slot (`float v12 = ...;` is `$12` of
 //! `flockc compile --emit ir`); constants are written into the statements that use them. The
@@ -256,6 +259,7 @@ pub fn emit(tape: &Tape) -> Result<String, GlslError> {
         return Err(GlslError::EmptyTape);
     }
     let mut used = [false; Helper::ALL.len()];
+    let mut timed = false;
     let mut body = String::new();
     for (at, op) in tape.ops.iter().enumerate() {
         let read = |s: u32| -> Result<String, GlslError> {
@@ -275,6 +279,10 @@ pub fn emit(tape: &Tape) -> Result<String, GlslError> {
                     Axis::X => "p.x",
                     Axis::Y => "p.y",
                     Axis::Z => "p.z",
+                    Axis::T => {
+                        timed = true;
+                        "flock_t"
+                    }
                 }
                 .to_string(),
                 None,
@@ -311,6 +319,9 @@ pub fn emit(tape: &Tape) -> Result<String, GlslError> {
     }
     if used.iter().any(|&u| u) {
         out.push('\n');
+    }
+    if timed {
+        out.push_str("// The time t, in seconds since the shape began (0 unless the shader sets it).\nuniform float flock_t;\n\n");
     }
     out.push_str("float flock_sdf(vec3 p) {\n");
     out.push_str(&body);
@@ -407,6 +418,22 @@ mod tests {
         let text = literal(0.1);
         assert_eq!(text.parse::<f32>(), Ok(0.1f64 as f32));
         assert_eq!(literal(f64::from(f32::MAX)), "3.4028235e38");
+    }
+
+    #[test]
+    fn a_moving_shape_reads_the_time_from_a_uniform_and_a_static_one_declares_none() {
+        let mut g = Graph::new();
+        let x = g.input(Axis::X);
+        let t = g.input(Axis::T);
+        let moving = g.binary(BinaryOp::Sub, x, t);
+        let timed = emit(&g.tape(moving)).unwrap_or_default();
+        assert!(timed.contains("uniform float flock_t;"), "{timed}");
+        assert!(
+            timed.contains("float v2 = v0 - v1;") && timed.contains("= flock_t;"),
+            "{timed}"
+        );
+        let still = emit(&g.tape(x)).unwrap_or_default();
+        assert!(!still.contains("flock_t"), "{still}");
     }
 
     #[test]
