@@ -97,6 +97,30 @@ pub enum UnaryOp {
     Not,
 }
 
+impl UnaryOp {
+    /// Every operation of one operand, in declaration order (for tests and emitters that must
+    /// cover them all).
+    pub const ALL: [UnaryOp; 17] = [
+        UnaryOp::Neg,
+        UnaryOp::Abs,
+        UnaryOp::Sqrt,
+        UnaryOp::Square,
+        UnaryOp::Sin,
+        UnaryOp::Cos,
+        UnaryOp::Tan,
+        UnaryOp::Asin,
+        UnaryOp::Acos,
+        UnaryOp::Atan,
+        UnaryOp::Exp,
+        UnaryOp::Ln,
+        UnaryOp::Floor,
+        UnaryOp::Ceil,
+        UnaryOp::Round,
+        UnaryOp::Sign,
+        UnaryOp::Not,
+    ];
+}
+
 /// Operations of two operands.
 #[derive(Clone, Copy, PartialEq, Eq, Hash, Debug, PartialOrd, Ord)]
 pub enum BinaryOp {
@@ -133,6 +157,26 @@ pub enum BinaryOp {
 }
 
 impl BinaryOp {
+    /// Every operation of two operands, in declaration order (for tests and emitters that must
+    /// cover them all).
+    pub const ALL: [BinaryOp; 15] = [
+        BinaryOp::Add,
+        BinaryOp::Sub,
+        BinaryOp::Mul,
+        BinaryOp::Div,
+        BinaryOp::Min,
+        BinaryOp::Max,
+        BinaryOp::Atan2,
+        BinaryOp::Pow,
+        BinaryOp::Mod,
+        BinaryOp::Lt,
+        BinaryOp::Le,
+        BinaryOp::Eq,
+        BinaryOp::Ne,
+        BinaryOp::And,
+        BinaryOp::Or,
+    ];
+
     fn commutative(self) -> bool {
         matches!(
             self,
@@ -887,6 +931,54 @@ pub fn eval_binary(op: BinaryOp, a: f64, b: f64) -> f64 {
 
 #[cfg(test)]
 mod tests {
+
+    /// `ALL` holds every operation once: a new variant does not compile here until it has its
+    /// place in `ALL`.
+    #[test]
+    fn all_lists_every_operation_once_in_order() {
+        let unary = |op: UnaryOp| match op {
+            UnaryOp::Neg => 0,
+            UnaryOp::Abs => 1,
+            UnaryOp::Sqrt => 2,
+            UnaryOp::Square => 3,
+            UnaryOp::Sin => 4,
+            UnaryOp::Cos => 5,
+            UnaryOp::Tan => 6,
+            UnaryOp::Asin => 7,
+            UnaryOp::Acos => 8,
+            UnaryOp::Atan => 9,
+            UnaryOp::Exp => 10,
+            UnaryOp::Ln => 11,
+            UnaryOp::Floor => 12,
+            UnaryOp::Ceil => 13,
+            UnaryOp::Round => 14,
+            UnaryOp::Sign => 15,
+            UnaryOp::Not => 16,
+        };
+        let binary = |op: BinaryOp| match op {
+            BinaryOp::Add => 0,
+            BinaryOp::Sub => 1,
+            BinaryOp::Mul => 2,
+            BinaryOp::Div => 3,
+            BinaryOp::Min => 4,
+            BinaryOp::Max => 5,
+            BinaryOp::Atan2 => 6,
+            BinaryOp::Pow => 7,
+            BinaryOp::Mod => 8,
+            BinaryOp::Lt => 9,
+            BinaryOp::Le => 10,
+            BinaryOp::Eq => 11,
+            BinaryOp::Ne => 12,
+            BinaryOp::And => 13,
+            BinaryOp::Or => 14,
+        };
+        for (k, op) in UnaryOp::ALL.into_iter().enumerate() {
+            assert_eq!(unary(op), k, "{op:?}");
+        }
+        for (k, op) in BinaryOp::ALL.into_iter().enumerate() {
+            assert_eq!(binary(op), k, "{op:?}");
+        }
+    }
     use super::*;
 
     #[test]

@@ -19,43 +19,9 @@ use flock_compiler::ir::{Axis, BinaryOp, Graph, Tape, TapeOp, UnaryOp, eval_bina
 use flock_compiler::jit::{JitError, JitFunction, Tiers};
 use proptest::prelude::*;
 
-const UNARY: [UnaryOp; 17] = [
-    UnaryOp::Neg,
-    UnaryOp::Abs,
-    UnaryOp::Sqrt,
-    UnaryOp::Square,
-    UnaryOp::Sin,
-    UnaryOp::Cos,
-    UnaryOp::Tan,
-    UnaryOp::Asin,
-    UnaryOp::Acos,
-    UnaryOp::Atan,
-    UnaryOp::Exp,
-    UnaryOp::Ln,
-    UnaryOp::Floor,
-    UnaryOp::Ceil,
-    UnaryOp::Round,
-    UnaryOp::Sign,
-    UnaryOp::Not,
-];
+const UNARY: [UnaryOp; 17] = UnaryOp::ALL;
 
-const BINARY: [BinaryOp; 15] = [
-    BinaryOp::Add,
-    BinaryOp::Sub,
-    BinaryOp::Mul,
-    BinaryOp::Div,
-    BinaryOp::Min,
-    BinaryOp::Max,
-    BinaryOp::Atan2,
-    BinaryOp::Pow,
-    BinaryOp::Mod,
-    BinaryOp::Lt,
-    BinaryOp::Le,
-    BinaryOp::Eq,
-    BinaryOp::Ne,
-    BinaryOp::And,
-    BinaryOp::Or,
-];
+const BINARY: [BinaryOp; 15] = BinaryOp::ALL;
 
 fn jit(tape: &Tape) -> JitFunction {
     match JitFunction::new(tape) {

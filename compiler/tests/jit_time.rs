@@ -18,43 +18,9 @@ use flock_compiler::jit::{JitFunction, Tiers, clif_text};
 /// began: still defined) and a long flight.
 const TIMES: [f32; 6] = [0.0, 0.25, 1.0, 2.75, -1.5, 37.0];
 
-const UNARY: [UnaryOp; 17] = [
-    UnaryOp::Neg,
-    UnaryOp::Abs,
-    UnaryOp::Sqrt,
-    UnaryOp::Square,
-    UnaryOp::Sin,
-    UnaryOp::Cos,
-    UnaryOp::Tan,
-    UnaryOp::Asin,
-    UnaryOp::Acos,
-    UnaryOp::Atan,
-    UnaryOp::Exp,
-    UnaryOp::Ln,
-    UnaryOp::Floor,
-    UnaryOp::Ceil,
-    UnaryOp::Round,
-    UnaryOp::Sign,
-    UnaryOp::Not,
-];
+const UNARY: [UnaryOp; 17] = UnaryOp::ALL;
 
-const BINARY: [BinaryOp; 15] = [
-    BinaryOp::Add,
-    BinaryOp::Sub,
-    BinaryOp::Mul,
-    BinaryOp::Div,
-    BinaryOp::Min,
-    BinaryOp::Max,
-    BinaryOp::Atan2,
-    BinaryOp::Pow,
-    BinaryOp::Mod,
-    BinaryOp::Lt,
-    BinaryOp::Le,
-    BinaryOp::Eq,
-    BinaryOp::Ne,
-    BinaryOp::And,
-    BinaryOp::Or,
-];
+const BINARY: [BinaryOp; 15] = BinaryOp::ALL;
 
 fn both_tiers(tape: &Tape) -> [JitFunction; 2] {
     [Tiers::QuickOnly, Tiers::Blocking].map(|tiers| match JitFunction::with_tiers(tape, tiers) {
