@@ -236,20 +236,6 @@ int main(void) {{
         .collect()
 }
 
-/// A sphere of radius 0.5 orbiting the z axis at radius 1: `|p - (cos t, sin t, 0)| - 0.5`.
-fn orbit() -> Tape {
-    use flock_compiler::ir::{Axis, BinaryOp, Graph, UnaryOp};
-    let mut g = Graph::new();
-    let [x, y, z] = shapes::xyz(&mut g);
-    let t = g.input(Axis::T);
-    let (c, s) = (g.unary(UnaryOp::Cos, t), g.unary(UnaryOp::Sin, t));
-    let (dx, dy) = (g.binary(BinaryOp::Sub, x, c), g.binary(BinaryOp::Sub, y, s));
-    let len = shapes::length(&mut g, &[dx, dy, z]);
-    let r = g.constant(0.5);
-    let d = g.binary(BinaryOp::Sub, len, r);
-    g.tape(d)
-}
-
 /// The `_t` functions of an object file take the time, last; the untimed ones evaluate a
 /// dynamic shape at time 0, and a static shape's `_t` functions ignore the time.
 #[test]
@@ -260,7 +246,7 @@ fn linked_object_takes_the_time() {
     }
     let pts = points();
     let times = [0.0f32, 0.5, 2.0, 7.25];
-    for (name, tape) in [("orbit", orbit()), ("csg", shapes::csg())] {
+    for (name, tape) in [("orbit", shapes::orbit()), ("csg", shapes::csg())] {
         let rows = run_c_timed(&tape, &pts, &times);
         assert_eq!(rows.len(), pts.len() * times.len(), "{name}");
         for (k, &t) in times.iter().enumerate() {

@@ -9,6 +9,20 @@ pub fn xyz(g: &mut Graph) -> [NodeId; 3] {
     [g.input(Axis::X), g.input(Axis::Y), g.input(Axis::Z)]
 }
 
+/// A shape that moves: a sphere of radius 0.5 orbiting the z axis at radius 1, one turn per
+/// 2π s: `|p - (cos t, sin t, 0)| - 0.5`.
+pub fn orbit() -> Tape {
+    let mut g = Graph::new();
+    let [x, y, z] = xyz(&mut g);
+    let t = g.input(Axis::T);
+    let (c, s) = (g.unary(UnaryOp::Cos, t), g.unary(UnaryOp::Sin, t));
+    let (dx, dy) = (g.binary(BinaryOp::Sub, x, c), g.binary(BinaryOp::Sub, y, s));
+    let len = length(&mut g, &[dx, dy, z]);
+    let r = g.constant(0.5);
+    let d = g.binary(BinaryOp::Sub, len, r);
+    g.tape(d)
+}
+
 /// `sqrt(a^2 + b^2 (+ c^2))`.
 pub fn length(g: &mut Graph, v: &[NodeId]) -> NodeId {
     let mut acc = g.unary(UnaryOp::Square, v[0]);

@@ -190,19 +190,6 @@ fn select_on_time_matches() {
     check(&g.tape(s), &points(), [0.0, 0.0, 0.0, 0.0]);
 }
 
-/// A sphere of radius 0.5 orbiting the z axis at radius 1, one turn per 2π s.
-fn orbit() -> Tape {
-    let mut g = Graph::new();
-    let [x, y, z] = shapes::xyz(&mut g);
-    let t = g.input(Axis::T);
-    let (c, s) = (g.unary(UnaryOp::Cos, t), g.unary(UnaryOp::Sin, t));
-    let (dx, dy) = (g.binary(BinaryOp::Sub, x, c), g.binary(BinaryOp::Sub, y, s));
-    let len = shapes::length(&mut g, &[dx, dy, z]);
-    let r = g.constant(0.5);
-    let d = g.binary(BinaryOp::Sub, len, r);
-    g.tape(d)
-}
-
 /// A smooth union of two spheres whose blend radius breathes with time:
 /// `k = 0.3 + 0.2 sin(2 t)`.
 fn breathing_union() -> Tape {
@@ -241,11 +228,11 @@ fn breathing_union() -> Tape {
 
 #[test]
 fn moving_shapes_match_the_interpreter() {
-    for tape in [orbit(), breathing_union()] {
+    for tape in [shapes::orbit(), breathing_union()] {
         check(&tape, &points(), [1e-5, 1e-6, 1e-4, 1e-5]);
     }
     // The orbit really moves: its centre is inside at its own time only.
-    let f = both_tiers(&orbit())
+    let f = both_tiers(&shapes::orbit())
         .into_iter()
         .next_back()
         .expect("two tiers");
@@ -265,7 +252,7 @@ fn static_kernels_have_no_time_argument() {
         "{clif}"
     );
     assert!(!clif.contains("flock_sdf_t"), "{clif}");
-    let clif = clif_text(&orbit());
+    let clif = clif_text(&shapes::orbit());
     assert!(
         clif.contains("function %flock_sdf(f32, f32, f32) -> f32"),
         "{clif}"
@@ -285,7 +272,7 @@ fn static_kernels_have_no_time_argument() {
 /// `Tape::at_time` folds the time into a static tape with the same values.
 #[test]
 fn a_tape_at_one_time_is_static_and_agrees() {
-    for tape in [orbit(), breathing_union()] {
+    for tape in [shapes::orbit(), breathing_union()] {
         for t in TIMES {
             let frozen = tape.at_time(f64::from(t));
             assert!(!frozen.reads_time(), "{frozen}");
@@ -307,7 +294,7 @@ fn a_tape_at_one_time_is_static_and_agrees() {
 /// Interval bounds over a time window contain every value sampled in it.
 #[test]
 fn bounds_over_a_time_window_contain_sampled_values() {
-    for tape in [orbit(), breathing_union()] {
+    for tape in [shapes::orbit(), breathing_union()] {
         for (t0, t1) in [(0.0, 0.5), (0.0, 6.5), (-1.0, 2.0), (10.0, 10.0)] {
             let window = Interval::new(t0, t1);
             let region = [
@@ -346,7 +333,7 @@ fn bounds_over_a_time_window_contain_sampled_values() {
 /// their tangent: the largest normal speed is the centre's speed.
 #[test]
 fn surface_speed_of_an_orbit_is_the_centre_speed() {
-    let tape = orbit();
+    let tape = shapes::orbit();
     let mut pts = Vec::new();
     for i in 0..24 {
         let a = f64::from(i) * std::f64::consts::TAU / 24.0;
@@ -386,7 +373,7 @@ fn surface_speed_of_an_orbit_is_the_centre_speed() {
 #[test]
 fn bounds_over_a_window_hold_the_moving_shape() {
     use flock_compiler::interval::{Bounds, bounds, bounds_over_time};
-    let tape = orbit();
+    let tape = shapes::orbit();
     let (lo, hi) = ([-5.0; 3], [5.0; 3]);
     let finite = |b: Bounds| match b {
         Bounds::Finite { min, max } => (min, max),
